@@ -1,0 +1,195 @@
+//! The seam between the ECS and the renderer: plain data describing one frame.
+//! The renderer consumes only these types.
+
+use crate::math::{Aabb, Frustum, perspective_reverse_z};
+use crate::scene::{Assets, LightKind, MaterialId, MeshId, Scene, SceneCamera};
+use glam::{Mat4, Vec3};
+use std::sync::Arc;
+
+/// What the final image shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DebugView {
+    /// Lit, tonemapped image.
+    #[default]
+    Final,
+    Albedo,
+    Normal,
+    Depth,
+    MaterialId,
+}
+
+impl DebugView {
+    pub const ALL: [DebugView; 5] = [DebugView::Final, DebugView::Albedo, DebugView::Normal, DebugView::Depth, DebugView::MaterialId];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            DebugView::Final => "final",
+            DebugView::Albedo => "albedo",
+            DebugView::Normal => "normal",
+            DebugView::Depth => "depth",
+            DebugView::MaterialId => "material-id",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<DebugView> {
+        DebugView::ALL.into_iter().find(|v| v.name() == s)
+    }
+
+    pub fn next(self) -> DebugView {
+        let i = DebugView::ALL.iter().position(|v| *v == self).unwrap_or(0);
+        DebugView::ALL[(i + 1) % DebugView::ALL.len()]
+    }
+}
+
+/// Per-view settings a camera carries.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewSettings {
+    pub debug_view: DebugView,
+    /// Multiplies scene radiance before tonemapping.
+    pub exposure: f32,
+    /// Uniform ambient radiance, applied to the diffuse albedo (a stand-in for indirect light).
+    pub ambient: Vec3,
+}
+
+impl Default for ViewSettings {
+    fn default() -> Self {
+        ViewSettings { debug_view: DebugView::Final, exposure: 1.0, ambient: Vec3::splat(0.03) }
+    }
+}
+
+/// The camera of a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewData {
+    pub world_from_view: Mat4,
+    pub view_from_world: Mat4,
+    /// Reverse-Z, infinite-far perspective.
+    pub clip_from_view: Mat4,
+    pub width: u32,
+    pub height: u32,
+    pub near: f32,
+    pub yfov: f32,
+    pub settings: ViewSettings,
+}
+
+impl ViewData {
+    /// A view from a camera's world matrix (looking down its local -Z).
+    pub fn new(world_from_view: Mat4, yfov: f32, near: f32, width: u32, height: u32, settings: ViewSettings) -> ViewData {
+        let aspect = width.max(1) as f32 / height.max(1) as f32;
+        ViewData {
+            world_from_view,
+            view_from_world: world_from_view.inverse(),
+            clip_from_view: perspective_reverse_z(yfov, aspect, near),
+            width,
+            height,
+            near,
+            yfov,
+            settings,
+        }
+    }
+
+    pub fn from_camera(camera: &SceneCamera, width: u32, height: u32, settings: ViewSettings) -> ViewData {
+        ViewData::new(camera.world, camera.yfov, camera.znear, width, height, settings)
+    }
+
+    pub fn clip_from_world(&self) -> Mat4 {
+        self.clip_from_view * self.view_from_world
+    }
+
+    pub fn position(&self) -> Vec3 {
+        self.world_from_view.w_axis.truncate()
+    }
+
+    pub fn frustum(&self) -> Frustum {
+        Frustum::from_clip_from_world(&self.clip_from_world())
+    }
+}
+
+/// One drawable object: a mesh, its material and its world transform.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InstanceData {
+    pub world: Mat4,
+    pub mesh: MeshId,
+    pub material: MaterialId,
+    /// World-space bounds.
+    pub bounds: Aabb,
+}
+
+impl InstanceData {
+    pub fn new(assets: &Assets, mesh: MeshId, material: MaterialId, world: Mat4) -> InstanceData {
+        let bounds = assets.meshes[mesh.0 as usize].bounds.transformed(&world);
+        InstanceData { world, mesh, material, bounds }
+    }
+}
+
+/// Light type tags as the shaders see them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum LightType {
+    Point = 0,
+    Spot = 1,
+    Directional = 2,
+}
+
+/// A light in world space, ready for shading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightData {
+    pub ty: LightType,
+    pub position: Vec3,
+    /// Unit direction the light travels (spot axis, sun direction).
+    pub direction: Vec3,
+    /// Linear colour times intensity (cd for point/spot, lux for directional).
+    pub radiance: Vec3,
+    /// Distance at which a point or spot light's contribution reaches exactly zero.
+    pub range: f32,
+    pub cos_inner: f32,
+    pub cos_outer: f32,
+}
+
+impl LightData {
+    pub fn new(kind: &LightKind, world: &Mat4) -> LightData {
+        let position = world.w_axis.truncate();
+        let direction = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Z);
+        match *kind {
+            LightKind::Point { color, intensity, range } => LightData { ty: LightType::Point, position, direction, radiance: color * intensity, range, cos_inner: -1.0, cos_outer: -1.0 },
+            LightKind::Spot { color, intensity, range, inner_angle, outer_angle } => {
+                let outer = outer_angle.clamp(1e-4, std::f32::consts::FRAC_PI_2);
+                let inner = inner_angle.clamp(0.0, outer - 1e-4);
+                LightData { ty: LightType::Spot, position, direction, radiance: color * intensity, range, cos_inner: inner.cos(), cos_outer: outer.cos() }
+            }
+            LightKind::Directional { color, illuminance } => LightData { ty: LightType::Directional, position, direction, radiance: color * illuminance, range: f32::INFINITY, cos_inner: -1.0, cos_outer: -1.0 },
+        }
+    }
+
+    /// Bounding sphere of the light's volume (infinite for directional lights).
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        (self.position, self.range)
+    }
+}
+
+/// Everything the renderer needs for one frame.
+#[derive(Clone, Debug)]
+pub struct FrameData {
+    pub view: ViewData,
+    /// Shared, append-only asset store; the renderer uploads entries it has not seen.
+    pub assets: Arc<Assets>,
+    pub instances: Arc<Vec<InstanceData>>,
+    /// Bumped whenever `instances` changes; equal generations mean equal contents.
+    pub instances_generation: u64,
+    /// Indices into `instances` that survived frustum culling.
+    pub visible: Arc<Vec<u32>>,
+    pub lights: Arc<Vec<LightData>>,
+    pub lights_generation: u64,
+}
+
+impl FrameData {
+    /// A frame straight from a loaded scene, without an ECS world.
+    pub fn from_scene(scene: &Scene, width: u32, height: u32, settings: ViewSettings) -> FrameData {
+        let view = ViewData::from_camera(&scene.camera(), width, height, settings);
+        let instances: Vec<InstanceData> = scene.instances.iter().map(|i| InstanceData::new(&scene.assets, i.mesh, i.material, i.world)).collect();
+        let frustum = view.frustum();
+        let visible = (0..instances.len() as u32).filter(|&i| frustum.intersects_aabb(&instances[i as usize].bounds)).collect();
+        let lights = scene.lights.iter().map(|l| LightData::new(&l.kind, &l.world)).collect();
+        FrameData { view, assets: Arc::new(scene.assets.clone()), instances: Arc::new(instances), instances_generation: 1, visible: Arc::new(visible), lights: Arc::new(lights), lights_generation: 1 }
+    }
+}

@@ -1,0 +1,114 @@
+//! The material-ID G-buffer layout (Destiny 2014 style) and CPU mirrors of its
+//! packing, used by tests to bound the encoding error.
+//!
+//! | target | format | bytes | contents |
+//! |---|---|---|---|
+//! | `albedo` | `Rgba8UnormSrgb` | 4 | base colour RGB (sRGB-encoded), A unused (reserved for AO) |
+//! | `normal_material` | `R32Uint` | 4 | octahedral normal 11+11 bits, material ID 10 bits |
+//! | depth | `Depth32Float` | 4 | reverse-Z depth (1 = near, 0 = infinity) |
+//!
+//! Total 12 bytes per pixel including depth; 1024 material IDs. Roughness, metallic,
+//! specular and emissive live in the material table indexed by the ID.
+
+use glam::{Vec2, Vec3};
+
+pub const ALBEDO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+pub const NORMAL_MATERIAL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+pub const NORMAL_BITS: u32 = 11;
+pub const MATERIAL_BITS: u32 = 10;
+/// Number of distinct material IDs the G-buffer can store.
+pub const MAX_MATERIALS: usize = 1 << MATERIAL_BITS;
+
+/// Bytes per pixel of the whole G-buffer, depth included.
+pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 4;
+
+/// A human-readable description of each target, for stats and docs.
+pub const LAYOUT: &[(&str, &str, u32)] = &[
+    ("albedo", "Rgba8UnormSrgb: base colour RGB, A reserved", 4),
+    ("normal_material", "R32Uint: octahedral normal 11+11 bits | material ID 10 bits", 4),
+    ("depth", "Depth32Float: reverse-Z", 4),
+];
+
+fn sign_not_zero(v: Vec2) -> Vec2 {
+    Vec2::new(if v.x >= 0.0 { 1.0 } else { -1.0 }, if v.y >= 0.0 { 1.0 } else { -1.0 })
+}
+
+/// Unit vector to the octahedral square [-1, 1]².
+pub fn oct_encode(n: Vec3) -> Vec2 {
+    let n = n / (n.x.abs() + n.y.abs() + n.z.abs());
+    let p = Vec2::new(n.x, n.y);
+    if n.z >= 0.0 { p } else { (Vec2::ONE - Vec2::new(p.y, p.x).abs()) * sign_not_zero(p) }
+}
+
+pub fn oct_decode(e: Vec2) -> Vec3 {
+    let mut n = Vec3::new(e.x, e.y, 1.0 - e.x.abs() - e.y.abs());
+    let t = (-n.z).max(0.0);
+    n.x += if n.x >= 0.0 { -t } else { t };
+    n.y += if n.y >= 0.0 { -t } else { t };
+    n.normalize()
+}
+
+/// Packs a unit normal and a material ID exactly as `shaders/common/gbuffer.wgsl` does.
+pub fn pack_normal_material(n: Vec3, material: u32) -> u32 {
+    let max = ((1u32 << NORMAL_BITS) - 1) as f32;
+    let e = (oct_encode(n) * 0.5 + 0.5).clamp(Vec2::ZERO, Vec2::ONE);
+    let x = (e.x * max).round() as u32;
+    let y = (e.y * max).round() as u32;
+    x | (y << NORMAL_BITS) | (material.min(MAX_MATERIALS as u32 - 1) << (2 * NORMAL_BITS))
+}
+
+pub fn unpack_normal_material(p: u32) -> (Vec3, u32) {
+    let mask = (1u32 << NORMAL_BITS) - 1;
+    let max = mask as f32;
+    let e = Vec2::new((p & mask) as f32, ((p >> NORMAL_BITS) & mask) as f32) / max * 2.0 - 1.0;
+    (oct_decode(e), p >> (2 * NORMAL_BITS))
+}
+
+/// Worst-case angle between a normal and its round trip, in degrees. Measured by
+/// `tests` below over a dense sphere sampling; the bound is asserted there.
+pub const NORMAL_MAX_ERROR_DEGREES: f32 = 0.12;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fibonacci_sphere(n: usize) -> impl Iterator<Item = Vec3> {
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        (0..n).map(move |i| {
+            let y = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+            let r = (1.0 - y * y).sqrt();
+            let phi = golden * i as f32;
+            Vec3::new(r * phi.cos(), y, r * phi.sin())
+        })
+    }
+
+    #[test]
+    fn normal_round_trip_within_bound() {
+        let mut worst = 0.0f32;
+        let axes = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z];
+        for n in fibonacci_sphere(200_000).chain(axes) {
+            let (m, id) = unpack_normal_material(pack_normal_material(n, 517));
+            assert_eq!(id, 517);
+            worst = worst.max(n.dot(m).clamp(-1.0, 1.0).acos().to_degrees());
+        }
+        assert!(worst <= NORMAL_MAX_ERROR_DEGREES, "worst normal error {worst}°");
+        assert!(worst > 0.0, "a lossy encoding that reports zero error is not being measured");
+    }
+
+    #[test]
+    fn material_ids_round_trip_for_every_id() {
+        for id in 0..MAX_MATERIALS as u32 {
+            assert_eq!(unpack_normal_material(pack_normal_material(Vec3::new(0.3, -0.8, 0.52).normalize(), id)).1, id);
+        }
+    }
+
+    #[test]
+    fn twelve_bytes_per_pixel() {
+        let sum: u32 = LAYOUT.iter().map(|l| l.2).sum();
+        assert_eq!(sum, BYTES_PER_PIXEL);
+        assert_eq!(BYTES_PER_PIXEL, ALBEDO_FORMAT.block_copy_size(None).unwrap() + NORMAL_MATERIAL_FORMAT.block_copy_size(None).unwrap() + 4);
+        assert!(BYTES_PER_PIXEL <= 12 && MAX_MATERIALS >= 256);
+    }
+}

@@ -1,0 +1,3 @@
+//! The wgpu renderer. It consumes [`crate::frame::FrameData`] and never touches the ECS.
+
+pub mod gbuffer;

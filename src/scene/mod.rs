@@ -1,0 +1,200 @@
+//! Plain scene data: meshes, the material table, textures, and a loaded scene's
+//! instances, lights and camera. No ECS and no GPU types live here.
+
+mod arena;
+mod gltf_import;
+
+pub use arena::{ArenaLayout, arena_scene};
+pub use gltf_import::{SceneError, load_gltf, load_gltf_slice};
+
+use crate::math::Aabb;
+use glam::{Mat4, Vec3};
+
+/// Index into [`Assets::meshes`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MeshId(pub u32);
+/// Index into [`Assets::materials`]; this is the material ID stored in the G-buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MaterialId(pub u32);
+/// Index into [`Assets::textures`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TextureId(pub u32);
+
+/// One indexed triangle mesh with per-vertex position, normal and UV.
+#[derive(Clone, Debug, Default)]
+pub struct MeshData {
+    pub name: String,
+    pub positions: Vec<[f32; 3]>,
+    pub normals: Vec<[f32; 3]>,
+    pub uvs: Vec<[f32; 2]>,
+    pub indices: Vec<u32>,
+    /// Object-space bounds of `positions`.
+    pub bounds: Aabb,
+}
+
+impl MeshData {
+    /// Builds a mesh, computing bounds, filling missing UVs with zeros and missing
+    /// normals with area-weighted vertex normals.
+    pub fn new(name: impl Into<String>, positions: Vec<[f32; 3]>, normals: Option<Vec<[f32; 3]>>, uvs: Option<Vec<[f32; 2]>>, indices: Vec<u32>) -> MeshData {
+        let bounds = Aabb::from_points(positions.iter().map(|p| Vec3::from(*p)));
+        let normals = normals.unwrap_or_else(|| generate_normals(&positions, &indices));
+        let uvs = uvs.unwrap_or_else(|| vec![[0.0; 2]; positions.len()]);
+        MeshData { name: name.into(), positions, normals, uvs, indices, bounds }
+    }
+}
+
+/// Area-weighted vertex normals; a vertex touching only degenerate triangles gets +Y.
+pub fn generate_normals(positions: &[[f32; 3]], indices: &[u32]) -> Vec<[f32; 3]> {
+    let mut acc = vec![Vec3::ZERO; positions.len()];
+    for t in indices.chunks_exact(3) {
+        let [a, b, c] = [t[0] as usize, t[1] as usize, t[2] as usize];
+        let (pa, pb, pc) = (Vec3::from(positions[a]), Vec3::from(positions[b]), Vec3::from(positions[c]));
+        let n = (pb - pa).cross(pc - pa); // length = 2 * area
+        for i in [a, b, c] {
+            acc[i] += n;
+        }
+    }
+    acc.into_iter().map(|n| n.try_normalize().unwrap_or(Vec3::Y).to_array()).collect()
+}
+
+/// Material parameters. Everything except the albedo lives in the GPU material table
+/// and is reached through the material ID in the G-buffer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    /// Linear RGBA base colour factor.
+    pub base_color: [f32; 4],
+    pub base_color_texture: Option<TextureId>,
+    pub metallic: f32,
+    /// Perceptual roughness in [0, 1].
+    pub roughness: f32,
+    /// Linear emitted radiance.
+    pub emissive: [f32; 3],
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material { name: "default".into(), base_color: [0.8, 0.8, 0.8, 1.0], base_color_texture: None, metallic: 0.0, roughness: 0.5, emissive: [0.0; 3] }
+    }
+}
+
+/// An sRGB-encoded RGBA8 image.
+#[derive(Clone, Debug)]
+pub struct TextureData {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub rgba8: Vec<u8>,
+}
+
+/// Meshes, materials and textures, addressed by id. Append-only, so a renderer can
+/// upload what it has not seen yet by comparing lengths.
+#[derive(Clone, Debug, Default)]
+pub struct Assets {
+    pub meshes: Vec<MeshData>,
+    pub materials: Vec<Material>,
+    pub textures: Vec<TextureData>,
+}
+
+impl Assets {
+    /// Upper bound on material IDs the G-buffer can address.
+    pub const MAX_MATERIALS: usize = crate::render::gbuffer::MAX_MATERIALS;
+
+    pub fn add_mesh(&mut self, mesh: MeshData) -> MeshId {
+        self.meshes.push(mesh);
+        MeshId(self.meshes.len() as u32 - 1)
+    }
+
+    pub fn add_material(&mut self, material: Material) -> MaterialId {
+        self.materials.push(material);
+        MaterialId(self.materials.len() as u32 - 1)
+    }
+
+    pub fn add_texture(&mut self, texture: TextureData) -> TextureId {
+        self.textures.push(texture);
+        TextureId(self.textures.len() as u32 - 1)
+    }
+}
+
+/// A punctual light. Colours are linear RGB; intensities follow `KHR_lights_punctual`
+/// (candela for point and spot, lux for directional).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    Point { color: Vec3, intensity: f32, range: f32 },
+    /// Cone angles in radians from the axis, `inner < outer <= pi/2`.
+    Spot { color: Vec3, intensity: f32, range: f32, inner_angle: f32, outer_angle: f32 },
+    Directional { color: Vec3, illuminance: f32 },
+}
+
+/// Radiant intensity below which an unbounded glTF light is cut off when it has no `range`.
+pub const DEFAULT_LIGHT_CUTOFF: f32 = 1.0e-3;
+
+/// The range at which a light of `intensity` candela falls to [`DEFAULT_LIGHT_CUTOFF`].
+pub fn default_range(intensity: f32) -> f32 {
+    (intensity.max(0.0) / DEFAULT_LIGHT_CUTOFF).sqrt().max(1.0e-3)
+}
+
+/// A mesh placed in the world with a material.
+#[derive(Clone, Debug)]
+pub struct SceneInstance {
+    pub name: String,
+    pub mesh: MeshId,
+    pub material: MaterialId,
+    pub world: Mat4,
+}
+
+/// A light placed in the world; it shines down its node's local -Z.
+#[derive(Clone, Debug)]
+pub struct SceneLight {
+    pub name: String,
+    pub kind: LightKind,
+    pub world: Mat4,
+}
+
+/// A perspective camera looking down its node's local -Z.
+#[derive(Clone, Debug)]
+pub struct SceneCamera {
+    pub name: String,
+    pub world: Mat4,
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+    pub znear: f32,
+    pub aspect: Option<f32>,
+}
+
+impl Default for SceneCamera {
+    fn default() -> Self {
+        SceneCamera { name: "default".into(), world: Mat4::look_at_rh(Vec3::new(0.0, 2.0, 6.0), Vec3::ZERO, Vec3::Y).inverse(), yfov: 60f32.to_radians(), znear: 0.1, aspect: None }
+    }
+}
+
+/// A node of the imported hierarchy, with its parent and composed world matrix.
+#[derive(Clone, Debug)]
+pub struct SceneNode {
+    pub name: String,
+    pub parent: Option<usize>,
+    pub local: Mat4,
+    pub world: Mat4,
+}
+
+/// A whole loaded scene: what a glTF file or the built-in demo describes.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    pub assets: Assets,
+    pub nodes: Vec<SceneNode>,
+    pub instances: Vec<SceneInstance>,
+    pub lights: Vec<SceneLight>,
+    pub cameras: Vec<SceneCamera>,
+}
+
+impl Scene {
+    /// The first camera, or a default one looking at the origin.
+    pub fn camera(&self) -> SceneCamera {
+        self.cameras.first().cloned().unwrap_or_default()
+    }
+
+    /// World-space bounds of every instance.
+    pub fn bounds(&self) -> Aabb {
+        self.instances.iter().fold(Aabb::EMPTY, |b, i| b.union(&self.assets.meshes[i.mesh.0 as usize].bounds.transformed(&i.world)))
+    }
+}
