@@ -7,7 +7,9 @@ use glam::{Mat4, Vec3};
 use std::sync::Arc;
 
 /// What the final image shows.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum DebugView {
     /// Lit, tonemapped image.
@@ -20,7 +22,13 @@ pub enum DebugView {
 }
 
 impl DebugView {
-    pub const ALL: [DebugView; 5] = [DebugView::Final, DebugView::Albedo, DebugView::Normal, DebugView::Depth, DebugView::MaterialId];
+    pub const ALL: [DebugView; 5] = [
+        DebugView::Final,
+        DebugView::Albedo,
+        DebugView::Normal,
+        DebugView::Depth,
+        DebugView::MaterialId,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -54,7 +62,11 @@ pub struct ViewSettings {
 
 impl Default for ViewSettings {
     fn default() -> Self {
-        ViewSettings { debug_view: DebugView::Final, exposure: 1.0, ambient: Vec3::splat(0.03) }
+        ViewSettings {
+            debug_view: DebugView::Final,
+            exposure: 1.0,
+            ambient: Vec3::splat(0.03),
+        }
     }
 }
 
@@ -74,7 +86,14 @@ pub struct ViewData {
 
 impl ViewData {
     /// A view from a camera's world matrix (looking down its local -Z).
-    pub fn new(world_from_view: Mat4, yfov: f32, near: f32, width: u32, height: u32, settings: ViewSettings) -> ViewData {
+    pub fn new(
+        world_from_view: Mat4,
+        yfov: f32,
+        near: f32,
+        width: u32,
+        height: u32,
+        settings: ViewSettings,
+    ) -> ViewData {
         let aspect = width.max(1) as f32 / height.max(1) as f32;
         ViewData {
             world_from_view,
@@ -88,8 +107,20 @@ impl ViewData {
         }
     }
 
-    pub fn from_camera(camera: &SceneCamera, width: u32, height: u32, settings: ViewSettings) -> ViewData {
-        ViewData::new(camera.world, camera.yfov, camera.znear, width, height, settings)
+    pub fn from_camera(
+        camera: &SceneCamera,
+        width: u32,
+        height: u32,
+        settings: ViewSettings,
+    ) -> ViewData {
+        ViewData::new(
+            camera.world,
+            camera.yfov,
+            camera.znear,
+            width,
+            height,
+            settings,
+        )
     }
 
     pub fn clip_from_world(&self) -> Mat4 {
@@ -118,7 +149,12 @@ pub struct InstanceData {
 impl InstanceData {
     pub fn new(assets: &Assets, mesh: MeshId, material: MaterialId, world: Mat4) -> InstanceData {
         let bounds = assets.meshes[mesh.0 as usize].bounds.transformed(&world);
-        InstanceData { world, mesh, material, bounds }
+        InstanceData {
+            world,
+            mesh,
+            material,
+            bounds,
+        }
     }
 }
 
@@ -149,15 +185,52 @@ pub struct LightData {
 impl LightData {
     pub fn new(kind: &LightKind, world: &Mat4) -> LightData {
         let position = world.w_axis.truncate();
-        let direction = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Z);
+        let direction = world
+            .transform_vector3(Vec3::NEG_Z)
+            .try_normalize()
+            .unwrap_or(Vec3::NEG_Z);
         match *kind {
-            LightKind::Point { color, intensity, range } => LightData { ty: LightType::Point, position, direction, radiance: color * intensity, range, cos_inner: -1.0, cos_outer: -1.0 },
-            LightKind::Spot { color, intensity, range, inner_angle, outer_angle } => {
+            LightKind::Point {
+                color,
+                intensity,
+                range,
+            } => LightData {
+                ty: LightType::Point,
+                position,
+                direction,
+                radiance: color * intensity,
+                range,
+                cos_inner: -1.0,
+                cos_outer: -1.0,
+            },
+            LightKind::Spot {
+                color,
+                intensity,
+                range,
+                inner_angle,
+                outer_angle,
+            } => {
                 let outer = outer_angle.clamp(1e-4, std::f32::consts::FRAC_PI_2);
                 let inner = inner_angle.clamp(0.0, outer - 1e-4);
-                LightData { ty: LightType::Spot, position, direction, radiance: color * intensity, range, cos_inner: inner.cos(), cos_outer: outer.cos() }
+                LightData {
+                    ty: LightType::Spot,
+                    position,
+                    direction,
+                    radiance: color * intensity,
+                    range,
+                    cos_inner: inner.cos(),
+                    cos_outer: outer.cos(),
+                }
             }
-            LightKind::Directional { color, illuminance } => LightData { ty: LightType::Directional, position, direction, radiance: color * illuminance, range: f32::INFINITY, cos_inner: -1.0, cos_outer: -1.0 },
+            LightKind::Directional { color, illuminance } => LightData {
+                ty: LightType::Directional,
+                position,
+                direction,
+                radiance: color * illuminance,
+                range: f32::INFINITY,
+                cos_inner: -1.0,
+                cos_outer: -1.0,
+            },
         }
     }
 
@@ -186,10 +259,28 @@ impl FrameData {
     /// A frame straight from a loaded scene, without an ECS world.
     pub fn from_scene(scene: &Scene, width: u32, height: u32, settings: ViewSettings) -> FrameData {
         let view = ViewData::from_camera(&scene.camera(), width, height, settings);
-        let instances: Vec<InstanceData> = scene.instances.iter().map(|i| InstanceData::new(&scene.assets, i.mesh, i.material, i.world)).collect();
+        let instances: Vec<InstanceData> = scene
+            .instances
+            .iter()
+            .map(|i| InstanceData::new(&scene.assets, i.mesh, i.material, i.world))
+            .collect();
         let frustum = view.frustum();
-        let visible = (0..instances.len() as u32).filter(|&i| frustum.intersects_aabb(&instances[i as usize].bounds)).collect();
-        let lights = scene.lights.iter().map(|l| LightData::new(&l.kind, &l.world)).collect();
-        FrameData { view, assets: Arc::new(scene.assets.clone()), instances: Arc::new(instances), instances_generation: 1, visible: Arc::new(visible), lights: Arc::new(lights), lights_generation: 1 }
+        let visible = (0..instances.len() as u32)
+            .filter(|&i| frustum.intersects_aabb(&instances[i as usize].bounds))
+            .collect();
+        let lights = scene
+            .lights
+            .iter()
+            .map(|l| LightData::new(&l.kind, &l.world))
+            .collect();
+        FrameData {
+            view,
+            assets: Arc::new(scene.assets.clone()),
+            instances: Arc::new(instances),
+            instances_generation: 1,
+            visible: Arc::new(visible),
+            lights: Arc::new(lights),
+            lights_generation: 1,
+        }
     }
 }

@@ -1,7 +1,12 @@
 //! lamplight: a deferred renderer plugin for `bevy_ecs` with a material-ID G-buffer.
+//!
+//! Data flows one way: ECS components → systems (bounds, visibility, extract) →
+//! [`frame::FrameData`] → [`render::Renderer`]. Only [`ecs`] imports `bevy_ecs`.
 
 pub mod ecs;
 pub mod frame;
+pub mod io;
 pub mod math;
 pub mod render;
 pub mod scene;
+pub mod shading;

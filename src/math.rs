@@ -16,10 +16,16 @@ impl Default for Aabb {
 }
 
 impl Aabb {
-    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
 
     pub fn from_points(points: impl IntoIterator<Item = Vec3>) -> Aabb {
-        points.into_iter().fold(Aabb::EMPTY, |b, p| Aabb { min: b.min.min(p), max: b.max.max(p) })
+        points.into_iter().fold(Aabb::EMPTY, |b, p| Aabb {
+            min: b.min.min(p),
+            max: b.max.max(p),
+        })
     }
 
     pub fn is_empty(&self) -> bool {
@@ -35,7 +41,10 @@ impl Aabb {
     }
 
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
 
     /// The box of this box's eight corners after an affine transform (Arvo's method).
@@ -45,9 +54,16 @@ impl Aabb {
         }
         let c = m.transform_point3(self.center());
         let e = self.half_extent();
-        let abs = glam::Mat3::from_cols(m.x_axis.truncate().abs(), m.y_axis.truncate().abs(), m.z_axis.truncate().abs());
+        let abs = glam::Mat3::from_cols(
+            m.x_axis.truncate().abs(),
+            m.y_axis.truncate().abs(),
+            m.z_axis.truncate().abs(),
+        );
         let r = abs * e;
-        Aabb { min: c - r, max: c + r }
+        Aabb {
+            min: c - r,
+            max: c + r,
+        }
     }
 }
 
@@ -67,7 +83,16 @@ impl Frustum {
             if l > 0.0 { p / l } else { p }
         };
         // Reverse-Z: 0 <= z_clip <= w_clip, z=w is the near plane, z=0 the (possibly infinite) far plane.
-        Frustum { planes: [norm(w + x), norm(w - x), norm(w + y), norm(w - y), norm(w - z), norm(z)] }
+        Frustum {
+            planes: [
+                norm(w + x),
+                norm(w - x),
+                norm(w + y),
+                norm(w - y),
+                norm(w - z),
+                norm(z),
+            ],
+        }
     }
 
     /// Conservative: false only when the box lies wholly outside one plane.
@@ -84,7 +109,9 @@ impl Frustum {
     }
 
     pub fn intersects_sphere(&self, center: Vec3, radius: f32) -> bool {
-        self.planes.iter().all(|p| p.truncate().dot(center) + p.w >= -radius)
+        self.planes
+            .iter()
+            .all(|p| p.truncate().dot(center) + p.w >= -radius)
     }
 }
 
@@ -99,8 +126,15 @@ mod tests {
 
     #[test]
     fn transformed_box_contains_transformed_corners() {
-        let b = Aabb { min: Vec3::new(-1.0, -2.0, -0.5), max: Vec3::new(1.0, 0.5, 3.0) };
-        let m = Mat4::from_scale_rotation_translation(Vec3::new(2.0, 0.5, 1.0), glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, 1.1, -0.7), Vec3::new(5.0, -1.0, 2.0));
+        let b = Aabb {
+            min: Vec3::new(-1.0, -2.0, -0.5),
+            max: Vec3::new(1.0, 0.5, 3.0),
+        };
+        let m = Mat4::from_scale_rotation_translation(
+            Vec3::new(2.0, 0.5, 1.0),
+            glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, 1.1, -0.7),
+            Vec3::new(5.0, -1.0, 2.0),
+        );
         let t = b.transformed(&m);
         for i in 0..8 {
             let p = Vec3::new(
@@ -109,7 +143,10 @@ mod tests {
                 if i & 4 == 0 { b.min.z } else { b.max.z },
             );
             let q = m.transform_point3(p);
-            assert!(q.cmpge(t.min - 1e-4).all() && q.cmple(t.max + 1e-4).all(), "{q} outside {t:?}");
+            assert!(
+                q.cmpge(t.min - 1e-4).all() && q.cmple(t.max + 1e-4).all(),
+                "{q} outside {t:?}"
+            );
         }
     }
 
@@ -118,15 +155,33 @@ mod tests {
         let proj = perspective_reverse_z(1.0, 1.5, 0.1);
         let view = Mat4::look_at_rh(Vec3::ZERO, Vec3::NEG_Z, Vec3::Y);
         let f = Frustum::from_clip_from_world(&(proj * view));
-        let in_front = Aabb { min: Vec3::new(-1.0, -1.0, -11.0), max: Vec3::new(1.0, 1.0, -9.0) };
-        let behind = Aabb { min: Vec3::new(-1.0, -1.0, 9.0), max: Vec3::new(1.0, 1.0, 11.0) };
-        let far_left = Aabb { min: Vec3::new(-100.0, -1.0, -2.0), max: Vec3::new(-90.0, 1.0, -1.0) };
-        let very_far = Aabb { min: Vec3::new(-1.0, -1.0, -1e6), max: Vec3::new(1.0, 1.0, -1e6 + 1.0) };
+        let in_front = Aabb {
+            min: Vec3::new(-1.0, -1.0, -11.0),
+            max: Vec3::new(1.0, 1.0, -9.0),
+        };
+        let behind = Aabb {
+            min: Vec3::new(-1.0, -1.0, 9.0),
+            max: Vec3::new(1.0, 1.0, 11.0),
+        };
+        let far_left = Aabb {
+            min: Vec3::new(-100.0, -1.0, -2.0),
+            max: Vec3::new(-90.0, 1.0, -1.0),
+        };
+        let very_far = Aabb {
+            min: Vec3::new(-1.0, -1.0, -1e6),
+            max: Vec3::new(1.0, 1.0, -1e6 + 1.0),
+        };
         assert!(f.intersects_aabb(&in_front));
         assert!(!f.intersects_aabb(&behind));
         assert!(!f.intersects_aabb(&far_left));
-        assert!(f.intersects_aabb(&very_far), "infinite far plane must keep distant boxes");
-        assert!(f.intersects_sphere(Vec3::new(0.0, 0.0, 0.5), 1.0), "sphere straddling the near plane");
+        assert!(
+            f.intersects_aabb(&very_far),
+            "infinite far plane must keep distant boxes"
+        );
+        assert!(
+            f.intersects_sphere(Vec3::new(0.0, 0.0, 0.5), 1.0),
+            "sphere straddling the near plane"
+        );
         assert!(!f.intersects_sphere(Vec3::new(0.0, 0.0, 5.0), 1.0));
     }
 }

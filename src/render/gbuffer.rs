@@ -27,19 +27,30 @@ pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 4;
 /// A human-readable description of each target, for stats and docs.
 pub const LAYOUT: &[(&str, &str, u32)] = &[
     ("albedo", "Rgba8UnormSrgb: base colour RGB, A reserved", 4),
-    ("normal_material", "R32Uint: octahedral normal 11+11 bits | material ID 10 bits", 4),
+    (
+        "normal_material",
+        "R32Uint: octahedral normal 11+11 bits | material ID 10 bits",
+        4,
+    ),
     ("depth", "Depth32Float: reverse-Z", 4),
 ];
 
 fn sign_not_zero(v: Vec2) -> Vec2 {
-    Vec2::new(if v.x >= 0.0 { 1.0 } else { -1.0 }, if v.y >= 0.0 { 1.0 } else { -1.0 })
+    Vec2::new(
+        if v.x >= 0.0 { 1.0 } else { -1.0 },
+        if v.y >= 0.0 { 1.0 } else { -1.0 },
+    )
 }
 
 /// Unit vector to the octahedral square [-1, 1]².
 pub fn oct_encode(n: Vec3) -> Vec2 {
     let n = n / (n.x.abs() + n.y.abs() + n.z.abs());
     let p = Vec2::new(n.x, n.y);
-    if n.z >= 0.0 { p } else { (Vec2::ONE - Vec2::new(p.y, p.x).abs()) * sign_not_zero(p) }
+    if n.z >= 0.0 {
+        p
+    } else {
+        (Vec2::ONE - Vec2::new(p.y, p.x).abs()) * sign_not_zero(p)
+    }
 }
 
 pub fn oct_decode(e: Vec2) -> Vec3 {
@@ -93,14 +104,27 @@ mod tests {
             assert_eq!(id, 517);
             worst = worst.max(n.dot(m).clamp(-1.0, 1.0).acos().to_degrees());
         }
-        assert!(worst <= NORMAL_MAX_ERROR_DEGREES, "worst normal error {worst}°");
-        assert!(worst > 0.0, "a lossy encoding that reports zero error is not being measured");
+        assert!(
+            worst <= NORMAL_MAX_ERROR_DEGREES,
+            "worst normal error {worst}°"
+        );
+        assert!(
+            worst > 0.0,
+            "a lossy encoding that reports zero error is not being measured"
+        );
     }
 
     #[test]
     fn material_ids_round_trip_for_every_id() {
         for id in 0..MAX_MATERIALS as u32 {
-            assert_eq!(unpack_normal_material(pack_normal_material(Vec3::new(0.3, -0.8, 0.52).normalize(), id)).1, id);
+            assert_eq!(
+                unpack_normal_material(pack_normal_material(
+                    Vec3::new(0.3, -0.8, 0.52).normalize(),
+                    id
+                ))
+                .1,
+                id
+            );
         }
     }
 
@@ -108,7 +132,12 @@ mod tests {
     fn twelve_bytes_per_pixel() {
         let sum: u32 = LAYOUT.iter().map(|l| l.2).sum();
         assert_eq!(sum, BYTES_PER_PIXEL);
-        assert_eq!(BYTES_PER_PIXEL, ALBEDO_FORMAT.block_copy_size(None).unwrap() + NORMAL_MATERIAL_FORMAT.block_copy_size(None).unwrap() + 4);
+        assert_eq!(
+            BYTES_PER_PIXEL,
+            ALBEDO_FORMAT.block_copy_size(None).unwrap()
+                + NORMAL_MATERIAL_FORMAT.block_copy_size(None).unwrap()
+                + 4
+        );
         assert!(BYTES_PER_PIXEL <= 12 && MAX_MATERIALS >= 256);
     }
 }

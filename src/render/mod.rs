@@ -1,3 +1,19 @@
 //! The wgpu renderer. It consumes [`crate::frame::FrameData`] and never touches the ECS.
 
+pub mod context;
 pub mod gbuffer;
+pub mod gpu_types;
+pub mod headless;
+pub mod passes;
+pub mod readback;
+pub mod renderer;
+pub mod scene_gpu;
+pub mod shader_lib;
+pub mod stats;
+pub mod targets;
+pub mod timing;
+
+pub use context::{GpuContext, GpuError};
+pub use headless::HeadlessRenderer;
+pub use renderer::Renderer;
+pub use stats::{FrameStats, PassStats};

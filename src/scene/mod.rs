@@ -35,11 +35,24 @@ pub struct MeshData {
 impl MeshData {
     /// Builds a mesh, computing bounds, filling missing UVs with zeros and missing
     /// normals with area-weighted vertex normals.
-    pub fn new(name: impl Into<String>, positions: Vec<[f32; 3]>, normals: Option<Vec<[f32; 3]>>, uvs: Option<Vec<[f32; 2]>>, indices: Vec<u32>) -> MeshData {
+    pub fn new(
+        name: impl Into<String>,
+        positions: Vec<[f32; 3]>,
+        normals: Option<Vec<[f32; 3]>>,
+        uvs: Option<Vec<[f32; 2]>>,
+        indices: Vec<u32>,
+    ) -> MeshData {
         let bounds = Aabb::from_points(positions.iter().map(|p| Vec3::from(*p)));
         let normals = normals.unwrap_or_else(|| generate_normals(&positions, &indices));
         let uvs = uvs.unwrap_or_else(|| vec![[0.0; 2]; positions.len()]);
-        MeshData { name: name.into(), positions, normals, uvs, indices, bounds }
+        MeshData {
+            name: name.into(),
+            positions,
+            normals,
+            uvs,
+            indices,
+            bounds,
+        }
     }
 }
 
@@ -48,13 +61,19 @@ pub fn generate_normals(positions: &[[f32; 3]], indices: &[u32]) -> Vec<[f32; 3]
     let mut acc = vec![Vec3::ZERO; positions.len()];
     for t in indices.chunks_exact(3) {
         let [a, b, c] = [t[0] as usize, t[1] as usize, t[2] as usize];
-        let (pa, pb, pc) = (Vec3::from(positions[a]), Vec3::from(positions[b]), Vec3::from(positions[c]));
+        let (pa, pb, pc) = (
+            Vec3::from(positions[a]),
+            Vec3::from(positions[b]),
+            Vec3::from(positions[c]),
+        );
         let n = (pb - pa).cross(pc - pa); // length = 2 * area
         for i in [a, b, c] {
             acc[i] += n;
         }
     }
-    acc.into_iter().map(|n| n.try_normalize().unwrap_or(Vec3::Y).to_array()).collect()
+    acc.into_iter()
+        .map(|n| n.try_normalize().unwrap_or(Vec3::Y).to_array())
+        .collect()
 }
 
 /// Material parameters. Everything except the albedo lives in the GPU material table
@@ -74,7 +93,14 @@ pub struct Material {
 
 impl Default for Material {
     fn default() -> Self {
-        Material { name: "default".into(), base_color: [0.8, 0.8, 0.8, 1.0], base_color_texture: None, metallic: 0.0, roughness: 0.5, emissive: [0.0; 3] }
+        Material {
+            name: "default".into(),
+            base_color: [0.8, 0.8, 0.8, 1.0],
+            base_color_texture: None,
+            metallic: 0.0,
+            roughness: 0.5,
+            emissive: [0.0; 3],
+        }
     }
 }
 
@@ -120,10 +146,23 @@ impl Assets {
 /// (candela for point and spot, lux for directional).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LightKind {
-    Point { color: Vec3, intensity: f32, range: f32 },
+    Point {
+        color: Vec3,
+        intensity: f32,
+        range: f32,
+    },
     /// Cone angles in radians from the axis, `inner < outer <= pi/2`.
-    Spot { color: Vec3, intensity: f32, range: f32, inner_angle: f32, outer_angle: f32 },
-    Directional { color: Vec3, illuminance: f32 },
+    Spot {
+        color: Vec3,
+        intensity: f32,
+        range: f32,
+        inner_angle: f32,
+        outer_angle: f32,
+    },
+    Directional {
+        color: Vec3,
+        illuminance: f32,
+    },
 }
 
 /// Radiant intensity below which an unbounded glTF light is cut off when it has no `range`.
@@ -131,7 +170,9 @@ pub const DEFAULT_LIGHT_CUTOFF: f32 = 1.0e-3;
 
 /// The range at which a light of `intensity` candela falls to [`DEFAULT_LIGHT_CUTOFF`].
 pub fn default_range(intensity: f32) -> f32 {
-    (intensity.max(0.0) / DEFAULT_LIGHT_CUTOFF).sqrt().max(1.0e-3)
+    (intensity.max(0.0) / DEFAULT_LIGHT_CUTOFF)
+        .sqrt()
+        .max(1.0e-3)
 }
 
 /// A mesh placed in the world with a material.
@@ -164,7 +205,13 @@ pub struct SceneCamera {
 
 impl Default for SceneCamera {
     fn default() -> Self {
-        SceneCamera { name: "default".into(), world: Mat4::look_at_rh(Vec3::new(0.0, 2.0, 6.0), Vec3::ZERO, Vec3::Y).inverse(), yfov: 60f32.to_radians(), znear: 0.1, aspect: None }
+        SceneCamera {
+            name: "default".into(),
+            world: Mat4::look_at_rh(Vec3::new(0.0, 2.0, 6.0), Vec3::ZERO, Vec3::Y).inverse(),
+            yfov: 60f32.to_radians(),
+            znear: 0.1,
+            aspect: None,
+        }
     }
 }
 
@@ -195,6 +242,12 @@ impl Scene {
 
     /// World-space bounds of every instance.
     pub fn bounds(&self) -> Aabb {
-        self.instances.iter().fold(Aabb::EMPTY, |b, i| b.union(&self.assets.meshes[i.mesh.0 as usize].bounds.transformed(&i.world)))
+        self.instances.iter().fold(Aabb::EMPTY, |b, i| {
+            b.union(
+                &self.assets.meshes[i.mesh.0 as usize]
+                    .bounds
+                    .transformed(&i.world),
+            )
+        })
     }
 }

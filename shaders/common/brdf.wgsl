@@ -1,0 +1,36 @@
+// Metallic-roughness BRDF: GGX normal distribution, height-correlated Smith visibility,
+// Schlick Fresnel, Lambert diffuse. Mirrors `shading::brdf`.
+const PI: f32 = 3.14159265358979;
+const MIN_ROUGHNESS: f32 = 0.045;
+
+struct Surface {
+    diffuse_color: vec3<f32>,
+    f0: vec3<f32>,
+    alpha: f32,
+    n: vec3<f32>,
+    v: vec3<f32>,
+}
+
+fn make_surface(base_color: vec3<f32>, metallic: f32, roughness: f32, n: vec3<f32>, v: vec3<f32>) -> Surface {
+    let r = clamp(roughness, MIN_ROUGHNESS, 1.0);
+    return Surface(base_color * (1.0 - metallic), mix(vec3<f32>(0.04), base_color, metallic), r * r, n, v);
+}
+
+// Reflected radiance per unit irradiance arriving from direction `l`, times cos(theta_l).
+fn brdf_cos(s: Surface, l: vec3<f32>) -> vec3<f32> {
+    let n_dot_l = dot(s.n, l);
+    if n_dot_l <= 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let n_dot_v = max(dot(s.n, s.v), 1e-4);
+    let h = normalize(l + s.v);
+    let n_dot_h = max(dot(s.n, h), 0.0);
+    let v_dot_h = max(dot(s.v, h), 0.0);
+    let a2 = s.alpha * s.alpha;
+    let dn = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+    let d = a2 / (PI * dn * dn);
+    let vis = 0.5 / (n_dot_l * sqrt(n_dot_v * n_dot_v * (1.0 - a2) + a2) + n_dot_v * sqrt(n_dot_l * n_dot_l * (1.0 - a2) + a2));
+    let f = s.f0 + (vec3<f32>(1.0) - s.f0) * pow(1.0 - v_dot_h, 5.0);
+    let diffuse = (vec3<f32>(1.0) - f) * s.diffuse_color / PI;
+    return (diffuse + d * vis * f) * n_dot_l;
+}

@@ -1,0 +1,48 @@
+// Shows one G-buffer channel instead of the lit image.
+#include "common/view.wgsl"
+#include "common/gbuffer.wgsl"
+#include "common/color.wgsl"
+#include "common/fullscreen.wgsl"
+
+@group(0) @binding(0) var<uniform> view: View;
+@group(1) @binding(0) var albedo_texture: texture_2d<f32>;
+@group(1) @binding(1) var normal_material_texture: texture_2d<u32>;
+@group(1) @binding(2) var depth_texture: texture_depth_2d;
+
+fn hash_color(id: u32) -> vec3<f32> {
+    var h = id * 0x9E3779B9u;
+    h = (h ^ (h >> 16u)) * 0x85EBCA6Bu;
+    h = h ^ (h >> 13u);
+    return vec3<f32>(f32(h & 255u), f32((h >> 8u) & 255u), f32((h >> 16u) & 255u)) / 255.0 * 0.8 + 0.2;
+}
+
+@fragment
+fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    let px = vec2<i32>(frag.xy);
+    let depth = textureLoad(depth_texture, px, 0);
+    // `display` is the value meant to reach the screen, already perceptual.
+    var display = vec3<f32>(0.0);
+    if depth > 0.0 {
+        let packed = textureLoad(normal_material_texture, px, 0).r;
+        switch view.debug_view {
+            case DEBUG_ALBEDO: {
+                display = linear_to_srgb(textureLoad(albedo_texture, px, 0).rgb);
+            }
+            case DEBUG_NORMAL: {
+                display = unpack_normal(packed) * 0.5 + 0.5;
+            }
+            case DEBUG_DEPTH: {
+                // distance on a log scale: white at the near plane, black at 10^4 near distances
+                let dist_over_near = 1.0 / depth;
+                display = vec3<f32>(1.0 - clamp(log2(dist_over_near) / log2(1.0e4), 0.0, 1.0));
+            }
+            default: {
+                display = hash_color(unpack_material(packed));
+            }
+        }
+    }
+    if view.encode_srgb == 0u {
+        display = srgb_to_linear(display);
+    }
+    return vec4<f32>(display, 1.0);
+}

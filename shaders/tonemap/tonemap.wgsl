@@ -1,0 +1,17 @@
+// HDR radiance to display: exposure, ACES fit, sRGB (by the target format or here).
+#include "common/view.wgsl"
+#include "common/color.wgsl"
+#include "common/fullscreen.wgsl"
+
+@group(0) @binding(0) var<uniform> view: View;
+@group(1) @binding(0) var hdr_texture: texture_2d<f32>;
+
+@fragment
+fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    let hdr = textureLoad(hdr_texture, vec2<i32>(frag.xy), 0).rgb;
+    var c = tonemap_aces(hdr * view.ambient_exposure.a);
+    if view.encode_srgb != 0u {
+        c = linear_to_srgb(c);
+    }
+    return vec4<f32>(c, 1.0);
+}

@@ -1,0 +1,99 @@
+//! The wgpu instance, adapter, device and queue, created headless or for a window.
+
+use std::sync::Arc;
+
+/// Why no GPU device could be created.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error(
+        "no Vulkan/Metal/DX12/GL adapter found ({0}); on Linux without a GPU install Mesa's software driver: apt-get install mesa-vulkan-drivers"
+    )]
+    NoAdapter(String),
+    #[error("the adapter `{adapter}` refused a device: {source}")]
+    Device {
+        adapter: String,
+        source: wgpu::RequestDeviceError,
+    },
+    #[error("could not create a window surface: {0}")]
+    Surface(#[from] wgpu::CreateSurfaceError),
+    #[error("GPU readback failed: {0}")]
+    Readback(String),
+}
+
+/// Shared GPU handles. Cheap to clone.
+#[derive(Clone, Debug)]
+pub struct GpuContext {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    /// Whether timestamp queries are available (per-pass GPU timings).
+    pub timestamps: bool,
+}
+
+impl GpuContext {
+    /// A device without a surface, for offscreen rendering and tests.
+    pub fn headless() -> Result<GpuContext, GpuError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        pollster::block_on(Self::with_instance(instance, None))
+    }
+
+    /// A device able to present to `surface` (created from the same instance).
+    pub async fn with_instance(
+        instance: wgpu::Instance,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<GpuContext, GpuError> {
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: surface,
+                apply_limit_buckets: false,
+            })
+            .await
+            .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let timestamps = adapter.features().contains(
+            wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
+        );
+        let mut required_features = wgpu::Features::empty();
+        if timestamps {
+            required_features |=
+                wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
+        }
+        let limits = wgpu::Limits::default().using_resolution(adapter.limits());
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("lamplight"),
+                required_features,
+                required_limits: limits,
+                ..Default::default()
+            })
+            .await
+            .map_err(|source| GpuError::Device {
+                adapter: adapter.get_info().name,
+                source,
+            })?;
+        Ok(GpuContext {
+            instance,
+            adapter,
+            device,
+            queue,
+            timestamps,
+        })
+    }
+
+    /// "name (backend, device type)" for stats.
+    pub fn adapter_name(&self) -> String {
+        let i = self.adapter.get_info();
+        format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type)
+    }
+
+    /// Blocks until all submitted work has finished.
+    pub fn wait_idle(&self) {
+        let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
+    }
+}
+
+/// A shared context handle for owners that outlive borrow scopes.
+pub type SharedGpu = Arc<GpuContext>;

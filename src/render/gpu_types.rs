@@ -1,0 +1,161 @@
+//! Rust mirrors of the WGSL structs. Their sizes are checked against naga's layout
+//! of the shaders in `tests/shaders.rs`, so the two cannot drift.
+
+use crate::frame::{FrameData, LightData, ViewData};
+use crate::scene::{Assets, Material};
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat3, Mat4, Vec3};
+
+/// `View` in `shaders/common/view.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct ViewUniform {
+    pub clip_from_world: [[f32; 4]; 4],
+    pub world_from_view: [[f32; 4]; 4],
+    pub view_from_world: [[f32; 4]; 4],
+    pub camera_position: [f32; 4],
+    pub ambient_exposure: [f32; 4],
+    pub background: [f32; 4],
+    pub size: [f32; 4],
+    pub projection: [f32; 4],
+    pub light_count: u32,
+    pub debug_view: u32,
+    pub encode_srgb: u32,
+    pub material_count: u32,
+}
+
+/// Background radiance where no geometry was drawn.
+pub const BACKGROUND: Vec3 = Vec3::new(0.004, 0.005, 0.008);
+
+impl ViewUniform {
+    pub fn new(
+        view: &ViewData,
+        light_count: u32,
+        material_count: u32,
+        encode_srgb: bool,
+    ) -> ViewUniform {
+        let s = &view.settings;
+        let debug_view = crate::frame::DebugView::ALL
+            .iter()
+            .position(|v| *v == s.debug_view)
+            .unwrap_or(0) as u32;
+        ViewUniform {
+            clip_from_world: view.clip_from_world().to_cols_array_2d(),
+            world_from_view: view.world_from_view.to_cols_array_2d(),
+            view_from_world: view.view_from_world.to_cols_array_2d(),
+            camera_position: view.position().extend(view.near).to_array(),
+            ambient_exposure: s.ambient.extend(s.exposure).to_array(),
+            background: BACKGROUND.extend(1.0).to_array(),
+            size: [
+                view.width as f32,
+                view.height as f32,
+                1.0 / view.width.max(1) as f32,
+                1.0 / view.height.max(1) as f32,
+            ],
+            projection: [
+                view.clip_from_view.x_axis.x,
+                view.clip_from_view.y_axis.y,
+                0.0,
+                0.0,
+            ],
+            light_count,
+            debug_view,
+            encode_srgb: encode_srgb as u32,
+            material_count: material_count.max(1),
+        }
+    }
+}
+
+/// `Light` in `shaders/common/lights.wgsl`. Positions are relative to the camera.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuLight {
+    pub position_range: [f32; 4],
+    pub radiance_type: [f32; 4],
+    pub direction_cos_outer: [f32; 4],
+    pub params: [f32; 4],
+}
+
+impl GpuLight {
+    pub fn new(l: &LightData, camera: Vec3) -> GpuLight {
+        let range = if l.range.is_finite() {
+            l.range
+        } else {
+            f32::MAX
+        };
+        GpuLight {
+            position_range: (l.position - camera).extend(range).to_array(),
+            radiance_type: l.radiance.extend(f32::from_bits(l.ty as u32)).to_array(),
+            direction_cos_outer: l.direction.extend(l.cos_outer).to_array(),
+            params: [l.cos_inner, 0.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// `Material` in `shaders/common/material.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuMaterial {
+    pub base_color: [f32; 4],
+    pub emissive_roughness: [f32; 4],
+    pub params: [f32; 4],
+}
+
+impl GpuMaterial {
+    pub fn new(m: &Material) -> GpuMaterial {
+        GpuMaterial {
+            base_color: m.base_color,
+            emissive_roughness: [m.emissive[0], m.emissive[1], m.emissive[2], m.roughness],
+            params: [
+                m.metallic,
+                if m.base_color_texture.is_some() {
+                    1.0
+                } else {
+                    0.0
+                },
+                0.0,
+                0.0,
+            ],
+        }
+    }
+
+    /// The material table, never empty (the GPU binding needs one element).
+    pub fn table(assets: &Assets) -> Vec<GpuMaterial> {
+        let mut t: Vec<GpuMaterial> = assets.materials.iter().map(GpuMaterial::new).collect();
+        if t.is_empty() {
+            t.push(GpuMaterial::new(&Material::default()));
+        }
+        t
+    }
+}
+
+/// `Instance` in `shaders/gbuffer/gbuffer.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuInstance {
+    pub world_from_object: [[f32; 4]; 4],
+    pub normal_from_object: [[f32; 4]; 3],
+    pub ids: [u32; 4],
+}
+
+impl GpuInstance {
+    pub fn new(world: &Mat4, material: u32) -> GpuInstance {
+        let n = Mat3::from_mat4(*world).inverse().transpose();
+        let col = |v: Vec3| [v.x, v.y, v.z, 0.0];
+        GpuInstance {
+            world_from_object: world.to_cols_array_2d(),
+            normal_from_object: [col(n.x_axis), col(n.y_axis), col(n.z_axis)],
+            ids: [material, 0, 0, 0],
+        }
+    }
+}
+
+/// Camera-relative GPU lights of a frame, never empty.
+pub fn light_table(frame: &FrameData) -> Vec<GpuLight> {
+    let cam = frame.view.position();
+    let mut t: Vec<GpuLight> = frame.lights.iter().map(|l| GpuLight::new(l, cam)).collect();
+    if t.is_empty() {
+        t.push(GpuLight::zeroed());
+    }
+    t
+}

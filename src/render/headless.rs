@@ -1,0 +1,46 @@
+//! Rendering without a window: into an offscreen texture read back as an image.
+
+use super::context::{GpuContext, GpuError};
+use super::readback::{OFFSCREEN_FORMAT, offscreen_target, read_rgba8};
+use super::targets::Target;
+use super::{FrameStats, Renderer};
+use crate::frame::FrameData;
+
+/// A renderer with its own offscreen output, resized to each frame's view.
+#[derive(Debug)]
+pub struct HeadlessRenderer {
+    pub renderer: Renderer,
+    output: Option<Target>,
+}
+
+impl HeadlessRenderer {
+    pub fn new(ctx: &GpuContext) -> HeadlessRenderer {
+        HeadlessRenderer {
+            renderer: Renderer::new(ctx, OFFSCREEN_FORMAT),
+            output: None,
+        }
+    }
+
+    /// Renders a frame; the result stays on the GPU until [`Self::read_image`].
+    pub fn render(&mut self, frame: &FrameData) -> FrameStats {
+        let (w, h) = (frame.view.width.max(1), frame.view.height.max(1));
+        if self
+            .output
+            .as_ref()
+            .is_none_or(|t| (t.texture.width(), t.texture.height()) != (w, h))
+        {
+            self.output = Some(offscreen_target(&self.renderer.context().device, w, h));
+        }
+        let output = self.output.as_ref().expect("created above");
+        self.renderer.render(frame, &output.view)
+    }
+
+    /// The last rendered frame as sRGB RGBA8.
+    pub fn read_image(&self) -> Result<image::RgbaImage, GpuError> {
+        let output = self
+            .output
+            .as_ref()
+            .ok_or_else(|| GpuError::Readback("nothing rendered yet".into()))?;
+        read_rgba8(self.renderer.context(), &output.texture)
+    }
+}

@@ -1,0 +1,195 @@
+//! Rasterises visible instances into the material-ID G-buffer.
+
+use super::{storage_entry, texture_entry};
+use crate::render::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
+use crate::render::scene_gpu::{SceneGpu, VERTEX_STRIDE};
+use crate::render::shader_lib::{ShaderVariant, create_module};
+use crate::render::targets::FrameTargets;
+
+pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]);
+
+#[derive(Debug)]
+pub struct GBufferPass {
+    pipeline: wgpu::RenderPipeline,
+    scene_layout: wgpu::BindGroupLayout,
+    material_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    scene_group: Option<(u64, wgpu::BindGroup)>,
+    /// Per material: the bind group holding its base colour texture.
+    material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
+}
+
+impl GBufferPass {
+    pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> GBufferPass {
+        let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let scene_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("gbuffer.scene"),
+            entries: &[storage_entry(0, vf), storage_entry(1, vf)],
+        });
+        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("gbuffer.material"),
+            entries: &[
+                texture_entry(0, wgpu::TextureSampleType::Float { filterable: true }),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let module = create_module(device, &VARIANT);
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("gbuffer"),
+            bind_group_layouts: &[
+                Some(view_layout),
+                Some(&scene_layout),
+                Some(&material_layout),
+            ],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("gbuffer"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: VERTEX_STRIDE, step_mode: wgpu::VertexStepMode::Vertex, attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2] })],
+            },
+            primitive: wgpu::PrimitiveState { cull_mode: Some(wgpu::Face::Back), ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState { format: DEPTH_FORMAT, depth_write_enabled: Some(true), depth_compare: Some(wgpu::CompareFunction::Greater), stencil: Default::default(), bias: Default::default() }),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(ALBEDO_FORMAT.into()), Some(NORMAL_MATERIAL_FORMAT.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("base colour"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        GBufferPass {
+            pipeline,
+            scene_layout,
+            material_layout,
+            sampler,
+            scene_group: None,
+            material_groups: None,
+        }
+    }
+
+    fn prepare(&mut self, device: &wgpu::Device, scene: &SceneGpu) {
+        if self.scene_group.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("gbuffer.scene"),
+                layout: &self.scene_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: scene.instances.buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: scene.materials.buffer.as_entire_binding(),
+                    },
+                ],
+            });
+            self.scene_group = Some((scene.bindings_version, group));
+        }
+        if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
+            let groups = (0..scene.material_count as usize)
+                .map(|m| {
+                    let view = scene
+                        .material_textures
+                        .get(m)
+                        .and_then(|t| t.map(|t| &scene.textures[t]))
+                        .unwrap_or(&scene.white);
+                    device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("gbuffer.material"),
+                        layout: &self.material_layout,
+                        entries: &[
+                            wgpu::BindGroupEntry {
+                                binding: 0,
+                                resource: wgpu::BindingResource::TextureView(view),
+                            },
+                            wgpu::BindGroupEntry {
+                                binding: 1,
+                                resource: wgpu::BindingResource::Sampler(&self.sampler),
+                            },
+                        ],
+                    })
+                })
+                .collect();
+            self.material_groups = Some((scene.bindings_version, groups));
+        }
+    }
+
+    /// Clears and fills the G-buffer with the scene's draws.
+    pub fn run(
+        &mut self,
+        device: &wgpu::Device,
+        encoder: &mut wgpu::CommandEncoder,
+        view_group: &wgpu::BindGroup,
+        scene: &SceneGpu,
+        targets: &FrameTargets,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) {
+        self.prepare(device, scene);
+        let clear = |view| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("gbuffer"),
+            color_attachments: &[
+                clear(&targets.albedo.view),
+                clear(&targets.normal_material.view),
+            ],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &targets.depth.view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: timestamps,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, view_group, &[]);
+        pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
+        let groups = &self.material_groups.as_ref().expect("prepared").1;
+        for d in &scene.draws {
+            let mesh = &scene.meshes[d.mesh as usize];
+            if mesh.index_count == 0 {
+                continue;
+            }
+            pass.set_bind_group(2, &groups[d.material as usize], &[]);
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(
+                0..mesh.index_count,
+                0,
+                d.first_instance..d.first_instance + d.instance_count,
+            );
+        }
+    }
+}

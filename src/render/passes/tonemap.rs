@@ -1,0 +1,68 @@
+//! Exposure and filmic tonemapping from the HDR target to the output.
+
+use super::{fullscreen_pipeline, texture_entry};
+use crate::render::shader_lib::ShaderVariant;
+use crate::render::targets::FrameTargets;
+
+pub const VARIANT: ShaderVariant = ShaderVariant::new("tonemap/tonemap.wgsl", &[]);
+
+#[derive(Debug)]
+pub struct TonemapPass {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    group: Option<(u64, wgpu::BindGroup)>,
+}
+
+impl TonemapPass {
+    pub fn new(
+        device: &wgpu::Device,
+        view_layout: &wgpu::BindGroupLayout,
+        output: wgpu::TextureFormat,
+    ) -> TonemapPass {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("tonemap"),
+            entries: &[texture_entry(
+                0,
+                wgpu::TextureSampleType::Float { filterable: false },
+            )],
+        });
+        let pipeline = fullscreen_pipeline(device, &VARIANT, &[view_layout, &layout], output);
+        TonemapPass {
+            pipeline,
+            layout,
+            group: None,
+        }
+    }
+
+    pub fn run(
+        &mut self,
+        device: &wgpu::Device,
+        encoder: &mut wgpu::CommandEncoder,
+        view_group: &wgpu::BindGroup,
+        targets: &FrameTargets,
+        targets_version: u64,
+        output: &wgpu::TextureView,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) {
+        if self.group.as_ref().map(|g| g.0) != Some(targets_version) {
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("tonemap"),
+                layout: &self.layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&targets.hdr.view),
+                }],
+            });
+            self.group = Some((targets_version, group));
+        }
+        super::draw_fullscreen(
+            encoder,
+            "tonemap",
+            &self.pipeline,
+            view_group,
+            &self.group.as_ref().expect("just built").1,
+            output,
+            timestamps,
+        );
+    }
+}

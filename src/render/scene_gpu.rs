@@ -1,0 +1,288 @@
+//! GPU copies of a frame's assets, instances and lights, uploaded only when they change.
+
+use super::gpu_types::{GpuInstance, GpuMaterial, light_table};
+use crate::frame::FrameData;
+use crate::scene::Assets;
+use std::sync::Arc;
+use wgpu::util::DeviceExt;
+
+/// Vertex layout: position, normal, uv (32 bytes).
+pub const VERTEX_STRIDE: u64 = 32;
+
+#[derive(Debug)]
+pub struct GpuMesh {
+    pub vertices: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub index_count: u32,
+}
+
+/// A run of visible instances sharing mesh and material: one instanced draw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Draw {
+    pub mesh: u32,
+    pub material: u32,
+    pub first_instance: u32,
+    pub instance_count: u32,
+}
+
+/// A storage buffer that grows by doubling and is rewritten only when asked.
+#[derive(Debug)]
+pub struct GrowableBuffer {
+    pub buffer: wgpu::Buffer,
+    label: &'static str,
+    usage: wgpu::BufferUsages,
+}
+
+impl GrowableBuffer {
+    pub fn new(device: &wgpu::Device, label: &'static str, usage: wgpu::BufferUsages) -> Self {
+        let usage = usage | wgpu::BufferUsages::COPY_DST;
+        GrowableBuffer {
+            buffer: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 256,
+                usage,
+                mapped_at_creation: false,
+            }),
+            label,
+            usage,
+        }
+    }
+
+    /// Writes `data`; returns true when the buffer was reallocated (bind groups must be rebuilt).
+    pub fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, data: &[u8]) -> bool {
+        let mut grew = false;
+        if data.len() as u64 > self.buffer.size() {
+            let size = (data.len() as u64).next_power_of_two();
+            self.buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(self.label),
+                size,
+                usage: self.usage,
+                mapped_at_creation: false,
+            });
+            grew = true;
+        }
+        queue.write_buffer(&self.buffer, 0, data);
+        grew
+    }
+}
+
+/// Everything of the scene that lives on the GPU.
+#[derive(Debug)]
+pub struct SceneGpu {
+    pub meshes: Vec<GpuMesh>,
+    pub materials: GrowableBuffer,
+    pub material_count: u32,
+    /// One view per `Assets::textures` entry.
+    pub textures: Vec<wgpu::TextureView>,
+    pub white: wgpu::TextureView,
+    /// Per material: its base colour texture, if it has one that was uploaded.
+    pub material_textures: Vec<Option<usize>>,
+    pub instances: GrowableBuffer,
+    pub lights: GrowableBuffer,
+    pub light_count: u32,
+    pub draws: Vec<Draw>,
+    /// Bumped whenever a buffer is reallocated or materials/textures change.
+    pub bindings_version: u64,
+    assets: Option<Arc<Assets>>,
+    instance_key: Option<(u64, usize, usize)>,
+    light_key: Option<(u64, [u32; 3])>,
+}
+
+impl SceneGpu {
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> SceneGpu {
+        let white = device
+            .create_texture_with_data(
+                queue,
+                &wgpu::TextureDescriptor {
+                    label: Some("white"),
+                    size: wgpu::Extent3d {
+                        width: 1,
+                        height: 1,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba8UnormSrgb,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                &[255; 4],
+            )
+            .create_view(&Default::default());
+        let storage = wgpu::BufferUsages::STORAGE;
+        SceneGpu {
+            meshes: Vec::new(),
+            materials: GrowableBuffer::new(device, "materials", storage),
+            material_count: 0,
+            textures: Vec::new(),
+            white,
+            material_textures: Vec::new(),
+            instances: GrowableBuffer::new(device, "instances", storage),
+            lights: GrowableBuffer::new(device, "lights", storage),
+            light_count: 0,
+            draws: Vec::new(),
+            bindings_version: 0,
+            assets: None,
+            instance_key: None,
+            light_key: None,
+        }
+    }
+
+    /// Uploads what changed since the last frame; returns the bytes written.
+    pub fn sync(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, frame: &FrameData) -> u64 {
+        let mut bytes = 0u64;
+        let same_store = self
+            .assets
+            .as_ref()
+            .is_some_and(|a| Arc::ptr_eq(a, &frame.assets));
+        if !same_store {
+            let prev = self.assets.as_deref();
+            // An append-only store that grew keeps its uploaded prefix; anything else starts over.
+            let keeps_prefix = prev.is_some_and(|p| {
+                p.meshes.len() <= frame.assets.meshes.len()
+                    && p.textures.len() <= frame.assets.textures.len()
+            });
+            if !keeps_prefix {
+                self.meshes.clear();
+                self.textures.clear();
+            }
+            for mesh in &frame.assets.meshes[self.meshes.len()..] {
+                let mut v = Vec::with_capacity(mesh.positions.len() * 8);
+                for i in 0..mesh.positions.len() {
+                    v.extend_from_slice(&mesh.positions[i]);
+                    v.extend_from_slice(&mesh.normals[i]);
+                    v.extend_from_slice(&mesh.uvs[i]);
+                }
+                let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("mesh vertices"),
+                    contents: bytemuck::cast_slice(&v),
+                    usage: wgpu::BufferUsages::VERTEX,
+                });
+                let idx: &[u32] = if mesh.indices.is_empty() {
+                    &[0, 0, 0]
+                } else {
+                    &mesh.indices
+                };
+                let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("mesh indices"),
+                    contents: bytemuck::cast_slice(idx),
+                    usage: wgpu::BufferUsages::INDEX,
+                });
+                bytes += (v.len() * 4 + idx.len() * 4) as u64;
+                self.meshes.push(GpuMesh {
+                    vertices,
+                    indices,
+                    index_count: mesh.indices.len() as u32,
+                });
+            }
+            for tex in &frame.assets.textures[self.textures.len()..] {
+                let t = device.create_texture_with_data(
+                    queue,
+                    &wgpu::TextureDescriptor {
+                        label: Some(&tex.name),
+                        size: wgpu::Extent3d {
+                            width: tex.width,
+                            height: tex.height,
+                            depth_or_array_layers: 1,
+                        },
+                        mip_level_count: 1,
+                        sample_count: 1,
+                        dimension: wgpu::TextureDimension::D2,
+                        format: wgpu::TextureFormat::Rgba8UnormSrgb,
+                        usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                        view_formats: &[],
+                    },
+                    wgpu::util::TextureDataOrder::LayerMajor,
+                    &tex.rgba8,
+                );
+                bytes += tex.rgba8.len() as u64;
+                self.textures.push(t.create_view(&Default::default()));
+            }
+            let table = GpuMaterial::table(&frame.assets);
+            self.materials
+                .write(device, queue, bytemuck::cast_slice(&table));
+            bytes += (table.len() * size_of::<GpuMaterial>()) as u64;
+            self.material_count = table.len() as u32;
+            self.material_textures = frame
+                .assets
+                .materials
+                .iter()
+                .map(|m| {
+                    m.base_color_texture
+                        .map(|t| t.0 as usize)
+                        .filter(|&t| t < self.textures.len())
+                })
+                .collect();
+            self.assets = Some(frame.assets.clone());
+            self.bindings_version += 1;
+        }
+
+        let instance_key = (
+            frame.instances_generation,
+            Arc::as_ptr(&frame.visible) as usize,
+            frame.visible.len(),
+        );
+        if self.instance_key != Some(instance_key) || !same_store {
+            let mut order: Vec<u32> = frame
+                .visible
+                .iter()
+                .copied()
+                .filter(|&i| (frame.instances[i as usize].mesh.0 as usize) < self.meshes.len())
+                .collect();
+            order.sort_by_key(|&i| {
+                let inst = &frame.instances[i as usize];
+                (inst.material, inst.mesh, i)
+            });
+            self.draws.clear();
+            let mut gpu = Vec::with_capacity(order.len().max(1));
+            for (slot, &i) in order.iter().enumerate() {
+                let inst = &frame.instances[i as usize];
+                let material = inst.material.0.min(self.material_count.saturating_sub(1));
+                gpu.push(GpuInstance::new(&inst.world, material));
+                match self.draws.last_mut() {
+                    Some(d) if d.mesh == inst.mesh.0 && d.material == material => {
+                        d.instance_count += 1
+                    }
+                    _ => self.draws.push(Draw {
+                        mesh: inst.mesh.0,
+                        material,
+                        first_instance: slot as u32,
+                        instance_count: 1,
+                    }),
+                }
+            }
+            if gpu.is_empty() {
+                gpu.push(bytemuck::Zeroable::zeroed());
+            }
+            if self
+                .instances
+                .write(device, queue, bytemuck::cast_slice(&gpu))
+            {
+                self.bindings_version += 1;
+            }
+            bytes += (gpu.len() * size_of::<GpuInstance>()) as u64;
+            self.instance_key = Some(instance_key);
+        }
+
+        let cam = frame.view.position();
+        let light_key = (
+            frame.lights_generation,
+            [cam.x.to_bits(), cam.y.to_bits(), cam.z.to_bits()],
+        );
+        if self.light_key != Some(light_key) {
+            let table = light_table(frame);
+            if self
+                .lights
+                .write(device, queue, bytemuck::cast_slice(&table))
+            {
+                self.bindings_version += 1;
+            }
+            bytes += (table.len() * size_of::<super::gpu_types::GpuLight>()) as u64;
+            self.light_count = frame.lights.len() as u32;
+            self.light_key = Some(light_key);
+        }
+        bytes
+    }
+}

@@ -1,0 +1,162 @@
+//! The one place shaders are loaded: WGSL sources are embedded at build time,
+//! `#include "file"` pulls in shared code once, and `#if FLAG` / `#else` / `#endif`
+//! select variants.
+
+use std::collections::BTreeSet;
+
+macro_rules! sources {
+    ($($path:literal),* $(,)?) => {
+        &[$(($path, include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/", $path)))),*]
+    };
+}
+
+/// Every WGSL file, by path relative to `shaders/`.
+pub const SOURCES: &[(&str, &str)] = sources!(
+    "common/view.wgsl",
+    "common/fullscreen.wgsl",
+    "common/gbuffer.wgsl",
+    "common/material.wgsl",
+    "common/brdf.wgsl",
+    "common/lights.wgsl",
+    "common/color.wgsl",
+    "gbuffer/gbuffer.wgsl",
+    "lighting/deferred.wgsl",
+    "tonemap/tonemap.wgsl",
+    "debug/debug_view.wgsl",
+);
+
+/// A shader entry file plus the flags that select its variant.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct ShaderVariant {
+    pub path: &'static str,
+    pub flags: &'static [&'static str],
+}
+
+impl ShaderVariant {
+    pub const fn new(path: &'static str, flags: &'static [&'static str]) -> Self {
+        ShaderVariant { path, flags }
+    }
+
+    pub fn label(&self) -> String {
+        if self.flags.is_empty() {
+            self.path.to_string()
+        } else {
+            format!("{}[{}]", self.path, self.flags.join(","))
+        }
+    }
+}
+
+/// Every variant any pass can build; the naga validation test walks this list.
+pub const ALL_VARIANTS: &[ShaderVariant] = &[
+    ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
+    ShaderVariant::new("lighting/deferred.wgsl", &[]),
+    ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
+    ShaderVariant::new("debug/debug_view.wgsl", &[]),
+];
+
+/// Why a shader source could not be assembled.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ShaderError {
+    #[error("shader file `{0}` is not in the shader library")]
+    UnknownFile(String),
+    #[error("{file}:{line}: {message}")]
+    Preprocess {
+        file: String,
+        line: usize,
+        message: String,
+    },
+}
+
+fn lookup(path: &str) -> Result<&'static str, ShaderError> {
+    SOURCES
+        .iter()
+        .find(|(p, _)| *p == path)
+        .map(|(_, s)| *s)
+        .ok_or_else(|| ShaderError::UnknownFile(path.into()))
+}
+
+/// The variant's full WGSL after includes and conditionals.
+pub fn assemble(variant: &ShaderVariant) -> Result<String, ShaderError> {
+    let mut out = String::new();
+    let mut included = BTreeSet::new();
+    expand(variant.path, variant.flags, &mut included, &mut out)?;
+    Ok(out)
+}
+
+fn expand(
+    path: &str,
+    flags: &[&str],
+    included: &mut BTreeSet<String>,
+    out: &mut String,
+) -> Result<(), ShaderError> {
+    if !included.insert(path.to_string()) {
+        return Ok(());
+    }
+    let src = lookup(path)?;
+    // Stack of (this branch active, any branch of this #if taken).
+    let mut stack: Vec<(bool, bool)> = Vec::new();
+    let err = |line: usize, message: &str| ShaderError::Preprocess {
+        file: path.into(),
+        line: line + 1,
+        message: message.into(),
+    };
+    for (n, line) in src.lines().enumerate() {
+        let t = line.trim();
+        let active = stack.iter().all(|s| s.0);
+        if let Some(flag) = t.strip_prefix("#if ") {
+            let on = flags.contains(&flag.trim());
+            stack.push((on, on));
+        } else if t == "#else" {
+            let top = stack
+                .last_mut()
+                .ok_or_else(|| err(n, "#else without #if"))?;
+            *top = (!top.1, true);
+        } else if t == "#endif" {
+            stack.pop().ok_or_else(|| err(n, "#endif without #if"))?;
+        } else if let Some(rest) = t.strip_prefix("#include ") {
+            if active {
+                let inc = rest.trim().trim_matches('"');
+                expand(inc, flags, included, out)?;
+            }
+        } else if t.starts_with('#') {
+            return Err(err(n, "unknown directive"));
+        } else if active {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    if !stack.is_empty() {
+        return Err(err(src.lines().count(), "#if without #endif"));
+    }
+    Ok(())
+}
+
+/// Creates a shader module for a variant. Panics only on a library bug, which the
+/// validation test rules out for every listed variant.
+pub fn create_module(device: &wgpu::Device, variant: &ShaderVariant) -> wgpu::ShaderModule {
+    let source = assemble(variant).unwrap_or_else(|e| panic!("shader library: {e}"));
+    device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(variant.path),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn includes_are_expanded_once() {
+        let s = assemble(&ShaderVariant::new("lighting/deferred.wgsl", &[])).unwrap();
+        assert_eq!(s.matches("struct View {").count(), 1);
+        assert!(!s.contains("#include"));
+    }
+
+    #[test]
+    fn unknown_include_is_an_error() {
+        assert_eq!(
+            lookup("nope.wgsl"),
+            Err(ShaderError::UnknownFile("nope.wgsl".into()))
+        );
+    }
+}

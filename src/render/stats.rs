@@ -1,0 +1,38 @@
+//! What a frame did: which passes ran, which were skipped and why, and timings.
+
+use serde::Serialize;
+
+/// One pass of the frame.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PassStats {
+    pub name: &'static str,
+    pub ran: bool,
+    /// Why the pass did not run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// GPU time from timestamp queries; `None` without timestamp support or when skipped.
+    pub ms: Option<f64>,
+}
+
+/// Counters and timings of one rendered frame.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct FrameStats {
+    pub width: u32,
+    pub height: u32,
+    pub gbuffer_bytes_per_pixel: u32,
+    pub passes: Vec<PassStats>,
+    pub draws: u32,
+    pub instances_drawn: u32,
+    pub triangles: u64,
+    pub lights: u32,
+    /// Bytes written to GPU buffers this frame (zero for a static scene after its first frame).
+    pub upload_bytes: u64,
+    /// CPU time from the start of encoding to GPU completion.
+    pub wall_ms: f64,
+}
+
+impl FrameStats {
+    pub fn pass(&self, name: &str) -> Option<&PassStats> {
+        self.passes.iter().find(|p| p.name == name)
+    }
+}
