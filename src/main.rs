@@ -1,1 +1,23 @@
-fn main() {}
+//! The `lamplight` command: the demo (no arguments) and headless rendering.
+
+mod cli;
+
+use clap::Parser;
+
+fn main() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // Mesa's software driver warns without it; a private temp dir is harmless.
+        // SAFETY: single-threaded at this point, before any other thread starts.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
+    let args = cli::Cli::parse();
+    if let Err(e) = cli::run(args) {
+        eprintln!("error: {e}");
+        let mut source = std::error::Error::source(&e);
+        while let Some(s) = source {
+            eprintln!("  caused by: {s}");
+            source = s.source();
+        }
+        std::process::exit(1);
+    }
+}

@@ -10,6 +10,7 @@ pub mod renderer;
 pub mod scene_gpu;
 pub mod shader_lib;
 pub mod stats;
+pub mod surface;
 pub mod targets;
 pub mod timing;
 

@@ -232,6 +232,8 @@ pub struct Scene {
     pub instances: Vec<SceneInstance>,
     pub lights: Vec<SceneLight>,
     pub cameras: Vec<SceneCamera>,
+    /// Non-fatal problems met while loading.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {

@@ -1,0 +1,93 @@
+//! Command-line interface.
+
+mod demo;
+mod render;
+
+use clap::{Parser, Subcommand};
+use lamplight::frame::DebugView;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "lamplight", version, about = "Deferred renderer for bevy_ecs games. Without a command, runs the demo.")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render a glTF scene headless to a PNG.
+    Render(render::RenderArgs),
+    /// The arena demo with many moving lights (a window, or headless without a display).
+    Demo(demo::DemoArgs),
+}
+
+/// Why a command failed.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error("cannot load scene {path}")]
+    Scene { path: PathBuf, source: lamplight::scene::SceneError },
+    #[error(transparent)]
+    Gpu(#[from] lamplight::render::GpuError),
+    #[error("cannot write {path}")]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Invalid(String),
+    #[error("window: {0}")]
+    Window(String),
+}
+
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Some(Command::Render(a)) => render::run(a),
+        Some(Command::Demo(a)) => demo::run(a),
+        None => demo::run(demo::DemoArgs::default()),
+    }
+}
+
+/// `WIDTHxHEIGHT`, each 1..=16384.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{v}` in `{s}` is not a whole number"));
+    let (w, h) = (parse(w)?, parse(h)?);
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("size {w}x{h} is outside 1x1..16384x16384"));
+    }
+    Ok((w, h))
+}
+
+pub fn parse_view(s: &str) -> Result<DebugView, String> {
+    DebugView::parse(s).ok_or_else(|| format!("unknown view `{s}`; one of: {}", DebugView::ALL.map(|v| v.name()).join(", ")))
+}
+
+/// Median of a non-empty list.
+pub fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_and_bad_sizes_are_named() {
+        assert_eq!(parse_size("1280x720"), Ok((1280, 720)));
+        assert!(parse_size("1280").unwrap_err().contains("WIDTHxHEIGHT"));
+        assert!(parse_size("0x10").unwrap_err().contains("outside"));
+        assert!(parse_size("axb").unwrap_err().contains("not a whole number"));
+    }
+
+    #[test]
+    fn median_of_odd_and_even() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+    }
+}

@@ -1,0 +1,152 @@
+//! `lamplight render`: a glTF scene, headless, to PNG and optional stats JSON.
+
+use super::{CliError, median, parse_size, parse_view};
+use lamplight::frame::{DebugView, FrameData, ViewSettings};
+use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer};
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    /// A .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Output size.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// final | albedo | normal | depth | material-id
+    #[arg(long, default_value = "final", value_parser = parse_view)]
+    pub view: DebugView,
+    /// Frames to time after warm-up; the stats report their median.
+    #[arg(long, default_value_t = 1)]
+    pub frames: u32,
+    /// Frames rendered before timing starts.
+    #[arg(long, default_value_t = 2)]
+    pub warmup: u32,
+    /// Write frame statistics as JSON.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct LayoutEntry {
+    target: &'static str,
+    format: &'static str,
+    bytes: u32,
+}
+
+#[derive(Serialize)]
+struct PassSummary {
+    name: &'static str,
+    ran: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reason: Option<String>,
+    /// Median GPU time over the timed frames (timestamp queries).
+    ms: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct RenderReport {
+    adapter: String,
+    scene: String,
+    width: u32,
+    height: u32,
+    view: &'static str,
+    gbuffer_bytes_per_pixel: u32,
+    gbuffer_layout: Vec<LayoutEntry>,
+    max_materials: usize,
+    warmup_frames: u32,
+    frames: u32,
+    /// Median wall time per frame, from encoding to GPU completion.
+    frame_ms: f64,
+    frame_ms_min: f64,
+    frame_ms_max: f64,
+    passes: Vec<PassSummary>,
+    draws: u32,
+    instances_drawn: u32,
+    instances_total: usize,
+    triangles: u64,
+    lights: u32,
+    upload_bytes_first_frame: u64,
+    upload_bytes_last_frame: u64,
+}
+
+pub fn run(a: RenderArgs) -> Result<(), CliError> {
+    if a.frames == 0 {
+        return Err(CliError::Invalid("--frames must be at least 1".into()));
+    }
+    let scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene { path: a.scene.clone(), source })?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let ctx = GpuContext::headless()?;
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    if a.size.0 > max || a.size.1 > max {
+        return Err(CliError::Invalid(format!("size {}x{} exceeds this adapter's maximum texture dimension {max}", a.size.0, a.size.1)));
+    }
+    let settings = ViewSettings { debug_view: a.view, ..Default::default() };
+    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, settings);
+    let mut renderer = HeadlessRenderer::new(&ctx);
+    let first = renderer.render(&frame);
+    for _ in 1..a.warmup {
+        renderer.render(&frame);
+    }
+    let timed: Vec<FrameStats> = (0..a.frames).map(|_| renderer.render(&frame)).collect();
+    let image = renderer.read_image()?;
+    lamplight::io::write_png(&a.out, &image).map_err(|source| CliError::Write { path: a.out.clone(), source })?;
+
+    let mut wall: Vec<f64> = timed.iter().map(|s| s.wall_ms).collect();
+    let last = timed.last().expect("frames >= 1");
+    let passes = last
+        .passes
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut ms: Vec<f64> = timed.iter().filter_map(|s| s.passes.get(i).and_then(|q| q.ms)).collect();
+            PassSummary { name: p.name, ran: p.ran, reason: p.reason.clone(), ms: (!ms.is_empty()).then(|| median(&mut ms)) }
+        })
+        .collect();
+    let report = RenderReport {
+        adapter: ctx.adapter_name(),
+        scene: a.scene.display().to_string(),
+        width: a.size.0,
+        height: a.size.1,
+        view: a.view.name(),
+        gbuffer_bytes_per_pixel: lamplight::render::gbuffer::BYTES_PER_PIXEL,
+        gbuffer_layout: lamplight::render::gbuffer::LAYOUT.iter().map(|&(target, format, bytes)| LayoutEntry { target, format, bytes }).collect(),
+        max_materials: lamplight::render::gbuffer::MAX_MATERIALS,
+        warmup_frames: a.warmup,
+        frames: a.frames,
+        frame_ms_min: wall.iter().copied().fold(f64::INFINITY, f64::min),
+        frame_ms_max: wall.iter().copied().fold(0.0, f64::max),
+        frame_ms: median(&mut wall),
+        passes,
+        draws: last.draws,
+        instances_drawn: last.instances_drawn,
+        instances_total: frame.instances.len(),
+        triangles: last.triangles,
+        lights: last.lights,
+        upload_bytes_first_frame: first.upload_bytes,
+        upload_bytes_last_frame: last.upload_bytes,
+    };
+    println!(
+        "{}: {}x{} `{}` on {}: median {:.2} ms over {} frames ({} draws, {} lights) -> {}",
+        a.scene.display(),
+        a.size.0,
+        a.size.1,
+        a.view.name(),
+        report.adapter,
+        report.frame_ms,
+        a.frames,
+        report.draws,
+        report.lights,
+        a.out.display()
+    );
+    if let Some(path) = &a.stats {
+        let json = serde_json::to_vec_pretty(&report).expect("report serialises");
+        lamplight::io::write_atomic(path, &json).map_err(|source| CliError::Write { path: path.clone(), source })?;
+    }
+    Ok(())
+}

@@ -1,0 +1,71 @@
+//! CPU-only: every shader variant parses and validates with naga, and the Rust
+//! mirrors of WGSL structs have naga's sizes and offsets.
+
+use lamplight::render::gpu_types::{GpuInstance, GpuLight, GpuMaterial, ViewUniform};
+use lamplight::render::shader_lib::{ALL_VARIANTS, SOURCES, ShaderVariant, assemble};
+use std::mem::{offset_of, size_of};
+
+fn module(variant: &ShaderVariant) -> naga::Module {
+    let src = assemble(variant).unwrap_or_else(|e| panic!("{}: {e}", variant.label()));
+    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", variant.label(), e.emit_to_string(&src)))
+}
+
+#[test]
+fn every_variant_validates() {
+    assert!(ALL_VARIANTS.len() >= 4);
+    for v in ALL_VARIANTS {
+        let m = module(v);
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+            .validate(&m)
+            .unwrap_or_else(|e| panic!("{}: {}", v.label(), e.emit_to_string(&assemble(v).unwrap())));
+    }
+}
+
+#[test]
+fn every_entry_file_is_a_listed_variant() {
+    for (path, _) in SOURCES.iter().filter(|(p, _)| !p.starts_with("common/")) {
+        assert!(ALL_VARIANTS.iter().any(|v| v.path == *path), "{path} is never validated");
+    }
+}
+
+#[test]
+fn validation_rejects_a_broken_shader() {
+    let bad = "@fragment fn fs() -> @location(0) vec4<f32> { return vec3<f32>(1.0); }";
+    let m = naga::front::wgsl::parse_str(bad);
+    let invalid = match m {
+        Err(_) => true,
+        Ok(m) => naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all()).validate(&m).is_err(),
+    };
+    assert!(invalid, "a shader returning the wrong type must not validate");
+}
+
+/// (size, [(member, offset)]) of a WGSL struct as naga lays it out.
+fn wgsl_layout(m: &naga::Module, name: &str) -> (u32, Vec<(String, u32)>) {
+    for (_, ty) in m.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                return (*span, members.iter().map(|mb| (mb.name.clone().unwrap_or_default(), mb.offset)).collect());
+            }
+        }
+    }
+    panic!("struct {name} not found");
+}
+
+macro_rules! assert_layout {
+    ($module:expr, $wgsl:literal, $rust:ty, [$($field:ident),* $(,)?]) => {{
+        let (size, members) = wgsl_layout(&$module, $wgsl);
+        assert_eq!(size as usize, size_of::<$rust>(), "size of {}", $wgsl);
+        let rust: Vec<(String, u32)> = vec![$((stringify!($field).to_string(), offset_of!($rust, $field) as u32)),*];
+        assert_eq!(members, rust, "members of {}", $wgsl);
+    }};
+}
+
+#[test]
+fn rust_mirrors_match_wgsl_layouts() {
+    let lighting = module(&ShaderVariant::new("lighting/deferred.wgsl", &[]));
+    assert_layout!(lighting, "View", ViewUniform, [clip_from_world, world_from_view, view_from_world, camera_position, ambient_exposure, background, size, projection, light_count, debug_view, encode_srgb, material_count]);
+    assert_layout!(lighting, "Light", GpuLight, [position_range, radiance_type, direction_cos_outer, params]);
+    assert_layout!(lighting, "Material", GpuMaterial, [base_color, emissive_roughness, params]);
+    let gbuffer = module(&ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]));
+    assert_layout!(gbuffer, "Instance", GpuInstance, [world_from_object, normal_from_object, ids]);
+}
