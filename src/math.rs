@@ -93,6 +93,35 @@ pub fn perspective_reverse_z(yfov: f32, aspect: f32, near: f32) -> Mat4 {
     Mat4::perspective_infinite_reverse_rh(yfov, aspect, near)
 }
 
+/// The smallest sphere containing a spot light's volume: every point within `range` of
+/// `apex` and within `half_angle` of the unit axis `direction` (a spherical sector: a cone
+/// of slant length `range` plus its spherical cap). `half_angle` is clamped to [0, pi/2].
+///
+/// For `half_angle <= 45°` the sphere passes through the apex and the rim circle: radius
+/// `range / (2 cos θ)`, centred that far along the axis. Beyond 45° the apex falls inside
+/// the sphere on the rim circle: radius `range sin θ`, centred `range cos θ` along the axis.
+/// Either way the cap lies inside (a cap point at angle φ <= θ is within the sphere exactly
+/// when cos φ >= cos θ), and since the sector is convex for θ <= 90° so is everything else.
+/// (A flat-based cone of *height* `range` would be the wrong volume: its rim lies
+/// `range / cos θ` from the apex, beyond the light's reach.)
+pub fn spot_cone_bounding_sphere(
+    apex: Vec3,
+    direction: Vec3,
+    range: f32,
+    half_angle: f32,
+) -> (Vec3, f32) {
+    let theta = half_angle.clamp(0.0, std::f32::consts::FRAC_PI_2);
+    let (sin, cos) = theta.sin_cos();
+    let range = range.max(0.0);
+    let (distance, radius) = if theta <= std::f32::consts::FRAC_PI_4 {
+        let r = range / (2.0 * cos);
+        (r, r)
+    } else {
+        (range * cos, range * sin)
+    };
+    (apex + direction * distance, radius)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -128,5 +157,66 @@ mod tests {
         assert!(f.intersects_aabb(&very_far), "infinite far plane must keep distant boxes");
         assert!(f.intersects_sphere(Vec3::new(0.0, 0.0, 0.5), 1.0), "sphere straddling the near plane");
         assert!(!f.intersects_sphere(Vec3::new(0.0, 0.0, 5.0), 1.0));
+    }
+
+    #[test]
+    fn spot_cone_sphere_contains_sampled_sector_and_is_tight() {
+        let apex = Vec3::new(1.0, -2.0, 0.5);
+        let axis = Vec3::new(0.3, -1.0, 0.2).normalize();
+        // Two unit vectors orthogonal to the axis and to each other.
+        let u = axis.any_orthonormal_vector();
+        let v = axis.cross(u);
+        let range = 7.5;
+        for deg in [1.0f32, 10.0, 30.0, 44.0, 45.0, 46.0, 60.0, 80.0, 90.0] {
+            let theta = deg.to_radians();
+            let (center, radius) = spot_cone_bounding_sphere(apex, axis, range, theta);
+            assert!(
+                radius <= range * 1.0001,
+                "{deg}°: never larger than the range sphere"
+            );
+            let tol = 1e-4 * range;
+            let mut farthest = 0.0f32;
+            for i in 0..=16 {
+                let phi = theta * i as f32 / 16.0; // angle from the axis
+                for j in 0..32 {
+                    let a = std::f32::consts::TAU * j as f32 / 32.0;
+                    let dir = axis * phi.cos() + (u * a.cos() + v * a.sin()) * phi.sin();
+                    for k in 0..=8 {
+                        let p = apex + dir * (range * k as f32 / 8.0);
+                        let d = p.distance(center);
+                        assert!(
+                            d <= radius + tol,
+                            "{deg}°: point at angle {phi}, distance {} outside by {}",
+                            range * k as f32 / 8.0,
+                            d - radius
+                        );
+                        farthest = farthest.max(d);
+                    }
+                }
+            }
+            // Tight: some point of the sector (the rim, or the apex) touches the sphere.
+            assert!(
+                farthest >= radius - tol,
+                "{deg}°: sphere not tight ({farthest} < {radius})"
+            );
+        }
+    }
+
+    #[test]
+    fn spot_cone_sphere_known_values() {
+        let (c, r) = spot_cone_bounding_sphere(Vec3::ZERO, Vec3::NEG_Z, 10.0, 30f32.to_radians());
+        let expect = 10.0 / (2.0 * 30f32.to_radians().cos());
+        assert!((r - expect).abs() < 1e-4 && (c - Vec3::new(0.0, 0.0, -expect)).length() < 1e-4);
+        let (c, r) = spot_cone_bounding_sphere(Vec3::ZERO, Vec3::NEG_Z, 10.0, 60f32.to_radians());
+        assert!(
+            (r - 10.0 * 60f32.to_radians().sin()).abs() < 1e-4
+                && (c - Vec3::new(0.0, 0.0, -5.0)).length() < 1e-4
+        );
+        let (c, r) =
+            spot_cone_bounding_sphere(Vec3::ZERO, Vec3::X, 4.0, std::f32::consts::FRAC_PI_2);
+        assert!(
+            (r - 4.0).abs() < 1e-4 && c.length() < 1e-4,
+            "a hemisphere is bounded by the range sphere"
+        );
     }
 }
