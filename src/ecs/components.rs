@@ -1,0 +1,258 @@
+//! Components and resources of the lamplight ECS integration.
+//!
+//! Authored components ([`Transform`], [`Camera`], [`MeshHandle`], [`MaterialHandle`] and
+//! the three light types) are written by the user; computed components ([`WorldBounds`],
+//! [`LightVolume`]) are inserted automatically as required components and kept up to date
+//! by the systems in [`LamplightSet::Bounds`](super::LamplightSet::Bounds).
+
+use crate::frame::{FrameData, ViewSettings};
+use crate::math::Aabb;
+use crate::scene::{Assets, LightKind, MaterialId, MeshId};
+use bevy_ecs::prelude::*;
+use glam::{Mat4, Quat, Vec3};
+use std::sync::Arc;
+
+/// World-space placement of an entity as translation, rotation and non-uniform scale (no hierarchy: this *is* the world transform).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    pub translation: Vec3,
+    pub rotation: Quat,
+    pub scale: Vec3,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Transform::IDENTITY
+    }
+}
+
+impl Transform {
+    pub const IDENTITY: Transform = Transform {
+        translation: Vec3::ZERO,
+        rotation: Quat::IDENTITY,
+        scale: Vec3::ONE,
+    };
+
+    /// Decomposes an affine matrix. Shear (which a TRS transform cannot express) is lost.
+    pub fn from_matrix(m: Mat4) -> Transform {
+        let (scale, rotation, translation) = m.to_scale_rotation_translation();
+        Transform {
+            translation,
+            rotation,
+            scale,
+        }
+    }
+
+    /// The world-from-local matrix.
+    pub fn to_matrix(&self) -> Mat4 {
+        Mat4::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
+    }
+
+    pub fn from_translation(translation: Vec3) -> Transform {
+        Transform {
+            translation,
+            ..Transform::IDENTITY
+        }
+    }
+
+    pub fn from_xyz(x: f32, y: f32, z: f32) -> Transform {
+        Transform::from_translation(Vec3::new(x, y, z))
+    }
+
+    pub fn from_rotation(rotation: Quat) -> Transform {
+        Transform {
+            rotation,
+            ..Transform::IDENTITY
+        }
+    }
+
+    pub fn from_scale(scale: Vec3) -> Transform {
+        Transform {
+            scale,
+            ..Transform::IDENTITY
+        }
+    }
+
+    pub fn with_translation(self, translation: Vec3) -> Transform {
+        Transform {
+            translation,
+            ..self
+        }
+    }
+
+    pub fn with_rotation(self, rotation: Quat) -> Transform {
+        Transform { rotation, ..self }
+    }
+
+    pub fn with_scale(self, scale: Vec3) -> Transform {
+        Transform { scale, ..self }
+    }
+
+    /// Rotates so that local -Z (where cameras look and lights shine) points at `target`.
+    /// Leaves the rotation unchanged when `target` coincides with the translation.
+    pub fn looking_at(self, target: Vec3, up: Vec3) -> Transform {
+        self.looking_to(target - self.translation, up)
+    }
+
+    /// Rotates so that local -Z points along `direction`, with local +Y as close to `up`
+    /// as possible. Leaves the rotation unchanged for a zero direction.
+    pub fn looking_to(self, direction: Vec3, up: Vec3) -> Transform {
+        let Some(back) = (-direction).try_normalize() else {
+            return self;
+        };
+        let right = up
+            .cross(back)
+            .try_normalize()
+            .unwrap_or_else(|| back.any_orthonormal_vector());
+        let up = back.cross(right);
+        let rotation = Quat::from_mat3(&glam::Mat3::from_cols(right, up, back));
+        Transform { rotation, ..self }
+    }
+
+    /// The unit direction of local -Z in world space.
+    pub fn forward(&self) -> Vec3 {
+        self.rotation * Vec3::NEG_Z
+    }
+}
+
+/// A perspective camera looking down its entity's local -Z; the view is the camera entity with the smallest [`Entity`] id (spawn exactly one).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[require(Transform)]
+pub struct Camera {
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+    /// Near plane distance; the far plane is at infinity (reverse-Z).
+    pub near: f32,
+    pub settings: ViewSettings,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            yfov: 60f32.to_radians(),
+            near: 0.1,
+            settings: ViewSettings::default(),
+        }
+    }
+}
+
+/// The mesh an entity draws, an index into the [`AssetStore`]; drawn only together with a [`MaterialHandle`].
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[require(Transform, WorldBounds)]
+pub struct MeshHandle(pub MeshId);
+
+/// The material an entity's mesh is drawn with, an index into the [`AssetStore`].
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct MaterialHandle(pub MaterialId);
+
+/// An omnidirectional light at the entity's position (colour in linear RGB, intensity in candela).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[require(Transform, LightVolume)]
+pub struct PointLight {
+    pub color: Vec3,
+    pub intensity: f32,
+    /// Distance at which the light's contribution reaches zero.
+    pub range: f32,
+}
+
+/// A cone light shining down the entity's local -Z (angles in radians from the axis, `inner < outer <= pi/2`).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[require(Transform, LightVolume)]
+pub struct SpotLight {
+    pub color: Vec3,
+    pub intensity: f32,
+    pub range: f32,
+    pub inner_angle: f32,
+    pub outer_angle: f32,
+}
+
+/// A light at infinity shining down the entity's local -Z (illuminance in lux); only the rotation matters.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[require(Transform)]
+pub struct DirectionalLight {
+    pub color: Vec3,
+    pub illuminance: f32,
+}
+
+impl From<PointLight> for LightKind {
+    fn from(l: PointLight) -> LightKind {
+        LightKind::Point {
+            color: l.color,
+            intensity: l.intensity,
+            range: l.range,
+        }
+    }
+}
+
+impl From<SpotLight> for LightKind {
+    fn from(l: SpotLight) -> LightKind {
+        LightKind::Spot {
+            color: l.color,
+            intensity: l.intensity,
+            range: l.range,
+            inner_angle: l.inner_angle,
+            outer_angle: l.outer_angle,
+        }
+    }
+}
+
+impl From<DirectionalLight> for LightKind {
+    fn from(l: DirectionalLight) -> LightKind {
+        LightKind::Directional {
+            color: l.color,
+            illuminance: l.illuminance,
+        }
+    }
+}
+
+/// Computed: the world-space box of a mesh entity (empty until the bounds system has run, or when the mesh id is unknown).
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct WorldBounds(pub Aabb);
+
+/// Computed: the bounding sphere of a point light's range, or the tight sphere around a spot light's cone.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct LightVolume {
+    pub center: Vec3,
+    pub radius: f32,
+}
+
+/// The shared, append-only meshes, materials and textures that [`MeshHandle`] and [`MaterialHandle`] index.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct AssetStore(pub Arc<Assets>);
+
+/// The size in pixels of the image being rendered; sets the view's aspect ratio.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RenderSize {
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Default for RenderSize {
+    fn default() -> Self {
+        RenderSize {
+            width: 1280,
+            height: 720,
+        }
+    }
+}
+
+/// The frame built by [`LamplightSet::Extract`](super::LamplightSet::Extract) for the renderer; `None` while there is no camera.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct ExtractedFrame(pub Option<FrameData>);
+
+/// Work done by the lamplight systems in the last schedule run (counts of entities processed).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EcsStats {
+    /// Mesh entities whose [`WorldBounds`] were recomputed.
+    pub bounds_updated: usize,
+    /// Point and spot lights whose [`LightVolume`] was recomputed.
+    pub light_volumes_updated: usize,
+    /// Instance slots written (inserted or rewritten); removals are not counted.
+    pub instances_updated: usize,
+    /// Light slots written (inserted or rewritten); removals are not counted.
+    pub lights_updated: usize,
+    /// Instances that survived frustum culling.
+    pub visible: usize,
+    /// Whether frustum culling ran, rather than reusing the previous result.
+    pub visibility_recomputed: bool,
+}
