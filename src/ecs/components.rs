@@ -247,9 +247,9 @@ pub struct EcsStats {
     pub bounds_updated: usize,
     /// Point and spot lights whose [`LightVolume`] was recomputed.
     pub light_volumes_updated: usize,
-    /// Instance slots written (inserted or rewritten); removals are not counted.
+    /// Instance slots inserted or rewritten with a different value; removals are not counted.
     pub instances_updated: usize,
-    /// Light slots written (inserted or rewritten); removals are not counted.
+    /// Light slots inserted or rewritten with a different value; removals are not counted.
     pub lights_updated: usize,
     /// Instances that survived frustum culling.
     pub visible: usize,

@@ -1,10 +1,49 @@
 //! The bevy_ecs integration: components, systems and the plugin. The only module that imports bevy_ecs.
+//!
+//! Entities carry authored components ([`Transform`], [`MeshHandle`] + [`MaterialHandle`],
+//! [`PointLight`] / [`SpotLight`] / [`DirectionalLight`], one [`Camera`]). Each schedule run,
+//! the systems of [`LamplightSet`] turn them into an [`ExtractedFrame`] holding the plain
+//! [`FrameData`](crate::frame::FrameData) the renderer consumes. Every system uses change
+//! detection, so an entity that does not change costs nothing after its first frame.
+//! See [`LamplightPlugin`] for setup.
 
 mod bounds;
 mod components;
+mod extract;
+mod plugin;
+mod visibility;
+
+use bevy_ecs::schedule::SystemSet;
 
 pub use bounds::{light_volume, update_light_volumes, update_world_bounds};
 pub use components::{
     AssetStore, Camera, DirectionalLight, EcsStats, ExtractedFrame, LightVolume, MaterialHandle,
     MeshHandle, PointLight, RenderSize, SpotLight, Transform, WorldBounds,
 };
+pub use extract::{
+    SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
+};
+pub use plugin::{LamplightPlugin, spawn_scene};
+pub use visibility::{InstanceFilter, VisibleEntities, update_visibility, view_data};
+
+/// The phases of a lamplight frame, configured to run in this order.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LamplightSet {
+    /// Recompute [`WorldBounds`] and [`LightVolume`] of changed entities.
+    Bounds,
+    /// Frustum-cull instances into [`VisibleEntities`] when something relevant changed.
+    Visibility,
+    /// Update the instance and light [`SlotTable`]s and build the [`ExtractedFrame`].
+    Extract,
+    /// Consume the [`ExtractedFrame`]; lamplight adds nothing here, the renderer's system goes here.
+    Render,
+}
+
+/// Everything a lamplight user needs: `use lamplight::ecs::prelude::*;`.
+pub mod prelude {
+    pub use super::{
+        AssetStore, Camera, DirectionalLight, EcsStats, ExtractedFrame, LamplightPlugin,
+        LamplightSet, LightVolume, MaterialHandle, MeshHandle, PointLight, RenderSize, SpotLight,
+        Transform, VisibleEntities, WorldBounds, spawn_scene,
+    };
+}

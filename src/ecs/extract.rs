@@ -1,0 +1,283 @@
+//! [`LamplightSet::Extract`](super::LamplightSet::Extract): incremental instance and light
+//! tables, and the [`FrameData`] handed to the renderer.
+
+use super::bounds::light_kind;
+use super::components::*;
+use super::visibility::{InstanceFilter, VisibleEntities, pick_camera, view_data};
+use crate::frame::{FrameData, InstanceData, LightData};
+use bevy_ecs::entity::EntityHashMap;
+use bevy_ecs::prelude::*;
+use std::sync::Arc;
+
+/// A dense table of per-entity values kept in sync incrementally: each entity owns one
+/// slot, removal swap-removes (moving the last slot into the hole), and the values live
+/// in an `Arc<Vec<T>>` that frames share until the next write (copy-on-write through
+/// `Arc::make_mut`). Used for both [`InstanceData`] and [`LightData`].
+#[derive(Resource, Clone, Debug)]
+pub struct SlotTable<T: Clone + PartialEq + Send + Sync + 'static> {
+    values: Arc<Vec<T>>,
+    /// The owner of each slot.
+    entities: Vec<Entity>,
+    slots: EntityHashMap<u32>,
+    generation: u64,
+    layout_version: u64,
+    dirty: bool,
+}
+
+impl<T: Clone + PartialEq + Send + Sync + 'static> Default for SlotTable<T> {
+    fn default() -> Self {
+        SlotTable {
+            values: Arc::default(),
+            entities: Vec::new(),
+            slots: EntityHashMap::default(),
+            generation: 0,
+            layout_version: 0,
+            dirty: false,
+        }
+    }
+}
+
+impl<T: Clone + PartialEq + Send + Sync + 'static> SlotTable<T> {
+    /// The values, one per slot.
+    pub fn values(&self) -> &Arc<Vec<T>> {
+        &self.values
+    }
+
+    /// The slot's owner, for each slot.
+    pub fn entities(&self) -> &[Entity] {
+        &self.entities
+    }
+
+    pub fn len(&self) -> usize {
+        self.entities.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entities.is_empty()
+    }
+
+    pub fn slot(&self, entity: Entity) -> Option<u32> {
+        self.slots.get(&entity).copied()
+    }
+
+    pub fn get(&self, entity: Entity) -> Option<&T> {
+        self.slot(entity).map(|i| &self.values[i as usize])
+    }
+
+    /// Bumped by [`commit`](Self::commit) after any write; equal generations mean equal contents.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    /// Bumped by every insertion and removal, i.e. whenever slot indices may have moved.
+    pub fn layout_version(&self) -> u64 {
+        self.layout_version
+    }
+
+    /// Writes `entity`'s value, appending a slot for a new entity. Writing the value a slot
+    /// already holds does nothing. Returns whether anything was written.
+    pub fn upsert(&mut self, entity: Entity, value: T) -> bool {
+        match self.slots.get(&entity) {
+            Some(&i) if self.values[i as usize] == value => return false,
+            Some(&i) => Arc::make_mut(&mut self.values)[i as usize] = value,
+            None => {
+                self.slots.insert(entity, self.entities.len() as u32);
+                Arc::make_mut(&mut self.values).push(value);
+                self.entities.push(entity);
+                self.layout_version += 1;
+            }
+        }
+        self.dirty = true;
+        true
+    }
+
+    /// Removes `entity`'s slot, if it has one, by moving the last slot into it.
+    pub fn remove(&mut self, entity: Entity) -> bool {
+        let Some(i) = self.slots.remove(&entity) else {
+            return false;
+        };
+        let i = i as usize;
+        Arc::make_mut(&mut self.values).swap_remove(i);
+        self.entities.swap_remove(i);
+        if let Some(&moved) = self.entities.get(i) {
+            self.slots.insert(moved, i as u32);
+        }
+        self.layout_version += 1;
+        self.dirty = true;
+        true
+    }
+
+    /// Ends a frame's writes: bumps the generation if anything was written since the last
+    /// commit, and reports whether it did.
+    pub fn commit(&mut self) -> bool {
+        let changed = std::mem::take(&mut self.dirty);
+        if changed {
+            self.generation += 1;
+        }
+        changed
+    }
+}
+
+/// Drops the previous frame's [`ExtractedFrame`] so that, unless someone else still holds
+/// its tables, this frame's table writes happen in place instead of copying.
+pub fn release_previous_frame(mut frame: ResMut<ExtractedFrame>) {
+    frame.0 = None;
+}
+
+/// Brings the instance table up to date: removes entities that stopped being instances
+/// (despawned or lost a required component) and rewrites only those whose [`Transform`],
+/// [`MeshHandle`], [`MaterialHandle`] or [`WorldBounds`] changed to a different value.
+#[allow(clippy::type_complexity)]
+pub fn extract_instances(
+    changed: Query<
+        (
+            Entity,
+            &Transform,
+            &MeshHandle,
+            &MaterialHandle,
+            &WorldBounds,
+        ),
+        Or<(
+            Changed<Transform>,
+            Changed<MeshHandle>,
+            Changed<MaterialHandle>,
+            Changed<WorldBounds>,
+        )>,
+    >,
+    members: Query<(), InstanceFilter>,
+    mut removed: (
+        RemovedComponents<Transform>,
+        RemovedComponents<MeshHandle>,
+        RemovedComponents<MaterialHandle>,
+    ),
+    mut table: ResMut<SlotTable<InstanceData>>,
+    mut stats: ResMut<EcsStats>,
+) {
+    let gone = removed
+        .0
+        .read()
+        .chain(removed.1.read())
+        .chain(removed.2.read());
+    for entity in gone {
+        // A component removed and re-added since the last run leaves the entity a member.
+        if !members.contains(entity) {
+            table.remove(entity);
+        }
+    }
+    let mut updated = 0;
+    for (entity, transform, mesh, material, bounds) in &changed {
+        let instance = InstanceData {
+            world: transform.to_matrix(),
+            mesh: mesh.0,
+            material: material.0,
+            bounds: bounds.0,
+        };
+        updated += table.upsert(entity, instance) as usize;
+    }
+    stats.instances_updated = updated;
+}
+
+/// Brings the light table up to date: removes entities that stopped being lights and
+/// rewrites only those whose [`Transform`] or light component changed to a different value.
+#[allow(clippy::type_complexity)]
+pub fn extract_lights(
+    changed: Query<
+        (
+            Entity,
+            &Transform,
+            AnyOf<(&PointLight, &SpotLight, &DirectionalLight)>,
+        ),
+        Or<(
+            Changed<Transform>,
+            Changed<PointLight>,
+            Changed<SpotLight>,
+            Changed<DirectionalLight>,
+        )>,
+    >,
+    members: Query<
+        (),
+        (
+            With<Transform>,
+            Or<(With<PointLight>, With<SpotLight>, With<DirectionalLight>)>,
+        ),
+    >,
+    mut removed: (
+        RemovedComponents<Transform>,
+        RemovedComponents<PointLight>,
+        RemovedComponents<SpotLight>,
+        RemovedComponents<DirectionalLight>,
+    ),
+    mut table: ResMut<SlotTable<LightData>>,
+    mut stats: ResMut<EcsStats>,
+) {
+    let gone = removed
+        .0
+        .read()
+        .chain(removed.1.read())
+        .chain(removed.2.read())
+        .chain(removed.3.read());
+    for entity in gone {
+        if !members.contains(entity) {
+            table.remove(entity);
+        }
+    }
+    let mut updated = 0;
+    for (entity, transform, (point, spot, directional)) in &changed {
+        // AnyOf guarantees one of the three.
+        let Some(kind) = light_kind(point, spot, directional) else {
+            continue;
+        };
+        updated += table.upsert(entity, LightData::new(&kind, &transform.to_matrix())) as usize;
+    }
+    stats.lights_updated = updated;
+}
+
+/// Indices into the instance table of the visible entities, rebuilt when the visible set or
+/// the table's layout changed.
+#[derive(Default)]
+pub struct VisibleSlots {
+    indices: Arc<Vec<u32>>,
+    layout_version: Option<u64>,
+}
+
+/// Commits both tables (bumping their generations if they were written) and assembles
+/// [`ExtractedFrame`] from shared handles: the asset store, both tables and the visible
+/// indices are `Arc` clones, so an unchanged frame costs a few reference-count increments.
+#[allow(clippy::too_many_arguments)]
+pub fn build_frame(
+    assets: Res<AssetStore>,
+    size: Res<RenderSize>,
+    cameras: Query<(Entity, &Transform, &Camera)>,
+    visible: Res<VisibleEntities>,
+    mut instances: ResMut<SlotTable<InstanceData>>,
+    mut lights: ResMut<SlotTable<LightData>>,
+    mut frame: ResMut<ExtractedFrame>,
+    mut stats: ResMut<EcsStats>,
+    mut slots: Local<VisibleSlots>,
+) {
+    instances.commit();
+    lights.commit();
+    if visible.is_changed() || slots.layout_version != Some(instances.layout_version()) {
+        let mut indices: Vec<u32> = visible
+            .entities
+            .iter()
+            .filter_map(|&e| instances.slot(e))
+            .collect();
+        indices.sort_unstable();
+        slots.indices = Arc::new(indices);
+        slots.layout_version = Some(instances.layout_version());
+    }
+    stats.visible = slots.indices.len();
+    frame.0 =
+        pick_camera(cameras.iter().map(|(e, t, c)| (e, (t, c)))).map(|(_, (transform, camera))| {
+            FrameData {
+                view: view_data(transform, camera, *size),
+                assets: assets.0.clone(),
+                instances: instances.values().clone(),
+                instances_generation: instances.generation(),
+                visible: slots.indices.clone(),
+                lights: lights.values().clone(),
+                lights_generation: lights.generation(),
+            }
+        });
+}
