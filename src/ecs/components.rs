@@ -237,6 +237,9 @@ impl Default for RenderSize {
 }
 
 /// The frame built by [`LamplightSet::Extract`](super::LamplightSet::Extract) for the renderer; `None` while there is no camera.
+///
+/// Rebuilt on every run from shared `Arc`s; to see what changed, compare the generations
+/// (or `Arc::ptr_eq`) with the frame you last consumed rather than using change detection.
 #[derive(Resource, Clone, Debug, Default)]
 pub struct ExtractedFrame(pub Option<FrameData>);
 

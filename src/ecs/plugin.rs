@@ -49,6 +49,9 @@ use std::sync::Arc;
 /// assert_eq!((frame.instances.len(), frame.lights.len(), frame.visible.len()), (1, 1, 1));
 /// ```
 ///
+/// The systems rely on running every time the schedule runs (so do not put run conditions
+/// on the lamplight sets): despawn notifications are only kept for two runs.
+///
 /// In a `bevy_app` `App`, split the two halves:
 /// `LamplightPlugin.init_resources(app.world_mut())` and
 /// `app.edit_schedule(Update, |schedule| LamplightPlugin.configure(schedule))`
