@@ -1,19 +1,1134 @@
-use super::Scene;
-use std::path::Path;
+//! glTF 2.0 import (`.gltf` JSON and `.glb` binary) into a plain [`Scene`].
+//!
+//! Every byte read from the file is bounds-checked here; malformed input yields a
+//! [`SceneError`], never a panic.
+
+use super::{
+    Assets, LightKind, Material, MaterialId, MeshData, MeshId, Scene, SceneCamera, SceneInstance,
+    SceneLight, SceneNode, TextureData, TextureId, default_range,
+};
+use glam::{Mat4, Quat, Vec3, Vec4};
+use gltf::json;
+use json::accessor::{ComponentType, Type};
+use json::validation::Checked;
+use std::borrow::Cow;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Extensions this importer implements; any other name in `extensionsRequired` is rejected.
+const SUPPORTED_EXTENSIONS: &[&str] = &["KHR_lights_punctual", "KHR_materials_emissive_strength"];
+
+/// Largest element count accepted for an accessor without a buffer view (zeros plus sparse values).
+const MAX_VIEWLESS_COUNT: u64 = 1 << 24;
 
 /// Why a glTF file could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{0}")]
-    Todo(String),
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Malformed or truncated JSON or GLB container.
+    #[error("malformed glTF: {0}")]
+    Parse(String),
+    #[error("unsupported glTF version {0} (only 2.x is supported)")]
+    UnsupportedVersion(String),
+    #[error("required extension {0} is not supported")]
+    UnsupportedRequiredExtension(String),
+    /// An index in the document points past the end of the array it refers to.
+    #[error("{from} refers to {kind} {index}, which does not exist")]
+    MissingReference {
+        from: String,
+        kind: &'static str,
+        index: usize,
+    },
+    #[error("buffer {index} ({uri}) is missing: {reason}")]
+    MissingBuffer {
+        index: usize,
+        uri: String,
+        reason: String,
+    },
+    #[error("invalid data URI in {what}: {reason}")]
+    InvalidDataUri { what: String, reason: String },
+    /// A buffer, buffer view or accessor reaches past the bytes that back it.
+    #[error("buffer too short: {what} needs {needed} bytes but only {available} are available")]
+    BufferTooShort {
+        what: String,
+        needed: u64,
+        available: u64,
+    },
+    #[error("invalid accessor {accessor}: {reason}")]
+    InvalidAccessor { accessor: usize, reason: String },
+    #[error("mesh {mesh} primitive {primitive} has no POSITION attribute")]
+    MissingPositions { mesh: usize, primitive: usize },
+    #[error(
+        "mesh {mesh} primitive {primitive}: vertex index {index} is out of range for {vertex_count} vertices"
+    )]
+    IndexOutOfRange {
+        mesh: usize,
+        primitive: usize,
+        index: u32,
+        vertex_count: usize,
+    },
+    #[error("mesh {mesh} primitive {primitive}: position of vertex {vertex} is not finite")]
+    NonFinitePosition {
+        mesh: usize,
+        primitive: usize,
+        vertex: usize,
+    },
+    #[error(
+        "mesh {mesh} primitive {primitive}: primitive mode {mode} is not supported (only TRIANGLES)"
+    )]
+    UnsupportedPrimitiveMode {
+        mesh: usize,
+        primitive: usize,
+        mode: String,
+    },
+    #[error("node {node} has a non-finite transform")]
+    NonFiniteTransform { node: usize },
+    #[error("image {index} cannot be loaded: {reason}")]
+    Image { index: usize, reason: String },
+    #[error("too many materials: {count} needed, the limit is {limit}")]
+    TooManyMaterials { count: usize, limit: usize },
 }
 
+/// Loads a `.gltf` or `.glb` file; external buffers and images resolve against its directory.
 pub fn load_gltf(path: &Path) -> Result<Scene, SceneError> {
-    let _ = path;
-    Err(SceneError::Todo("not yet".into()))
+    let bytes = std::fs::read(path).map_err(|source| SceneError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    load_gltf_slice(&bytes, Some(path.parent().unwrap_or(Path::new(""))))
 }
 
+/// Loads a glTF document from memory (JSON or GLB). Relative URIs resolve against
+/// `base_dir`; without one, only data URIs and the GLB binary chunk are available.
+///
+/// Mesh primitives become meshes in file order; glTF material `i` becomes
+/// [`MaterialId`]`(i)`, and a default material is appended when a primitive has none.
+/// [`Scene::nodes`] lists the nodes of the default scene (else scene 0, else every
+/// root node) in depth-first order. A point or spot light without `range` gets
+/// [`default_range`] of its intensity. Orthographic cameras are skipped with a warning.
 pub fn load_gltf_slice(bytes: &[u8], base_dir: Option<&Path>) -> Result<Scene, SceneError> {
-    let _ = (bytes, base_dir);
-    Err(SceneError::Todo("not yet".into()))
+    let (json_bytes, bin) = if bytes.starts_with(b"glTF") {
+        split_glb(bytes)?
+    } else {
+        (bytes, None)
+    };
+    let json_bytes = json_bytes
+        .strip_prefix(b"\xEF\xBB\xBF")
+        .unwrap_or(json_bytes);
+    if json_bytes.iter().all(u8::is_ascii_whitespace) {
+        return Err(SceneError::Parse("the file is empty".into()));
+    }
+    let raw: serde_json::Value =
+        serde_json::from_slice(json_bytes).map_err(|e| SceneError::Parse(e.to_string()))?;
+    check_required_extensions(&raw)?;
+    let root: json::Root =
+        serde_json::from_slice(json_bytes).map_err(|e| SceneError::Parse(e.to_string()))?;
+    if root.asset.version.split('.').next() != Some("2") {
+        return Err(SceneError::UnsupportedVersion(root.asset.version.clone()));
+    }
+    let buffers = root
+        .buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| load_buffer(i, b, bin, base_dir))
+        .collect::<Result<Vec<_>, _>>()?;
+    let doc = Doc {
+        root: &root,
+        raw: &raw,
+        buffers,
+        base_dir,
+    };
+    Importer {
+        doc: &doc,
+        scene: Scene::default(),
+        images: HashMap::new(),
+    }
+    .run()
+}
+
+fn check_required_extensions(raw: &serde_json::Value) -> Result<(), SceneError> {
+    let Some(required) = raw.get("extensionsRequired") else {
+        return Ok(());
+    };
+    let list = required
+        .as_array()
+        .ok_or_else(|| SceneError::Parse("extensionsRequired is not an array".into()))?;
+    for name in list {
+        let name = name
+            .as_str()
+            .ok_or_else(|| SceneError::Parse("extensionsRequired holds a non-string".into()))?;
+        if !SUPPORTED_EXTENSIONS.contains(&name) {
+            return Err(SceneError::UnsupportedRequiredExtension(name.to_owned()));
+        }
+    }
+    Ok(())
+}
+
+/// Splits a GLB container into its JSON chunk and optional BIN chunk.
+fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), SceneError> {
+    let err = |m: String| SceneError::Parse(format!("GLB: {m}"));
+    let u32_at = |b: &[u8], at: usize| {
+        b.get(at..at + 4)
+            .map(|s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]) as usize)
+    };
+    let (Some(version), Some(length)) = (u32_at(bytes, 4), u32_at(bytes, 8)) else {
+        return Err(err(format!("truncated header ({} bytes)", bytes.len())));
+    };
+    if version != 2 {
+        return Err(SceneError::UnsupportedVersion(format!(
+            "GLB container version {version}"
+        )));
+    }
+    if length > bytes.len() {
+        return Err(err(format!(
+            "truncated: the header declares {length} bytes but the file has {}",
+            bytes.len()
+        )));
+    }
+    let body = bytes.get(12..length).ok_or_else(|| {
+        err(format!(
+            "declared length {length} is shorter than the header"
+        ))
+    })?;
+    let (mut at, mut json, mut bin) = (0usize, None, None);
+    while at < body.len() {
+        let (Some(len), Some(ty)) = (u32_at(body, at), body.get(at + 4..at + 8)) else {
+            return Err(err(format!("truncated chunk header at byte {}", 12 + at)));
+        };
+        at += 8;
+        let data = body
+            .get(at..)
+            .and_then(|rest| rest.get(..len))
+            .ok_or_else(|| {
+                err(format!(
+                    "chunk at byte {} declares {len} bytes but only {} remain",
+                    4 + at,
+                    body.len() - at
+                ))
+            })?;
+        at += len;
+        match (json.is_none(), ty) {
+            (true, b"JSON") => json = Some(data),
+            (true, _) => return Err(err("the first chunk is not JSON".into())),
+            (false, b"BIN\0") if bin.is_none() => bin = Some(data),
+            _ => {} // unknown chunks are ignored, as the spec requires
+        }
+    }
+    Ok((json.ok_or_else(|| err("no JSON chunk".into()))?, bin))
+}
+
+fn load_buffer<'a>(
+    index: usize,
+    buffer: &json::Buffer,
+    bin: Option<&'a [u8]>,
+    base_dir: Option<&Path>,
+) -> Result<Cow<'a, [u8]>, SceneError> {
+    let data: Cow<'a, [u8]> = match &buffer.uri {
+        None => match bin {
+            Some(bin) if index == 0 => Cow::Borrowed(bin),
+            _ => {
+                return Err(SceneError::MissingBuffer {
+                    index,
+                    uri: "GLB binary chunk".into(),
+                    reason: "buffer has no uri and the file has no binary chunk for it".into(),
+                });
+            }
+        },
+        Some(uri) if uri.starts_with("data:") => Cow::Owned(
+            decode_data_uri(uri)
+                .map_err(|reason| SceneError::InvalidDataUri {
+                    what: format!("buffer {index}"),
+                    reason,
+                })?
+                .0,
+        ),
+        Some(uri) => {
+            let missing = |reason: String| SceneError::MissingBuffer {
+                index,
+                uri: uri.clone(),
+                reason,
+            };
+            let path = resolve_uri(uri, base_dir).map_err(missing)?;
+            Cow::Owned(
+                std::fs::read(&path)
+                    .map_err(|e| missing(format!("cannot read {}: {e}", path.display())))?,
+            )
+        }
+    };
+    let declared = buffer.byte_length.0;
+    if (data.len() as u64) < declared {
+        return Err(SceneError::BufferTooShort {
+            what: format!("buffer {index} (byteLength)"),
+            needed: declared,
+            available: data.len() as u64,
+        });
+    }
+    // `declared <= data.len()`, so it fits in usize.
+    Ok(match data {
+        Cow::Borrowed(b) => Cow::Borrowed(&b[..declared as usize]),
+        Cow::Owned(mut v) => {
+            v.truncate(declared as usize);
+            Cow::Owned(v)
+        }
+    })
+}
+
+/// The file path a relative URI names.
+fn resolve_uri(uri: &str, base_dir: Option<&Path>) -> Result<PathBuf, String> {
+    if uri.contains("://") {
+        return Err("only data URIs and relative file paths are supported".into());
+    }
+    let base = base_dir.ok_or("no base directory to resolve a relative path against")?;
+    Ok(base.join(percent_decode(uri)))
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        if b[i] == b'%'
+            && let (Some(h), Some(l)) = (
+                b.get(i + 1).and_then(|&c| hex(c)),
+                b.get(i + 2).and_then(|&c| hex(c)),
+            )
+        {
+            out.push((h * 16 + l) as u8);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Decodes `data:[<media type>][;base64],<data>`, returning the bytes and media type.
+fn decode_data_uri(uri: &str) -> Result<(Vec<u8>, String), String> {
+    let rest = uri.strip_prefix("data:").ok_or("not a data URI")?;
+    let (header, data) = rest
+        .split_once(',')
+        .ok_or("no ',' separates the header from the data")?;
+    match header.strip_suffix(";base64") {
+        Some(mime) => Ok((base64_decode(data)?, mime.to_owned())),
+        None => Ok((percent_decode(data).into_bytes(), header.to_owned())),
+    }
+}
+
+/// Standard or URL-safe base64, padding optional, ASCII whitespace ignored.
+fn base64_decode(s: &str) -> Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(s.len() / 4 * 3 + 3);
+    let (mut acc, mut bits) = (0u32, 0u32);
+    let body = s.trim_end_matches(['=', ' ', '\n', '\r', '\t']);
+    for (i, c) in body.bytes().enumerate() {
+        let v = match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' | b'-' => 62,
+            b'/' | b'_' => 63,
+            b' ' | b'\n' | b'\r' | b'\t' => continue,
+            _ => {
+                return Err(format!(
+                    "invalid base64 character {:?} at offset {i}",
+                    c as char
+                ));
+            }
+        };
+        acc = (acc << 6) | v as u32;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+            acc &= (1 << bits) - 1;
+        }
+    }
+    if bits == 6 {
+        return Err("base64 data ends in the middle of a byte".into());
+    }
+    Ok(out)
+}
+
+/// The parsed document and the bytes of its buffers.
+struct Doc<'a> {
+    root: &'a json::Root,
+    raw: &'a serde_json::Value,
+    buffers: Vec<Cow<'a, [u8]>>,
+    base_dir: Option<&'a Path>,
+}
+
+/// An accessor's elements, densely packed (no stride) with sparse substitution applied.
+struct Dense {
+    bytes: Vec<u8>,
+    component: ComponentType,
+    normalized: bool,
+}
+
+fn missing(from: impl Into<String>, kind: &'static str, index: usize) -> SceneError {
+    SceneError::MissingReference {
+        from: from.into(),
+        kind,
+        index,
+    }
+}
+
+impl Doc<'_> {
+    /// The bytes of buffer view `index` and its stride.
+    fn view(
+        &self,
+        index: usize,
+        from: &dyn Fn() -> String,
+    ) -> Result<(&[u8], Option<usize>), SceneError> {
+        let view = self
+            .root
+            .buffer_views
+            .get(index)
+            .ok_or_else(|| missing(from(), "buffer view", index))?;
+        let buffer = view.buffer.value();
+        let data = self
+            .buffers
+            .get(buffer)
+            .ok_or_else(|| missing(format!("buffer view {index}"), "buffer", buffer))?;
+        let start = view.byte_offset.map_or(0, |o| o.0);
+        let end = start.saturating_add(view.byte_length.0);
+        if end > data.len() as u64 {
+            return Err(SceneError::BufferTooShort {
+                what: format!("buffer view {index} (buffer {buffer})"),
+                needed: end,
+                available: data.len() as u64,
+            });
+        }
+        Ok((
+            &data[start as usize..end as usize],
+            view.byte_stride.map(|s| s.0),
+        ))
+    }
+
+    fn dense(
+        &self,
+        index: usize,
+        expect: Type,
+        from: &dyn Fn() -> String,
+    ) -> Result<Dense, SceneError> {
+        let acc = self
+            .root
+            .accessors
+            .get(index)
+            .ok_or_else(|| missing(from(), "accessor", index))?;
+        let invalid = |reason: String| SceneError::InvalidAccessor {
+            accessor: index,
+            reason,
+        };
+        let Checked::Valid(json::accessor::GenericComponentType(component)) = acc.component_type
+        else {
+            return Err(invalid("unknown componentType".into()));
+        };
+        match acc.type_ {
+            Checked::Valid(ty) if ty == expect => {}
+            Checked::Valid(ty) => {
+                return Err(invalid(format!("type is {ty:?}, expected {expect:?}")));
+            }
+            Checked::Invalid => return Err(invalid("unknown type".into())),
+        }
+        let elem = (component.size() * expect.multiplicity()) as u64;
+        let count = acc.count.0;
+        let mut bytes = match acc.buffer_view {
+            Some(view) => {
+                let (data, stride) = self.view(view.value(), &|| format!("accessor {index}"))?;
+                let stride = stride.map_or(elem, |s| s as u64);
+                if stride < elem {
+                    return Err(invalid(format!(
+                        "byteStride {stride} is smaller than an element ({elem} bytes)"
+                    )));
+                }
+                let offset = acc.byte_offset.map_or(0, |o| o.0);
+                let needed = if count == 0 {
+                    offset
+                } else {
+                    offset
+                        .saturating_add(stride.saturating_mul(count - 1))
+                        .saturating_add(elem)
+                };
+                if needed > data.len() as u64 {
+                    return Err(SceneError::BufferTooShort {
+                        what: format!("accessor {index} ({count} elements)"),
+                        needed,
+                        available: data.len() as u64,
+                    });
+                }
+                // Every element lies within `data`, so all offsets below fit in usize.
+                let (offset, stride, elem) = (offset as usize, stride as usize, elem as usize);
+                let mut out = Vec::with_capacity(count as usize * elem);
+                for i in 0..count as usize {
+                    let start = offset + i * stride;
+                    out.extend_from_slice(&data[start..start + elem]);
+                }
+                out
+            }
+            None if count > MAX_VIEWLESS_COUNT => {
+                return Err(invalid(format!("{count} elements without a buffer view")));
+            }
+            None => vec![0; (count * elem) as usize],
+        };
+        if let Some(sparse) = &acc.sparse {
+            let n = sparse.count.0;
+            if n > count {
+                return Err(invalid(format!("{n} sparse values for {count} elements")));
+            }
+            let Checked::Valid(json::accessor::IndexComponentType(ic)) =
+                sparse.indices.component_type
+            else {
+                return Err(invalid("unknown sparse index componentType".into()));
+            };
+            if !matches!(
+                ic,
+                ComponentType::U8 | ComponentType::U16 | ComponentType::U32
+            ) {
+                return Err(invalid(format!("sparse index componentType {ic:?}")));
+            }
+            let sparse_from = || format!("accessor {index} (sparse)");
+            let (idata, _) = self.view(sparse.indices.buffer_view.value(), &sparse_from)?;
+            let (vdata, _) = self.view(sparse.values.buffer_view.value(), &sparse_from)?;
+            let ioff = sparse.indices.byte_offset.0;
+            let voff = sparse.values.byte_offset.0;
+            let ineeded = ioff.saturating_add(n.saturating_mul(ic.size() as u64));
+            let vneeded = voff.saturating_add(n.saturating_mul(elem));
+            if ineeded > idata.len() as u64 {
+                return Err(SceneError::BufferTooShort {
+                    what: format!("accessor {index} sparse indices"),
+                    needed: ineeded,
+                    available: idata.len() as u64,
+                });
+            }
+            if vneeded > vdata.len() as u64 {
+                return Err(SceneError::BufferTooShort {
+                    what: format!("accessor {index} sparse values"),
+                    needed: vneeded,
+                    available: vdata.len() as u64,
+                });
+            }
+            let (idata, vdata, elem) = (
+                &idata[ioff as usize..],
+                &vdata[voff as usize..],
+                elem as usize,
+            );
+            for k in 0..n as usize {
+                let target = read_uint(idata, ic, k) as u64;
+                if target >= count {
+                    return Err(invalid(format!(
+                        "sparse index {target} is out of range for {count} elements"
+                    )));
+                }
+                let t = target as usize * elem;
+                bytes[t..t + elem].copy_from_slice(&vdata[k * elem..(k + 1) * elem]);
+            }
+        }
+        Ok(Dense {
+            bytes,
+            component,
+            normalized: acc.normalized,
+        })
+    }
+
+    /// Float vectors of `N` components; integer components are accepted only when
+    /// `allow_normalized` and the accessor is normalized.
+    fn vectors<const N: usize>(
+        &self,
+        index: usize,
+        allow_normalized: bool,
+        from: &dyn Fn() -> String,
+    ) -> Result<Vec<[f32; N]>, SceneError> {
+        let ty = match N {
+            2 => Type::Vec2,
+            3 => Type::Vec3,
+            _ => Type::Vec4,
+        };
+        let d = self.dense(index, ty, from)?;
+        let c = d.component;
+        let scalar: fn(&[u8], usize) -> f32 = match (c, d.normalized && allow_normalized) {
+            (ComponentType::F32, _) => {
+                |b, i| f32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]])
+            }
+            (ComponentType::U8, true) => |b, i| b[i] as f32 / 255.0,
+            (ComponentType::U16, true) => {
+                |b, i| u16::from_le_bytes([b[2 * i], b[2 * i + 1]]) as f32 / 65535.0
+            }
+            (ComponentType::I8, true) => |b, i| (b[i] as i8 as f32 / 127.0).max(-1.0),
+            (ComponentType::I16, true) => {
+                |b, i| (i16::from_le_bytes([b[2 * i], b[2 * i + 1]]) as f32 / 32767.0).max(-1.0)
+            }
+            _ => {
+                return Err(SceneError::InvalidAccessor {
+                    accessor: index,
+                    reason: format!("componentType {c:?} is not supported here"),
+                });
+            }
+        };
+        let count = d.bytes.len() / (c.size() * N);
+        Ok((0..count)
+            .map(|v| std::array::from_fn(|k| scalar(&d.bytes, v * N + k)))
+            .collect())
+    }
+
+    fn indices(&self, index: usize, from: &dyn Fn() -> String) -> Result<Vec<u32>, SceneError> {
+        let d = self.dense(index, Type::Scalar, from)?;
+        let c = d.component;
+        if !matches!(
+            c,
+            ComponentType::U8 | ComponentType::U16 | ComponentType::U32
+        ) {
+            return Err(SceneError::InvalidAccessor {
+                accessor: index,
+                reason: format!("index componentType {c:?} is not an unsigned integer"),
+            });
+        }
+        Ok((0..d.bytes.len() / c.size())
+            .map(|i| read_uint(&d.bytes, c, i))
+            .collect())
+    }
+
+    /// Encoded image bytes and a media type hint.
+    fn image_bytes(&self, index: usize) -> Result<(Cow<'_, [u8]>, Option<String>), SceneError> {
+        let image = self
+            .root
+            .images
+            .get(index)
+            .ok_or_else(|| missing("a texture", "image", index))?;
+        let fail = |reason: String| SceneError::Image { index, reason };
+        match (&image.uri, image.buffer_view) {
+            (Some(uri), _) if uri.starts_with("data:") => {
+                let (bytes, mime) =
+                    decode_data_uri(uri).map_err(|reason| SceneError::InvalidDataUri {
+                        what: format!("image {index}"),
+                        reason,
+                    })?;
+                Ok((Cow::Owned(bytes), Some(mime)))
+            }
+            (Some(uri), _) => {
+                let path =
+                    resolve_uri(uri, self.base_dir).map_err(|e| fail(format!("{uri}: {e}")))?;
+                let bytes = std::fs::read(&path)
+                    .map_err(|e| fail(format!("cannot read {}: {e}", path.display())))?;
+                Ok((Cow::Owned(bytes), None))
+            }
+            (None, Some(view)) => {
+                let (bytes, _) = self.view(view.value(), &|| format!("image {index}"))?;
+                Ok((
+                    Cow::Borrowed(bytes),
+                    image.mime_type.as_ref().map(|m| m.0.clone()),
+                ))
+            }
+            (None, None) => Err(fail("it has neither a uri nor a bufferView".into())),
+        }
+    }
+
+    fn decode_image(&self, index: usize) -> Result<TextureData, SceneError> {
+        let fail = |reason: String| SceneError::Image { index, reason };
+        let (bytes, mime) = self.image_bytes(index)?;
+        let mut reader = image::ImageReader::new(std::io::Cursor::new(&bytes[..]))
+            .with_guessed_format()
+            .map_err(|e| fail(e.to_string()))?;
+        if reader.format().is_none() {
+            match mime.as_deref() {
+                Some("image/png") => reader.set_format(image::ImageFormat::Png),
+                Some("image/jpeg") => reader.set_format(image::ImageFormat::Jpeg),
+                _ => {
+                    return Err(fail(
+                        "unrecognised image format (PNG and JPEG are supported)".into(),
+                    ));
+                }
+            }
+        }
+        let rgba = reader.decode().map_err(|e| fail(e.to_string()))?.to_rgba8();
+        let image = &self.root.images[index]; // checked by image_bytes
+        let name = image
+            .name
+            .clone()
+            .or_else(|| image.uri.clone().filter(|u| !u.starts_with("data:")))
+            .unwrap_or_else(|| format!("image{index}"));
+        Ok(TextureData {
+            name,
+            width: rgba.width(),
+            height: rgba.height(),
+            rgba8: rgba.into_raw(),
+        })
+    }
+}
+
+fn read_uint(b: &[u8], c: ComponentType, i: usize) -> u32 {
+    match c {
+        ComponentType::U8 | ComponentType::I8 => b[i] as u32,
+        ComponentType::U16 | ComponentType::I16 => {
+            u16::from_le_bytes([b[2 * i], b[2 * i + 1]]) as u32
+        }
+        ComponentType::U32 | ComponentType::F32 => {
+            u32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]])
+        }
+    }
+}
+
+fn mode_name(mode: &Checked<json::mesh::Mode>) -> String {
+    use json::mesh::Mode::*;
+    match mode {
+        Checked::Valid(Points) => "POINTS",
+        Checked::Valid(Lines) => "LINES",
+        Checked::Valid(LineLoop) => "LINE_LOOP",
+        Checked::Valid(LineStrip) => "LINE_STRIP",
+        Checked::Valid(Triangles) => "TRIANGLES",
+        Checked::Valid(TriangleStrip) => "TRIANGLE_STRIP",
+        Checked::Valid(TriangleFan) => "TRIANGLE_FAN",
+        Checked::Invalid => "(unknown)",
+    }
+    .to_owned()
+}
+
+/// A node's local matrix, or `None` if it is not finite.
+fn local_matrix(node: &json::Node) -> Option<Mat4> {
+    let m = match node.matrix {
+        Some(m) => Mat4::from_cols_array(&m),
+        None => {
+            let t = Vec3::from(node.translation.unwrap_or([0.0; 3]));
+            let s = Vec3::from(node.scale.unwrap_or([1.0; 3]));
+            let q = Vec4::from(node.rotation.map_or([0.0, 0.0, 0.0, 1.0], |r| r.0));
+            if !q.is_finite() {
+                return None;
+            }
+            let q = q.try_normalize().map_or(Quat::IDENTITY, Quat::from_vec4);
+            Mat4::from_scale_rotation_translation(s, q, t)
+        }
+    };
+    m.is_finite().then_some(m)
+}
+
+/// Builds the scene from a parsed document.
+struct Importer<'d, 'a> {
+    doc: &'d Doc<'a>,
+    scene: Scene,
+    /// glTF image index to imported texture, so materials share textures.
+    images: HashMap<usize, TextureId>,
+}
+
+impl Importer<'_, '_> {
+    fn run(mut self) -> Result<Scene, SceneError> {
+        let root = self.doc.root;
+        let order = self.nodes()?;
+        let needs_default = root
+            .meshes
+            .iter()
+            .flat_map(|m| &m.primitives)
+            .any(|p| p.material.is_none());
+        let count = root.materials.len() + needs_default as usize;
+        if count > Assets::MAX_MATERIALS {
+            return Err(SceneError::TooManyMaterials {
+                count,
+                limit: Assets::MAX_MATERIALS,
+            });
+        }
+        for i in 0..root.materials.len() {
+            let material = self.material(i)?;
+            self.scene.assets.add_material(material);
+        }
+        let default_material =
+            needs_default.then(|| self.scene.assets.add_material(Material::default()));
+        let mut meshes = Vec::with_capacity(root.meshes.len());
+        for mi in 0..root.meshes.len() {
+            meshes.push(self.mesh(mi, default_material)?);
+        }
+        for (si, gi) in order.into_iter().enumerate() {
+            self.attach(si, gi, &meshes)?;
+        }
+        Ok(self.scene)
+    }
+
+    /// Fills `scene.nodes` depth-first from the active scene's roots; returns the glTF
+    /// index of each entry.
+    fn nodes(&mut self) -> Result<Vec<usize>, SceneError> {
+        let root = self.doc.root;
+        let n = root.nodes.len();
+        let roots: Vec<(usize, String)> = if root.scenes.is_empty() {
+            let mut is_child = vec![false; n];
+            for c in root
+                .nodes
+                .iter()
+                .filter_map(|node| node.children.as_ref())
+                .flatten()
+            {
+                if let Some(flag) = is_child.get_mut(c.value()) {
+                    *flag = true;
+                }
+            }
+            (0..n)
+                .filter(|&i| !is_child[i])
+                .map(|i| (i, String::new()))
+                .collect()
+        } else {
+            let si = root.scene.map_or(0, |s| s.value());
+            let scene = root
+                .scenes
+                .get(si)
+                .ok_or_else(|| missing("the document's `scene`", "scene", si))?;
+            scene
+                .nodes
+                .iter()
+                .map(|r| (r.value(), format!("scene {si}")))
+                .collect()
+        };
+        let mut visited = vec![false; n];
+        let mut order = Vec::new();
+        let mut stack: Vec<(usize, Option<usize>, String)> = roots
+            .into_iter()
+            .rev()
+            .map(|(i, from)| (i, None, from))
+            .collect();
+        while let Some((gi, parent, from)) = stack.pop() {
+            let node = root
+                .nodes
+                .get(gi)
+                .ok_or_else(|| missing(from, "node", gi))?;
+            if visited[gi] {
+                self.scene.warnings.push(format!("node {gi} is reachable more than once (the hierarchy must be a tree); later references are ignored"));
+                continue;
+            }
+            visited[gi] = true;
+            let local = local_matrix(node).ok_or(SceneError::NonFiniteTransform { node: gi })?;
+            let world = parent.map_or(local, |p| self.scene.nodes[p].world * local);
+            if !world.is_finite() {
+                return Err(SceneError::NonFiniteTransform { node: gi });
+            }
+            let si = self.scene.nodes.len();
+            self.scene.nodes.push(SceneNode {
+                name: node.name.clone().unwrap_or_else(|| format!("node{gi}")),
+                parent,
+                local,
+                world,
+            });
+            order.push(gi);
+            for c in node.children.iter().flatten().rev() {
+                stack.push((c.value(), Some(si), format!("node {gi}")));
+            }
+        }
+        Ok(order)
+    }
+
+    fn material(&mut self, i: usize) -> Result<Material, SceneError> {
+        let m = &self.doc.root.materials[i];
+        let pbr = &m.pbr_metallic_roughness;
+        let base_color_texture = match &pbr.base_color_texture {
+            Some(info) => {
+                if info.tex_coord != 0 {
+                    self.scene.warnings.push(format!("material {i}: baseColorTexture uses TEXCOORD_{}, only TEXCOORD_0 is imported", info.tex_coord));
+                }
+                Some(self.texture(info.index.value(), i)?)
+            }
+            None => None,
+        };
+        let strength = self
+            .doc
+            .raw
+            .pointer(&format!(
+                "/materials/{i}/extensions/KHR_materials_emissive_strength/emissiveStrength"
+            ))
+            .and_then(|v| v.as_f64())
+            .unwrap_or(1.0) as f32;
+        Ok(Material {
+            name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
+            base_color: pbr.base_color_factor.0,
+            base_color_texture,
+            metallic: pbr.metallic_factor.0.clamp(0.0, 1.0),
+            roughness: pbr.roughness_factor.0.clamp(0.0, 1.0),
+            emissive: m.emissive_factor.0.map(|c| c * strength),
+        })
+    }
+
+    fn texture(&mut self, index: usize, material: usize) -> Result<TextureId, SceneError> {
+        let texture = self
+            .doc
+            .root
+            .textures
+            .get(index)
+            .ok_or_else(|| missing(format!("material {material}"), "texture", index))?;
+        let image = texture.source.value();
+        if let Some(&id) = self.images.get(&image) {
+            return Ok(id);
+        }
+        if image >= self.doc.root.images.len() {
+            return Err(missing(format!("texture {index}"), "image", image));
+        }
+        let data = self.doc.decode_image(image)?;
+        let id = self.scene.assets.add_texture(data);
+        self.images.insert(image, id);
+        Ok(id)
+    }
+
+    /// Imports every primitive of mesh `mi`, returning its meshes and materials.
+    fn mesh(
+        &mut self,
+        mi: usize,
+        default_material: Option<MaterialId>,
+    ) -> Result<Vec<(MeshId, MaterialId)>, SceneError> {
+        let doc = self.doc;
+        let mesh = &doc.root.meshes[mi];
+        let mut out = Vec::with_capacity(mesh.primitives.len());
+        for (pi, prim) in mesh.primitives.iter().enumerate() {
+            if prim.mode != Checked::Valid(json::mesh::Mode::Triangles) {
+                return Err(SceneError::UnsupportedPrimitiveMode {
+                    mesh: mi,
+                    primitive: pi,
+                    mode: mode_name(&prim.mode),
+                });
+            }
+            let from = || format!("mesh {mi} primitive {pi}");
+            let attr = |s: json::mesh::Semantic| {
+                prim.attributes.get(&Checked::Valid(s)).map(|a| a.value())
+            };
+            let pos_acc =
+                attr(json::mesh::Semantic::Positions).ok_or(SceneError::MissingPositions {
+                    mesh: mi,
+                    primitive: pi,
+                })?;
+            let positions = doc.vectors::<3>(pos_acc, false, &from)?;
+            if let Some(vertex) = positions
+                .iter()
+                .position(|p| !p.iter().all(|c| c.is_finite()))
+            {
+                return Err(SceneError::NonFinitePosition {
+                    mesh: mi,
+                    primitive: pi,
+                    vertex,
+                });
+            }
+            let vertex_count = positions.len();
+            let same_count = |accessor: usize, len: usize| {
+                if len == vertex_count {
+                    Ok(())
+                } else {
+                    Err(SceneError::InvalidAccessor {
+                        accessor,
+                        reason: format!("{len} elements, but POSITION has {vertex_count}"),
+                    })
+                }
+            };
+            let normals = match attr(json::mesh::Semantic::Normals) {
+                Some(a) => {
+                    let n = doc.vectors::<3>(a, false, &from)?;
+                    same_count(a, n.len())?;
+                    Some(n)
+                }
+                None => None,
+            };
+            let uvs = match attr(json::mesh::Semantic::TexCoords(0)) {
+                Some(a) => {
+                    let uv = doc.vectors::<2>(a, true, &from)?;
+                    same_count(a, uv.len())?;
+                    Some(uv)
+                }
+                None => None,
+            };
+            let indices = match prim.indices {
+                Some(a) => {
+                    let a = a.value();
+                    let indices = doc.indices(a, &from)?;
+                    if indices.len() % 3 != 0 {
+                        return Err(SceneError::InvalidAccessor {
+                            accessor: a,
+                            reason: format!(
+                                "{} indices do not make whole triangles",
+                                indices.len()
+                            ),
+                        });
+                    }
+                    if let Some(&index) = indices.iter().find(|&&i| i as usize >= vertex_count) {
+                        return Err(SceneError::IndexOutOfRange {
+                            mesh: mi,
+                            primitive: pi,
+                            index,
+                            vertex_count,
+                        });
+                    }
+                    indices
+                }
+                None => {
+                    if vertex_count % 3 != 0 || vertex_count > u32::MAX as usize {
+                        return Err(SceneError::InvalidAccessor {
+                            accessor: pos_acc,
+                            reason: format!(
+                                "{vertex_count} unindexed vertices do not make whole triangles"
+                            ),
+                        });
+                    }
+                    (0..vertex_count as u32).collect()
+                }
+            };
+            let material = match prim.material {
+                Some(m) if m.value() < doc.root.materials.len() => MaterialId(m.value() as u32),
+                Some(m) => return Err(missing(from(), "material", m.value())),
+                None => default_material.unwrap_or(MaterialId(0)), // always Some when a primitive lacks one
+            };
+            let mut name = mesh.name.clone().unwrap_or_else(|| format!("mesh{mi}"));
+            if mesh.primitives.len() > 1 {
+                name = format!("{name}#{pi}");
+            }
+            out.push((
+                self.scene
+                    .assets
+                    .add_mesh(MeshData::new(name, positions, normals, uvs, indices)),
+                material,
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Adds the instances, light and camera of scene node `si` (glTF node `gi`).
+    fn attach(
+        &mut self,
+        si: usize,
+        gi: usize,
+        meshes: &[Vec<(MeshId, MaterialId)>],
+    ) -> Result<(), SceneError> {
+        let root = self.doc.root;
+        let node = &root.nodes[gi];
+        let (name, world) = (
+            self.scene.nodes[si].name.clone(),
+            self.scene.nodes[si].world,
+        );
+        if let Some(m) = node.mesh {
+            let prims = meshes
+                .get(m.value())
+                .ok_or_else(|| missing(format!("node {gi}"), "mesh", m.value()))?;
+            for &(mesh, material) in prims {
+                self.scene.instances.push(SceneInstance {
+                    name: name.clone(),
+                    mesh,
+                    material,
+                    world,
+                });
+            }
+        }
+        if let Some(c) = node.camera {
+            let camera = root
+                .cameras
+                .get(c.value())
+                .ok_or_else(|| missing(format!("node {gi}"), "camera", c.value()))?;
+            let cam_name = camera.name.clone().unwrap_or_else(|| name.clone());
+            match (&camera.type_, &camera.perspective) {
+                (Checked::Valid(json::camera::Type::Perspective), Some(p)) if p.yfov > 0.0 && p.yfov.is_finite() && p.znear > 0.0 && p.znear.is_finite() => {
+                    let aspect = p.aspect_ratio.filter(|a| *a > 0.0 && a.is_finite());
+                    self.scene.cameras.push(SceneCamera { name: cam_name, world, yfov: p.yfov, znear: p.znear, aspect });
+                }
+                (Checked::Valid(json::camera::Type::Orthographic), _) => {
+                    self.scene.warnings.push(format!("camera {} ({cam_name}) on node {gi} is orthographic, which is not supported; skipped", c.value()));
+                }
+                _ => self.scene.warnings.push(format!("camera {} ({cam_name}) on node {gi} has no valid perspective projection; skipped", c.value())),
+            }
+        }
+        if let Some(l) = node
+            .extensions
+            .as_ref()
+            .and_then(|e| e.khr_lights_punctual.as_ref())
+        {
+            let index = l.light.value();
+            let light = root
+                .get(l.light)
+                .ok_or_else(|| missing(format!("node {gi}"), "light", index))?;
+            let light_name = light.name.clone().unwrap_or_else(|| name.clone());
+            let (color, intensity) = (Vec3::from(light.color), light.intensity);
+            let range = match light.range {
+                Some(r) if r > 0.0 && r.is_finite() => r,
+                Some(r) => {
+                    self.scene.warnings.push(format!(
+                        "light {index} has invalid range {r}; using the default"
+                    ));
+                    default_range(intensity)
+                }
+                None => default_range(intensity),
+            };
+            use json::extensions::scene::khr_lights_punctual::Type as T;
+            let kind = match light.type_ {
+                Checked::Valid(T::Point) => Some(LightKind::Point {
+                    color,
+                    intensity,
+                    range,
+                }),
+                Checked::Valid(T::Spot) => {
+                    let (inner_angle, outer_angle) = light
+                        .spot
+                        .as_ref()
+                        .map_or((0.0, std::f32::consts::FRAC_PI_4), |s| {
+                            (s.inner_cone_angle, s.outer_cone_angle)
+                        });
+                    Some(LightKind::Spot {
+                        color,
+                        intensity,
+                        range,
+                        inner_angle,
+                        outer_angle,
+                    })
+                }
+                Checked::Valid(T::Directional) => Some(LightKind::Directional {
+                    color,
+                    illuminance: intensity,
+                }),
+                Checked::Invalid => None,
+            };
+            match kind {
+                Some(kind) => self.scene.lights.push(SceneLight {
+                    name: light_name,
+                    kind,
+                    world,
+                }),
+                None => self.scene.warnings.push(format!(
+                    "light {index} ({light_name}) has an unknown type; skipped"
+                )),
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_base64_decodes_with_and_without_padding() {
+        assert_eq!(base64_decode("aGVsbG8=").unwrap(), b"hello");
+        assert_eq!(base64_decode("aGVsbG8").unwrap(), b"hello");
+        assert_eq!(base64_decode("aGk=").unwrap(), b"hi");
+        assert_eq!(base64_decode("").unwrap(), b"");
+        assert!(base64_decode("a").is_err());
+        assert!(base64_decode("a$==").is_err());
+    }
+
+    #[test]
+    fn scene_percent_decode_keeps_stray_percent() {
+        assert_eq!(percent_decode("a%20b%2"), "a b%2");
+        assert_eq!(percent_decode("%zz"), "%zz");
+    }
+
+    #[test]
+    fn scene_glb_split_rejects_bad_lengths() {
+        let mut glb = b"glTF".to_vec();
+        glb.extend(2u32.to_le_bytes());
+        glb.extend(24u32.to_le_bytes());
+        glb.extend(4u32.to_le_bytes());
+        glb.extend(b"JSON{}  ");
+        let (json, bin) = split_glb(&glb).unwrap();
+        assert_eq!(json, b"{}  ");
+        assert!(bin.is_none());
+        for cut in 0..glb.len() {
+            assert!(split_glb(&glb[..cut]).is_err(), "cut at {cut}");
+        }
+        let mut short = glb.clone();
+        short[8..12].copy_from_slice(&3u32.to_le_bytes());
+        assert!(split_glb(&short).is_err());
+        let mut long_chunk = glb.clone();
+        long_chunk[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(split_glb(&long_chunk).is_err());
+    }
 }

@@ -185,6 +185,8 @@ pub struct Scene {
     pub instances: Vec<SceneInstance>,
     pub lights: Vec<SceneLight>,
     pub cameras: Vec<SceneCamera>,
+    /// Non-fatal problems met while building the scene (e.g. skipped orthographic cameras).
+    pub warnings: Vec<String>,
 }
 
 impl Scene {
