@@ -4,7 +4,7 @@
 mod arena;
 mod gltf_import;
 
-pub use arena::{ArenaLayout, arena_scene};
+pub use arena::{ArenaLayout, arena_light_position, arena_scene};
 pub use gltf_import::{SceneError, load_gltf, load_gltf_slice};
 
 use crate::math::Aabb;
