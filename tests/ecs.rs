@@ -167,6 +167,7 @@ fn arena() -> Scene {
         instances,
         lights,
         cameras: vec![camera],
+        warnings: Vec::new(),
     }
 }
 

@@ -8,7 +8,11 @@ use lamplight::frame::DebugView;
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "lamplight", version, about = "Deferred renderer for bevy_ecs games. Without a command, runs the demo.")]
+#[command(
+    name = "lamplight",
+    version,
+    about = "Deferred renderer for bevy_ecs games. Without a command, runs the demo."
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -26,11 +30,17 @@ pub enum Command {
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
     #[error("cannot load scene {path}")]
-    Scene { path: PathBuf, source: lamplight::scene::SceneError },
+    Scene {
+        path: PathBuf,
+        source: lamplight::scene::SceneError,
+    },
     #[error(transparent)]
     Gpu(#[from] lamplight::render::GpuError),
     #[error("cannot write {path}")]
-    Write { path: PathBuf, source: std::io::Error },
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{0}")]
     Invalid(String),
     #[error("window: {0}")]
@@ -47,8 +57,14 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 
 /// `WIDTHxHEIGHT`, each 1..=16384.
 pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT, e.g. 1280x720"))?;
-    let parse = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{v}` in `{s}` is not a whole number"));
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("`{v}` in `{s}` is not a whole number"))
+    };
     let (w, h) = (parse(w)?, parse(h)?);
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
         return Err(format!("size {w}x{h} is outside 1x1..16384x16384"));
@@ -57,7 +73,12 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 pub fn parse_view(s: &str) -> Result<DebugView, String> {
-    DebugView::parse(s).ok_or_else(|| format!("unknown view `{s}`; one of: {}", DebugView::ALL.map(|v| v.name()).join(", ")))
+    DebugView::parse(s).ok_or_else(|| {
+        format!(
+            "unknown view `{s}`; one of: {}",
+            DebugView::ALL.map(|v| v.name()).join(", ")
+        )
+    })
 }
 
 /// Median of a non-empty list.
@@ -82,7 +103,11 @@ mod tests {
         assert_eq!(parse_size("1280x720"), Ok((1280, 720)));
         assert!(parse_size("1280").unwrap_err().contains("WIDTHxHEIGHT"));
         assert!(parse_size("0x10").unwrap_err().contains("outside"));
-        assert!(parse_size("axb").unwrap_err().contains("not a whole number"));
+        assert!(
+            parse_size("axb")
+                .unwrap_err()
+                .contains("not a whole number")
+        );
     }
 
     #[test]

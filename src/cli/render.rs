@@ -77,16 +77,25 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.frames == 0 {
         return Err(CliError::Invalid("--frames must be at least 1".into()));
     }
-    let scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene { path: a.scene.clone(), source })?;
+    let scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene {
+        path: a.scene.clone(),
+        source,
+    })?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
     let ctx = GpuContext::headless()?;
     let max = ctx.device.limits().max_texture_dimension_2d;
     if a.size.0 > max || a.size.1 > max {
-        return Err(CliError::Invalid(format!("size {}x{} exceeds this adapter's maximum texture dimension {max}", a.size.0, a.size.1)));
+        return Err(CliError::Invalid(format!(
+            "size {}x{} exceeds this adapter's maximum texture dimension {max}",
+            a.size.0, a.size.1
+        )));
     }
-    let settings = ViewSettings { debug_view: a.view, ..Default::default() };
+    let settings = ViewSettings {
+        debug_view: a.view,
+        ..Default::default()
+    };
     let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, settings);
     let mut renderer = HeadlessRenderer::new(&ctx);
     let first = renderer.render(&frame);
@@ -95,7 +104,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     }
     let timed: Vec<FrameStats> = (0..a.frames).map(|_| renderer.render(&frame)).collect();
     let image = renderer.read_image()?;
-    lamplight::io::write_png(&a.out, &image).map_err(|source| CliError::Write { path: a.out.clone(), source })?;
+    lamplight::io::write_png(&a.out, &image).map_err(|source| CliError::Write {
+        path: a.out.clone(),
+        source,
+    })?;
 
     let mut wall: Vec<f64> = timed.iter().map(|s| s.wall_ms).collect();
     let last = timed.last().expect("frames >= 1");
@@ -104,8 +116,16 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let mut ms: Vec<f64> = timed.iter().filter_map(|s| s.passes.get(i).and_then(|q| q.ms)).collect();
-            PassSummary { name: p.name, ran: p.ran, reason: p.reason.clone(), ms: (!ms.is_empty()).then(|| median(&mut ms)) }
+            let mut ms: Vec<f64> = timed
+                .iter()
+                .filter_map(|s| s.passes.get(i).and_then(|q| q.ms))
+                .collect();
+            PassSummary {
+                name: p.name,
+                ran: p.ran,
+                reason: p.reason.clone(),
+                ms: (!ms.is_empty()).then(|| median(&mut ms)),
+            }
         })
         .collect();
     let report = RenderReport {
@@ -115,7 +135,14 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         height: a.size.1,
         view: a.view.name(),
         gbuffer_bytes_per_pixel: lamplight::render::gbuffer::BYTES_PER_PIXEL,
-        gbuffer_layout: lamplight::render::gbuffer::LAYOUT.iter().map(|&(target, format, bytes)| LayoutEntry { target, format, bytes }).collect(),
+        gbuffer_layout: lamplight::render::gbuffer::LAYOUT
+            .iter()
+            .map(|&(target, format, bytes)| LayoutEntry {
+                target,
+                format,
+                bytes,
+            })
+            .collect(),
         max_materials: lamplight::render::gbuffer::MAX_MATERIALS,
         warmup_frames: a.warmup,
         frames: a.frames,
@@ -146,7 +173,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     );
     if let Some(path) = &a.stats {
         let json = serde_json::to_vec_pretty(&report).expect("report serialises");
-        lamplight::io::write_atomic(path, &json).map_err(|source| CliError::Write { path: path.clone(), source })?;
+        lamplight::io::write_atomic(path, &json).map_err(|source| CliError::Write {
+            path: path.clone(),
+            source,
+        })?;
     }
     Ok(())
 }

@@ -11,6 +11,8 @@ mod bounds;
 mod components;
 mod extract;
 mod plugin;
+mod render;
+mod scene_app;
 mod visibility;
 
 use bevy_ecs::schedule::SystemSet;
@@ -24,6 +26,8 @@ pub use extract::{
     SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
 };
 pub use plugin::{LamplightPlugin, spawn_scene};
+pub use render::{LastFrameStats, RenderOutput, render_frame};
+pub use scene_app::{MovingLight, SceneApp};
 pub use visibility::{InstanceFilter, VisibleEntities, update_visibility, view_data};
 
 /// The phases of a lamplight frame, configured to run in this order.
@@ -35,7 +39,7 @@ pub enum LamplightSet {
     Visibility,
     /// Update the instance and light [`SlotTable`]s and build the [`ExtractedFrame`].
     Extract,
-    /// Consume the [`ExtractedFrame`]; lamplight adds nothing here, the renderer's system goes here.
+    /// Draw the [`ExtractedFrame`] into the [`RenderOutput`], if there is one.
     Render,
 }
 
@@ -43,7 +47,8 @@ pub enum LamplightSet {
 pub mod prelude {
     pub use super::{
         AssetStore, Camera, DirectionalLight, EcsStats, ExtractedFrame, LamplightPlugin,
-        LamplightSet, LightVolume, MaterialHandle, MeshHandle, PointLight, RenderSize, SpotLight,
-        Transform, VisibleEntities, WorldBounds, spawn_scene,
+        LamplightSet, LastFrameStats, LightVolume, MaterialHandle, MeshHandle, PointLight,
+        RenderOutput, RenderSize, SceneApp, SpotLight, Transform, VisibleEntities, WorldBounds,
+        spawn_scene,
     };
 }

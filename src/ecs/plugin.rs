@@ -6,6 +6,7 @@ use super::components::*;
 use super::extract::{
     SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
 };
+use super::render::{LastFrameStats, render_frame};
 use super::visibility::{VisibleEntities, update_visibility};
 use crate::frame::{InstanceData, LightData};
 use crate::scene::{LightKind, MaterialId, MeshId, Scene, TextureId};
@@ -75,10 +76,11 @@ impl LamplightPlugin {
         world.init_resource::<VisibleEntities>();
         world.init_resource::<SlotTable<InstanceData>>();
         world.init_resource::<SlotTable<LightData>>();
+        world.init_resource::<LastFrameStats>();
     }
 
-    /// Orders `Bounds → Visibility → Extract → Render` and adds the lamplight systems to
-    /// the first three sets. `Render` is left for the renderer.
+    /// Orders `Bounds → Visibility → Extract → Render` and adds the lamplight systems.
+    /// The render system draws only when a [`RenderOutput`](super::RenderOutput) resource is present.
     pub fn configure(&self, schedule: &mut Schedule) {
         schedule.configure_sets(
             (
@@ -99,6 +101,7 @@ impl LamplightPlugin {
             )
                 .chain()
                 .in_set(LamplightSet::Extract),
+            render_frame.in_set(LamplightSet::Render),
         ));
     }
 }

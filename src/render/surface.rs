@@ -22,10 +22,17 @@ pub enum Presented {
 
 impl SurfaceOutput {
     /// Configures `surface` (created from `ctx.instance`) at the window's size.
-    pub fn new(ctx: &GpuContext, surface: wgpu::Surface<'static>, width: u32, height: u32) -> Result<SurfaceOutput, GpuError> {
+    pub fn new(
+        ctx: &GpuContext,
+        surface: wgpu::Surface<'static>,
+        width: u32,
+        height: u32,
+    ) -> Result<SurfaceOutput, GpuError> {
         let mut config = surface
             .get_default_config(&ctx.adapter, width.max(1), height.max(1))
-            .ok_or_else(|| GpuError::NoAdapter("the adapter cannot present to this window".into()))?;
+            .ok_or_else(|| {
+                GpuError::NoAdapter("the adapter cannot present to this window".into())
+            })?;
         let caps = surface.get_capabilities(&ctx.adapter);
         if let Some(srgb) = caps.formats.iter().copied().find(|f| f.is_srgb()) {
             config.format = srgb;
@@ -35,7 +42,11 @@ impl SurfaceOutput {
             surface.configure(&ctx.device, &config);
         }
         let renderer = Renderer::new(ctx, config.format);
-        Ok(SurfaceOutput { surface, config, renderer })
+        Ok(SurfaceOutput {
+            surface,
+            config,
+            renderer,
+        })
     }
 
     /// Follows a window resize; a zero size is remembered and rendering pauses.
@@ -43,7 +54,8 @@ impl SurfaceOutput {
         self.config.width = width;
         self.config.height = height;
         if width > 0 && height > 0 {
-            self.surface.configure(&self.renderer.context().device, &self.config);
+            self.surface
+                .configure(&self.renderer.context().device, &self.config);
         }
     }
 
@@ -57,15 +69,19 @@ impl SurfaceOutput {
             return Presented::Skipped("zero-sized window");
         }
         let texture = match self.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             wgpu::CurrentSurfaceTexture::Timeout => return Presented::Skipped("surface timed out"),
             wgpu::CurrentSurfaceTexture::Occluded => return Presented::Skipped("window occluded"),
             _ => {
-                self.surface.configure(&self.renderer.context().device, &self.config);
+                self.surface
+                    .configure(&self.renderer.context().device, &self.config);
                 return Presented::Skipped("surface reconfigured");
             }
         };
-        let view = texture.texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let view = texture
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
         let stats = self.renderer.render(frame, &view);
         self.renderer.context().queue.present(texture);
         Presented::Shown(stats)

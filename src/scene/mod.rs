@@ -4,7 +4,7 @@
 mod arena;
 mod gltf_import;
 
-pub use arena::{ArenaLayout, arena_scene};
+pub use arena::{ArenaLayout, arena_light_position, arena_scene};
 pub use gltf_import::{SceneError, load_gltf, load_gltf_slice};
 
 use crate::math::Aabb;
@@ -232,7 +232,7 @@ pub struct Scene {
     pub instances: Vec<SceneInstance>,
     pub lights: Vec<SceneLight>,
     pub cameras: Vec<SceneCamera>,
-    /// Non-fatal problems met while loading.
+    /// Non-fatal problems met while building the scene (e.g. skipped orthographic cameras).
     pub warnings: Vec<String>,
 }
 

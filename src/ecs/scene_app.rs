@@ -1,0 +1,139 @@
+//! [`SceneApp`]: a `World` and `Schedule` with lamplight installed and a scene spawned.
+//! The CLI and the demo drive lamplight through it, exactly as a game would.
+
+use super::components::{Camera, ExtractedFrame, PointLight, RenderSize, Transform};
+use super::plugin::{LamplightPlugin, spawn_scene};
+use super::render::{LastFrameStats, RenderOutput};
+use super::{EcsStats, LamplightSet};
+use crate::frame::{DebugView, FrameData};
+use crate::scene::{Scene, arena_light_position};
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+
+/// Moves its light on the demo's deterministic orbit around `base`.
+#[derive(Component, Clone, Copy, Debug)]
+pub struct MovingLight {
+    pub base: Vec3,
+    pub index: usize,
+}
+
+/// Seconds since the app started, as the light animation sees it.
+#[derive(Resource, Clone, Copy, Debug, Default)]
+struct AnimationTime(f32);
+
+fn animate_lights(time: Res<AnimationTime>, mut lights: Query<(&MovingLight, &mut Transform)>) {
+    if !time.is_changed() {
+        return;
+    }
+    for (m, mut t) in &mut lights {
+        t.translation = arena_light_position(m.base, m.index, time.0);
+    }
+}
+
+/// A minimal game: one world, one schedule, one scene.
+pub struct SceneApp {
+    pub world: World,
+    pub schedule: Schedule,
+    camera: Entity,
+}
+
+impl SceneApp {
+    /// Installs [`LamplightPlugin`] and spawns `scene` viewed at `width`×`height`.
+    pub fn new(scene: &Scene, width: u32, height: u32) -> SceneApp {
+        let mut world = World::new();
+        let mut schedule = Schedule::default();
+        LamplightPlugin.install(&mut world, &mut schedule);
+        world.insert_resource(RenderSize { width, height });
+        world.init_resource::<AnimationTime>();
+        schedule.add_systems(animate_lights.before(LamplightSet::Bounds));
+        spawn_scene(&mut world, scene);
+        let camera = world
+            .query_filtered::<Entity, With<Camera>>()
+            .iter(&world)
+            .min()
+            .expect("spawn_scene always provides a camera");
+        SceneApp {
+            world,
+            schedule,
+            camera,
+        }
+    }
+
+    /// Makes every point light move on its own orbit as time advances.
+    pub fn animate_point_lights(&mut self) {
+        let lights: Vec<(Entity, Vec3)> = self
+            .world
+            .query_filtered::<(Entity, &Transform), With<PointLight>>()
+            .iter(&self.world)
+            .map(|(e, t)| (e, t.translation))
+            .collect();
+        for (index, (e, base)) in lights.into_iter().enumerate() {
+            self.world.entity_mut(e).insert(MovingLight { base, index });
+        }
+    }
+
+    pub fn set_time(&mut self, seconds: f32) {
+        self.world.resource_mut::<AnimationTime>().0 = seconds;
+    }
+
+    pub fn set_output(&mut self, output: RenderOutput) {
+        self.world.insert_resource(output);
+    }
+
+    pub fn output_mut(&mut self) -> Option<Mut<'_, RenderOutput>> {
+        self.world.get_resource_mut::<RenderOutput>()
+    }
+
+    /// Follows a window resize (0×0 while minimised pauses rendering).
+    pub fn resize(&mut self, width: u32, height: u32) {
+        self.world.insert_resource(RenderSize { width, height });
+        if let Some(mut out) = self.output_mut() {
+            if let RenderOutput::Window(s) = out.as_mut() {
+                s.resize(width, height);
+            }
+        }
+    }
+
+    /// Runs one frame: animation, bounds, visibility, extraction, rendering.
+    pub fn update(&mut self) {
+        self.schedule.run(&mut self.world);
+        self.world.clear_trackers();
+    }
+
+    pub fn camera_transform(&self) -> Transform {
+        *self
+            .world
+            .get::<Transform>(self.camera)
+            .expect("camera entity")
+    }
+
+    pub fn set_camera_transform(&mut self, t: Transform) {
+        self.world.entity_mut(self.camera).insert(t);
+    }
+
+    pub fn debug_view(&self) -> DebugView {
+        self.world
+            .get::<Camera>(self.camera)
+            .expect("camera entity")
+            .settings
+            .debug_view
+    }
+
+    pub fn set_debug_view(&mut self, view: DebugView) {
+        if let Some(mut c) = self.world.get_mut::<Camera>(self.camera) {
+            c.settings.debug_view = view;
+        }
+    }
+
+    pub fn frame(&self) -> Option<&FrameData> {
+        self.world.resource::<ExtractedFrame>().0.as_ref()
+    }
+
+    pub fn last_frame(&self) -> &LastFrameStats {
+        self.world.resource::<LastFrameStats>()
+    }
+
+    pub fn ecs_stats(&self) -> &EcsStats {
+        self.world.resource::<EcsStats>()
+    }
+}
