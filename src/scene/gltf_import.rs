@@ -594,12 +594,11 @@ impl Doc<'_> {
     }
 
     /// Encoded image bytes and a media type hint.
-    fn image_bytes(&self, index: usize) -> Result<(Cow<'_, [u8]>, Option<String>), SceneError> {
-        let image = self
-            .root
-            .images
-            .get(index)
-            .ok_or_else(|| missing("a texture", "image", index))?;
+    fn image_bytes(
+        &self,
+        index: usize,
+        image: &json::Image,
+    ) -> Result<(Cow<'_, [u8]>, Option<String>), SceneError> {
         let fail = |reason: String| SceneError::Image { index, reason };
         match (&image.uri, image.buffer_view) {
             (Some(uri), _) if uri.starts_with("data:") => {
@@ -628,9 +627,18 @@ impl Doc<'_> {
         }
     }
 
-    fn decode_image(&self, index: usize) -> Result<TextureData, SceneError> {
+    fn decode_image(
+        &self,
+        index: usize,
+        from: &dyn Fn() -> String,
+    ) -> Result<TextureData, SceneError> {
+        let json_image = self
+            .root
+            .images
+            .get(index)
+            .ok_or_else(|| missing(from(), "image", index))?;
         let fail = |reason: String| SceneError::Image { index, reason };
-        let (bytes, mime) = self.image_bytes(index)?;
+        let (bytes, mime) = self.image_bytes(index, json_image)?;
         let mut reader = image::ImageReader::new(std::io::Cursor::new(&bytes[..]))
             .with_guessed_format()
             .map_err(|e| fail(e.to_string()))?;
@@ -646,11 +654,10 @@ impl Doc<'_> {
             }
         }
         let rgba = reader.decode().map_err(|e| fail(e.to_string()))?.to_rgba8();
-        let image = &self.root.images[index]; // checked by image_bytes
-        let name = image
+        let name = json_image
             .name
             .clone()
-            .or_else(|| image.uri.clone().filter(|u| !u.starts_with("data:")))
+            .or_else(|| json_image.uri.clone().filter(|u| !u.starts_with("data:")))
             .unwrap_or_else(|| format!("image{index}"));
         Ok(TextureData {
             name,
@@ -751,7 +758,7 @@ impl Importer<'_, '_> {
     fn nodes(&mut self) -> Result<Vec<usize>, SceneError> {
         let root = self.doc.root;
         let n = root.nodes.len();
-        let roots: Vec<(usize, String)> = if root.scenes.is_empty() {
+        let roots: Vec<usize> = if root.scenes.is_empty() {
             let mut is_child = vec![false; n];
             for c in root
                 .nodes
@@ -763,34 +770,25 @@ impl Importer<'_, '_> {
                     *flag = true;
                 }
             }
-            (0..n)
-                .filter(|&i| !is_child[i])
-                .map(|i| (i, String::new()))
-                .collect()
+            (0..n).filter(|&i| !is_child[i]).collect()
         } else {
             let si = root.scene.map_or(0, |s| s.value());
             let scene = root
                 .scenes
                 .get(si)
                 .ok_or_else(|| missing("the document's `scene`", "scene", si))?;
-            scene
-                .nodes
-                .iter()
-                .map(|r| (r.value(), format!("scene {si}")))
-                .collect()
+            scene.nodes.iter().map(|r| r.value()).collect()
         };
         let mut visited = vec![false; n];
         let mut order = Vec::new();
-        let mut stack: Vec<(usize, Option<usize>, String)> = roots
-            .into_iter()
-            .rev()
-            .map(|(i, from)| (i, None, from))
-            .collect();
-        while let Some((gi, parent, from)) = stack.pop() {
-            let node = root
-                .nodes
-                .get(gi)
-                .ok_or_else(|| missing(from, "node", gi))?;
+        // (glTF node, parent's index in scene.nodes, parent's glTF index)
+        let mut stack: Vec<(usize, Option<usize>, Option<usize>)> =
+            roots.into_iter().rev().map(|i| (i, None, None)).collect();
+        while let Some((gi, parent, referrer)) = stack.pop() {
+            let node = root.nodes.get(gi).ok_or_else(|| {
+                let from = referrer.map_or("the scene".to_owned(), |r| format!("node {r}"));
+                missing(from, "node", gi)
+            })?;
             if visited[gi] {
                 self.scene.warnings.push(format!("node {gi} is reachable more than once (the hierarchy must be a tree); later references are ignored"));
                 continue;
@@ -810,7 +808,7 @@ impl Importer<'_, '_> {
             });
             order.push(gi);
             for c in node.children.iter().flatten().rev() {
-                stack.push((c.value(), Some(si), format!("node {gi}")));
+                stack.push((c.value(), Some(si), Some(gi)));
             }
         }
         Ok(order)
@@ -857,10 +855,9 @@ impl Importer<'_, '_> {
         if let Some(&id) = self.images.get(&image) {
             return Ok(id);
         }
-        if image >= self.doc.root.images.len() {
-            return Err(missing(format!("texture {index}"), "image", image));
-        }
-        let data = self.doc.decode_image(image)?;
+        let data = self
+            .doc
+            .decode_image(image, &|| format!("texture {index}"))?;
         let id = self.scene.assets.add_texture(data);
         self.images.insert(image, id);
         Ok(id)
