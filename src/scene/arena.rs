@@ -238,7 +238,7 @@ pub fn arena_light_position(base: Vec3, index: usize, time: f32) -> Vec3 {
         ((index as u32 ^ salt).wrapping_mul(0x9E37_79B9) >> 8) as f32 / (1u32 << 24) as f32
     };
     let phase = std::f32::consts::TAU * hash(0);
-    let direction = if index % 2 == 0 { 1.0 } else { -1.0 };
+    let direction = if index.is_multiple_of(2) { 1.0 } else { -1.0 };
     let speed = direction * (0.3 + 0.5 * hash(0x5BD1_E995)); // rad/s
     let angle = phase + (speed * time).rem_euclid(std::f32::consts::TAU);
     let bob = 0.2 * (3.0 * angle).sin(); // periodic in the angle, so wrapping it is seamless
