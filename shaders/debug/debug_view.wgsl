@@ -32,9 +32,9 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
                 display = unpack_normal(packed) * 0.5 + 0.5;
             }
             case DEBUG_DEPTH: {
-                // distance on a log scale: white at the near plane, black at 10^4 near distances
-                let dist_over_near = 1.0 / depth;
-                display = vec3<f32>(1.0 - clamp(log2(dist_over_near) / log2(1.0e4), 0.0, 1.0));
+                // distance in metres on a log scale: white at the camera, black from 256 m
+                let dist = view.camera_position.w / depth;
+                display = vec3<f32>(1.0 - clamp(log2(1.0 + dist) / 8.0, 0.0, 1.0));
             }
             default: {
                 display = hash_color(unpack_material(packed));

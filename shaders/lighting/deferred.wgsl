@@ -28,6 +28,12 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let s = make_surface(albedo, mat.params.x, mat.emissive_roughness.a, n, normalize(-p));
     var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb;
     for (var i = 0u; i < view.light_count; i++) {
+        // Only the position is loaded for the range test; most lights fail it.
+        let pr = lights[i].position_range;
+        let d = pr.xyz - p;
+        if dot(d, d) >= pr.w * pr.w {
+            continue;
+        }
         let inc = light_incidence(lights[i], p);
         color += brdf_cos(s, inc.l) * inc.irradiance;
     }
