@@ -180,6 +180,8 @@ pub struct LightData {
     pub range: f32,
     pub cos_inner: f32,
     pub cos_outer: f32,
+    /// Emitter radius (0 = punctual).
+    pub radius: f32,
 }
 
 impl LightData {
@@ -194,6 +196,7 @@ impl LightData {
                 color,
                 intensity,
                 range,
+                radius,
             } => LightData {
                 ty: LightType::Point,
                 position,
@@ -202,6 +205,7 @@ impl LightData {
                 range,
                 cos_inner: -1.0,
                 cos_outer: -1.0,
+                radius,
             },
             LightKind::Spot {
                 color,
@@ -209,6 +213,7 @@ impl LightData {
                 range,
                 inner_angle,
                 outer_angle,
+                radius,
             } => {
                 let outer = outer_angle.clamp(1e-4, std::f32::consts::FRAC_PI_2);
                 let inner = inner_angle.clamp(0.0, outer - 1e-4);
@@ -220,6 +225,7 @@ impl LightData {
                     range,
                     cos_inner: inner.cos(),
                     cos_outer: outer.cos(),
+                    radius,
                 }
             }
             LightKind::Directional { color, illuminance } => LightData {
@@ -230,6 +236,7 @@ impl LightData {
                 range: f32::INFINITY,
                 cos_inner: -1.0,
                 cos_outer: -1.0,
+                radius: 0.0,
             },
         }
     }

@@ -5,6 +5,7 @@
 
 pub mod ecs;
 pub mod frame;
+pub mod hdr;
 pub mod io;
 pub mod math;
 pub mod render;

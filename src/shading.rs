@@ -7,6 +7,9 @@ use std::f32::consts::PI;
 
 pub const MIN_ROUGHNESS: f32 = 0.045;
 
+/// Radiance where no geometry was drawn (also what a ray escaping the scene sees).
+pub const BACKGROUND: Vec3 = Vec3::new(0.004, 0.005, 0.008);
+
 /// A shading point: the inputs of `brdf_cos`.
 #[derive(Clone, Copy, Debug)]
 pub struct Surface {

@@ -136,6 +136,7 @@ fn point_light_over_plane_matches_cpu_brdf() {
             color: Vec3::new(1.0, 0.9, 0.8),
             intensity: 30.0,
             range: 6.0,
+            radius: 0.0,
         },
         Mat4::from_translation(Vec3::new(0.5, 1.5, 0.3)),
     );
@@ -152,6 +153,7 @@ fn spot_light_over_plane_matches_cpu_brdf() {
             range: 8.0,
             inner_angle: 0.3,
             outer_angle: 0.6,
+            radius: 0.0,
         },
         world,
     );
@@ -176,6 +178,7 @@ fn light_reaches_exactly_zero_at_range() {
             color: Vec3::ONE,
             intensity: 30.0,
             range: 3.0,
+            radius: 0.0,
         },
         Mat4::from_translation(Vec3::new(0.0, 1.0, 0.0)),
     );

@@ -22,6 +22,7 @@ fn light_parts(kind: &LightKind) -> (Vec3, f32, f32) {
             color,
             intensity,
             range,
+            ..
         } => (color, intensity, range),
         other => panic!("arena lights are point lights, got {other:?}"),
     }

@@ -116,6 +116,7 @@ fn arena() -> Scene {
             color: c,
             intensity: 40.0,
             range: 8.0,
+            radius: 0.1,
         },
         world: Mat4::from_translation(p),
     };
@@ -130,6 +131,7 @@ fn arena() -> Scene {
                 range: 15.0,
                 inner_angle: 0.2,
                 outer_angle: 0.4,
+                radius: 0.0,
             },
             world: Mat4::look_at_rh(Vec3::new(0.0, 8.0, 0.0), Vec3::ZERO, Vec3::Z).inverse(),
         },
@@ -142,6 +144,7 @@ fn arena() -> Scene {
                 range: 6.0,
                 inner_angle: 0.9,
                 outer_angle: 1.2,
+                radius: 0.3,
             },
             world: Mat4::look_at_rh(Vec3::new(6.0, 4.0, 6.0), Vec3::ZERO, Vec3::Y).inverse(),
         },
@@ -755,6 +758,7 @@ fn spot_light_volumes_contain_their_cones() {
                         range,
                         inner_angle: 0.5 * deg.to_radians(),
                         outer_angle: deg.to_radians(),
+                        radius: 0.0,
                     },
                 ))
                 .id()

@@ -335,7 +335,7 @@ fn lights_doc(lights: Value, nodes: Value) -> Value {
 #[test]
 fn point_lights_with_and_without_range() {
     let doc = lights_doc(
-        json!([{"type": "point", "color": [1.0, 0.5, 0.25], "intensity": 20.0, "range": 5.0}, {"type": "point", "intensity": 7.0}]),
+        json!([{"type": "point", "color": [1.0, 0.5, 0.25], "intensity": 20.0, "range": 5.0, "extras": {"radius": 0.05}}, {"type": "point", "intensity": 7.0}]),
         json!([
             {"name": "a", "translation": [1.0, 2.0, 3.0], "extensions": {"KHR_lights_punctual": {"light": 0}}},
             {"translation": [-1.0, 0.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": 1}}}
@@ -349,7 +349,8 @@ fn point_lights_with_and_without_range() {
         LightKind::Point {
             color: Vec3::new(1.0, 0.5, 0.25),
             intensity: 20.0,
-            range: 5.0
+            range: 5.0,
+            radius: 0.05,
         }
     );
     assert_eq!(
@@ -361,7 +362,8 @@ fn point_lights_with_and_without_range() {
         LightKind::Point {
             color: Vec3::ONE,
             intensity: 7.0,
-            range: default_range(7.0)
+            range: default_range(7.0),
+            radius: 0.0,
         }
     );
 }

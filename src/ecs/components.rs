@@ -153,6 +153,8 @@ pub struct PointLight {
     pub intensity: f32,
     /// Distance at which the light's contribution reaches zero.
     pub range: f32,
+    /// Radius of the spherical emitter (0 = a true point); soft shadows use it.
+    pub radius: f32,
 }
 
 /// A cone light shining down the entity's local -Z (angles in radians from the axis, `inner < outer <= pi/2`).
@@ -164,6 +166,8 @@ pub struct SpotLight {
     pub range: f32,
     pub inner_angle: f32,
     pub outer_angle: f32,
+    /// Radius of the spherical emitter (0 = a true point).
+    pub radius: f32,
 }
 
 /// A light at infinity shining down the entity's local -Z (illuminance in lux); only the rotation matters.
@@ -180,6 +184,7 @@ impl From<PointLight> for LightKind {
             color: l.color,
             intensity: l.intensity,
             range: l.range,
+            radius: l.radius,
         }
     }
 }
@@ -192,6 +197,7 @@ impl From<SpotLight> for LightKind {
             range: l.range,
             inner_angle: l.inner_angle,
             outer_angle: l.outer_angle,
+            radius: l.radius,
         }
     }
 }

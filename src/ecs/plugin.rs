@@ -38,7 +38,7 @@ use std::sync::Arc;
 /// world.insert_resource(RenderSize { width: 800, height: 600 });
 ///
 /// world.spawn((Transform::from_xyz(0.0, 0.0, -5.0), MeshHandle(mesh), MaterialHandle(material)));
-/// world.spawn((Transform::from_xyz(0.0, 3.0, 0.0), PointLight { color: glam::Vec3::ONE, intensity: 50.0, range: 10.0 }));
+/// world.spawn((Transform::from_xyz(0.0, 3.0, 0.0), PointLight { color: glam::Vec3::ONE, intensity: 50.0, range: 10.0, radius: 0.0 }));
 /// world.spawn((Transform::IDENTITY, Camera::default()));
 ///
 /// // Once per frame. A bare World must clear its trackers itself (bevy_app's App does it),
@@ -154,12 +154,14 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
                 color,
                 intensity,
                 range,
+                radius,
             } => world.spawn((
                 transform,
                 PointLight {
                     color,
                     intensity,
                     range,
+                    radius,
                 },
             )),
             LightKind::Spot {
@@ -168,6 +170,7 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
                 range,
                 inner_angle,
                 outer_angle,
+                radius,
             } => world.spawn((
                 transform,
                 SpotLight {
@@ -176,6 +179,7 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
                     range,
                     inner_angle,
                     outer_angle,
+                    radius,
                 },
             )),
             LightKind::Directional { color, illuminance } => {

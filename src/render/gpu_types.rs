@@ -24,8 +24,7 @@ pub struct ViewUniform {
     pub material_count: u32,
 }
 
-/// Background radiance where no geometry was drawn.
-pub const BACKGROUND: Vec3 = Vec3::new(0.004, 0.005, 0.008);
+pub use crate::shading::BACKGROUND;
 
 impl ViewUniform {
     pub fn new(

@@ -1,10 +1,11 @@
 //! Rendering without a window: into an offscreen texture read back as an image.
 
 use super::context::{GpuContext, GpuError};
-use super::readback::{OFFSCREEN_FORMAT, offscreen_target, read_rgba8};
+use super::readback::{OFFSCREEN_FORMAT, offscreen_target, read_rgba8, read_rgba16f};
 use super::targets::Target;
 use super::{FrameStats, Renderer};
 use crate::frame::FrameData;
+use crate::hdr::HdrImage;
 
 /// A renderer with its own offscreen output, resized to each frame's view.
 #[derive(Debug)]
@@ -42,5 +43,18 @@ impl HeadlessRenderer {
             .as_ref()
             .ok_or_else(|| GpuError::Readback("nothing rendered yet".into()))?;
         read_rgba8(self.renderer.context(), &output.texture)
+    }
+
+    /// The last frame's HDR radiance before exposure and tonemapping (final view only).
+    pub fn read_hdr(&self) -> Result<HdrImage, GpuError> {
+        let t = self
+            .renderer
+            .targets()
+            .ok_or_else(|| GpuError::Readback("nothing rendered yet".into()))?;
+        Ok(HdrImage::from_rgba(
+            t.width,
+            t.height,
+            &read_rgba16f(self.renderer.context(), &t.hdr.texture)?,
+        ))
     }
 }

@@ -201,6 +201,7 @@ pub fn arena_scene(layout: &ArenaLayout) -> Scene {
             color: Vec3::from(color.map(|c| c as f32)),
             intensity: 20.0,
             range: 5.0,
+            radius: 0.0,
         };
         scene.lights.push(SceneLight { name, kind, world });
     }

@@ -1045,12 +1045,22 @@ impl Importer<'_, '_> {
                 }
                 None => default_range(intensity),
             };
+            // lamplight reads an emitter radius for soft shadows from the light's extras.
+            let radius = light
+                .extras
+                .as_ref()
+                .and_then(|e| serde_json::from_str::<serde_json::Value>(e.get()).ok())
+                .and_then(|v| v.get("radius")?.as_f64())
+                .map(|r| r as f32)
+                .filter(|r| r.is_finite() && *r >= 0.0)
+                .unwrap_or(0.0);
             use json::extensions::scene::khr_lights_punctual::Type as T;
             let kind = match light.type_ {
                 Checked::Valid(T::Point) => Some(LightKind::Point {
                     color,
                     intensity,
                     range,
+                    radius,
                 }),
                 Checked::Valid(T::Spot) => {
                     let (inner_angle, outer_angle) = light
@@ -1065,6 +1075,7 @@ impl Importer<'_, '_> {
                         range,
                         inner_angle,
                         outer_angle,
+                        radius,
                     })
                 }
                 Checked::Valid(T::Directional) => Some(LightKind::Directional {

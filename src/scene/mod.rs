@@ -150,6 +150,8 @@ pub enum LightKind {
         color: Vec3,
         intensity: f32,
         range: f32,
+        /// Radius of the spherical emitter; 0 is a true point. Soft shadows use it.
+        radius: f32,
     },
     /// Cone angles in radians from the axis, `inner < outer <= pi/2`.
     Spot {
@@ -158,6 +160,8 @@ pub enum LightKind {
         range: f32,
         inner_angle: f32,
         outer_angle: f32,
+        /// Radius of the spherical emitter; 0 is a true point.
+        radius: f32,
     },
     Directional {
         color: Vec3,
