@@ -1,7 +1,8 @@
 //! `lamplight render`: a glTF scene, headless, to PNG and optional stats JSON.
 
 use super::{CliError, median, parse_size, parse_view};
-use lamplight::frame::{DebugView, FrameData, ViewSettings};
+use lamplight::ecs::{RenderOutput, SceneApp};
+use lamplight::frame::DebugView;
 use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -92,18 +93,29 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             a.size.0, a.size.1
         )));
     }
-    let settings = ViewSettings {
-        debug_view: a.view,
-        ..Default::default()
+    // The same path a game takes: the plugin's systems extract the frame, its render system draws it.
+    let mut app = SceneApp::new(&scene, a.size.0, a.size.1);
+    app.set_debug_view(a.view);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    let mut next_frame = || -> FrameStats {
+        app.update();
+        app.last_frame()
+            .stats
+            .clone()
+            .expect("a scene always has a camera")
     };
-    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, settings);
-    let mut renderer = HeadlessRenderer::new(&ctx);
-    let first = renderer.render(&frame);
+    let first = next_frame();
     for _ in 1..a.warmup {
-        renderer.render(&frame);
+        next_frame();
     }
-    let timed: Vec<FrameStats> = (0..a.frames).map(|_| renderer.render(&frame)).collect();
-    let image = renderer.read_image()?;
+    let timed: Vec<FrameStats> = (0..a.frames).map(|_| next_frame()).collect();
+    let instances_total = app.frame().map_or(0, |f| f.instances.len());
+    let image = match app.output_mut().as_deref() {
+        Some(RenderOutput::Headless(r)) => r.read_image()?,
+        _ => unreachable!("a headless output was installed above"),
+    };
     lamplight::io::write_png(&a.out, &image).map_err(|source| CliError::Write {
         path: a.out.clone(),
         source,
@@ -152,7 +164,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         passes,
         draws: last.draws,
         instances_drawn: last.instances_drawn,
-        instances_total: frame.instances.len(),
+        instances_total,
         triangles: last.triangles,
         lights: last.lights,
         upload_bytes_first_frame: first.upload_bytes,
