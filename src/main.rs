@@ -12,10 +12,16 @@ fn main() {
     }
     let args = cli::Cli::parse();
     if let Err(e) = cli::run(args) {
-        eprintln!("error: {e}");
+        let mut shown = e.to_string();
+        eprintln!("error: {shown}");
         let mut source = std::error::Error::source(&e);
         while let Some(s) = source {
-            eprintln!("  caused by: {s}");
+            let msg = s.to_string();
+            // Some errors already quote their cause; do not print it twice.
+            if !shown.contains(&msg) {
+                eprintln!("  caused by: {msg}");
+            }
+            shown = msg;
             source = s.source();
         }
         std::process::exit(1);

@@ -1,0 +1,214 @@
+//! The `lamplight` command end to end on the real driver: outputs exist, look like
+//! a lit scene, stats carry the promised fields, and bad input fails cleanly.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_lamplight"));
+    c.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY");
+    c
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lamplight-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn asset(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(p)
+}
+
+/// Mean and standard deviation of luma in [0, 255].
+fn luma_stats(img: &image::RgbaImage) -> (f64, f64) {
+    let l: Vec<f64> = img
+        .pixels()
+        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .collect();
+    let mean = l.iter().sum::<f64>() / l.len() as f64;
+    let var = l.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / l.len() as f64;
+    (mean, var.sqrt())
+}
+
+#[test]
+fn render_writes_a_lit_image_and_stats() {
+    let d = scratch("render");
+    let (out, stats) = (d.join("a.png"), d.join("s.json"));
+    let o = bin()
+        .args([
+            "render",
+            asset("scenes/arena_64.gltf").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--size",
+            "320x180",
+            "--frames",
+            "3",
+            "--stats",
+            stats.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = image::open(&out).unwrap().to_rgba8();
+    assert_eq!(img.dimensions(), (320, 180));
+    let (mean, sd) = luma_stats(&img);
+    assert!(
+        mean > 20.0 && mean < 200.0 && sd > 15.0,
+        "not a lit scene: mean {mean:.1}, sd {sd:.1}"
+    );
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    for key in [
+        "adapter",
+        "width",
+        "height",
+        "gbuffer_bytes_per_pixel",
+        "passes",
+        "frame_ms",
+    ] {
+        assert!(s.get(key).is_some(), "stats lack `{key}`: {s}");
+    }
+    assert_eq!(s["gbuffer_bytes_per_pixel"], 12);
+    assert!(s["frame_ms"].as_f64().unwrap() > 0.0);
+    let passes = s["passes"].as_array().unwrap();
+    let names: Vec<&str> = passes.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["gbuffer", "lighting", "tonemap", "debug_view"]);
+    let debug = &passes[3];
+    assert_eq!(debug["ran"], false);
+    assert!(debug["reason"].as_str().unwrap().contains("final view"));
+    assert!(passes[1]["ran"].as_bool().unwrap());
+    // A static scene re-uploads only the view uniform after its first frame.
+    assert!(s["upload_bytes_first_frame"].as_u64().unwrap() > 100_000);
+    assert!(
+        s["upload_bytes_last_frame"].as_u64().unwrap() <= 512,
+        "{}",
+        s["upload_bytes_last_frame"]
+    );
+}
+
+#[test]
+fn debug_view_skips_lighting_and_says_why() {
+    let d = scratch("view");
+    let (out, stats) = (d.join("m.png"), d.join("s.json"));
+    let o = bin()
+        .args([
+            "render",
+            asset("scenes/arena_0.gltf").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--size",
+            "160x90",
+            "--view",
+            "material-id",
+            "--stats",
+            stats.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    let lighting = &s["passes"][1];
+    assert_eq!(lighting["ran"], false);
+    assert!(
+        lighting["reason"].as_str().unwrap().contains("material-id"),
+        "{lighting}"
+    );
+}
+
+#[test]
+fn bad_inputs_fail_with_a_named_error_and_write_nothing() {
+    let d = scratch("bad");
+    let truncated = d.join("truncated.gltf");
+    let full = std::fs::read(asset("scenes/arena_64.gltf")).unwrap();
+    std::fs::write(&truncated, &full[..full.len() / 2]).unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "render".into(),
+                d.join("missing.gltf").display().to_string(),
+            ],
+            "missing.gltf",
+        ),
+        (
+            vec!["render".into(), truncated.display().to_string()],
+            "truncated.gltf",
+        ),
+        (
+            vec![
+                "render".into(),
+                asset("scenes/arena_0.gltf").display().to_string(),
+                "--size".into(),
+                "0x10".into(),
+            ],
+            "outside",
+        ),
+        (
+            vec![
+                "render".into(),
+                asset("scenes/arena_0.gltf").display().to_string(),
+                "--view".into(),
+                "sparkles".into(),
+            ],
+            "unknown view",
+        ),
+        (
+            vec![
+                "render".into(),
+                asset("scenes/arena_0.gltf").display().to_string(),
+                "--frames".into(),
+                "0".into(),
+            ],
+            "--frames",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = d.join("never.png");
+        let o = bin()
+            .args(&args)
+            .args(["--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(
+            err.contains(needle),
+            "{args:?}: stderr does not name `{needle}`: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert!(!out.exists(), "{args:?} left an output file");
+    }
+    assert_eq!(
+        std::fs::read_dir(&d).unwrap().count(),
+        1,
+        "only the truncated input remains: no temporaries"
+    );
+}
+
+#[test]
+fn demo_without_display_renders_headless() {
+    let d = scratch("demo");
+    let out = d.join("demo.png");
+    let o = bin()
+        .args([
+            "demo",
+            "--lights",
+            "32",
+            "--size",
+            "320x180",
+            "--frames",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("no display"));
+    let (mean, sd) = luma_stats(&image::open(&out).unwrap().to_rgba8());
+    assert!(
+        mean > 15.0 && sd > 10.0,
+        "demo frame looks empty: mean {mean:.1}, sd {sd:.1}"
+    );
+}
