@@ -158,3 +158,47 @@ fn zero_sized_output_skips_every_pass_without_crashing() {
     assert_eq!((stats.width, stats.height), (W / 2, H / 2));
     assert!(stats.pass("lighting").unwrap().ran);
 }
+
+#[test]
+fn mirrored_instances_are_not_culled() {
+    use glam::{Mat4, Vec3};
+    use lamplight::scene::{LightKind, Material};
+    let ctx = gpu();
+    let light = LightKind::Point {
+        color: Vec3::ONE,
+        intensity: 30.0,
+        range: 8.0,
+        radius: 0.0,
+    };
+    let normal = plane_scene(
+        Material::default(),
+        light,
+        Mat4::from_translation(Vec3::new(0.0, 1.5, 0.0)),
+    );
+    let mut mirrored = normal.clone();
+    mirrored.instances[0].world = Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0));
+    let mut r = HeadlessRenderer::new(&ctx);
+    let mut image = |s: &lamplight::scene::Scene| {
+        r.render(&FrameData::from_scene(s, 64, 48, ViewSettings::default()));
+        r.read_image().unwrap()
+    };
+    let (a, b) = (image(&normal), image(&mirrored));
+    let centre = a.get_pixel(32, 24);
+    assert!(centre[0] > 60, "the lit plane must be visible: {centre:?}");
+    let worst = a
+        .pixels()
+        .zip(b.pixels())
+        .map(|(p, q)| {
+            p.0.iter()
+                .zip(q.0.iter())
+                .map(|(x, y)| x.abs_diff(*y))
+                .max()
+                .unwrap()
+        })
+        .max()
+        .unwrap();
+    assert!(
+        worst <= 1,
+        "a mirrored symmetric plane must look the same (worst {worst})"
+    );
+}

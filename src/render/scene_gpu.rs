@@ -19,6 +19,8 @@ pub struct GpuMesh {
 /// A run of visible instances sharing mesh and material: one instanced draw.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Draw {
+    /// The transform mirrors (negative determinant), so the winding is reversed.
+    pub mirrored: bool,
     pub mesh: u32,
     pub material: u32,
     pub first_instance: u32,
@@ -233,19 +235,25 @@ impl SceneGpu {
                 .collect();
             order.sort_by_key(|&i| {
                 let inst = &frame.instances[i as usize];
-                (inst.material, inst.mesh, i)
+                (inst.world.determinant() < 0.0, inst.material, inst.mesh, i)
             });
             self.draws.clear();
             let mut gpu = Vec::with_capacity(order.len().max(1));
             for (slot, &i) in order.iter().enumerate() {
                 let inst = &frame.instances[i as usize];
                 let material = inst.material.0.min(self.material_count.saturating_sub(1));
+                let mirrored = inst.world.determinant() < 0.0;
                 gpu.push(GpuInstance::new(&inst.world, material));
                 match self.draws.last_mut() {
-                    Some(d) if d.mesh == inst.mesh.0 && d.material == material => {
+                    Some(d)
+                        if d.mesh == inst.mesh.0
+                            && d.material == material
+                            && d.mirrored == mirrored =>
+                    {
                         d.instance_count += 1
                     }
                     _ => self.draws.push(Draw {
+                        mirrored,
                         mesh: inst.mesh.0,
                         material,
                         first_instance: slot as u32,

@@ -10,7 +10,8 @@ pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[
 
 #[derive(Debug)]
 pub struct GBufferPass {
-    pipeline: wgpu::RenderPipeline,
+    /// Counter-clockwise front faces, and clockwise for mirrored instances.
+    pipelines: [wgpu::RenderPipeline; 2],
     scene_layout: wgpu::BindGroupLayout,
     material_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -48,7 +49,8 @@ impl GBufferPass {
             ],
             immediate_size: 0,
         });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        let pipeline = |front_face| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("gbuffer"),
             layout: Some(&layout),
             vertex: wgpu::VertexState {
@@ -57,7 +59,7 @@ impl GBufferPass {
                 compilation_options: Default::default(),
                 buffers: &[Some(wgpu::VertexBufferLayout { array_stride: VERTEX_STRIDE, step_mode: wgpu::VertexStepMode::Vertex, attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2] })],
             },
-            primitive: wgpu::PrimitiveState { cull_mode: Some(wgpu::Face::Back), ..Default::default() },
+            primitive: wgpu::PrimitiveState { cull_mode: Some(wgpu::Face::Back), front_face, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState { format: DEPTH_FORMAT, depth_write_enabled: Some(true), depth_compare: Some(wgpu::CompareFunction::Greater), stencil: Default::default(), bias: Default::default() }),
             multisample: wgpu::MultisampleState::default(),
             fragment: Some(wgpu::FragmentState {
@@ -68,7 +70,12 @@ impl GBufferPass {
             }),
             multiview_mask: None,
             cache: None,
-        });
+        })
+        };
+        let pipelines = [
+            pipeline(wgpu::FrontFace::Ccw),
+            pipeline(wgpu::FrontFace::Cw),
+        ];
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("base colour"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -78,7 +85,7 @@ impl GBufferPass {
             ..Default::default()
         });
         GBufferPass {
-            pipeline,
+            pipelines,
             scene_layout,
             material_layout,
             sampler,
@@ -173,7 +180,6 @@ impl GBufferPass {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         let groups = &self.material_groups.as_ref().expect("prepared").1;
@@ -182,6 +188,7 @@ impl GBufferPass {
             if mesh.index_count == 0 {
                 continue;
             }
+            pass.set_pipeline(&self.pipelines[d.mirrored as usize]);
             pass.set_bind_group(2, &groups[d.material as usize], &[]);
             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
             pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
