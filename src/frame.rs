@@ -19,15 +19,18 @@ pub enum DebugView {
     Normal,
     Depth,
     MaterialId,
+    /// Lights evaluated per pixel, as a heat map (black 0, blue few, red/white many).
+    LightHeatmap,
 }
 
 impl DebugView {
-    pub const ALL: [DebugView; 5] = [
+    pub const ALL: [DebugView; 6] = [
         DebugView::Final,
         DebugView::Albedo,
         DebugView::Normal,
         DebugView::Depth,
         DebugView::MaterialId,
+        DebugView::LightHeatmap,
     ];
 
     pub fn name(self) -> &'static str {
@@ -37,6 +40,7 @@ impl DebugView {
             DebugView::Normal => "normal",
             DebugView::Depth => "depth",
             DebugView::MaterialId => "material-id",
+            DebugView::LightHeatmap => "light-heatmap",
         }
     }
 
@@ -50,6 +54,78 @@ impl DebugView {
     }
 }
 
+/// How lights are applied: the lecture's strategies, all selectable at run time.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum LightingMethod {
+    /// Every fragment of every object loops over every light.
+    ForwardNaive,
+    /// Per-object light lists from the CPU, shaders specialised for 4/8/16/32 lights.
+    ForwardLists,
+    /// Depth pre-pass, then one additive pass per light over the objects it lights.
+    ForwardMultipass,
+    /// G-buffer, then every pixel loops over every light.
+    DeferredNaive,
+    /// G-buffer, then each light's bounding volume is rasterised and shades what it covers.
+    DeferredVolumes,
+    /// G-buffer, 16×16 screen tiles with depth bounds culled in a compute pass.
+    DeferredTiled,
+    /// G-buffer, tiles × exponential depth slices.
+    DeferredClustered,
+    /// The cheapest method for the frame; the stats say which ran.
+    #[default]
+    Auto,
+}
+
+impl LightingMethod {
+    pub const ALL: [LightingMethod; 8] = [
+        LightingMethod::ForwardNaive,
+        LightingMethod::ForwardLists,
+        LightingMethod::ForwardMultipass,
+        LightingMethod::DeferredNaive,
+        LightingMethod::DeferredVolumes,
+        LightingMethod::DeferredTiled,
+        LightingMethod::DeferredClustered,
+        LightingMethod::Auto,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            LightingMethod::ForwardNaive => "forward-naive",
+            LightingMethod::ForwardLists => "forward-lists",
+            LightingMethod::ForwardMultipass => "forward-multipass",
+            LightingMethod::DeferredNaive => "deferred-naive",
+            LightingMethod::DeferredVolumes => "deferred-volumes",
+            LightingMethod::DeferredTiled => "deferred-tiled",
+            LightingMethod::DeferredClustered => "deferred-clustered",
+            LightingMethod::Auto => "auto",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<LightingMethod> {
+        LightingMethod::ALL.into_iter().find(|v| v.name() == s)
+    }
+
+    pub fn next(self) -> LightingMethod {
+        let i = LightingMethod::ALL
+            .iter()
+            .position(|v| *v == self)
+            .unwrap_or(0);
+        LightingMethod::ALL[(i + 1) % LightingMethod::ALL.len()]
+    }
+
+    pub fn is_deferred(self) -> bool {
+        !matches!(
+            self,
+            LightingMethod::ForwardNaive
+                | LightingMethod::ForwardLists
+                | LightingMethod::ForwardMultipass
+        )
+    }
+}
+
 /// Per-view settings a camera carries.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewSettings {
@@ -58,6 +134,10 @@ pub struct ViewSettings {
     pub exposure: f32,
     /// Uniform ambient radiance, applied to the diffuse albedo (a stand-in for indirect light).
     pub ambient: Vec3,
+    pub lighting: LightingMethod,
+    /// Count light evaluations (all, and those inside the light's range) into the stats.
+    /// Costs a little time, so timed runs leave it off.
+    pub count_light_evaluations: bool,
 }
 
 impl Default for ViewSettings {
@@ -66,6 +146,8 @@ impl Default for ViewSettings {
             debug_view: DebugView::Final,
             exposure: 1.0,
             ambient: Vec3::splat(0.03),
+            lighting: LightingMethod::Auto,
+            count_light_evaluations: false,
         }
     }
 }
@@ -241,9 +323,43 @@ impl LightData {
         }
     }
 
-    /// Bounding sphere of the light's volume (infinite for directional lights).
-    pub fn bounding_sphere(&self) -> (Vec3, f32) {
-        (self.position, self.range)
+    /// Tight bounding sphere of the light's volume (the range sphere, or the spot
+    /// cone's minimal sphere); `None` for directional lights, which reach everywhere.
+    pub fn bounding_sphere(&self) -> Option<(Vec3, f32)> {
+        match self.ty {
+            LightType::Point => Some((self.position, self.range)),
+            LightType::Spot => Some(crate::math::spot_cone_bounding_sphere(
+                self.position,
+                self.direction,
+                self.range,
+                self.cos_outer.clamp(-1.0, 1.0).acos(),
+            )),
+            LightType::Directional => None,
+        }
+    }
+}
+
+impl FrameData {
+    /// Distance along the view axis to the farthest corner of any visible instance's
+    /// bounds (at least twice the near plane): the far end of cluster slicing.
+    pub fn visible_depth_extent(&self) -> f32 {
+        let v = &self.view;
+        let mut far = 2.0 * v.near;
+        for &i in self.visible.iter() {
+            let b = &self.instances[i as usize].bounds;
+            if b.is_empty() {
+                continue;
+            }
+            for k in 0..8 {
+                let corner = Vec3::new(
+                    if k & 1 == 0 { b.min.x } else { b.max.x },
+                    if k & 2 == 0 { b.min.y } else { b.max.y },
+                    if k & 4 == 0 { b.min.z } else { b.max.z },
+                );
+                far = far.max(-v.view_from_world.transform_point3(corner).z);
+            }
+        }
+        far * 1.001 + 1e-3
     }
 }
 

@@ -18,6 +18,8 @@ const SETTINGS: ViewSettings = ViewSettings {
     debug_view: DebugView::Normal,
     exposure: 1.5,
     ambient: Vec3::new(0.01, 0.02, 0.03),
+    lighting: lamplight::frame::LightingMethod::DeferredTiled,
+    count_light_evaluations: true,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {

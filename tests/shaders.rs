@@ -2,7 +2,7 @@
 //! mirrors of WGSL structs have naga's sizes and offsets.
 
 use lamplight::render::gpu_types::{GpuInstance, GpuLight, GpuMaterial, ViewUniform};
-use lamplight::render::shader_lib::{ALL_VARIANTS, SOURCES, ShaderVariant, assemble};
+use lamplight::render::shader_lib::{SOURCES, ShaderVariant, all_variants, assemble};
 use std::mem::{offset_of, size_of};
 
 fn module(variant: &ShaderVariant) -> naga::Module {
@@ -13,8 +13,9 @@ fn module(variant: &ShaderVariant) -> naga::Module {
 
 #[test]
 fn every_variant_validates() {
-    assert!(ALL_VARIANTS.len() >= 4);
-    for v in ALL_VARIANTS {
+    let variants = all_variants();
+    assert!(variants.len() >= 16);
+    for v in &variants {
         let m = module(v);
         naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
@@ -29,7 +30,7 @@ fn every_variant_validates() {
 fn every_entry_file_is_a_listed_variant() {
     for (path, _) in SOURCES.iter().filter(|(p, _)| !p.starts_with("common/")) {
         assert!(
-            ALL_VARIANTS.iter().any(|v| v.path == *path),
+            all_variants().iter().any(|v| v.path == *path),
             "{path} is never validated"
         );
     }
@@ -100,14 +101,21 @@ fn rust_mirrors_match_wgsl_layouts() {
             light_count,
             debug_view,
             encode_srgb,
-            material_count
+            material_count,
+            depth_bounds
         ]
     );
     assert_layout!(
         lighting,
         "Light",
         GpuLight,
-        [position_range, radiance_type, direction_cos_outer, params]
+        [
+            position_range,
+            radiance_type,
+            direction_cos_outer,
+            params,
+            cull_sphere
+        ]
     );
     assert_layout!(
         lighting,

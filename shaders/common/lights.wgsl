@@ -12,6 +12,8 @@ struct Light {
     direction_cos_outer: vec4<f32>,
     // x cos(inner angle)
     params: vec4<f32>,
+    // bounding sphere of the light's volume: xyz centre relative to the camera, w radius
+    cull_sphere: vec4<f32>,
 }
 
 // Smooth window reaching exactly zero at the range: (1 - (d/r)^4)^2, clamped.

@@ -17,6 +17,8 @@ struct View {
     debug_view: u32,
     encode_srgb: u32,
     material_count: u32,
+    // x: distance to the farthest visible geometry (cluster slicing), yzw unused
+    depth_bounds: vec4<f32>,
 }
 
 const DEBUG_FINAL: u32 = 0u;
@@ -24,6 +26,7 @@ const DEBUG_ALBEDO: u32 = 1u;
 const DEBUG_NORMAL: u32 = 2u;
 const DEBUG_DEPTH: u32 = 3u;
 const DEBUG_MATERIAL_ID: u32 = 4u;
+const DEBUG_LIGHT_HEATMAP: u32 = 5u;
 
 // View-space position of a pixel centre from its reverse-Z, infinite-far depth (depth > 0).
 fn view_position_from_depth(view: View, pixel: vec2<f32>, depth: f32) -> vec3<f32> {
@@ -35,4 +38,15 @@ fn view_position_from_depth(view: View, pixel: vec2<f32>, depth: f32) -> vec3<f3
 // World position relative to the camera, which keeps precision far from the origin.
 fn camera_relative_position(view: View, view_pos: vec3<f32>) -> vec3<f32> {
     return (view.world_from_view * vec4<f32>(view_pos, 0.0)).xyz;
+}
+
+// View-space direction through a pixel-space point, at z = -1.
+fn view_ray(view: View, pixel: vec2<f32>) -> vec3<f32> {
+    let ndc = vec2<f32>(pixel.x * view.size.z * 2.0 - 1.0, 1.0 - pixel.y * view.size.w * 2.0);
+    return vec3<f32>(ndc.x / view.projection.x, ndc.y / view.projection.y, -1.0);
+}
+
+// A camera-relative point or sphere centre in view space.
+fn to_view_space(view: View, p: vec3<f32>) -> vec3<f32> {
+    return (view.view_from_world * vec4<f32>(p, 0.0)).xyz;
 }

@@ -9,7 +9,11 @@
 @fragment
 fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let hdr = textureLoad(hdr_texture, vec2<i32>(frag.xy), 0).rgb;
-    var c = tonemap_aces(hdr * view.ambient_exposure.a);
+    // The heat map is already a display colour.
+    var c = hdr;
+    if view.debug_view != DEBUG_LIGHT_HEATMAP {
+        c = tonemap_aces(hdr * view.ambient_exposure.a);
+    }
     if view.encode_srgb != 0u {
         c = linear_to_srgb(c);
     }

@@ -4,7 +4,7 @@ mod demo;
 mod render;
 
 use clap::{Parser, Subcommand};
-use lamplight::frame::DebugView;
+use lamplight::frame::{DebugView, LightingMethod};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -70,6 +70,15 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("size {w}x{h} is outside 1x1..16384x16384"));
     }
     Ok((w, h))
+}
+
+pub fn parse_method(s: &str) -> Result<LightingMethod, String> {
+    LightingMethod::parse(s).ok_or_else(|| {
+        format!(
+            "unknown lighting method `{s}`; one of: {}",
+            LightingMethod::ALL.map(|v| v.name()).join(", ")
+        )
+    })
 }
 
 pub fn parse_view(s: &str) -> Result<DebugView, String> {

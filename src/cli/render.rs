@@ -1,8 +1,8 @@
 //! `lamplight render`: a glTF scene, headless, to PNG and optional stats JSON.
 
-use super::{CliError, median, parse_size, parse_view};
+use super::{CliError, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
-use lamplight::frame::DebugView;
+use lamplight::frame::{DebugView, LightingMethod, ViewSettings};
 use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -20,6 +20,10 @@ pub struct RenderArgs {
     /// final | albedo | normal | depth | material-id
     #[arg(long, default_value = "final", value_parser = parse_view)]
     pub view: DebugView,
+    /// forward-naive | forward-lists | forward-multipass | deferred-naive | deferred-volumes |
+    /// deferred-tiled | deferred-clustered | auto
+    #[arg(long, default_value = "auto", value_parser = parse_method)]
+    pub method: LightingMethod,
     /// Frames to time after warm-up; the stats report their median.
     #[arg(long, default_value_t = 1)]
     pub frames: u32,
@@ -70,6 +74,12 @@ struct RenderReport {
     instances_total: usize,
     triangles: u64,
     lights: u32,
+    method: &'static str,
+    method_reason: String,
+    /// Pixel × light pairs the lighting evaluated (one extra, counted frame).
+    light_evaluations: Option<u64>,
+    /// Those inside the light's range.
+    useful_light_evaluations: Option<u64>,
     upload_bytes_first_frame: u64,
     upload_bytes_last_frame: u64,
 }
@@ -95,7 +105,11 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     }
     // The same path a game takes: the plugin's systems extract the frame, its render system draws it.
     let mut app = SceneApp::new(&scene, a.size.0, a.size.1);
-    app.set_debug_view(a.view);
+    app.set_view_settings(ViewSettings {
+        debug_view: a.view,
+        lighting: a.method,
+        ..app.view_settings()
+    });
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -111,6 +125,19 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         next_frame();
     }
     let timed: Vec<FrameStats> = (0..a.frames).map(|_| next_frame()).collect();
+    // One more frame with the light counters on (they cost time, so timed frames go without).
+    let settings = app.view_settings();
+    app.set_view_settings(ViewSettings {
+        count_light_evaluations: true,
+        ..settings
+    });
+    app.update();
+    let counted = app
+        .last_frame()
+        .stats
+        .clone()
+        .expect("a scene always has a camera");
+    app.set_view_settings(settings);
     let instances_total = app.frame().map_or(0, |f| f.instances.len());
     let image = match app.output_mut().as_deref() {
         Some(RenderOutput::Headless(r)) => r.read_image()?,
@@ -167,15 +194,28 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         instances_total,
         triangles: last.triangles,
         lights: last.lights,
+        method: last.method,
+        method_reason: last.method_reason.clone(),
+        light_evaluations: counted.light_evaluations,
+        useful_light_evaluations: counted.useful_light_evaluations,
         upload_bytes_first_frame: first.upload_bytes,
         upload_bytes_last_frame: last.upload_bytes,
     };
+    let evals = match (report.light_evaluations, report.useful_light_evaluations) {
+        (Some(e), Some(u)) => format!(
+            ", {:.1} M light evaluations, {:.0}% useful",
+            e as f64 / 1e6,
+            100.0 * u as f64 / e.max(1) as f64
+        ),
+        _ => String::new(),
+    };
     println!(
-        "{}: {}x{} `{}` on {}: median {:.2} ms over {} frames ({} draws, {} lights) -> {}",
+        "{}: {}x{} `{}` via {} on {}: median {:.2} ms over {} frames ({} draws, {} lights{evals}) -> {}",
         a.scene.display(),
         a.size.0,
         a.size.1,
         a.view.name(),
+        report.method,
         report.adapter,
         report.frame_ms,
         a.frames,

@@ -2,8 +2,8 @@
 //! light volumes, recomputed only for entities whose inputs changed.
 
 use super::components::*;
-use crate::frame::{LightData, LightType};
-use crate::math::{Aabb, spot_cone_bounding_sphere};
+use crate::frame::LightData;
+use crate::math::Aabb;
 use crate::scene::LightKind;
 use bevy_ecs::prelude::*;
 
@@ -22,16 +22,7 @@ pub(crate) fn light_kind(
 
 /// The bounding sphere of a light's volume, `None` for directional lights.
 pub fn light_volume(light: &LightData) -> Option<LightVolume> {
-    let (center, radius) = match light.ty {
-        LightType::Point => (light.position, light.range),
-        LightType::Spot => spot_cone_bounding_sphere(
-            light.position,
-            light.direction,
-            light.range,
-            light.cos_outer.clamp(-1.0, 1.0).acos(),
-        ),
-        LightType::Directional => return None,
-    };
+    let (center, radius) = light.bounding_sphere()?;
     Some(LightVolume { center, radius })
 }
 

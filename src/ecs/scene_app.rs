@@ -5,7 +5,7 @@ use super::components::{Camera, ExtractedFrame, PointLight, RenderSize, Transfor
 use super::plugin::{LamplightPlugin, spawn_scene};
 use super::render::{LastFrameStats, RenderOutput};
 use super::{EcsStats, LamplightSet};
-use crate::frame::{DebugView, FrameData};
+use crate::frame::{DebugView, FrameData, ViewSettings};
 use crate::scene::{Scene, arena_light_position};
 use bevy_ecs::prelude::*;
 use glam::Vec3;
@@ -109,6 +109,20 @@ impl SceneApp {
 
     pub fn set_camera_transform(&mut self, t: Transform) {
         self.world.entity_mut(self.camera).insert(t);
+    }
+
+    /// The camera's view settings (debug view, lighting method, exposure, ...).
+    pub fn view_settings(&self) -> ViewSettings {
+        self.world
+            .get::<Camera>(self.camera)
+            .expect("camera entity")
+            .settings
+    }
+
+    pub fn set_view_settings(&mut self, settings: ViewSettings) {
+        if let Some(mut c) = self.world.get_mut::<Camera>(self.camera) {
+            c.settings = settings;
+        }
     }
 
     pub fn debug_view(&self) -> DebugView {

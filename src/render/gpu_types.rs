@@ -22,6 +22,7 @@ pub struct ViewUniform {
     pub debug_view: u32,
     pub encode_srgb: u32,
     pub material_count: u32,
+    pub depth_bounds: [f32; 4],
 }
 
 pub use crate::shading::BACKGROUND;
@@ -32,6 +33,7 @@ impl ViewUniform {
         light_count: u32,
         material_count: u32,
         encode_srgb: bool,
+        far: f32,
     ) -> ViewUniform {
         let s = &view.settings;
         let debug_view = crate::frame::DebugView::ALL
@@ -61,6 +63,7 @@ impl ViewUniform {
             debug_view,
             encode_srgb: encode_srgb as u32,
             material_count: material_count.max(1),
+            depth_bounds: [far, 0.0, 0.0, 0.0],
         }
     }
 }
@@ -73,7 +76,11 @@ pub struct GpuLight {
     pub radiance_type: [f32; 4],
     pub direction_cos_outer: [f32; 4],
     pub params: [f32; 4],
+    pub cull_sphere: [f32; 4],
 }
+
+/// Radius standing in for "everywhere" (directional lights) in culling tests.
+pub const UNBOUNDED_RADIUS: f32 = 3.0e38;
 
 impl GpuLight {
     pub fn new(l: &LightData, camera: Vec3) -> GpuLight {
@@ -87,6 +94,10 @@ impl GpuLight {
             radiance_type: l.radiance.extend(f32::from_bits(l.ty as u32)).to_array(),
             direction_cos_outer: l.direction.extend(l.cos_outer).to_array(),
             params: [l.cos_inner, 0.0, 0.0, 0.0],
+            cull_sphere: match l.bounding_sphere() {
+                Some((c, r)) => (c - camera).extend(r).to_array(),
+                None => [0.0, 0.0, 0.0, UNBOUNDED_RADIUS],
+            },
         }
     }
 }

@@ -1,6 +1,7 @@
 //! The wgpu renderer. It consumes [`crate::frame::FrameData`] and never touches the ECS.
 
 pub mod context;
+pub mod counters;
 pub mod gbuffer;
 pub mod gpu_types;
 pub mod headless;

@@ -1,17 +1,18 @@
-//! The frame: shadows → G-buffer → lighting → tonemap (or a debug view), each pass
-//! reported in [`FrameStats`] as run or skipped with the reason.
+//! The frame: G-buffer → lighting (by the chosen method) → tonemap, or a debug view.
+//! Every pass is reported in [`FrameStats`] as run or skipped, with the reason.
 
 use super::context::GpuContext;
+use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::{
-    debug_view::DebugViewPass, gbuffer::GBufferPass, lighting::LightingPass, tonemap::TonemapPass,
-    uniform_entry,
+    clustered::ClusteredPass, debug_view::DebugViewPass, gbuffer::GBufferPass,
+    lighting::LightingPass, lighting_flags, tiled::TiledPass, tonemap::TonemapPass, uniform_entry,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
 use super::targets::FrameTargets;
 use super::timing::GpuTimer;
-use crate::frame::{DebugView, FrameData};
+use crate::frame::{DebugView, FrameData, LightType, LightingMethod};
 use std::time::Instant;
 
 /// Renders [`FrameData`] into a colour target of the format given at creation.
@@ -23,21 +24,67 @@ pub struct Renderer {
     view_group: wgpu::BindGroup,
     gbuffer: GBufferPass,
     lighting: LightingPass,
+    tiled: TiledPass,
+    clustered: ClusteredPass,
     tonemap: TonemapPass,
     debug_view: DebugViewPass,
+    counters: LightCounters,
     scene: SceneGpu,
     targets: Option<FrameTargets>,
     targets_version: u64,
     timer: GpuTimer,
 }
 
-struct Planned {
-    name: &'static str,
-    skip: Option<String>,
+/// Passes in frame order.
+const PASSES: [&str; 7] = [
+    "gbuffer",
+    "lighting",
+    "tiled_lighting",
+    "cluster_assign",
+    "clustered_lighting",
+    "tonemap",
+    "debug_view",
+];
+
+/// The method `auto` picks, and why.
+pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
+    let requested = frame.view.settings.lighting;
+    if requested != LightingMethod::Auto {
+        return (requested, "requested".into());
+    }
+    let local = frame
+        .lights
+        .iter()
+        .filter(|l| l.ty != LightType::Directional)
+        .count();
+    if local == 0 {
+        (
+            LightingMethod::DeferredNaive,
+            format!(
+                "auto: {} lights, none local: nothing to cull",
+                frame.lights.len()
+            ),
+        )
+    } else {
+        (
+            LightingMethod::DeferredTiled,
+            format!("auto: {local} local lights: tiled culling is the fastest measured method"),
+        )
+    }
+}
+
+/// Methods this renderer implements; the others fall back to `deferred-naive`, saying so.
+pub fn implemented(method: LightingMethod) -> bool {
+    matches!(
+        method,
+        LightingMethod::DeferredNaive
+            | LightingMethod::DeferredTiled
+            | LightingMethod::DeferredClustered
+    )
 }
 
 impl Renderer {
-    /// Builds every pipeline up front, so the first frame does not pay for compilation.
+    /// Builds the passes up front; shader variants compile on first use.
     pub fn new(ctx: &GpuContext, output_format: wgpu::TextureFormat) -> Renderer {
         let device = &ctx.device;
         let view_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -61,8 +108,11 @@ impl Renderer {
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
             lighting: LightingPass::new(device, &view_layout),
+            tiled: TiledPass::new(device, &view_layout),
+            clustered: ClusteredPass::new(device, &view_layout),
             tonemap: TonemapPass::new(device, &view_layout, output_format),
             debug_view: DebugViewPass::new(device, &view_layout, output_format),
+            counters: LightCounters::new(device),
             scene: SceneGpu::new(device, &ctx.queue),
             targets: None,
             targets_version: 0,
@@ -87,47 +137,64 @@ impl Renderer {
         self.targets.as_ref()
     }
 
-    fn plan(frame: &FrameData) -> Vec<Planned> {
+    /// Why each pass does not run this frame (`None`: it runs).
+    fn plan(frame: &FrameData, method: LightingMethod) -> Vec<(&'static str, Option<String>)> {
         let debug = frame.view.settings.debug_view;
-        let lit_skip = (debug != DebugView::Final)
-            .then(|| format!("debug view `{}` replaces the lit image", debug.name()));
-        vec![
-            Planned {
-                name: "gbuffer",
-                skip: None,
-            },
-            Planned {
-                name: "lighting",
-                skip: lit_skip.clone(),
-            },
-            Planned {
-                name: "tonemap",
-                skip: lit_skip,
-            },
-            Planned {
-                name: "debug_view",
-                skip: (debug == DebugView::Final).then(|| "the final view is selected".to_string()),
-            },
-        ]
+        let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
+        let lit_skip =
+            (!lit).then(|| format!("debug view `{}` replaces the lit image", debug.name()));
+        let method_pass = |name: &str| match (&lit_skip, method) {
+            (Some(r), _) => Some(r.clone()),
+            (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
+            (None, LightingMethod::DeferredTiled) if name == "tiled_lighting" => None,
+            (None, LightingMethod::DeferredClustered)
+                if name == "cluster_assign" || name == "clustered_lighting" =>
+            {
+                None
+            }
+            (None, m) => Some(format!("lighting method is {}", m.name())),
+        };
+        PASSES
+            .iter()
+            .map(|&name| {
+                let skip = match name {
+                    "gbuffer" => None,
+                    "tonemap" => lit_skip.clone(),
+                    "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
+                    other => method_pass(other),
+                };
+                (name, skip)
+            })
+            .collect()
     }
 
     /// Renders one frame into `output` and waits for the GPU to finish it.
     pub fn render(&mut self, frame: &FrameData, output: &wgpu::TextureView) -> FrameStats {
         let start = Instant::now();
         let (w, h) = (frame.view.width, frame.view.height);
+        let (mut method, mut method_reason) = resolve_method(frame);
+        if !implemented(method) {
+            method_reason = format!(
+                "{} is not implemented yet; deferred-naive shades instead",
+                method.name()
+            );
+            method = LightingMethod::DeferredNaive;
+        }
         let mut stats = FrameStats {
             width: w,
             height: h,
             gbuffer_bytes_per_pixel: super::gbuffer::BYTES_PER_PIXEL,
             lights: frame.lights.len() as u32,
+            method: method.name(),
+            method_reason,
             ..Default::default()
         };
-        let plan = Self::plan(frame);
+        let plan = Self::plan(frame, method);
         if w == 0 || h == 0 {
             stats.passes = plan
                 .iter()
-                .map(|p| PassStats {
-                    name: p.name,
+                .map(|(name, _)| PassStats {
+                    name,
                     ran: false,
                     reason: Some("zero-sized output (minimised window)".into()),
                     ms: None,
@@ -150,76 +217,124 @@ impl Renderer {
             self.scene.light_count,
             self.scene.material_count,
             !self.output_format.is_srgb(),
+            frame.visible_depth_extent(),
         );
         self.ctx
             .queue
             .write_buffer(&self.view_buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
 
+        let settings = &frame.view.settings;
+        let count = settings.count_light_evaluations;
+        let flags = lighting_flags(count, settings.debug_view == DebugView::LightHeatmap);
         let targets = self.targets.as_ref().expect("created above");
+        let (tv, view_group, scene, counters) = (
+            self.targets_version,
+            &self.view_group,
+            &self.scene,
+            &self.counters,
+        );
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("frame"),
         });
+        if count {
+            counters.clear(&mut encoder);
+        }
         self.timer.begin_frame();
-        let mut slots = Vec::new();
-        for p in &plan {
-            if p.skip.is_some() {
-                slots.push(None);
+        let mut slots: Vec<Option<u32>> = vec![None; plan.len()];
+        for (i, (name, skip)) in plan.iter().enumerate() {
+            if skip.is_some() {
                 continue;
             }
-            let (ts, slot) = self.timer.pass_writes();
-            slots.push(slot);
-            match p.name {
-                "gbuffer" => self.gbuffer.run(
-                    device,
-                    &mut encoder,
-                    &self.view_group,
-                    &self.scene,
-                    targets,
-                    ts,
-                ),
-                "lighting" => self.lighting.run(
-                    device,
-                    &mut encoder,
-                    &self.view_group,
-                    &self.scene,
-                    targets,
-                    self.targets_version,
-                    ts,
-                ),
-                "tonemap" => self.tonemap.run(
-                    device,
-                    &mut encoder,
-                    &self.view_group,
-                    targets,
-                    self.targets_version,
-                    output,
-                    ts,
-                ),
-                "debug_view" => self.debug_view.run(
-                    device,
-                    &mut encoder,
-                    &self.view_group,
-                    targets,
-                    self.targets_version,
-                    output,
-                    ts,
-                ),
+            slots[i] = match *name {
+                "gbuffer" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    self.gbuffer
+                        .run(device, &mut encoder, view_group, scene, targets, ts);
+                    slot
+                }
+                "lighting" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    self.lighting.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        scene,
+                        targets,
+                        tv,
+                        counters,
+                        flags,
+                        ts,
+                    );
+                    slot
+                }
+                "tiled_lighting" => {
+                    let (ts, slot) = self.timer.compute_pass_writes();
+                    self.tiled.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        scene,
+                        targets,
+                        tv,
+                        counters,
+                        flags,
+                        ts,
+                    );
+                    slot
+                }
+                "cluster_assign" => {
+                    let [assign, shade] = self.clustered.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        scene,
+                        targets,
+                        tv,
+                        counters,
+                        flags,
+                        &mut self.timer,
+                    );
+                    slots[i + 1] = shade;
+                    assign
+                }
+                "clustered_lighting" => slots[i],
+                "tonemap" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    self.tonemap
+                        .run(device, &mut encoder, view_group, targets, tv, output, ts);
+                    slot
+                }
+                "debug_view" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    self.debug_view
+                        .run(device, &mut encoder, view_group, targets, tv, output, ts);
+                    slot
+                }
                 other => unreachable!("pass `{other}` planned but not wired"),
-            }
+            };
+        }
+        if count {
+            counters.copy_out(&mut encoder);
         }
         self.timer.resolve(&mut encoder);
         self.ctx.queue.submit([encoder.finish()]);
         self.ctx.wait_idle();
         stats.wall_ms = start.elapsed().as_secs_f64() * 1e3;
         let times = self.timer.read(device);
+        if count {
+            if let Some((evaluated, useful)) = self.counters.read(device) {
+                stats.light_evaluations = Some(evaluated);
+                stats.useful_light_evaluations = Some(useful);
+            }
+        }
         stats.passes = plan
             .into_iter()
             .zip(slots)
-            .map(|(p, slot)| PassStats {
-                name: p.name,
-                ran: p.skip.is_none(),
-                reason: p.skip,
+            .map(|((name, skip), slot)| PassStats {
+                name,
+                ran: skip.is_none(),
+                reason: skip,
                 ms: slot.and_then(|s| times.get(s as usize).copied()),
             })
             .collect();

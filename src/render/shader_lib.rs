@@ -19,8 +19,15 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/brdf.wgsl",
     "common/lights.wgsl",
     "common/color.wgsl",
+    "common/counters.wgsl",
+    "common/deferred.wgsl",
+    "common/culling.wgsl",
+    "common/clusters.wgsl",
     "gbuffer/gbuffer.wgsl",
     "lighting/deferred.wgsl",
+    "lighting/tiled.wgsl",
+    "lighting/cluster_assign.wgsl",
+    "lighting/clustered.wgsl",
     "tonemap/tonemap.wgsl",
     "debug/debug_view.wgsl",
 );
@@ -46,13 +53,28 @@ impl ShaderVariant {
     }
 }
 
-/// Every variant any pass can build; the naga validation test walks this list.
-pub const ALL_VARIANTS: &[ShaderVariant] = &[
-    ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
-    ShaderVariant::new("lighting/deferred.wgsl", &[]),
-    ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
-    ShaderVariant::new("debug/debug_view.wgsl", &[]),
+/// Lighting shaders built with every flag combination of `passes::LIGHTING_FLAGS`.
+pub const LIGHTING_SHADERS: &[&str] = &[
+    "lighting/deferred.wgsl",
+    "lighting/tiled.wgsl",
+    "lighting/clustered.wgsl",
 ];
+
+/// Every variant any pass can build; the naga validation test walks this list.
+pub fn all_variants() -> Vec<ShaderVariant> {
+    let mut v = vec![
+        ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
+        ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
+        ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
+        ShaderVariant::new("debug/debug_view.wgsl", &[]),
+    ];
+    for path in LIGHTING_SHADERS {
+        for flags in super::passes::LIGHTING_FLAGS {
+            v.push(ShaderVariant::new(path, flags));
+        }
+    }
+    v
+}
 
 /// Why a shader source could not be assembled.
 #[derive(Debug, thiserror::Error, PartialEq)]

@@ -25,6 +25,13 @@ pub struct FrameStats {
     pub instances_drawn: u32,
     pub triangles: u64,
     pub lights: u32,
+    /// The lighting method that ran, and why it was chosen.
+    pub method: &'static str,
+    pub method_reason: String,
+    /// Light evaluations this frame (pixel × light pairs tested), when counting was on.
+    pub light_evaluations: Option<u64>,
+    /// Those of them inside the light's range (the useful work).
+    pub useful_light_evaluations: Option<u64>,
     /// Bytes written to GPU buffers this frame (zero for a static scene after its first frame).
     pub upload_bytes: u64,
     /// CPU time from the start of encoding to GPU completion.

@@ -75,7 +75,14 @@ impl FrameTargets {
                 usage,
             ),
             depth: Target::new(device, "gbuffer.depth", DEPTH_FORMAT, width, height, usage),
-            hdr: Target::new(device, "hdr", HDR_FORMAT, width, height, usage),
+            hdr: Target::new(
+                device,
+                "hdr",
+                HDR_FORMAT,
+                width,
+                height,
+                usage | wgpu::TextureUsages::STORAGE_BINDING,
+            ),
         }
     }
 }

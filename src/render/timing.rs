@@ -71,6 +71,27 @@ impl GpuTimer {
         }
     }
 
+    /// As [`Self::pass_writes`], for a compute pass.
+    pub fn compute_pass_writes(
+        &mut self,
+    ) -> (Option<wgpu::ComputePassTimestampWrites<'_>>, Option<u32>) {
+        match &self.query_set {
+            Some(qs) if self.used < MAX_PASSES => {
+                let slot = self.used;
+                self.used += 1;
+                (
+                    Some(wgpu::ComputePassTimestampWrites {
+                        query_set: qs,
+                        beginning_of_pass_write_index: Some(slot * 2),
+                        end_of_pass_write_index: Some(slot * 2 + 1),
+                    }),
+                    Some(slot),
+                )
+            }
+            _ => (None, None),
+        }
+    }
+
     pub fn resolve(&self, encoder: &mut wgpu::CommandEncoder) {
         if let (Some(qs), Some(resolve), Some(readback)) =
             (&self.query_set, &self.resolve, &self.readback)

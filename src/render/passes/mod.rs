@@ -1,12 +1,140 @@
 //! One file per pass. A pass owns its pipelines, built once; its `run` takes the
 //! resources it reads and the target it writes.
 
+pub mod clustered;
 pub mod debug_view;
 pub mod gbuffer;
 pub mod lighting;
+pub mod tiled;
 pub mod tonemap;
 
+use super::counters::LightCounters;
+use super::scene_gpu::SceneGpu;
 use super::shader_lib::{ShaderVariant, create_module};
+use super::targets::FrameTargets;
+use std::collections::HashMap;
+
+/// Shader flags of a lighting variant: light counters and/or the heat-map output.
+pub fn lighting_flags(count: bool, heatmap: bool) -> &'static [&'static str] {
+    match (count, heatmap) {
+        (false, false) => &[],
+        (true, false) => &["COUNT"],
+        (false, true) => &["HEATMAP"],
+        (true, true) => &["COUNT", "HEATMAP"],
+    }
+}
+
+/// Every flag combination a lighting shader is built with.
+pub const LIGHTING_FLAGS: [&[&str]; 4] = [&[], &["COUNT"], &["HEATMAP"], &["COUNT", "HEATMAP"]];
+
+/// Pipelines built on first use, one per flag combination.
+#[derive(Debug)]
+pub struct Variants<P> {
+    built: HashMap<&'static [&'static str], P>,
+}
+
+impl<P> Default for Variants<P> {
+    fn default() -> Self {
+        Variants {
+            built: HashMap::new(),
+        }
+    }
+}
+
+impl<P> Variants<P> {
+    pub fn get(
+        &mut self,
+        flags: &'static [&'static str],
+        build: impl FnOnce(&'static [&'static str]) -> P,
+    ) -> &P {
+        self.built.entry(flags).or_insert_with(|| build(flags))
+    }
+}
+
+/// Layout entries 0..=5 shared by every deferred lighting method: the G-buffer, the
+/// material table, the lights and the counters.
+pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::BindGroupLayoutEntry> {
+    let mut e: Vec<wgpu::BindGroupLayoutEntry> = gbuffer_read_entries().into();
+    for t in &mut e {
+        t.visibility = visibility;
+    }
+    e.push(storage_entry(3, visibility));
+    e.push(storage_entry(4, visibility));
+    e.push(storage_rw_entry(5, visibility));
+    e
+}
+
+pub(crate) fn deferred_bindings<'a>(
+    targets: &'a FrameTargets,
+    scene: &'a SceneGpu,
+    counters: &'a LightCounters,
+) -> Vec<wgpu::BindGroupEntry<'a>> {
+    let tv = wgpu::BindingResource::TextureView;
+    vec![
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: tv(&targets.albedo.view),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: tv(&targets.normal_material.view),
+        },
+        wgpu::BindGroupEntry {
+            binding: 2,
+            resource: tv(&targets.depth.view),
+        },
+        wgpu::BindGroupEntry {
+            binding: 3,
+            resource: scene.materials.buffer.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 4,
+            resource: scene.lights.buffer.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 5,
+            resource: counters.buffer.as_entire_binding(),
+        },
+    ]
+}
+
+pub(crate) fn storage_rw_entry(
+    binding: u32,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: false },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+pub(crate) fn compute_pipeline(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+) -> wgpu::ComputePipeline {
+    let module = create_module(device, variant);
+    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(|l| Some(*l)).collect();
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(variant.path),
+        bind_group_layouts: &layouts,
+        immediate_size: 0,
+    });
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(variant.path),
+        layout: Some(&layout),
+        module: &module,
+        entry_point: Some("cs"),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
 
 pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
