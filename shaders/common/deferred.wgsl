@@ -40,8 +40,13 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     if dot(d, d) >= pr.w * pr.w {
         return;
     }
+    let light = lights[i];
+    if bitcast<u32>(light.radiance_type.w) == LIGHT_SPOT && dot(-normalize(d), light.direction_cos_outer.xyz) <= light.direction_cos_outer.w {
+        return;
+    }
+    // Inside the light's volume: this evaluation can contribute.
     (*sh).useful += 1u;
-    let inc = light_incidence(lights[i], (*sh).p);
+    let inc = light_incidence(light, (*sh).p);
     (*sh).color += brdf_cos((*sh).s, inc.l) * inc.irradiance;
 }
 

@@ -7,9 +7,10 @@
 #include "common/clusters.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
-@group(1) @binding(0) var<storage, read> lights: array<Light>;
-@group(1) @binding(1) var<storage, read_write> cluster_counts: array<atomic<u32>>;
-@group(1) @binding(2) var<storage, read_write> cluster_lights: array<u32>;
+// Binding 0 (the depth texture) is part of the shared culling layout but unused here.
+@group(1) @binding(1) var<storage, read> lights: array<Light>;
+@group(1) @binding(2) var<storage, read_write> cluster_counts: array<atomic<u32>>;
+@group(1) @binding(3) var<storage, read_write> cluster_lights: array<u32>;
 
 @compute @workgroup_size(64)
 fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {

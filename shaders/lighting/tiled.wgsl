@@ -1,18 +1,20 @@
-// Tiled deferred: one workgroup per 16×16 tile finds the tile's depth bounds, culls
-// every light against the tile's sub-frustum into shared memory, then shades its pixels
-// from that list. A tile whose list overflows shades with every light (never drops one).
-#include "common/deferred.wgsl"
+// Tiled culling: one workgroup per 16×16 tile finds the tile's depth bounds and culls
+// every light against the tile's sub-frustum into the tile's list. A count above the
+// capacity marks an overflowing tile, which the shading pass lights with every light.
+#include "common/view.wgsl"
+#include "common/lights.wgsl"
 #include "common/culling.wgsl"
+#include "common/tiles.wgsl"
 
-const TILE: u32 = 16u;
-const TILE_CAPACITY: u32 = 1024u;
-
-@group(1) @binding(6) var hdr_out: texture_storage_2d<rgba16float, write>;
+@group(0) @binding(0) var<uniform> view: View;
+@group(1) @binding(0) var depth_texture: texture_depth_2d;
+@group(1) @binding(1) var<storage, read> lights: array<Light>;
+@group(1) @binding(2) var<storage, read_write> tile_counts: array<u32>;
+@group(1) @binding(3) var<storage, read_write> tile_lights: array<u32>;
 
 var<workgroup> depth_lo: atomic<u32>;
 var<workgroup> depth_hi: atomic<u32>;
 var<workgroup> tile_count: atomic<u32>;
-var<workgroup> tile_lights: array<u32, TILE_CAPACITY>;
 
 @compute @workgroup_size(16, 16)
 fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wg: vec3<u32>) {
@@ -23,17 +25,16 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
     }
     workgroupBarrier();
     let size = vec2<u32>(view.size.xy);
-    let inside = gid.x < size.x && gid.y < size.y;
-    var depth = 0.0;
-    if inside {
-        depth = textureLoad(depth_texture, vec2<i32>(gid.xy), 0);
-    }
-    if depth > 0.0 {
-        // Positive floats order like their bit patterns.
-        atomicMin(&depth_lo, bitcast<u32>(depth));
-        atomicMax(&depth_hi, bitcast<u32>(depth));
+    if gid.x < size.x && gid.y < size.y {
+        let depth = textureLoad(depth_texture, vec2<i32>(gid.xy), 0);
+        if depth > 0.0 {
+            // Positive floats order like their bit patterns.
+            atomicMin(&depth_lo, bitcast<u32>(depth));
+            atomicMax(&depth_hi, bitcast<u32>(depth));
+        }
     }
     workgroupBarrier();
+    let tile = tile_index(view, wg.xy);
     let d_far = bitcast<f32>(atomicLoad(&depth_lo));
     let d_near = bitcast<f32>(atomicLoad(&depth_hi));
     if d_near > 0.0 {
@@ -45,30 +46,13 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
             if sphere_meets_sub_frustum(f, to_view_space(view, sphere.xyz), sphere.w) {
                 let k = atomicAdd(&tile_count, 1u);
                 if k < TILE_CAPACITY {
-                    tile_lights[k] = i;
+                    tile_lights[tile * TILE_CAPACITY + k] = i;
                 }
             }
         }
     }
     workgroupBarrier();
-    let count = atomicLoad(&tile_count);
-    if !inside {
-        return;
+    if li == 0u {
+        tile_counts[tile] = atomicLoad(&tile_count);
     }
-    let px = vec2<i32>(gid.xy);
-    if depth <= 0.0 {
-        textureStore(hdr_out, px, background());
-        return;
-    }
-    var sh = begin_shading(px, vec2<f32>(gid.xy) + 0.5, depth);
-    if count <= TILE_CAPACITY {
-        for (var k = 0u; k < count; k++) {
-            add_light(&sh, tile_lights[k]);
-        }
-    } else {
-        for (var i = 0u; i < view.light_count; i++) {
-            add_light(&sh, i);
-        }
-    }
-    textureStore(hdr_out, px, finish_shading(sh));
 }

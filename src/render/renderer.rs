@@ -4,9 +4,10 @@
 use super::context::GpuContext;
 use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
+use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    clustered::ClusteredPass, debug_view::DebugViewPass, gbuffer::GBufferPass,
-    lighting::LightingPass, lighting_flags, tiled::TiledPass, tonemap::TonemapPass, uniform_entry,
+    debug_view::DebugViewPass, gbuffer::GBufferPass, lighting::LightingPass, lighting_flags,
+    tonemap::TonemapPass, uniform_entry,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -24,8 +25,8 @@ pub struct Renderer {
     view_group: wgpu::BindGroup,
     gbuffer: GBufferPass,
     lighting: LightingPass,
-    tiled: TiledPass,
-    clustered: ClusteredPass,
+    tiled: LightListPass,
+    clustered: LightListPass,
     tonemap: TonemapPass,
     debug_view: DebugViewPass,
     counters: LightCounters,
@@ -36,9 +37,10 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 7] = [
+const PASSES: [&str; 8] = [
     "gbuffer",
     "lighting",
+    "tile_cull",
     "tiled_lighting",
     "cluster_assign",
     "clustered_lighting",
@@ -108,8 +110,8 @@ impl Renderer {
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
             lighting: LightingPass::new(device, &view_layout),
-            tiled: TiledPass::new(device, &view_layout),
-            clustered: ClusteredPass::new(device, &view_layout),
+            tiled: LightListPass::new(device, &view_layout, Grid::Tiles),
+            clustered: LightListPass::new(device, &view_layout, Grid::Clusters),
             tonemap: TonemapPass::new(device, &view_layout, output_format),
             debug_view: DebugViewPass::new(device, &view_layout, output_format),
             counters: LightCounters::new(device),
@@ -146,7 +148,11 @@ impl Renderer {
         let method_pass = |name: &str| match (&lit_skip, method) {
             (Some(r), _) => Some(r.clone()),
             (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
-            (None, LightingMethod::DeferredTiled) if name == "tiled_lighting" => None,
+            (None, LightingMethod::DeferredTiled)
+                if name == "tile_cull" || name == "tiled_lighting" =>
+            {
+                None
+            }
             (None, LightingMethod::DeferredClustered)
                 if name == "cluster_assign" || name == "clustered_lighting" =>
             {
@@ -268,9 +274,8 @@ impl Renderer {
                     );
                     slot
                 }
-                "tiled_lighting" => {
-                    let (ts, slot) = self.timer.compute_pass_writes();
-                    self.tiled.run(
+                "tile_cull" => {
+                    let [cull, shade] = self.tiled.run(
                         device,
                         &mut encoder,
                         view_group,
@@ -279,9 +284,10 @@ impl Renderer {
                         tv,
                         counters,
                         flags,
-                        ts,
+                        &mut self.timer,
                     );
-                    slot
+                    slots[i + 1] = shade;
+                    cull
                 }
                 "cluster_assign" => {
                     let [assign, shade] = self.clustered.run(
@@ -298,7 +304,7 @@ impl Renderer {
                     slots[i + 1] = shade;
                     assign
                 }
-                "clustered_lighting" => slots[i],
+                "tiled_lighting" | "clustered_lighting" => slots[i],
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
                     self.tonemap

@@ -23,9 +23,11 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/deferred.wgsl",
     "common/culling.wgsl",
     "common/clusters.wgsl",
+    "common/tiles.wgsl",
     "gbuffer/gbuffer.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled.wgsl",
+    "lighting/tiled_shade.wgsl",
     "lighting/cluster_assign.wgsl",
     "lighting/clustered.wgsl",
     "tonemap/tonemap.wgsl",
@@ -56,7 +58,7 @@ impl ShaderVariant {
 /// Lighting shaders built with every flag combination of `passes::LIGHTING_FLAGS`.
 pub const LIGHTING_SHADERS: &[&str] = &[
     "lighting/deferred.wgsl",
-    "lighting/tiled.wgsl",
+    "lighting/tiled_shade.wgsl",
     "lighting/clustered.wgsl",
 ];
 
@@ -65,6 +67,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     let mut v = vec![
         ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
+        ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
     ];

@@ -1,53 +1,102 @@
-//! Clustered deferred lighting: a compute pass assigns each light to the clusters
-//! (32×32-pixel tiles × 16 exponential depth slices) its bounding sphere may touch,
-//! then a full-screen pass shades each pixel from its cluster's list.
+//! Light-list lighting, tiled and clustered: a compute pass culls lights into
+//! per-tile or per-cluster lists, then a full-screen pass shades each pixel from its
+//! list. A list that overflows its capacity makes its pixels loop over every light.
+//!
+//! Tiles are 16×16 pixels with the tile's depth bounds; clusters are 32×32-pixel tiles
+//! × 16 exponential depth slices up to the farthest visible geometry, assigned
+//! light-by-light.
 
 use super::{
     Variants, compute_pipeline, deferred_bindings, deferred_entries, fullscreen_pipeline,
-    storage_entry, storage_rw_entry,
+    storage_entry, storage_rw_entry, texture_entry,
 };
 use crate::render::counters::LightCounters;
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use crate::render::timing::GpuTimer;
 
-pub const ASSIGN: ShaderVariant = ShaderVariant::new("lighting/cluster_assign.wgsl", &[]);
-pub const SHADE_PATH: &str = "lighting/clustered.wgsl";
+pub const TILE: u32 = 16;
+/// Lights a tile lists before it falls back to every light.
+pub const TILE_CAPACITY: u32 = 1024;
 pub const CLUSTER_TILE: u32 = 32;
 pub const CLUSTER_SLICES: u32 = 16;
-/// Lights a cluster holds before it falls back to looping over every light.
+/// Lights a cluster lists before it falls back to every light.
 pub const CLUSTER_CAPACITY: u32 = 128;
 
+/// Which list structure a [`LightListPass`] builds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Grid {
+    Tiles,
+    Clusters,
+}
+
+impl Grid {
+    fn cull_shader(self) -> ShaderVariant {
+        match self {
+            Grid::Tiles => ShaderVariant::new("lighting/tiled.wgsl", &[]),
+            Grid::Clusters => ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
+        }
+    }
+
+    pub fn shade_path(self) -> &'static str {
+        match self {
+            Grid::Tiles => "lighting/tiled_shade.wgsl",
+            Grid::Clusters => "lighting/clustered.wgsl",
+        }
+    }
+
+    /// (number of lists, capacity of each) at this output size.
+    pub fn lists(self, width: u32, height: u32) -> (u32, u32) {
+        match self {
+            Grid::Tiles => (width.div_ceil(TILE) * height.div_ceil(TILE), TILE_CAPACITY),
+            Grid::Clusters => (
+                width.div_ceil(CLUSTER_TILE) * height.div_ceil(CLUSTER_TILE) * CLUSTER_SLICES,
+                CLUSTER_CAPACITY,
+            ),
+        }
+    }
+
+    fn dispatch(self, width: u32, height: u32, lights: u32) -> (u32, u32) {
+        match self {
+            Grid::Tiles => (width.div_ceil(TILE), height.div_ceil(TILE)),
+            Grid::Clusters => (lights.div_ceil(64).max(1), 1),
+        }
+    }
+}
+
 #[derive(Debug)]
-struct ClusterBuffers {
+struct ListBuffers {
     counts: wgpu::Buffer,
     lights: wgpu::Buffer,
 }
 
 #[derive(Debug)]
-pub struct ClusteredPass {
-    assign: wgpu::ComputePipeline,
-    assign_layout: wgpu::BindGroupLayout,
+pub struct LightListPass {
+    grid: Grid,
+    cull: wgpu::ComputePipeline,
+    cull_layout: wgpu::BindGroupLayout,
     shade_layout: wgpu::BindGroupLayout,
     view_layout: wgpu::BindGroupLayout,
     shade: Variants<wgpu::RenderPipeline>,
-    buffers: Option<(u64, ClusterBuffers)>,
+    buffers: Option<(u64, ListBuffers)>,
     groups: Option<((u64, u64), wgpu::BindGroup, wgpu::BindGroup)>,
 }
 
-pub fn cluster_count(width: u32, height: u32) -> u32 {
-    width.div_ceil(CLUSTER_TILE) * height.div_ceil(CLUSTER_TILE) * CLUSTER_SLICES
-}
-
-impl ClusteredPass {
-    pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> ClusteredPass {
+impl LightListPass {
+    pub fn new(
+        device: &wgpu::Device,
+        view_layout: &wgpu::BindGroupLayout,
+        grid: Grid,
+    ) -> LightListPass {
         let cs = wgpu::ShaderStages::COMPUTE;
-        let assign_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("cluster assign"),
+        let cull_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("light list cull"),
             entries: &[
-                storage_entry(0, cs),
-                storage_rw_entry(1, cs),
+                texture_entry(0, wgpu::TextureSampleType::Depth),
+                storage_entry(1, cs),
                 storage_rw_entry(2, cs),
+                storage_rw_entry(3, cs),
             ],
         });
         let fs = wgpu::ShaderStages::FRAGMENT;
@@ -55,12 +104,13 @@ impl ClusteredPass {
         entries.push(storage_entry(6, fs));
         entries.push(storage_entry(7, fs));
         let shade_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("clustered"),
+            label: Some("light list shade"),
             entries: &entries,
         });
-        ClusteredPass {
-            assign: compute_pipeline(device, &ASSIGN, &[view_layout, &assign_layout]),
-            assign_layout,
+        LightListPass {
+            grid,
+            cull: compute_pipeline(device, &grid.cull_shader(), &[view_layout, &cull_layout]),
+            cull_layout,
             shade_layout,
             view_layout: view_layout.clone(),
             shade: Variants::default(),
@@ -69,6 +119,7 @@ impl ClusteredPass {
         }
     }
 
+    /// Culls, then shades into the HDR target; returns the timestamp slots of both passes.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -80,43 +131,47 @@ impl ClusteredPass {
         targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
-        timer: &mut crate::render::timing::GpuTimer,
+        timer: &mut GpuTimer,
     ) -> [Option<u32>; 2] {
         if self.buffers.as_ref().map(|b| b.0) != Some(targets_version) {
-            let n = cluster_count(targets.width, targets.height) as u64;
+            let (n, cap) = self.grid.lists(targets.width, targets.height);
             let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
             let counts = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("cluster counts"),
-                size: n * 4,
+                label: Some("light list counts"),
+                size: n as u64 * 4,
                 usage,
                 mapped_at_creation: false,
             });
             let lights = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("cluster lights"),
-                size: n * CLUSTER_CAPACITY as u64 * 4,
+                label: Some("light lists"),
+                size: n as u64 * cap as u64 * 4,
                 usage,
                 mapped_at_creation: false,
             });
-            self.buffers = Some((targets_version, ClusterBuffers { counts, lights }));
+            self.buffers = Some((targets_version, ListBuffers { counts, lights }));
             self.groups = None;
         }
         let buffers = &self.buffers.as_ref().expect("just built").1;
         let key = (scene.bindings_version, targets_version);
         if self.groups.as_ref().map(|g| g.0) != Some(key) {
-            let assign = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("cluster assign"),
-                layout: &self.assign_layout,
+            let cull = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("light list cull"),
+                layout: &self.cull_layout,
                 entries: &[
                     wgpu::BindGroupEntry {
                         binding: 0,
-                        resource: scene.lights.buffer.as_entire_binding(),
+                        resource: wgpu::BindingResource::TextureView(&targets.depth.view),
                     },
                     wgpu::BindGroupEntry {
                         binding: 1,
-                        resource: buffers.counts.as_entire_binding(),
+                        resource: scene.lights.buffer.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
                         binding: 2,
+                        resource: buffers.counts.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
                         resource: buffers.lights.as_entire_binding(),
                     },
                 ],
@@ -131,30 +186,37 @@ impl ClusteredPass {
                 resource: buffers.lights.as_entire_binding(),
             });
             let shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("clustered"),
+                label: Some("light list shade"),
                 layout: &self.shade_layout,
                 entries: &entries,
             });
-            self.groups = Some((key, assign, shade));
+            self.groups = Some((key, cull, shade));
         }
-        let (_, assign_group, shade_group) = self.groups.as_ref().expect("just built");
+        let (_, cull_group, shade_group) = self.groups.as_ref().expect("just built");
         encoder.clear_buffer(&buffers.counts, 0, None);
-        let (ts, assign_slot) = timer.compute_pass_writes();
+        let (ts, cull_slot) = timer.compute_pass_writes();
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("cluster assign"),
+                label: Some("light list cull"),
                 timestamp_writes: ts,
             });
-            pass.set_pipeline(&self.assign);
+            pass.set_pipeline(&self.cull);
             pass.set_bind_group(0, view_group, &[]);
-            pass.set_bind_group(1, assign_group, &[]);
-            pass.dispatch_workgroups(scene.light_count.div_ceil(64).max(1), 1, 1);
+            pass.set_bind_group(1, cull_group, &[]);
+            let (x, y) = self
+                .grid
+                .dispatch(targets.width, targets.height, scene.light_count);
+            pass.dispatch_workgroups(x, y, 1);
         }
-        let (layout, view_layout) = (&self.shade_layout, &self.view_layout);
+        let (path, layout, view_layout) = (
+            self.grid.shade_path(),
+            &self.shade_layout,
+            &self.view_layout,
+        );
         let pipeline = self.shade.get(flags, |f| {
             fullscreen_pipeline(
                 device,
-                &ShaderVariant::new(SHADE_PATH, f),
+                &ShaderVariant::new(path, f),
                 &[view_layout, layout],
                 HDR_FORMAT,
             )
@@ -162,13 +224,13 @@ impl ClusteredPass {
         let (ts, shade_slot) = timer.pass_writes();
         super::draw_fullscreen(
             encoder,
-            "clustered lighting",
+            "light list shade",
             pipeline,
             view_group,
             shade_group,
             &targets.hdr.view,
             ts,
         );
-        [assign_slot, shade_slot]
+        [cull_slot, shade_slot]
     }
 }

@@ -5,7 +5,6 @@ pub mod clustered;
 pub mod debug_view;
 pub mod gbuffer;
 pub mod lighting;
-pub mod tiled;
 pub mod tonemap;
 
 use super::counters::LightCounters;

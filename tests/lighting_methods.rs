@@ -1,0 +1,318 @@
+//! Every implemented lighting method against `deferred-naive` on the real driver:
+//! culling must be conservative, so the images match to within rounding.
+
+mod common;
+
+use common::*;
+use glam::{Mat4, Vec3};
+use lamplight::frame::{DebugView, FrameData, LightingMethod, ViewSettings};
+use lamplight::render::HeadlessRenderer;
+use lamplight::render::renderer::implemented;
+use lamplight::scene::{LightKind, Material, Scene, SceneLight, load_gltf};
+use std::path::Path;
+
+const W: u32 = 320;
+const H: u32 = 180;
+
+fn methods() -> Vec<LightingMethod> {
+    LightingMethod::ALL
+        .into_iter()
+        .filter(|m| {
+            *m != LightingMethod::DeferredNaive && *m != LightingMethod::Auto && implemented(*m)
+        })
+        .collect()
+}
+
+fn render(
+    r: &mut HeadlessRenderer,
+    scene: &Scene,
+    method: LightingMethod,
+    w: u32,
+    h: u32,
+) -> (image::RgbaImage, lamplight::render::FrameStats) {
+    let frame = FrameData::from_scene(
+        scene,
+        w,
+        h,
+        ViewSettings {
+            lighting: method,
+            count_light_evaluations: true,
+            ..Default::default()
+        },
+    );
+    let stats = r.render(&frame);
+    assert_eq!(stats.method, method.name(), "{}", stats.method_reason);
+    (r.read_image().unwrap(), stats)
+}
+
+/// Largest per-channel difference and the number of pixels that differ at all.
+fn diff(a: &image::RgbaImage, b: &image::RgbaImage) -> (u8, usize) {
+    let mut worst = 0;
+    let mut n = 0;
+    for (p, q) in a.pixels().zip(b.pixels()) {
+        let d =
+            p.0.iter()
+                .zip(q.0.iter())
+                .map(|(x, y)| x.abs_diff(*y))
+                .max()
+                .unwrap();
+        worst = worst.max(d);
+        n += (d > 0) as usize;
+    }
+    (worst, n)
+}
+
+fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (reference, ref_stats) = render(&mut r, scene, LightingMethod::DeferredNaive, w, h);
+    let (mean, _) = luma(&reference);
+    assert!(mean > 5.0, "{name}: the reference image is black");
+    for m in methods() {
+        let (img, stats) = render(&mut r, scene, m, w, h);
+        let (worst, n) = diff(&reference, &img);
+        eprintln!(
+            "{name}: {} max diff {worst}/255 over {n} px, {} of {} evaluations (naive), {} useful",
+            m.name(),
+            stats.light_evaluations.unwrap(),
+            ref_stats.light_evaluations.unwrap(),
+            stats.useful_light_evaluations.unwrap()
+        );
+        if worst > 2 {
+            save_image(&format!("{name}_{}", m.name()), &img);
+            save_image(&format!("{name}_deferred-naive"), &reference);
+        }
+        assert!(
+            worst <= 2,
+            "{name}: {} differs from deferred-naive by {worst}/255",
+            m.name()
+        );
+        // Culling may only skip work that contributes nothing.
+        assert_eq!(
+            stats.useful_light_evaluations,
+            ref_stats.useful_light_evaluations,
+            "{name}: {} lost useful light evaluations",
+            m.name()
+        );
+    }
+}
+
+fn luma(img: &image::RgbaImage) -> (f64, f64) {
+    let l: Vec<f64> = img
+        .pixels()
+        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .collect();
+    let mean = l.iter().sum::<f64>() / l.len() as f64;
+    (
+        mean,
+        (l.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / l.len() as f64).sqrt(),
+    )
+}
+
+fn arena(n: usize) -> Scene {
+    load_gltf(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/scenes/arena_{n}.gltf")))
+        .unwrap()
+}
+
+fn point(p: Vec3, c: Vec3, intensity: f32, range: f32) -> SceneLight {
+    SceneLight {
+        name: "p".into(),
+        kind: LightKind::Point {
+            color: c,
+            intensity,
+            range,
+            radius: 0.0,
+        },
+        world: Mat4::from_translation(p),
+    }
+}
+
+#[test]
+fn arena_256_matches_naive() {
+    assert_all_methods_match("arena_256", &arena(256), W, H);
+}
+
+#[test]
+fn arena_1024_matches_naive() {
+    assert_all_methods_match("arena_1024", &arena(1024), 256, 144);
+}
+
+#[test]
+fn lights_at_the_near_plane_and_around_the_camera_match_naive() {
+    let mut scene = plane_scene(
+        Material::default(),
+        LightKind::Point {
+            color: Vec3::ONE,
+            intensity: 5.0,
+            range: 3.0,
+            radius: 0.0,
+        },
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    let cam = scene.cameras[0].world.w_axis.truncate();
+    let forward = scene.cameras[0].world.transform_vector3(Vec3::NEG_Z);
+    // The camera sits inside a large light; others straddle the near plane or sit just behind it.
+    scene
+        .lights
+        .push(point(cam, Vec3::new(1.0, 0.6, 0.3), 30.0, 9.0));
+    for (k, d) in [0.05f32, 0.1, 0.15, -0.05, -1.0].into_iter().enumerate() {
+        let side = Vec3::new(k as f32 - 2.0, 0.0, 0.0) * 0.7;
+        scene.lights.push(point(
+            cam + forward * d + side,
+            Vec3::new(0.3, 0.8, 1.0),
+            20.0,
+            6.5,
+        ));
+    }
+    assert_all_methods_match("near_plane", &scene, W, H);
+}
+
+#[test]
+fn lights_behind_geometry_and_grazing_spots_match_naive() {
+    let mut scene = plane_scene(
+        Material::default(),
+        LightKind::Point {
+            color: Vec3::ONE,
+            intensity: 5.0,
+            range: 3.0,
+            radius: 0.0,
+        },
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    // Below the floor: in range of floor pixels only through the plane (their light arrives from behind).
+    scene
+        .lights
+        .push(point(Vec3::new(1.0, -0.5, 0.0), Vec3::ONE, 20.0, 2.0));
+    // Spots skimming the floor at 1-5 degrees, wide and narrow cones.
+    for (k, deg) in [1.0f32, 2.0, 5.0].into_iter().enumerate() {
+        let from = Vec3::new(-4.0 + 3.0 * k as f32, 0.2, 1.0);
+        let dir = Vec3::new(0.2, -deg.to_radians().tan(), -1.0).normalize();
+        let world = Mat4::look_at_rh(from, from + dir, Vec3::Y).inverse();
+        let outer = [0.1f32, 0.5, 1.2][k];
+        scene.lights.push(SceneLight {
+            name: "spot".into(),
+            kind: LightKind::Spot {
+                color: Vec3::new(1.0, 0.8, 0.5),
+                intensity: 80.0,
+                range: 12.0,
+                inner_angle: outer * 0.5,
+                outer_angle: outer,
+                radius: 0.0,
+            },
+            world,
+        });
+    }
+    assert_all_methods_match("grazing", &scene, W, H);
+}
+
+#[test]
+fn overflowing_tiles_and_clusters_fall_back_instead_of_dropping_lights() {
+    // 3000 lights around one spot: more than a tile (1024) or a cluster (128) can list.
+    let mut scene = plane_scene(
+        Material::default(),
+        LightKind::Point {
+            color: Vec3::ONE,
+            intensity: 1.0,
+            range: 2.0,
+            radius: 0.0,
+        },
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    for i in 0..3000 {
+        let a = i as f32 * 2.399;
+        let r = 0.02 * (i as f32).sqrt();
+        scene.lights.push(point(
+            Vec3::new(r * a.cos(), 0.3, r * a.sin()),
+            Vec3::new(0.01, 0.008, 0.006),
+            1.0,
+            2.5,
+        ));
+    }
+    assert_all_methods_match("overflow", &scene, 160, 90);
+}
+
+#[test]
+fn sixty_five_thousand_lights_render() {
+    let mut scene = arena(0);
+    let mut s = 12345u32;
+    let mut rnd = || {
+        s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+        s as f32 / u32::MAX as f32
+    };
+    for _ in 0..65536 {
+        let p = Vec3::new(
+            -32.0 + 64.0 * rnd(),
+            0.3 + 1.7 * rnd(),
+            -32.0 + 64.0 * rnd(),
+        );
+        scene
+            .lights
+            .push(point(p, Vec3::new(rnd(), rnd(), rnd()), 0.3, 1.0));
+    }
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let mut images = Vec::new();
+    for m in methods() {
+        let (img, stats) = render(&mut r, &scene, m, 160, 90);
+        assert_eq!(stats.lights, 65536);
+        let (mean, sd) = luma(&img);
+        assert!(
+            mean > 10.0 && sd > 5.0,
+            "{}: 65,536 lights gave an empty image ({mean:.1}, {sd:.1})",
+            m.name()
+        );
+        images.push(img);
+    }
+    for (k, img) in images.iter().enumerate() {
+        save_image(&format!("lights65536_{k}"), img);
+    }
+    for pair in images.windows(2) {
+        let (worst, n) = diff(&pair[0], &pair[1]);
+        assert!(
+            worst <= 2,
+            "methods disagree with 65,536 lights: {worst}/255 over {n} px"
+        );
+    }
+}
+
+#[test]
+fn heatmap_shows_fewer_evaluations_with_culling() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let scene = arena(256);
+    let mut heat = |m: LightingMethod| {
+        let frame = FrameData::from_scene(
+            &scene,
+            W,
+            H,
+            ViewSettings {
+                lighting: m,
+                debug_view: DebugView::LightHeatmap,
+                ..Default::default()
+            },
+        );
+        let stats = r.render(&frame);
+        assert!(stats.pass("tonemap").unwrap().ran && !stats.pass("debug_view").unwrap().ran);
+        let img = r.read_image().unwrap();
+        save_image(&format!("heatmap_{}", m.name()), &img);
+        img
+    };
+    let naive = heat(LightingMethod::DeferredNaive);
+    let tiled = heat(LightingMethod::DeferredTiled);
+    // 256 lights per pixel saturates to white; tiles see a few lights (dark/blue).
+    let floor = (W / 2, H - 4);
+    let (n, t) = (
+        naive.get_pixel(floor.0, floor.1),
+        tiled.get_pixel(floor.0, floor.1),
+    );
+    assert!(n[0] > 240 && n[1] > 240 && n[2] > 240, "naive heat {n:?}");
+    assert!(
+        (t[0] as u32 + t[1] as u32 + t[2] as u32) < 600 && t != n,
+        "tiled heat {t:?}"
+    );
+    assert_eq!(
+        naive.get_pixel(W / 2, 2).0,
+        [0, 0, 0, 255],
+        "sky evaluates no lights"
+    );
+}
