@@ -11,3 +11,4 @@ pub mod math;
 pub mod render;
 pub mod scene;
 pub mod shading;
+pub mod trace;
