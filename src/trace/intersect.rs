@@ -1,6 +1,13 @@
 //! Watertight ray/triangle intersection (Woop, Benthin and Wald, "Watertight
 //! Ray/Triangle Intersection", JCGT 2013): rays through a shared edge or vertex hit at
 //! least one of the triangles that share it, so no light leaks through closed meshes.
+//!
+//! The test runs in double precision on the single-precision vertices. Its rounding
+//! then stays far below the ray-origin offset even for triangles much larger than
+//! their distance from the origin (a 10 km floor under a scene at the origin), whose
+//! single-precision error would exceed the offset, and the barycentrics it returns
+//! give hit points accurate to the rounding of their own coordinates, which is what
+//! [`super::offset_ray_origin`] assumes.
 
 use glam::{DVec3, Vec3};
 
@@ -8,21 +15,21 @@ use glam::{DVec3, Vec3};
 /// the ray direction the +z axis.
 #[derive(Clone, Copy, Debug)]
 pub struct RayShear {
-    origin: Vec3,
+    origin: DVec3,
     kx: usize,
     ky: usize,
     kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+    sx: f64,
+    sy: f64,
+    sz: f64,
 }
 
 /// A hit on one triangle: distance and the barycentric weights of `v1` and `v2`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriangleHit {
     pub t: f32,
-    pub b1: f32,
-    pub b2: f32,
+    pub b1: f64,
+    pub b2: f64,
 }
 
 impl RayShear {
@@ -40,14 +47,15 @@ impl RayShear {
         if dir[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
+        let d = dir.as_dvec3();
         RayShear {
-            origin,
+            origin: origin.as_dvec3(),
             kx,
             ky,
             kz,
-            sx: dir[kx] / dir[kz],
-            sy: dir[ky] / dir[kz],
-            sz: 1.0 / dir[kz],
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
         }
     }
 
@@ -55,27 +63,18 @@ impl RayShear {
     #[inline]
     pub fn intersect(&self, v: &[Vec3; 3], t_min: f32, t_max: f32) -> Option<TriangleHit> {
         let (kx, ky, kz) = (self.kx, self.ky, self.kz);
-        let a = v[0] - self.origin;
-        let b = v[1] - self.origin;
-        let c = v[2] - self.origin;
+        let a = v[0].as_dvec3() - self.origin;
+        let b = v[1].as_dvec3() - self.origin;
+        let c = v[2].as_dvec3() - self.origin;
         let ax = a[kx] - self.sx * a[kz];
         let ay = a[ky] - self.sy * a[kz];
         let bx = b[kx] - self.sx * b[kz];
         let by = b[ky] - self.sy * b[kz];
         let cx = c[kx] - self.sx * c[kz];
         let cy = c[ky] - self.sy * c[kz];
-        let mut u = cx * by - cy * bx;
-        let mut v_ = ax * cy - ay * cx;
-        let mut w = bx * ay - by * ax;
-        if u == 0.0 || v_ == 0.0 || w == 0.0 {
-            // On an edge in single precision: decide it exactly enough in double.
-            let (ax, ay, bx, by, cx, cy) = (
-                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
-            );
-            u = (cx * by - cy * bx) as f32;
-            v_ = (ax * cy - ay * cx) as f32;
-            w = (bx * ay - by * ax) as f32;
-        }
+        let u = cx * by - cy * bx;
+        let v_ = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
         if (u < 0.0 || v_ < 0.0 || w < 0.0) && (u > 0.0 || v_ > 0.0 || w > 0.0) {
             return None;
         }
@@ -86,18 +85,43 @@ impl RayShear {
         let az = self.sz * a[kz];
         let bz = self.sz * b[kz];
         let cz = self.sz * c[kz];
-        let t_scaled = u * az + v_ * bz + w * cz;
         let inv = 1.0 / det;
-        let t = t_scaled * inv;
-        if !(t > t_min && t <= t_max) {
+        let t = (u * az + v_ * bz + w * cz) * inv;
+        if !(t > t_min as f64 && t <= t_max as f64) {
+            return None;
+        }
+        // Conservative distance: a t within the rounding error of its own computation
+        // may really be <= 0. Bound after Pharr, Jakob and Humphreys, "Physically Based
+        // Rendering", 3rd ed., section 3.9.
+        let max_x = ax.abs().max(bx.abs()).max(cx.abs());
+        let max_y = ay.abs().max(by.abs()).max(cy.abs());
+        let max_z = az.abs().max(bz.abs()).max(cz.abs());
+        let max_e = u.abs().max(v_.abs()).max(w.abs());
+        let delta_z = gamma(3) * max_z;
+        let delta_x = gamma(5) * (max_x + max_z);
+        let delta_y = gamma(5) * (max_y + max_z);
+        let delta_e = 2.0 * (gamma(2) * max_x * max_y + delta_y * max_x + delta_x * max_y);
+        let delta_t =
+            3.0 * (gamma(3) * max_e * max_z + delta_e * max_z + delta_z * max_e) * inv.abs();
+        if t <= delta_t {
+            return None;
+        }
+        let t32 = t as f32;
+        if !(t32 > t_min && t32 <= t_max) {
             return None;
         }
         Some(TriangleHit {
-            t,
+            t: t32,
             b1: v_ * inv,
             b2: w * inv,
         })
     }
+}
+
+/// Bound on the relative error of `n` chained double-precision operations.
+fn gamma(n: u32) -> f64 {
+    let e = n as f64 * (f64::EPSILON * 0.5);
+    e / (1.0 - e)
 }
 
 /// Unnormalised geometric normal `(v1 - v0) x (v2 - v0)`, in double precision so thin
@@ -106,6 +130,13 @@ pub fn geometric_normal(v: &[Vec3; 3]) -> Vec3 {
     let (a, b, c) = (v[0].as_dvec3(), v[1].as_dvec3(), v[2].as_dvec3());
     let n: DVec3 = (b - a).cross(c - a);
     n.as_vec3()
+}
+
+/// The point with barycentric weights `(1 - b1 - b2, b1, b2)`, in double precision and
+/// rounded once.
+pub fn interpolate_position(v: &[Vec3; 3], b1: f64, b2: f64) -> Vec3 {
+    let b0 = 1.0 - b1 - b2;
+    (v[0].as_dvec3() * b0 + v[1].as_dvec3() * b1 + v[2].as_dvec3() * b2).as_vec3()
 }
 
 #[cfg(test)]

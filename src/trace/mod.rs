@@ -17,7 +17,7 @@ use crate::math::Aabb;
 use crate::scene::Assets;
 use glam::{Mat3, Vec2, Vec3};
 use glam_bvh::Vec3A;
-use intersect::{RayShear, TriangleHit, geometric_normal};
+use intersect::{RayShear, TriangleHit, geometric_normal, interpolate_position};
 use obvhs::cwbvh::CwBvh;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
@@ -49,13 +49,14 @@ impl Ray {
 }
 
 /// The closest hit of a ray: its distance, the triangle (an index into the scene's
-/// triangle list) and the barycentric weights of the triangle's second and third vertex.
+/// triangle list) and the barycentric weights of the triangle's second and third vertex
+/// (double precision, so hit points on large triangles keep their accuracy).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
     pub t: f32,
     pub triangle: u32,
-    pub b1: f32,
-    pub b2: f32,
+    pub b1: f64,
+    pub b2: f64,
 }
 
 /// What shading needs at a hit point.
@@ -234,9 +235,9 @@ impl TraceScene {
     pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfaceHit {
         let v = &self.positions[hit.triangle as usize];
         let a = &self.attributes[hit.triangle as usize];
-        let (b1, b2) = (hit.b1, hit.b2);
+        let position = interpolate_position(v, hit.b1, hit.b2);
+        let (b1, b2) = (hit.b1 as f32, hit.b2 as f32);
         let b0 = 1.0 - b1 - b2;
-        let position = b0 * v[0] + b1 * v[1] + b2 * v[2];
         let ng = geometric_normal(v).normalize_or(Vec3::Y);
         let front_face = ng.dot(ray.dir) < 0.0;
         let ng = if front_face { ng } else { -ng };
@@ -414,6 +415,40 @@ mod tests {
                 }
             }
             assert_eq!(bad, 0, "scale {scale}: {bad} self-intersections");
+        }
+    }
+
+    #[test]
+    fn rays_leaving_huge_triangles_near_the_origin_escape() {
+        // Vertices at 1e4 and hit points near the origin: the hit point is exact but the
+        // intersection's rounding grows with the vertices; the distance bound absorbs it.
+        let mut rng = 12345u32;
+        let mut next = || {
+            rng = rng.wrapping_mul(1664525).wrapping_add(1013904223);
+            rng as f32 / u32::MAX as f32
+        };
+        let rotations = [
+            glam::Quat::IDENTITY,
+            glam::Quat::from_rotation_z(std::f32::consts::FRAC_PI_2),
+            glam::Quat::from_rotation_x(0.7) * glam::Quat::from_rotation_z(0.4),
+        ];
+        for rot in rotations {
+            let world = Mat4::from_scale_rotation_translation(Vec3::splat(1.0e4), rot, Vec3::ZERO);
+            let (assets, inst) = quad_scene(&[world]);
+            let s = TraceScene::from_instances(&assets, &inst);
+            let mut bad = 0;
+            for _ in 0..20000 {
+                let local = Vec3::new(next() * 4.0 - 2.0, 0.0, next() * 4.0 - 2.0);
+                let eye = Vec3::new(next() * 6.0 - 3.0, 0.5 + next() * 3.0, next() * 6.0 - 3.0);
+                let (target, eye) = (rot * local, rot * eye);
+                let ray = Ray::new(eye, (target - eye).normalize());
+                let hit = s.intersect(&ray).unwrap();
+                let surf = s.surface(&ray, &hit);
+                let o = offset_ray_origin(surf.position, surf.geometric_normal);
+                let up = Vec3::new(next() - 0.5, 0.002 + next(), next() - 0.5).normalize();
+                bad += s.occluded(&Ray::new(o, rot * up)) as usize;
+            }
+            assert_eq!(bad, 0, "{rot}: {bad} self-intersections");
         }
     }
 
