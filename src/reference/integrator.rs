@@ -1,0 +1,375 @@
+//! One sample of one pixel: a camera ray, then a path whose vertices add emission,
+//! next-event estimation of every light, the ambient term (or its path-traced
+//! replacement) and, with reflections, the specular lobe.
+
+use super::material::MaterialTable;
+use super::sampling::{Rng, cosine_hemisphere, ggx_half_vector, uniform_cone};
+use super::{Effects, MAX_SPECULAR_BOUNCES, ReferenceSettings};
+use crate::frame::{FrameData, LightData, LightType};
+use crate::shading::{BACKGROUND, Surface, light_incidence, range_window};
+use crate::trace::{Ray, SurfaceHit, TraceScene, offset_ray_origin};
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// Per-thread tallies, summed once per row.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Counters {
+    pub rays: u64,
+    pub non_finite: u64,
+}
+
+/// Bounces before Russian roulette may end a path.
+const RR_START: u32 = 3;
+/// The largest survival probability, so paths of albedo 1 end too.
+const RR_MAX_SURVIVAL: f32 = 0.95;
+
+pub struct Integrator<'a> {
+    scene: &'a TraceScene,
+    frame: &'a FrameData,
+    materials: MaterialTable<'a>,
+    effects: Effects,
+    jitter: bool,
+    diffuse_only: bool,
+    ambient: Vec3,
+}
+
+/// The BRDF at a path vertex: the GPU's, or the Lambert of `diffuse_only`.
+struct Bsdf {
+    surface: Surface,
+    lambert: bool,
+}
+
+impl Bsdf {
+    fn eval(&self, l: Vec3) -> Vec3 {
+        if self.lambert {
+            let c = self.surface.n.dot(l);
+            if c <= 0.0 {
+                Vec3::ZERO
+            } else {
+                self.surface.diffuse_color * (c / PI)
+            }
+        } else {
+            self.surface.brdf_cos(l)
+        }
+    }
+}
+
+impl<'a> Integrator<'a> {
+    pub fn new(
+        scene: &'a TraceScene,
+        frame: &'a FrameData,
+        settings: &ReferenceSettings,
+    ) -> Integrator<'a> {
+        Integrator {
+            scene,
+            frame,
+            materials: MaterialTable::new(&frame.assets),
+            effects: settings.effects,
+            jitter: settings.pixel_jitter,
+            diffuse_only: settings.diffuse_only,
+            ambient: frame.view.settings.ambient,
+        }
+    }
+
+    /// The camera ray through a point of the image (pixel units, y down), starting at
+    /// the near plane.
+    fn camera_ray(&self, px: f32, py: f32) -> Ray {
+        let v = &self.frame.view;
+        let ndc_x = px / v.width as f32 * 2.0 - 1.0;
+        let ndc_y = 1.0 - py / v.height as f32 * 2.0;
+        let dir_view = Vec3::new(
+            ndc_x / v.clip_from_view.x_axis.x,
+            ndc_y / v.clip_from_view.y_axis.y,
+            -1.0,
+        );
+        // With view-space z = -1 per unit of t, t is the view depth: t_min clips at near.
+        Ray {
+            origin: v.position(),
+            dir: v.world_from_view.transform_vector3(dir_view),
+            t_min: v.near,
+            t_max: f32::INFINITY,
+        }
+    }
+
+    pub fn sample(&self, x: u32, y: u32, rng: &mut Rng, c: &mut Counters) -> Vec3 {
+        let (jx, jy) = if self.jitter {
+            (rng.next_f32(), rng.next_f32())
+        } else {
+            (0.5, 0.5)
+        };
+        let ray = self.camera_ray(x as f32 + jx, y as f32 + jy);
+        self.path(ray, rng, c)
+    }
+
+    fn path(&self, mut ray: Ray, rng: &mut Rng, c: &mut Counters) -> Vec3 {
+        let e = &self.effects;
+        let mut radiance = Vec3::ZERO;
+        let mut beta = Vec3::ONE;
+        let mut diffuse_left = e.indirect_bounces;
+        let mut specular_left = if e.reflections && !self.diffuse_only {
+            MAX_SPECULAR_BOUNCES
+        } else {
+            0
+        };
+        let mut bounces = 0u32;
+        loop {
+            c.rays += 1;
+            let Some(hit) = self.scene.intersect(&ray) else {
+                radiance += beta
+                    * if bounces == 0 {
+                        BACKGROUND
+                    } else {
+                        self.ambient
+                    };
+                break;
+            };
+            let sh = self.scene.surface(&ray, &hit);
+            let m = self.materials.get(sh.material);
+            let base = self.materials.base_color(m, sh.uv);
+            let v = -ray.dir.normalize();
+            let bsdf = Bsdf {
+                surface: Surface::new(base, m.metallic, m.roughness, sh.shading_normal, v),
+                lambert: self.diffuse_only,
+            };
+            radiance += beta * m.emissive;
+            radiance += beta * self.direct(&bsdf, &sh, rng, c);
+            if e.indirect_bounces == 0 {
+                let mut ambient = bsdf.surface.diffuse_color * self.ambient;
+                if let Some(r) = e.ambient_occlusion
+                    && ambient != Vec3::ZERO
+                {
+                    ambient *= self.ao_visibility(&sh, r, rng, c);
+                }
+                radiance += beta * ambient;
+            }
+
+            // Continue along one lobe, chosen in proportion to its rough weight.
+            let diffuse_w = if diffuse_left > 0 {
+                luminance(bsdf.surface.diffuse_color)
+            } else {
+                0.0
+            };
+            let specular_w = if specular_left > 0 {
+                let s = &bsdf.surface;
+                let n_dot_v = s.n.dot(s.v).clamp(0.0, 1.0);
+                luminance(s.f0 + (Vec3::ONE - s.f0) * (1.0 - n_dot_v).powi(5))
+            } else {
+                0.0
+            };
+            if !(diffuse_w + specular_w > 0.0) {
+                break;
+            }
+            let p_specular = specular_w / (diffuse_w + specular_w);
+            let (dir, weight) = if rng.next_f32() < p_specular {
+                specular_left -= 1;
+                let (d, w) = sample_specular(&bsdf.surface, rng);
+                (d, w / p_specular)
+            } else {
+                diffuse_left -= 1;
+                let d = cosine_hemisphere(sh.shading_normal, rng.next_f32(), rng.next_f32());
+                (d, bsdf.surface.diffuse_color / (1.0 - p_specular))
+            };
+            if weight == Vec3::ZERO || !weight.is_finite() {
+                break;
+            }
+            beta *= weight;
+            bounces += 1;
+            if bounces >= RR_START {
+                let q = beta.max_element().min(RR_MAX_SURVIVAL);
+                if !(rng.next_f32() < q) {
+                    break;
+                }
+                beta /= q;
+            }
+            ray = Ray::new(leave(&sh, dir), dir);
+        }
+        radiance
+    }
+
+    /// Light from every light source towards the viewer at this vertex.
+    fn direct(&self, bsdf: &Bsdf, sh: &SurfaceHit, rng: &mut Rng, c: &mut Counters) -> Vec3 {
+        let p = sh.position;
+        let mut sum = Vec3::ZERO;
+        for light in self.frame.lights.iter() {
+            if light.ty != LightType::Directional {
+                let d = light.position - p;
+                // The lighting pass's range test; the window is zero beyond it anyway.
+                if !(d.dot(d) < light.range * light.range) {
+                    continue;
+                }
+            }
+            if self.effects.area_lights && light.radius > 0.0 && light.ty != LightType::Directional
+            {
+                sum += self.sphere_light(light, bsdf, sh, rng, c);
+                continue;
+            }
+            let (l, irradiance) = light_incidence(light, p);
+            if irradiance == Vec3::ZERO {
+                continue;
+            }
+            let f = bsdf.eval(l);
+            if f == Vec3::ZERO {
+                continue;
+            }
+            if self.effects.shadows {
+                let o = leave(sh, l);
+                let shadow = match light.ty {
+                    LightType::Directional => Ray::new(o, l),
+                    // t in units of the vector to the light: the light is at t = 1.
+                    _ => Ray::new(o, light.position - o).with_t_max(1.0),
+                };
+                c.rays += 1;
+                if self.scene.occluded(&shadow) {
+                    continue;
+                }
+            }
+            sum += f * irradiance;
+        }
+        sum
+    }
+
+    /// One sample of a spherical emitter, uniform over the solid angle it subtends.
+    fn sphere_light(
+        &self,
+        light: &LightData,
+        bsdf: &Bsdf,
+        sh: &SurfaceHit,
+        rng: &mut Rng,
+        c: &mut Counters,
+    ) -> Vec3 {
+        let p = sh.position;
+        let to_center = light.position - p;
+        let dist2 = to_center.length_squared();
+        let r2 = light.radius * light.radius;
+        let dist = dist2.sqrt();
+        let axis = to_center / dist;
+        // Range window and spot cone at the centre, as for the punctual light.
+        let mut scale = range_window(dist2, light.range);
+        if light.ty == LightType::Spot {
+            let t = ((-axis).dot(light.direction) - light.cos_outer)
+                / (light.cos_inner - light.cos_outer).max(1e-4);
+            let t = t.clamp(0.0, 1.0);
+            scale *= t * t;
+        }
+        if scale == 0.0 {
+            return Vec3::ZERO;
+        }
+        // Radiance that gives the point light's intensity: I = L * pi r^2.
+        let emitted = light.radiance / (PI * r2) * scale;
+        let (u1, u2) = (rng.next_f32(), rng.next_f32());
+        if dist2 <= r2 {
+            // Inside the emitter: it fills the hemisphere, nothing can occlude it.
+            let l = cosine_hemisphere(sh.shading_normal, u1, u2);
+            let cos = sh.shading_normal.dot(l);
+            if cos <= 0.0 {
+                return Vec3::ZERO;
+            }
+            return bsdf.eval(l) * emitted * (PI / cos);
+        }
+        let sin2 = r2 / dist2;
+        let one_minus_cos_max = sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt());
+        let l = uniform_cone(axis, one_minus_cos_max, u1, u2);
+        let f = bsdf.eval(l);
+        if f == Vec3::ZERO {
+            return Vec3::ZERO;
+        }
+        if self.effects.shadows {
+            // Distance to the near side of the sphere along l.
+            let b = l.dot(to_center);
+            let t_hit = b - (r2 - (dist2 - b * b)).max(0.0).sqrt();
+            let o = leave(sh, l);
+            c.rays += 1;
+            if self
+                .scene
+                .occluded(&Ray::new(o, l).with_t_max(t_hit.max(0.0)))
+            {
+                return Vec3::ZERO;
+            }
+        }
+        f * emitted * (2.0 * PI * one_minus_cos_max)
+    }
+
+    /// One cosine-weighted ray: 1 when nothing is hit within `r`, else 0.
+    fn ao_visibility(&self, sh: &SurfaceHit, r: f32, rng: &mut Rng, c: &mut Counters) -> f32 {
+        let d = cosine_hemisphere(sh.shading_normal, rng.next_f32(), rng.next_f32());
+        c.rays += 1;
+        if self
+            .scene
+            .occluded(&Ray::new(leave(sh, d), d).with_t_max(r))
+        {
+            0.0
+        } else {
+            1.0
+        }
+    }
+}
+
+/// A ray origin off the surface on the side `dir` leaves to.
+fn leave(sh: &SurfaceHit, dir: Vec3) -> Vec3 {
+    let ng = sh.geometric_normal;
+    offset_ray_origin(sh.position, if ng.dot(dir) >= 0.0 { ng } else { -ng })
+}
+
+fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722)).max(0.0)
+}
+
+/// A reflected direction, its half vector drawn with density `D(h) (n . h)`, and the weight `brdf_spec * cos / pdf = F * Vis * 4 (n.l)(v.h) / (n.h)`
+/// of the same specular term `Surface::brdf_cos` has.
+fn sample_specular(s: &Surface, rng: &mut Rng) -> (Vec3, Vec3) {
+    let h = ggx_half_vector(s.n, s.alpha, rng.next_f32(), rng.next_f32());
+    let v_dot_h = s.v.dot(h);
+    if v_dot_h <= 0.0 {
+        return (Vec3::ZERO, Vec3::ZERO);
+    }
+    let l = 2.0 * v_dot_h * h - s.v;
+    let n_dot_l = s.n.dot(l);
+    let n_dot_h = s.n.dot(h);
+    if n_dot_l <= 0.0 || n_dot_h <= 0.0 {
+        return (l, Vec3::ZERO);
+    }
+    let n_dot_v = s.n.dot(s.v).max(1e-4);
+    let a2 = s.alpha * s.alpha;
+    let vis = 0.5
+        / (n_dot_l * (n_dot_v * n_dot_v * (1.0 - a2) + a2).sqrt()
+            + n_dot_v * (n_dot_l * n_dot_l * (1.0 - a2) + a2).sqrt());
+    let f = s.f0 + (Vec3::ONE - s.f0) * (1.0 - v_dot_h).powi(5);
+    (l, f * (vis * 4.0 * n_dot_l * v_dot_h / n_dot_h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specular_weight_estimates_the_brdf_specular_integral() {
+        // Sampled estimate of the specular albedo vs quadrature of the BRDF's specular term.
+        let n = Vec3::Z;
+        let v = Vec3::new(0.6, 0.0, 0.8);
+        for roughness in [0.3f32, 0.7] {
+            let s = Surface::new(Vec3::ONE, 1.0, roughness, n, v); // metal: specular only
+            let mut rng = Rng::for_sample(3, 0, 0);
+            let k = 200_000;
+            let est: f32 = (0..k)
+                .map(|_| sample_specular(&s, &mut rng).1.x)
+                .sum::<f32>()
+                / k as f32;
+            // Midpoint quadrature of brdf_cos over the hemisphere.
+            let (nt, np) = (400, 400);
+            let mut q = 0.0f64;
+            for i in 0..nt {
+                let th = (i as f32 + 0.5) / nt as f32 * PI / 2.0;
+                for j in 0..np {
+                    let ph = (j as f32 + 0.5) / np as f32 * 2.0 * PI;
+                    let l = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                    q += (s.brdf_cos(l).x * th.sin()) as f64;
+                }
+            }
+            let q = q as f32 * (PI / 2.0 / nt as f32) * (2.0 * PI / np as f32);
+            assert!(
+                (est - q).abs() < 0.01 * q,
+                "roughness {roughness}: {est} vs {q}"
+            );
+        }
+    }
+}
