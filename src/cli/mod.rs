@@ -1,6 +1,7 @@
 //! Command-line interface.
 
 mod demo;
+mod reference;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,8 @@ pub struct Cli {
 pub enum Command {
     /// Render a glTF scene headless to a PNG.
     Render(render::RenderArgs),
+    /// Ray trace a glTF scene on the CPU to a ground-truth HDR image (EXR).
+    Reference(reference::ReferenceArgs),
     /// The arena demo with many moving lights (a window, or headless without a display).
     Demo(demo::DemoArgs),
 }
@@ -50,6 +53,7 @@ pub enum CliError {
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Some(Command::Render(a)) => render::run(a),
+        Some(Command::Reference(a)) => reference::run(a),
         Some(Command::Demo(a)) => demo::run(a),
         None => demo::run(demo::DemoArgs::default()),
     }

@@ -1,0 +1,92 @@
+//! `lamplight reference`: a glTF scene ray traced on the CPU to an HDR EXR.
+
+use super::{CliError, parse_size};
+use lamplight::frame::{FrameData, ViewSettings};
+use lamplight::reference::{Effects, ReferenceSettings, render_reference_in};
+use lamplight::trace::TraceScene;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct ReferenceArgs {
+    /// A .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Output OpenEXR: linear radiance before exposure, like the GPU's HDR target.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 1)]
+    pub spp: u32,
+    /// Random seed; the same seed gives the same image.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output size.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Comma-separated: shadows, area, ao=RADIUS, reflections, gi=BOUNCES (default: none,
+    /// which matches the GPU renderer).
+    #[arg(long, default_value = "none", value_parser = Effects::parse)]
+    pub effects: Effects,
+    /// Jitter samples within each pixel (antialiasing) instead of using its centre.
+    #[arg(long)]
+    pub jitter: bool,
+    /// Also write the tonemapped image as PNG (the GPU's exposure and tonemap).
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
+    let scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene {
+        path: a.scene.clone(),
+        source,
+    })?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, ViewSettings::default());
+    let settings = ReferenceSettings {
+        spp: a.spp,
+        seed: a.seed,
+        effects: a.effects,
+        pixel_jitter: a.jitter,
+        diffuse_only: false,
+    };
+    if a.effects.indirect_bounces > 0 && a.effects.ambient_occlusion.is_some() {
+        eprintln!("note: ao has no effect with gi > 0 (the paths gather the occluded ambient)");
+    }
+    let trace = TraceScene::build(&frame);
+    let (hdr, stats) = render_reference_in(&trace, &frame, &settings, !a.quiet)
+        .map_err(|e| CliError::Invalid(e.to_string()))?;
+    hdr.save_exr(&a.out)
+        .map_err(|e| CliError::Invalid(e.to_string()))?;
+    if let Some(path) = &a.preview {
+        let png = hdr.to_display(frame.view.settings.exposure);
+        lamplight::io::write_png(path, &png).map_err(|source| CliError::Write {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    let secs = stats.render.as_secs_f64();
+    println!(
+        "{}: {}x{} reference, {} spp, effects {}: BVH {} triangles in {:.1} ms, render {:.2} s ({:.2} Mrays/s, {} threads){} -> {}",
+        a.scene.display(),
+        a.size.0,
+        a.size.1,
+        stats.spp,
+        a.effects,
+        stats.triangles,
+        trace.build_time().as_secs_f64() * 1e3,
+        secs,
+        stats.rays as f64 / secs.max(1e-9) / 1e6,
+        rayon::current_num_threads(),
+        if stats.non_finite_samples > 0 {
+            format!(", {} non-finite samples dropped", stats.non_finite_samples)
+        } else {
+            String::new()
+        },
+        a.out.display()
+    );
+    Ok(())
+}
