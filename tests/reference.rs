@@ -1,0 +1,762 @@
+//! The CPU reference against closed forms computed here (not through `lamplight::shading`),
+//! against itself across thread counts, and against the GPU renderer.
+
+mod common;
+
+use common::*;
+use glam::{Mat4, Vec3};
+use lamplight::frame::{FrameData, ViewSettings};
+use lamplight::hdr::HdrImage;
+use lamplight::reference::{
+    Effects, ReferenceError, ReferenceSettings, render_reference, render_reference_with_stats,
+};
+use lamplight::render::HeadlessRenderer;
+use lamplight::scene::{
+    LightKind, Material, MaterialId, MeshData, MeshId, Scene, SceneInstance, SceneLight,
+};
+use std::f32::consts::PI;
+
+const W: u32 = 48;
+const H: u32 = 36;
+
+fn white() -> Material {
+    Material {
+        name: "white".into(),
+        base_color: [1.0, 1.0, 1.0, 1.0],
+        roughness: 1.0,
+        ..Default::default()
+    }
+}
+
+fn grey(albedo: f32) -> Material {
+    Material {
+        name: "grey".into(),
+        base_color: [albedo, albedo, albedo, 1.0],
+        roughness: 0.8,
+        ..Default::default()
+    }
+}
+
+fn add(scene: &mut Scene, mesh: MeshId, material: MaterialId, world: Mat4) {
+    scene.instances.push(SceneInstance {
+        name: format!("i{}", scene.instances.len()),
+        mesh,
+        material,
+        world,
+    });
+}
+
+/// A UV sphere of radius 0.5 with smooth normals (like the arena's).
+fn sphere(rings: u32, segs: u32) -> MeshData {
+    let (mut pos, mut nrm, mut idx) = (Vec::new(), Vec::new(), Vec::new());
+    for r in 0..=rings {
+        let th = PI * r as f32 / rings as f32;
+        for s in 0..=segs {
+            let ph = 2.0 * PI * s as f32 / segs as f32;
+            let n = [th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()];
+            pos.push(n.map(|c| 0.5 * c));
+            nrm.push(n);
+        }
+    }
+    for r in 0..rings {
+        for s in 0..segs {
+            let a = r * (segs + 1) + s;
+            let b = a + segs + 1;
+            idx.extend([a, a + 1, b, a + 1, b + 1, b]);
+        }
+    }
+    MeshData::new("sphere", pos, Some(nrm), None, idx)
+}
+
+/// A square in the x = 0 plane facing +x, `half` in y and z around the origin.
+fn wall(half: f32) -> MeshData {
+    MeshData::new(
+        "wall",
+        vec![
+            [0.0, -half, -half],
+            [0.0, half, -half],
+            [0.0, half, half],
+            [0.0, -half, half],
+        ],
+        Some(vec![[1.0, 0.0, 0.0]; 4]),
+        None,
+        vec![0, 1, 2, 0, 2, 3],
+    )
+}
+
+fn view(ambient: Vec3) -> ViewSettings {
+    ViewSettings {
+        ambient,
+        ..Default::default()
+    }
+}
+
+fn diffuse(effects: Effects, spp: u32) -> ReferenceSettings {
+    ReferenceSettings {
+        spp,
+        seed: 7,
+        effects,
+        pixel_jitter: false,
+        diffuse_only: true,
+    }
+}
+
+/// Where the pixel's centre ray meets the plane y = 0 (rays all point down in these scenes).
+fn floor_point(frame: &FrameData, x: u32, y: u32) -> Option<Vec3> {
+    let (o, d) = pixel_ray(frame, x, y);
+    (d.y < 0.0).then(|| o + d * (-o.y / d.y))
+}
+
+/// Largest relative error over pixels whose expected red channel exceeds `floor`,
+/// and the count of pixels compared.
+fn max_rel_error(img: &HdrImage, expected: &[f32], floor: f32) -> (f32, usize) {
+    let mut worst = 0.0f32;
+    let mut n = 0;
+    for (p, e) in img.pixels.iter().zip(expected) {
+        if *e > floor {
+            worst = worst.max((p[0] - e).abs() / e);
+            n += 1;
+        }
+    }
+    (worst, n)
+}
+
+fn point_light(intensity: f32, range: f32, radius: f32) -> LightKind {
+    LightKind::Point {
+        color: Vec3::ONE,
+        intensity,
+        range,
+        radius,
+    }
+}
+
+/// The window the lights' range follows: (1 - (d/r)^4)^2, written out here.
+fn window(d2: f32, range: f32) -> f32 {
+    let x = d2 / (range * range);
+    (1.0 - x * x).clamp(0.0, 1.0).powi(2)
+}
+
+#[test]
+fn point_light_on_a_plane_follows_the_inverse_square_law() {
+    let albedo = 0.7;
+    let light_pos = Vec3::new(0.5, 1.5, 0.3);
+    let (intensity, range) = (30.0, 6.0);
+    let scene = plane_scene(
+        grey(albedo),
+        point_light(intensity, range, 0.0),
+        Mat4::from_translation(light_pos),
+    );
+    let frame = FrameData::from_scene(&scene, W, H, view(Vec3::ZERO));
+    let img = render_reference(&frame, &diffuse(Effects::default(), 1), false).unwrap();
+    // L = albedo / pi * E, E = I cos(theta) / d^2 * window.
+    let expected = |scale: f32| -> Vec<f32> {
+        let mut out = Vec::new();
+        for y in 0..H {
+            for x in 0..W {
+                let p = floor_point(&frame, x, y).unwrap();
+                let to = light_pos - p;
+                let d2 = to.length_squared();
+                let cos = to.y / d2.sqrt();
+                out.push(albedo / PI * scale * intensity * cos / d2 * window(d2, range));
+            }
+        }
+        out
+    };
+    let exact = expected(1.0);
+    let (err, n) = max_rel_error(&img, &exact, 1e-3);
+    eprintln!("point light: max relative error {err:.2e} over {n} pixels");
+    assert!(n > (W * H / 3) as usize, "too few lit pixels: {n}");
+    assert!(err <= 0.01, "max relative error {err}");
+    // Beyond the range nothing at all.
+    for (p, e) in img.pixels.iter().zip(&exact) {
+        if *e == 0.0 {
+            assert_eq!(p[0], 0.0);
+        }
+    }
+    // The check is not vacuous: 2% too bright fails.
+    assert!(max_rel_error(&img, &expected(1.02), 1e-3).0 > 0.01);
+}
+
+#[test]
+fn sphere_light_irradiance_matches_the_analytic_sphere() {
+    // A sphere entirely above the plane: E = pi L sin^2(alpha) cos(theta) with
+    // sin(alpha) = R/d and L = I / (pi R^2), i.e. I cos(theta) / d^2 — evaluated here.
+    let (albedo, radius, intensity, range) = (0.8, 0.8, 10.0, 1000.0);
+    let centre = Vec3::new(0.3, 2.0, -0.2);
+    let mut scene = plane_scene(
+        grey(albedo),
+        point_light(intensity, range, radius),
+        Mat4::from_translation(centre),
+    );
+    scene.cameras[0] = camera_looking_at(Vec3::new(0.0, 5.0, 3.0), Vec3::ZERO, 60.0);
+    let frame = FrameData::from_scene(&scene, W, H, view(Vec3::ZERO));
+    let effects = Effects {
+        shadows: true,
+        area_lights: true,
+        ..Default::default()
+    };
+    let img = render_reference(&frame, &diffuse(effects, 8192), false).unwrap();
+    let expected = |scale: f32| -> Vec<f32> {
+        let mut out = Vec::new();
+        for y in 0..H {
+            for x in 0..W {
+                let p = floor_point(&frame, x, y).unwrap();
+                let to = centre - p;
+                let d2 = to.length_squared();
+                let sin2_alpha = radius * radius / d2;
+                let cos_theta = to.y / d2.sqrt();
+                assert!(to.y >= radius, "sphere must be above the horizon");
+                let l = intensity / (PI * radius * radius);
+                let e = PI * l * sin2_alpha * cos_theta * window(d2, range);
+                out.push(albedo / PI * e * scale);
+            }
+        }
+        out
+    };
+    let exact = expected(1.0);
+    let (err, n) = max_rel_error(&img, &exact, 1e-4);
+    let mean: f32 = img
+        .pixels
+        .iter()
+        .zip(&exact)
+        .map(|(p, e)| (p[0] - e) / e)
+        .sum::<f32>()
+        / exact.len() as f32;
+    eprintln!("sphere light: max relative error {err:.2e} over {n} pixels, mean {mean:.1e}");
+    assert_eq!(n, (W * H) as usize);
+    assert!(err <= 0.01, "max relative error {err}");
+    assert!(mean.abs() <= 0.002, "biased by {mean}");
+    assert!(max_rel_error(&img, &expected(1.02), 1e-4).0 > 0.01);
+}
+
+/// A white sphere resting on a white floor under uniform environment radiance.
+fn furnace_scene(albedo: f32) -> Scene {
+    let mut scene = Scene::default();
+    let floor = scene.assets.add_mesh(plane(500.0));
+    let ball = scene.assets.add_mesh(sphere(16, 32));
+    let m = scene.assets.add_material(Material {
+        base_color: [albedo, albedo, albedo, 1.0],
+        ..white()
+    });
+    add(&mut scene, floor, m, Mat4::IDENTITY);
+    add(
+        &mut scene,
+        ball,
+        m,
+        Mat4::from_scale_rotation_translation(Vec3::splat(2.0), Default::default(), Vec3::Y),
+    );
+    scene.cameras.push(camera_looking_at(
+        Vec3::new(0.0, 5.0, 4.0),
+        Vec3::new(0.0, 0.5, 0.0),
+        60.0,
+    ));
+    scene
+}
+
+/// Mean relative deviation from the environment and the share of pixels off by more than 3%.
+fn furnace_error(img: &HdrImage, env: f32) -> (f32, f32) {
+    let n = img.pixels.len() as f32;
+    let mean = img.pixels.iter().map(|p| p[0] / env - 1.0).sum::<f32>() / n;
+    let off = img
+        .pixels
+        .iter()
+        .filter(|p| (p[0] / env - 1.0).abs() > 0.03)
+        .count() as f32
+        / n;
+    (mean, off)
+}
+
+#[test]
+fn furnace_white_sphere_disappears_with_many_bounces() {
+    let env = 0.5;
+    let gi = |bounces| Effects {
+        indirect_bounces: bounces,
+        ..Default::default()
+    };
+    let render = |albedo: f32, bounces: u32| {
+        let frame = FrameData::from_scene(&furnace_scene(albedo), W, H, view(Vec3::splat(env)));
+        render_reference(&frame, &diffuse(gi(bounces), 256), false).unwrap()
+    };
+    let img = render(1.0, 1000);
+    let (mean, off) = furnace_error(&img, env);
+
+    eprintln!(
+        "furnace: mean deviation {mean:.2e}, {:.1}% of pixels off by > 3%",
+        off * 100.0
+    );
+    assert!(
+        img.pixels
+            .iter()
+            .all(|p| p != &lamplight::shading::BACKGROUND.to_array())
+    );
+    assert!(mean.abs() <= 0.01, "mean deviation {mean}");
+    assert!(off <= 0.01, "{off} of pixels off by more than 3%");
+    // Wrong images fail: one bounce leaves the contact dark, 95% albedo loses energy.
+    let (_, off1) = furnace_error(&render(1.0, 1), env);
+    assert!(off1 > 0.02, "single bounce passed ({off1})");
+    let (mean95, _) = furnace_error(&render(0.95, 1000), env);
+    assert!(mean95 < -0.02, "albedo 0.95 passed ({mean95})");
+}
+
+/// Whether the segment from `p` to `q` passes through the box `[lo, hi]` (slab test).
+fn segment_hits_box(p: Vec3, q: Vec3, lo: Vec3, hi: Vec3) -> bool {
+    let d = q - p;
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    for k in 0..3 {
+        if d[k].abs() < 1e-12 {
+            if p[k] < lo[k] || p[k] > hi[k] {
+                return false;
+            }
+            continue;
+        }
+        let (a, b) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    t0 <= t1
+}
+
+#[test]
+fn box_over_plane_casts_its_hard_shadow() {
+    let light_pos = Vec3::new(0.3, 4.0, 0.2);
+    let mut scene = plane_scene(
+        grey(0.7),
+        point_light(40.0, 20.0, 0.0),
+        Mat4::from_translation(light_pos),
+    );
+    let cube = scene.assets.add_mesh(unit_box());
+    add(
+        &mut scene,
+        cube,
+        MaterialId(0),
+        Mat4::from_translation(Vec3::new(0.0, 1.5, 0.0)),
+    );
+    let (lo, hi) = (Vec3::new(-0.5, 1.0, -0.5), Vec3::new(0.5, 2.0, 0.5));
+    let frame = FrameData::from_scene(&scene, W, H, settings());
+    let shadows = Effects {
+        shadows: true,
+        ..Default::default()
+    };
+    let full = |effects| ReferenceSettings {
+        effects,
+        ..Default::default()
+    };
+    let shadowed = render_reference(&frame, &full(shadows), false).unwrap();
+    let unshadowed = render_reference(&frame, &full(Effects::default()), false).unwrap();
+    let ambient = 0.7 * frame.view.settings.ambient.x;
+    // Classify floor pixels the camera sees past the box, away from the penumbra edge.
+    let check = |img: &HdrImage| -> (usize, usize, usize) {
+        let (mut dark, mut lit, mut bad) = (0, 0, 0);
+        for y in 0..H {
+            for x in 0..W {
+                let (o, _) = pixel_ray(&frame, x, y);
+                let p = floor_point(&frame, x, y).unwrap();
+                if segment_hits_box(o, p, lo, hi) {
+                    continue;
+                }
+                let inside = |q: Vec3| segment_hits_box(q, light_pos, lo, hi);
+                let near = [Vec3::X, Vec3::Z, -Vec3::X, -Vec3::Z].map(|d| inside(p + 0.03 * d));
+                if near.iter().any(|&n| n != inside(p)) {
+                    continue;
+                }
+                let i = (y * W + x) as usize;
+                let got = img.pixels[i][0];
+                if inside(p) {
+                    dark += 1;
+                    bad += ((got - ambient).abs() > 1e-4 * ambient) as usize;
+                } else {
+                    lit += 1;
+                    let want = unshadowed.pixels[i][0];
+                    bad += ((got - want).abs() > 1e-5 * want) as usize;
+                }
+            }
+        }
+        (dark, lit, bad)
+    };
+    let (dark, lit, bad) = check(&shadowed);
+    eprintln!("hard shadow: {dark} shadowed and {lit} lit floor pixels, {bad} wrong");
+    assert!(
+        dark >= 40 && lit >= 400,
+        "scene does not show a shadow ({dark}, {lit})"
+    );
+    assert_eq!(bad, 0);
+    let (_, _, bad_unshadowed) = check(&unshadowed);
+    assert!(bad_unshadowed >= dark, "the unshadowed image passed");
+}
+
+/// A floor and a wall meeting at x = 0, lit only by the environment.
+fn corner_scene() -> Scene {
+    let mut scene = Scene::default();
+    let floor = scene.assets.add_mesh(plane(1.0e4));
+    let wall = scene.assets.add_mesh(wall(1.0e4));
+    let m = scene.assets.add_material(grey(0.8));
+    add(&mut scene, floor, m, Mat4::IDENTITY);
+    add(&mut scene, wall, m, Mat4::IDENTITY);
+    scene.cameras.push(camera_looking_at(
+        Vec3::new(3.0, 2.0, 1.0),
+        Vec3::new(0.4, 0.4, 0.0),
+        70.0,
+    ));
+    scene
+}
+
+/// Cosine-weighted visibility at distance `a` from a perpendicular infinite plane,
+/// within radius `r`. Cosine-weighted directions project uniformly onto the unit disk
+/// (Malley), and those reaching the other plane within `r` are the disk's segment
+/// beyond `c = a / r`: V = 1 - (acos c - c sqrt(1 - c^2)) / pi (0.5 at the corner line,
+/// and everywhere as r grows without bound).
+fn corner_visibility(a: f32, r: f32) -> f32 {
+    let c = (a / r).min(1.0) as f64;
+    (1.0 - (c.acos() - c * (1.0 - c * c).sqrt()) / std::f64::consts::PI) as f32
+}
+
+#[test]
+fn ambient_occlusion_is_one_in_the_open_and_analytic_in_a_corner() {
+    let ambient = Vec3::ONE;
+    let ao = |r: f32| Effects {
+        ambient_occlusion: Some(r),
+        ..Default::default()
+    };
+    // In the open every AO ray escapes: exactly the image without AO.
+    let open = plane_scene(grey(0.8), point_light(0.0, 1.0, 0.0), Mat4::IDENTITY);
+    let open = FrameData::from_scene(&open, W, H, view(ambient));
+    let with = render_reference(&open, &diffuse(ao(5.0), 16), false).unwrap();
+    let without = render_reference(&open, &diffuse(Effects::default(), 1), false).unwrap();
+    assert_eq!(with, without);
+
+    let frame = FrameData::from_scene(&corner_scene(), W, H, view(ambient));
+    // V per pixel from the hit point's distance to the other plane, in bins of c = a / r.
+    let score = |img: &HdrImage, r: f32| -> (f32, f32) {
+        const BINS: usize = 8;
+        let mut got = [0.0f64; BINS];
+        let mut want = [0.0f64; BINS];
+        let mut n = [0usize; BINS];
+        for y in 0..H {
+            for x in 0..W {
+                let (o, d) = pixel_ray(&frame, x, y);
+                let t_floor = if d.y < 0.0 { -o.y / d.y } else { f32::INFINITY };
+                let t_wall = if d.x < 0.0 { -o.x / d.x } else { f32::INFINITY };
+                let p = o + d * t_floor.min(t_wall);
+                let a = if t_floor < t_wall { p.x } else { p.y };
+                let bin = (((a / r) * BINS as f32) as usize).min(BINS - 1);
+                got[bin] += (img.pixels[(y * W + x) as usize][0] / 0.8) as f64;
+                want[bin] += corner_visibility(a, r) as f64;
+                n[bin] += 1;
+            }
+        }
+        let mut worst = 0.0f32;
+        let mut total = 0.0f64;
+        for b in 0..BINS {
+            eprintln!(
+                "bin {b}: n {} got {:.3} want {:.3}",
+                n[b],
+                got[b] / n[b].max(1) as f64,
+                want[b] / n[b].max(1) as f64
+            );
+            if n[b] >= 20 {
+                worst = worst.max(((got[b] - want[b]) / n[b] as f64).abs() as f32);
+            }
+            total += got[b] - want[b];
+        }
+        (worst, (total / (W * H) as f64).abs() as f32)
+    };
+    for r in [1.0, 1.0e5] {
+        let img = render_reference(&frame, &diffuse(ao(r), 256), false).unwrap();
+        for y in (0..H).step_by(4) {
+            eprintln!(
+                "{:?}",
+                (0..W)
+                    .step_by(4)
+                    .map(|x| (img.pixels[(y * W + x) as usize][0] * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>()
+            );
+        }
+        let (worst_bin, mean) = score(&img, r);
+        eprintln!("corner AO r = {r}: worst bin error {worst_bin:.4}, mean error {mean:.4}");
+        assert!(
+            worst_bin <= 0.02 && mean <= 0.01,
+            "r = {r}: {worst_bin}, {mean}"
+        );
+    }
+    assert!((corner_visibility(0.0, 1.0) - 0.5).abs() < 1e-6);
+    // Without AO the corner is fully lit: that image fails.
+    let plain = render_reference(&frame, &diffuse(Effects::default(), 1), false).unwrap();
+    assert!(score(&plain, 1.0e5).1 > 0.3);
+}
+
+/// Every effect at once on a scene with every light type and a glossy metal.
+fn busy_frame() -> FrameData {
+    let mut scene = plane_scene(
+        grey(0.6),
+        point_light(20.0, 8.0, 0.3),
+        Mat4::from_translation(Vec3::new(1.0, 2.5, 0.5)),
+    );
+    let metal = scene.assets.add_material(Material {
+        base_color: [0.9, 0.7, 0.4, 1.0],
+        metallic: 1.0,
+        roughness: 0.2,
+        ..Default::default()
+    });
+    let cube = scene.assets.add_mesh(unit_box());
+    let ball = scene.assets.add_mesh(sphere(8, 16));
+    add(
+        &mut scene,
+        cube,
+        metal,
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    add(
+        &mut scene,
+        ball,
+        MaterialId(0),
+        Mat4::from_translation(Vec3::new(-1.0, 0.5, 0.8)),
+    );
+    scene.lights.push(SceneLight {
+        name: "spot".into(),
+        kind: LightKind::Spot {
+            color: Vec3::new(1.0, 0.8, 0.6),
+            intensity: 40.0,
+            range: 10.0,
+            inner_angle: 0.3,
+            outer_angle: 0.6,
+            radius: 0.2,
+        },
+        world: Mat4::look_at_rh(Vec3::new(-2.0, 3.0, 1.0), Vec3::ZERO, Vec3::Y).inverse(),
+    });
+    scene.lights.push(SceneLight {
+        name: "sun".into(),
+        kind: LightKind::Directional {
+            color: Vec3::ONE,
+            illuminance: 1.0,
+        },
+        world: Mat4::look_at_rh(Vec3::ZERO, Vec3::new(0.3, -1.0, -0.4), Vec3::Y).inverse(),
+    });
+    FrameData::from_scene(&scene, 32, 24, settings())
+}
+
+fn all_effects(seed: u64) -> ReferenceSettings {
+    ReferenceSettings {
+        spp: 4,
+        seed,
+        effects: Effects::parse("shadows,area,ao=0.5,reflections,gi=2").unwrap(),
+        pixel_jitter: true,
+        diffuse_only: false,
+    }
+}
+
+#[test]
+fn same_seed_same_image_whatever_the_thread_count() {
+    let frame = busy_frame();
+    let in_pool = |threads: usize, seed: u64| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| render_reference(&frame, &all_effects(seed), false).unwrap())
+    };
+    let bits =
+        |img: &HdrImage| -> Vec<u32> { img.pixels.iter().flatten().map(|c| c.to_bits()).collect() };
+    let one = in_pool(1, 11);
+    let two = in_pool(2, 11);
+    assert_eq!(bits(&one), bits(&two), "1 and 2 threads differ");
+    assert!(one.pixels.iter().flatten().all(|c| c.is_finite()));
+    // The comparison can fail: another seed gives another image.
+    assert_ne!(bits(&one), bits(&in_pool(2, 12)));
+}
+
+#[test]
+fn non_finite_inputs_never_reach_the_output() {
+    let mut scene = Scene::default();
+    let floor = scene.assets.add_mesh(plane(50.0));
+    let mut bad_mesh = unit_box();
+    bad_mesh.positions[0] = [f32::NAN, 0.0, 0.0];
+    bad_mesh.normals[1] = [f32::INFINITY, 0.0, 0.0];
+    let bad = scene.assets.add_mesh(bad_mesh);
+    let ok = scene.assets.add_material(grey(0.5));
+    let poison = scene.assets.add_material(Material {
+        roughness: f32::NAN,
+        emissive: [f32::INFINITY, 0.0, f32::NAN],
+        ..grey(0.5)
+    });
+    add(&mut scene, floor, ok, Mat4::IDENTITY);
+    add(
+        &mut scene,
+        bad,
+        poison,
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    for (kind, at) in [
+        (
+            point_light(f32::INFINITY, 10.0, 0.2),
+            Vec3::new(1.0, 2.0, 0.0),
+        ),
+        (point_light(f32::NAN, 10.0, 0.0), Vec3::new(-1.0, 2.0, 0.0)),
+        (point_light(5.0, 10.0, f32::NAN), Vec3::new(0.0, 2.0, 1.0)),
+    ] {
+        scene.lights.push(SceneLight {
+            name: "bad".into(),
+            kind,
+            world: Mat4::from_translation(at),
+        });
+    }
+    scene.cameras.push(camera_looking_at(
+        Vec3::new(0.0, 3.0, 4.0),
+        Vec3::ZERO,
+        60.0,
+    ));
+    let frame = FrameData::from_scene(&scene, 32, 24, settings());
+    for settings in [ReferenceSettings::default(), all_effects(1)] {
+        let (img, stats) = render_reference_with_stats(&frame, &settings, false).unwrap();
+        assert!(
+            img.pixels
+                .iter()
+                .flatten()
+                .all(|c| c.is_finite() && *c >= 0.0)
+        );
+        // The guard was needed: samples did come out non-finite.
+        assert!(stats.non_finite_samples > 0, "{stats:?}");
+    }
+}
+
+#[test]
+fn bad_settings_are_typed_errors() {
+    let scene = plane_scene(grey(0.5), point_light(1.0, 1.0, 0.0), Mat4::IDENTITY);
+    let frame = FrameData::from_scene(&scene, 0, 10, settings());
+    assert_eq!(
+        render_reference(&frame, &ReferenceSettings::default(), false),
+        Err(ReferenceError::ZeroSize {
+            width: 0,
+            height: 10
+        })
+    );
+    let frame = FrameData::from_scene(&scene, 4, 4, settings());
+    let zero = ReferenceSettings {
+        spp: 0,
+        ..Default::default()
+    };
+    assert_eq!(
+        render_reference(&frame, &zero, false),
+        Err(ReferenceError::ZeroSpp)
+    );
+    for r in [-1.0, 0.0, f32::INFINITY] {
+        let ao = ReferenceSettings {
+            effects: Effects {
+                ambient_occlusion: Some(r),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert_eq!(
+            render_reference(&frame, &ao, false),
+            Err(ReferenceError::AoRadius(r))
+        );
+    }
+}
+
+#[test]
+fn cli_writes_exr_and_preview() {
+    let dir = std::env::temp_dir().join(format!("lamplight-ref-cli-{}", std::process::id()));
+    let (exr, png) = (dir.join("ref.exr"), dir.join("ref.png"));
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes/arena_0.gltf");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
+        .args([
+            "reference",
+            scene,
+            "--size",
+            "40x24",
+            "--spp",
+            "2",
+            "--quiet",
+        ])
+        .args(["--effects", "shadows,ao=0.5", "--out"])
+        .arg(&exr)
+        .arg("--preview")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = HdrImage::load(&exr).unwrap();
+    assert_eq!((img.width, img.height), (40, 24));
+    assert_eq!(image::open(&png).unwrap().width(), 40);
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
+        .args(["reference", scene, "--effects", "fog", "--out"])
+        .arg(&exr)
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown effect"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn gpu_matches_the_reference_without_shadows() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes/arena_64.gltf");
+    let scene = lamplight::scene::load_gltf(std::path::Path::new(path)).unwrap();
+    let frame = FrameData::from_scene(&scene, 256, 144, ViewSettings::default());
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    r.render(&frame);
+    let gpu_hdr = r.read_hdr().unwrap();
+    let gpu_display = r.read_image().unwrap();
+    let reference = render_reference(&frame, &ReferenceSettings::default(), false).unwrap();
+    save_image(
+        "reference_arena_64",
+        &reference.to_display(frame.view.settings.exposure),
+    );
+    save_image("reference_arena_64_gpu", &gpu_display);
+
+    let (mut sum_rel, mut n_rel, mut max_rel, mut over_5) = (0.0f64, 0usize, 0.0f32, 0usize);
+    for (g, c) in gpu_hdr.pixels.iter().zip(&reference.pixels) {
+        let mut worst = 0.0f32;
+        for k in 0..3 {
+            if c[k] > 1e-3 {
+                let e = (g[k] - c[k]).abs() / c[k];
+                sum_rel += e as f64;
+                n_rel += 1;
+                worst = worst.max(e);
+            }
+        }
+        max_rel = max_rel.max(worst);
+        over_5 += (worst > 0.05) as usize;
+    }
+    let display_error = |img: &image::RgbaImage| -> f64 {
+        let want = img.as_raw();
+        let got = gpu_display.as_raw();
+        let mut sum = 0.0f64;
+        for i in (0..want.len()).filter(|i| i % 4 != 3) {
+            sum += (want[i] as f64 - got[i] as f64).abs();
+        }
+        sum / (want.len() / 4 * 3) as f64
+    };
+    let exposure = frame.view.settings.exposure;
+    let err = display_error(&reference.to_display(exposure));
+    eprintln!(
+        "GPU vs reference, arena_64 256x144: mean relative error {:.2e}, max {:.2e} ({} channels; \
+         {} of {} pixels off by > 5%, silhouettes); mean abs display error {:.3}/255",
+        sum_rel / n_rel as f64,
+        max_rel,
+        n_rel,
+        over_5,
+        gpu_hdr.pixels.len(),
+        err
+    );
+    assert!(n_rel > 10_000);
+    assert!(err <= 2.0, "mean display error {err}/255");
+    // A visibly different image (lights 50% brighter) fails the same bound.
+    let mut brighter = (*frame.lights).clone();
+    for l in &mut brighter {
+        l.radiance *= 1.5;
+    }
+    let wrong_frame = FrameData {
+        lights: std::sync::Arc::new(brighter),
+        ..frame.clone()
+    };
+    let wrong = render_reference(&wrong_frame, &ReferenceSettings::default(), false).unwrap();
+    let wrong_err = display_error(&wrong.to_display(exposure));
+    eprintln!("... lights 50% brighter: {wrong_err:.3}/255");
+    assert!(wrong_err > 2.0, "a wrong image passed ({wrong_err}/255)");
+}
