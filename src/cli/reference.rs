@@ -70,7 +70,7 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
     }
     let secs = stats.render.as_secs_f64();
     println!(
-        "{}: {}x{} reference, {} spp, effects {}: BVH {} triangles in {:.1} ms, render {:.2} s ({:.2} Mrays/s, {} threads){} -> {}",
+        "{}: {}x{} reference, {} spp, effects {}: BVH {} triangles in {:.1} ms, render {:.2} s ({:.2} M ray queries/s with shading, {} threads){} -> {}",
         a.scene.display(),
         a.size.0,
         a.size.1,

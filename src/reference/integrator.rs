@@ -9,6 +9,7 @@ use crate::frame::{FrameData, LightData, LightType};
 use crate::shading::{BACKGROUND, Surface, light_incidence, range_window};
 use crate::trace::{Ray, SurfaceHit, TraceScene, offset_ray_origin};
 use glam::Vec3;
+use std::cmp::Ordering;
 use std::f32::consts::PI;
 
 /// Per-thread tallies, summed once per row.
@@ -156,10 +157,12 @@ impl<'a> Integrator<'a> {
             } else {
                 0.0
             };
-            if !(diffuse_w + specular_w > 0.0) {
+            let total_w = diffuse_w + specular_w;
+            // Also ends the path when a weight is NaN (a poisoned material).
+            if total_w.is_nan() || total_w <= 0.0 {
                 break;
             }
-            let p_specular = specular_w / (diffuse_w + specular_w);
+            let p_specular = specular_w / total_w;
             let (dir, weight) = if rng.next_f32() < p_specular {
                 specular_left -= 1;
                 let (d, w) = sample_specular(&bsdf.surface, rng);
@@ -176,7 +179,7 @@ impl<'a> Integrator<'a> {
             bounces += 1;
             if bounces >= RR_START {
                 let q = beta.max_element().min(RR_MAX_SURVIVAL);
-                if !(rng.next_f32() < q) {
+                if q.is_nan() || rng.next_f32() >= q {
                     break;
                 }
                 beta /= q;
@@ -194,7 +197,8 @@ impl<'a> Integrator<'a> {
             if light.ty != LightType::Directional {
                 let d = light.position - p;
                 // The lighting pass's range test; the window is zero beyond it anyway.
-                if !(d.dot(d) < light.range * light.range) {
+                // NaN ranges or positions fail it too.
+                if d.dot(d).partial_cmp(&(light.range * light.range)) != Some(Ordering::Less) {
                     continue;
                 }
             }
