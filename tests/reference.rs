@@ -484,6 +484,43 @@ fn ambient_occlusion_is_one_in_the_open_and_analytic_in_a_corner() {
     assert!(score(&plain, 1.0e5).1 > 0.3);
 }
 
+#[test]
+fn mirror_floor_reflects_the_environment_only_with_reflections() {
+    // A white metal at the minimum roughness: F = 1 and nearly all of the GGX lobe
+    // leaves above the surface, so it shows the uniform environment. No diffuse part.
+    let env = 0.5;
+    let mirror = Material {
+        base_color: [1.0; 4],
+        metallic: 1.0,
+        roughness: 0.0,
+        ..Default::default()
+    };
+    let scene = plane_scene(mirror, point_light(0.0, 1.0, 0.0), Mat4::IDENTITY);
+    let frame = FrameData::from_scene(&scene, W, H, view(Vec3::splat(env)));
+    let settings = |reflections| ReferenceSettings {
+        spp: 256,
+        effects: Effects {
+            reflections,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let img = render_reference(&frame, &settings(true), false).unwrap();
+    let worst = img
+        .pixels
+        .iter()
+        .map(|p| (p[0] / env - 1.0).abs())
+        .fold(0.0f32, f32::max);
+    let mean = img.pixels.iter().map(|p| p[0] / env - 1.0).sum::<f32>() / img.pixels.len() as f32;
+    eprintln!("mirror: mean deviation from the environment {mean:.1e}, worst pixel {worst:.2e}");
+    assert!(worst <= 0.02 && mean.abs() <= 0.005, "{worst}, {mean}");
+    let off = render_reference(&frame, &settings(false), false).unwrap();
+    assert!(
+        off.pixels.iter().all(|p| p[0] == 0.0),
+        "a metal has no ambient term"
+    );
+}
+
 /// Every effect at once on a scene with every light type and a glossy metal.
 fn busy_frame() -> FrameData {
     let mut scene = plane_scene(
