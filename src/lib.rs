@@ -8,6 +8,7 @@ pub mod frame;
 pub mod hdr;
 pub mod io;
 pub mod math;
+pub mod metrics;
 pub mod render;
 pub mod scene;
 pub mod shading;
