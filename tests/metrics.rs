@@ -211,3 +211,48 @@ fn heatmaps_have_the_image_size_and_show_a_localised_error() {
     assert_eq!((back.width(), back.height()), (W, H));
     std::fs::remove_file(path).unwrap();
 }
+
+#[test]
+fn compare_command_prints_all_metrics_and_writes_a_heatmap() {
+    let dir = std::env::temp_dir().join(format!("lamplight-compare-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let r = scene_like();
+    let t = map(&r, |x, y, p| if x < 20 && y < 20 { [3.0; 3] } else { p });
+    let (a, b, c) = (dir.join("t.exr"), dir.join("r.png"), dir.join("small.png"));
+    t.save_exr(&a).unwrap();
+    lamplight::io::write_png(&b, &r.to_display(1.0)).unwrap();
+    lamplight::io::write_png(&c, &HdrImage::new(4, 4).to_display(1.0)).unwrap();
+    let heat = dir.join("heat.png");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
+        .args([
+            "compare",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--heatmap",
+        ])
+        .arg(&heat)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("FLIP    mean") && stdout.contains(" dB"),
+        "{stdout}"
+    );
+    // An EXR against a display PNG: relMSE would compare unlike domains.
+    assert!(stdout.contains("relMSE  n/a"), "{stdout}");
+    assert_eq!(image::open(&heat).unwrap().width(), W);
+
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
+        .args(["compare", b.to_str().unwrap(), c.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("sizes differ"), "{stderr}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,5 +1,6 @@
 //! Command-line interface.
 
+mod compare;
 mod demo;
 mod render;
 
@@ -24,6 +25,8 @@ pub enum Command {
     Render(render::RenderArgs),
     /// The arena demo with many moving lights (a window, or headless without a display).
     Demo(demo::DemoArgs),
+    /// Error metrics (FLIP, PSNR, relMSE) between two images, with an optional heatmap.
+    Compare(compare::CompareArgs),
 }
 
 /// Why a command failed.
@@ -51,6 +54,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Some(Command::Render(a)) => render::run(a),
         Some(Command::Demo(a)) => demo::run(a),
+        Some(Command::Compare(a)) => compare::run(a),
         None => demo::run(demo::DemoArgs::default()),
     }
 }
