@@ -3,6 +3,7 @@
 //! Data flows one way: ECS components → systems (bounds, visibility, extract) →
 //! [`frame::FrameData`] → [`render::Renderer`]. Only [`ecs`] imports `bevy_ecs`.
 
+pub mod bench;
 pub mod ecs;
 pub mod frame;
 pub mod hdr;

@@ -1,0 +1,125 @@
+//! The renderer's knobs: what a bench configuration may change about a frame.
+//!
+//! Adding a knob is one entry in the [`knobs!`] list below: its doc comment, its type, a check of
+//! its value and how it changes the frame. The spec parser, the error for an unknown knob, the
+//! report's description of a configuration and [`RenderKnobs::NAMES`] all follow from it.
+
+use crate::frame::FrameData;
+use glam::Vec3;
+
+macro_rules! knobs {
+    ($(
+        $(#[doc = $doc:literal])*
+        $name:ident : $ty:ty {
+            check: |$cv:ident| $check:expr,
+            apply: |$frame:ident, $v:ident| $apply:expr $(,)?
+        }
+    )*) => {
+        /// Renderer settings a bench configuration sets; every knob left out keeps the frame's
+        /// value. Unknown knobs are refused when a spec is parsed, naming the knob.
+        #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct RenderKnobs {
+            $(
+                $(#[doc = $doc])*
+                #[serde(default, skip_serializing_if = "Option::is_none")]
+                pub $name: Option<$ty>,
+            )*
+        }
+
+        impl RenderKnobs {
+            /// Every knob's name, as a spec spells it.
+            pub const NAMES: &[&str] = &[$(stringify!($name)),*];
+
+            /// Refuses values a knob cannot take, naming the knob.
+            pub fn validate(&self) -> Result<(), String> {
+                $(
+                    if let Some($cv) = &self.$name {
+                        let checked: Result<(), String> = $check;
+                        checked.map_err(|e| format!("knob `{}`: {e}", stringify!($name)))?;
+                    }
+                )*
+                Ok(())
+            }
+
+            /// `name=value` pairs of the knobs given, in declaration order, space-separated;
+            /// `defaults` when none are.
+            pub fn describe(&self) -> String {
+                let mut parts: Vec<String> = Vec::new();
+                $(
+                    if let Some(v) = &self.$name {
+                        parts.push(format!("{}={v:?}", stringify!($name)));
+                    }
+                )*
+                if parts.is_empty() {
+                    "defaults".into()
+                } else {
+                    parts.join(" ")
+                }
+            }
+
+            /// Sets the knobs that are given on `frame`.
+            pub fn apply(&self, frame: &mut FrameData) {
+                $(
+                    if let Some($v) = self.$name.clone() {
+                        let $frame: &mut FrameData = frame;
+                        $apply;
+                    }
+                )*
+            }
+        }
+    };
+}
+
+fn positive(v: f32) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("must be a positive number, not {v}"))
+    }
+}
+
+fn non_negative_rgb(v: &[f32; 3]) -> Result<(), String> {
+    if v.iter().all(|c| c.is_finite() && *c >= 0.0) {
+        Ok(())
+    } else {
+        Err(format!("must be three non-negative numbers, not {v:?}"))
+    }
+}
+
+knobs! {
+    /// Multiplies radiance before tonemapping ([`crate::frame::ViewSettings::exposure`]). The
+    /// display-domain metrics look at the test and the reference image at this exposure.
+    exposure: f32 {
+        check: |v| positive(*v),
+        apply: |frame, v| frame.view.settings.exposure = v,
+    }
+    /// Uniform ambient radiance, linear RGB ([`crate::frame::ViewSettings::ambient`]).
+    ambient: [f32; 3] {
+        check: |v| non_negative_rgb(v),
+        apply: |frame, v| frame.view.settings.ambient = Vec3::from(v),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn knobs_parse_describe_and_refuse_unknown_names() {
+        let k: RenderKnobs = toml::from_str("exposure = 2.0\nambient = [0.0, 0.1, 0.2]").unwrap();
+        assert_eq!(k.exposure, Some(2.0));
+        assert_eq!(k.describe(), "exposure=2.0 ambient=[0.0, 0.1, 0.2]");
+        assert_eq!(RenderKnobs::default().describe(), "defaults");
+        assert_eq!(RenderKnobs::NAMES, ["exposure", "ambient"]);
+        let err = toml::from_str::<RenderKnobs>("shadow_res = 1024")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("shadow_res"), "{err}");
+        let bad = RenderKnobs {
+            exposure: Some(-1.0),
+            ..Default::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("`exposure`"));
+    }
+}
