@@ -1,5 +1,6 @@
 //! Command-line interface.
 
+mod bench;
 mod compare;
 mod demo;
 mod render;
@@ -27,6 +28,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Error metrics (FLIP, PSNR, relMSE) between two images, with an optional heatmap.
     Compare(compare::CompareArgs),
+    /// Time renderer configurations and measure their error against a reference (TOML spec).
+    Bench(bench::BenchArgs),
 }
 
 /// Why a command failed.
@@ -55,6 +58,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Render(a)) => render::run(a),
         Some(Command::Demo(a)) => demo::run(a),
         Some(Command::Compare(a)) => compare::run(a),
+        Some(Command::Bench(a)) => bench::run(a),
         None => demo::run(demo::DemoArgs::default()),
     }
 }
