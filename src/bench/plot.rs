@@ -1,5 +1,7 @@
-//! `plot.png`: frame time against ꟻLIP error, a point per (scene, config), each scene's Pareto
-//! front drawn as a line through its filled points.
+//! `plot.png`: frame time against ꟻLIP error, a point per (scene, config) labelled with the
+//! config's name in its scene's colour; each scene's Pareto front is drawn as a line through
+//! its filled points, dominated configs are hollow. The legend has its own panel on the right
+//! and labels are placed where they overlap no other label or point.
 //!
 //! Text uses DejaVu Sans shipped in `assets/fonts/` (Bitstream Vera licence, beside it), compiled
 //! in: no system font lookup, so the plot looks the same on every machine.
@@ -12,6 +14,7 @@ const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 const FAMILY: &str = "sans-serif";
 pub const WIDTH: u32 = 1200;
 pub const HEIGHT: u32 = 800;
+const LEGEND_WIDTH: u32 = 250;
 
 /// Tableau 10: distinct on white, none too pale.
 const COLOURS: [RGBColor; 10] = [
@@ -60,15 +63,36 @@ fn scenes(rows: &[BenchRow]) -> Vec<&str> {
     names
 }
 
+/// A pixel rectangle, for label placement.
+#[derive(Clone, Debug)]
+struct Rect {
+    x: i32,
+    y: i32,
+    w: i32,
+    h: i32,
+}
+
+impl Rect {
+    fn new(x: i32, y: i32, w: i32, h: i32) -> Rect {
+        Rect { x, y, w, h }
+    }
+
+    fn overlaps(&self, o: &Rect) -> bool {
+        self.x < o.x + o.w && o.x < self.x + self.w && self.y < o.y + o.h && o.y < self.y + self.h
+    }
+}
+
 fn draw(report: &BenchReport, rgb: &mut [u8]) -> Result<(), Box<dyn std::error::Error>> {
     let root = BitMapBackend::with_buffer(rgb, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE)?;
-    let (main, footer) = root.split_vertically(HEIGHT - 34);
+    let (top, footer) = root.split_vertically(HEIGHT - 34);
+    let (main, legend) = top.split_horizontally(WIDTH - LEGEND_WIDTH);
     let rows = &report.rows;
     let x_max = rows.iter().map(|r| r.frame_ms).fold(0.0, f64::max);
     let y_max = rows.iter().map(|r| r.flip_mean).fold(0.0, f64::max);
     let x_max = if x_max > 0.0 { x_max * 1.2 } else { 1.0 };
     let y_max = if y_max > 0.0 { y_max * 1.2 } else { 0.01 };
+    // The y axis starts a little below zero so exact (zero-error) points show whole.
 
     let mut chart = ChartBuilder::on(&main)
         .caption(
@@ -78,7 +102,7 @@ fn draw(report: &BenchReport, rgb: &mut [u8]) -> Result<(), Box<dyn std::error::
         .margin(24)
         .x_label_area_size(60)
         .y_label_area_size(90)
-        .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+        .build_cartesian_2d(0.0..x_max, -0.03 * y_max..y_max)?;
     chart
         .configure_mesh()
         .x_desc("median frame time, ms (to GPU completion)")
@@ -97,37 +121,100 @@ fn draw(report: &BenchReport, rgb: &mut [u8]) -> Result<(), Box<dyn std::error::
             .map(|r| (r.frame_ms, r.flip_mean))
             .collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart
-            .draw_series(LineSeries::new(front, colour.stroke_width(3)))?
-            .label(format!("{scene}: Pareto front"))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], colour.stroke_width(3)));
-        chart
-            .draw_series(points.iter().map(|r| {
-                let style = if r.pareto {
-                    colour.filled()
-                } else {
-                    colour.stroke_width(2)
-                };
-                Circle::new((r.frame_ms, r.flip_mean), 7, style)
-            }))?
-            .label(format!("{scene}: config (filled: on the front)"))
-            .legend(move |(x, y)| Circle::new((x + 12, y), 6, colour.stroke_width(2)));
+        chart.draw_series(LineSeries::new(front, colour.stroke_width(3)))?;
         chart.draw_series(points.iter().map(|r| {
-            EmptyElement::at((r.frame_ms, r.flip_mean))
-                + Text::new(
-                    r.config.clone(),
-                    (10, -22),
-                    (FAMILY, 18).into_font().color(&BLACK),
-                )
+            let style = if r.pareto {
+                colour.filled()
+            } else {
+                colour.stroke_width(2)
+            };
+            Circle::new((r.frame_ms, r.flip_mean), 7, style)
         }))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FAMILY, 18))
-        .draw()?;
+
+    // Labels last, in their scene's colour, each placed beside its point where it overlaps no
+    // other label or point.
+    let scene_names = scenes(rows);
+    let colour_of = |scene: &str| {
+        let i = scene_names.iter().position(|s| *s == scene).unwrap_or(0);
+        COLOURS[i % COLOURS.len()]
+    };
+    let font = (FAMILY, 18).into_font().color(&BLACK);
+    let (px_x, px_y) = chart.plotting_area().get_pixel_range();
+    let centres: Vec<(i32, i32)> = rows
+        .iter()
+        .map(|r| chart.backend_coord(&(r.frame_ms, r.flip_mean)))
+        .collect();
+    let mut taken: Vec<Rect> = centres
+        .iter()
+        .map(|&(x, y)| Rect::new(x - 8, y - 8, 16, 16))
+        .collect();
+    for (r, &(x, y)) in rows.iter().zip(&centres) {
+        let (w, h) = main.estimate_text_size(&r.config, &font)?;
+        let (w, h) = (w as i32, h as i32);
+        let candidates = [
+            (x + 10, y - h - 6),
+            (x + 10, y + 6),
+            (x - w - 10, y - h - 6),
+            (x - w - 10, y + 6),
+            (x - w / 2, y - h - 12),
+            (x - w / 2, y + 12),
+            (x + 12, y - h / 2),
+            (x - w - 12, y - h / 2),
+            (x + 10, y - 2 * h - 10),
+            (x - w - 10, y - 2 * h - 10),
+        ];
+        let inside = |c: &Rect| {
+            c.x >= px_x.start && c.x + c.w <= px_x.end && c.y >= px_y.start && c.y + c.h <= px_y.end
+        };
+        let fits = |c: &Rect| inside(c) && !taken.iter().any(|t| t.overlaps(c));
+        let rects = candidates.map(|(cx, cy)| Rect::new(cx, cy, w, h));
+        let spot = rects
+            .iter()
+            .find(|c| fits(c))
+            .or_else(|| rects.iter().find(|c| inside(c)))
+            .unwrap_or(&rects[0])
+            .clone();
+        let colour = colour_of(&r.scene);
+        let style = font.clone().color(&colour);
+        main.draw(&Text::new(r.config.clone(), (spot.x, spot.y), style))?;
+        taken.push(spot);
+    }
+
+    // The legend, in its own panel so it never hides a point.
+    let text = |t: &str, x: i32, y: i32, size: u32, colour: RGBColor| {
+        legend.draw(&Text::new(
+            t.to_owned(),
+            (x, y),
+            (FAMILY, size).into_font().color(&colour),
+        ))
+    };
+    let mut y = 90;
+    text("scenes", 16, y, 20, BLACK)?;
+    for (i, scene) in scenes(rows).into_iter().enumerate() {
+        y += 30;
+        let colour = COLOURS[i % COLOURS.len()];
+        legend.draw(&PathElement::new(
+            [(16, y + 10), (48, y + 10)],
+            colour.stroke_width(3),
+        ))?;
+        legend.draw(&Circle::new((32, y + 10), 6, colour.filled()))?;
+        text(scene, 58, y, 18, BLACK)?;
+    }
+    let grey = RGBColor(90, 90, 90);
+    y += 50;
+    legend.draw(&Circle::new((24, y + 9), 6, grey.filled()))?;
+    text("on the Pareto front", 40, y, 16, grey)?;
+    y += 24;
+    legend.draw(&Circle::new((24, y + 9), 6, grey.stroke_width(2)))?;
+    text("dominated: another config", 40, y, 16, grey)?;
+    text("is as fast and as exact", 40, y + 20, 16, grey)?;
+    y += 48;
+    legend.draw(&PathElement::new(
+        [(12, y + 9), (36, y + 9)],
+        grey.stroke_width(3),
+    ))?;
+    text("the scene's front", 40, y, 16, grey)?;
 
     let (w, h) = rows.first().map(|r| (r.width, r.height)).unwrap_or((0, 0));
     let frames = rows.first().map(|r| r.frames).unwrap_or(0);
