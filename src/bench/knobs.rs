@@ -1,6 +1,6 @@
 //! The renderer's knobs: what a bench configuration may change about a frame.
 //!
-//! Adding a knob is one entry in the [`knobs!`] list below: its doc comment, its type, a check of
+//! Adding a knob is one entry in the `knobs!` list below: its doc comment, its type, a check of
 //! its value and how it changes the frame. The spec parser, the error for an unknown knob, the
 //! report's description of a configuration and [`RenderKnobs::NAMES`] all follow from it.
 
