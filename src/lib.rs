@@ -3,11 +3,13 @@
 //! Data flows one way: ECS components → systems (bounds, visibility, extract) →
 //! [`frame::FrameData`] → [`render::Renderer`]. Only [`ecs`] imports `bevy_ecs`.
 
+pub mod bench;
 pub mod ecs;
 pub mod frame;
 pub mod hdr;
 pub mod io;
 pub mod math;
+pub mod metrics;
 pub mod reference;
 pub mod render;
 pub mod scene;

@@ -74,11 +74,43 @@ fn render_writes_a_lit_image_and_stats() {
     assert!(s["frame_ms"].as_f64().unwrap() > 0.0);
     let passes = s["passes"].as_array().unwrap();
     let names: Vec<&str> = passes.iter().map(|p| p["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["gbuffer", "lighting", "tonemap", "debug_view"]);
-    let debug = &passes[3];
+    assert_eq!(
+        names,
+        [
+            "gbuffer",
+            "lighting",
+            "tile_cull",
+            "tiled_lighting",
+            "cluster_assign",
+            "clustered_lighting",
+            "tonemap",
+            "debug_view"
+        ]
+    );
+    let pass = |n: &str| passes.iter().find(|p| p["name"] == n).unwrap();
+    // `auto` picks tiled for 64 local lights; the other methods' passes say why they did not run.
+    assert_eq!(s["method"], "deferred-tiled", "{}", s["method_reason"]);
+    assert!(
+        pass("tiled_lighting")["ran"].as_bool().unwrap()
+            && pass("tile_cull")["ran"].as_bool().unwrap()
+    );
+    assert!(
+        pass("lighting")["reason"]
+            .as_str()
+            .unwrap()
+            .contains("deferred-tiled")
+    );
+    let debug = pass("debug_view");
     assert_eq!(debug["ran"], false);
-    assert!(debug["reason"].as_str().unwrap().contains("final view"));
-    assert!(passes[1]["ran"].as_bool().unwrap());
+    assert!(
+        debug["reason"].as_str().unwrap().contains("is lit"),
+        "{debug}"
+    );
+    let (evaluated, useful) = (
+        s["light_evaluations"].as_u64().unwrap(),
+        s["useful_light_evaluations"].as_u64().unwrap(),
+    );
+    assert!(useful > 0 && useful <= evaluated, "{useful} of {evaluated}");
     // A static scene re-uploads only the view uniform after its first frame.
     assert!(s["upload_bytes_first_frame"].as_u64().unwrap() > 100_000);
     assert!(
@@ -109,7 +141,13 @@ fn debug_view_skips_lighting_and_says_why() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
-    let lighting = &s["passes"][1];
+    let lighting = s["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "lighting")
+        .unwrap()
+        .clone();
     assert_eq!(lighting["ran"], false);
     assert!(
         lighting["reason"].as_str().unwrap().contains("material-id"),

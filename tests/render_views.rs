@@ -4,7 +4,7 @@ mod common;
 
 use common::*;
 use lamplight::ecs::{RenderOutput, SceneApp};
-use lamplight::frame::{DebugView, FrameData, ViewSettings};
+use lamplight::frame::{DebugView, FrameData, LightingMethod, ViewSettings};
 use lamplight::render::HeadlessRenderer;
 use lamplight::scene::load_gltf;
 use std::collections::HashSet;
@@ -28,20 +28,15 @@ fn render_view(
         H,
         ViewSettings {
             debug_view: view,
+            lighting: LightingMethod::DeferredNaive,
             ..Default::default()
         },
     );
     let stats = r.render(&frame);
+    let lit = matches!(view, DebugView::Final | DebugView::LightHeatmap);
     let lighting = stats.pass("lighting").unwrap();
-    assert_eq!(
-        lighting.ran,
-        view == DebugView::Final,
-        "{view:?}: {lighting:?}"
-    );
-    assert_eq!(
-        stats.pass("debug_view").unwrap().ran,
-        view != DebugView::Final
-    );
+    assert_eq!(lighting.ran, lit, "{view:?}: {lighting:?}");
+    assert_eq!(stats.pass("debug_view").unwrap().ran, !lit);
     let img = r.read_image().unwrap();
     save_image(&format!("view_{}", view.name()), &img);
     img
@@ -156,7 +151,10 @@ fn zero_sized_output_skips_every_pass_without_crashing() {
     app.update();
     let stats = app.last_frame().stats.clone().unwrap();
     assert_eq!((stats.width, stats.height), (W / 2, H / 2));
-    assert!(stats.pass("lighting").unwrap().ran);
+    assert!(
+        stats.pass("tiled_lighting").unwrap().ran,
+        "auto picks tiled for the arena"
+    );
 }
 
 #[test]

@@ -1,5 +1,7 @@
 //! Command-line interface.
 
+mod bench;
+mod compare;
 mod demo;
 mod reference;
 mod render;
@@ -27,6 +29,10 @@ pub enum Command {
     Reference(reference::ReferenceArgs),
     /// The arena demo with many moving lights (a window, or headless without a display).
     Demo(demo::DemoArgs),
+    /// Error metrics (FLIP, PSNR, relMSE) between two images, with an optional heatmap.
+    Compare(compare::CompareArgs),
+    /// Time renderer configurations and measure their error against a reference (TOML spec).
+    Bench(bench::BenchArgs),
 }
 
 /// Why a command failed.
@@ -55,6 +61,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Render(a)) => render::run(a),
         Some(Command::Reference(a)) => reference::run(a),
         Some(Command::Demo(a)) => demo::run(a),
+        Some(Command::Compare(a)) => compare::run(a),
+        Some(Command::Bench(a)) => bench::run(a),
         None => demo::run(demo::DemoArgs::default()),
     }
 }
