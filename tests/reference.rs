@@ -796,4 +796,19 @@ fn gpu_matches_the_reference_without_shadows() {
     let wrong_err = display_error(&wrong.to_display(exposure));
     eprintln!("... lights 50% brighter: {wrong_err:.3}/255");
     assert!(wrong_err > 2.0, "a wrong image passed ({wrong_err}/255)");
+
+    // Issue 3's acceptance figure: FLIP mean <= 0.02 against the reference, and FLIP
+    // rejects the brighter image.
+    let flip = lamplight::metrics::flip(&gpu_hdr, &reference, exposure)
+        .unwrap()
+        .mean;
+    let wrong_flip = lamplight::metrics::flip(&gpu_hdr, &wrong, exposure)
+        .unwrap()
+        .mean;
+    eprintln!("FLIP mean: GPU vs reference {flip:.4}, vs the brighter reference {wrong_flip:.4}");
+    assert!(flip <= 0.02, "GPU vs reference FLIP mean {flip}");
+    assert!(
+        wrong_flip > 0.02,
+        "FLIP accepted a wrong image ({wrong_flip})"
+    );
 }

@@ -15,6 +15,8 @@
 var<workgroup> depth_lo: atomic<u32>;
 var<workgroup> depth_hi: atomic<u32>;
 var<workgroup> tile_count: atomic<u32>;
+var<workgroup> tile_has_geometry: bool;
+var<workgroup> tile_frustum: SubFrustum;
 
 @compute @workgroup_size(16, 16)
 fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wg: vec3<u32>) {
@@ -35,12 +37,19 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
     }
     workgroupBarrier();
     let tile = tile_index(view, wg.xy);
-    let d_far = bitcast<f32>(atomicLoad(&depth_lo));
-    let d_near = bitcast<f32>(atomicLoad(&depth_hi));
-    if d_near > 0.0 {
-        let near = view.camera_position.w;
-        let p0 = vec2<f32>(wg.xy * TILE);
-        let f = make_sub_frustum(view, p0, p0 + vec2<f32>(f32(TILE)), -near / d_near, -near / d_far);
+    // One invocation builds the tile's sub-frustum; the others read it after the barrier.
+    if li == 0u {
+        let d_near = bitcast<f32>(atomicLoad(&depth_hi));
+        tile_has_geometry = d_near > 0.0;
+        if tile_has_geometry {
+            let near = view.camera_position.w;
+            let p0 = vec2<f32>(wg.xy * TILE);
+            tile_frustum = make_sub_frustum(view, p0, p0 + vec2<f32>(f32(TILE)), -near / d_near, -near / bitcast<f32>(atomicLoad(&depth_lo)));
+        }
+    }
+    workgroupBarrier();
+    if tile_has_geometry {
+        let f = tile_frustum;
         for (var i = li; i < view.light_count; i += TILE * TILE) {
             let sphere = lights[i].cull_sphere;
             if sphere_meets_sub_frustum(f, to_view_space(view, sphere.xyz), sphere.w) {
