@@ -39,6 +39,12 @@ pub struct BenchRow {
     /// On its scene's Pareto front of (frame time, ꟻLIP mean): no other config of the scene is
     /// at least as fast and at least as accurate, and better in one.
     pub pareto: bool,
+    /// The lighting method that ran.
+    pub method: String,
+    /// Pixel × light pairs evaluated, and those inside the light's volume (one extra,
+    /// counted frame after the timed ones).
+    pub light_evaluations: Option<u64>,
+    pub useful_light_evaluations: Option<u64>,
 }
 
 /// Everything a bench run measured, and where it wrote it.
@@ -144,6 +150,9 @@ impl BenchReport {
                 "psnr_db",
                 "relmse",
                 "pareto",
+                "method",
+                "light_evaluations",
+                "useful_light_evaluations",
             ]
             .map(String::from),
         );
@@ -175,6 +184,13 @@ impl BenchReport {
                 num(r.psnr_db),
                 num(r.relmse),
                 r.pareto.to_string(),
+                csv_field(&r.method),
+                r.light_evaluations
+                    .map(|v| v.to_string())
+                    .unwrap_or_default(),
+                r.useful_light_evaluations
+                    .map(|v| v.to_string())
+                    .unwrap_or_default(),
             ]);
             out += &(f.join(",") + "\n");
         }
@@ -213,17 +229,28 @@ impl BenchReport {
             let _ = writeln!(s, "- reference `{scene}`: {source}");
         }
         let _ = writeln!(s);
-        let mut head = vec!["scene", "config", "knobs", "frame ms"]
+        let mut head = vec!["scene", "config", "knobs", "method", "frame ms"]
             .into_iter()
             .map(String::from)
             .collect::<Vec<_>>();
         head.extend(passes.iter().map(|p| format!("{p} ms")));
-        head.extend(["FLIP mean", "FLIP p95", "PSNR dB", "relMSE", "Pareto"].map(String::from));
+        head.extend(
+            [
+                "light evals (M)",
+                "useful",
+                "FLIP mean",
+                "FLIP p95",
+                "PSNR dB",
+                "relMSE",
+                "Pareto",
+            ]
+            .map(String::from),
+        );
         let _ = writeln!(s, "| {} |", head.join(" | "));
         let align: Vec<&str> = head
             .iter()
             .enumerate()
-            .map(|(i, _)| if i < 3 { "---" } else { "---:" })
+            .map(|(i, _)| if i < 4 { "---" } else { "---:" })
             .collect();
         let _ = writeln!(s, "|{}|", align.join("|"));
         let cell = |t: &str| t.replace('|', "\\|");
@@ -232,6 +259,7 @@ impl BenchReport {
                 cell(&r.scene),
                 cell(&r.config),
                 format!("`{}`", cell(&r.knobs)),
+                r.method.clone(),
                 format!("{:.3}", r.frame_ms),
             ];
             c.extend(passes.iter().map(|p| {
@@ -240,6 +268,13 @@ impl BenchReport {
                     .unwrap_or_else(|| "–".into())
             }));
             c.extend([
+                r.light_evaluations
+                    .map(|v| format!("{:.2}", v as f64 / 1e6))
+                    .unwrap_or_else(|| "–".into()),
+                match (r.light_evaluations, r.useful_light_evaluations) {
+                    (Some(e), Some(u)) if e > 0 => format!("{:.0}%", 100.0 * u as f64 / e as f64),
+                    _ => "–".into(),
+                },
                 format!("{:.4}", r.flip_mean),
                 format!("{:.4}", r.flip_p95),
                 if r.psnr_db.is_infinite() {
@@ -284,6 +319,9 @@ mod tests {
             psnr_db: f64::INFINITY,
             relmse: 0.0,
             pareto: false,
+            method: "deferred-naive".into(),
+            light_evaluations: Some(10),
+            useful_light_evaluations: Some(4),
         }
     }
 

@@ -299,6 +299,9 @@ pub fn run(
             let (frame_ms, frame_ms_min, frame_ms_max, passes) =
                 time_frames(&mut renderer, &frame, spec.warmup, spec.frames);
             let hdr = renderer.read_hdr()?;
+            let mut counted = frame.clone();
+            counted.view.settings.count_light_evaluations = true;
+            let counts = renderer.render(&counted);
             let exposure = frame.view.settings.exposure;
             let m = metrics::all(&hdr, &truth, exposure).map_err(|source| BenchError::Metric {
                 scene: scene_spec.name.clone(),
@@ -335,6 +338,9 @@ pub fn run(
                 psnr_db: m.psnr.db,
                 relmse: m.relmse.value,
                 pareto: false,
+                method: counts.method.to_string(),
+                light_evaluations: counts.light_evaluations,
+                useful_light_evaluations: counts.useful_light_evaluations,
             };
             progress(&format!(
                 "[{}/{total}] {} / {}: {:.3} ms, FLIP {:.4} (p95 {:.4}), PSNR {:.2} dB, relMSE {:.3e}",
