@@ -48,7 +48,7 @@ impl Default for DemoArgs {
     }
 }
 
-const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, Space = pause lights, Esc = quit";
+const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, Space = pause lights, Esc = quit";
 
 pub fn run(a: DemoArgs) -> Result<(), CliError> {
     let scene = arena_scene(&ArenaLayout {
@@ -255,14 +255,14 @@ impl Demo {
         let elapsed = self.fps_window.0.elapsed().as_secs_f32();
         if elapsed > 1.0 {
             if let Some(w) = &self.window {
-                let ms = self
+                let (ms, method) = self
                     .app
                     .last_frame()
                     .stats
                     .as_ref()
-                    .map_or(0.0, |s| s.wall_ms);
+                    .map_or((0.0, "-"), |s| (s.wall_ms, s.method));
                 w.set_title(&format!(
-                    "lamplight — arena, {} lights — view `{}` — {:.1} fps ({ms:.1} ms GPU frame)",
+                    "lamplight — arena, {} lights — {method} — view `{}` — {:.1} fps ({ms:.1} ms GPU frame)",
                     self.args.lights,
                     self.app.debug_view().name(),
                     self.fps_window.1 as f32 / elapsed
@@ -298,6 +298,15 @@ impl ApplicationHandler for Demo {
                                 let next = self.app.debug_view().next();
                                 self.app.set_debug_view(next);
                                 println!("view: {}", next.name());
+                            }
+                            KeyCode::KeyM => {
+                                let settings = self.app.view_settings();
+                                let lighting = settings.lighting.next();
+                                self.app.set_view_settings(lamplight::frame::ViewSettings {
+                                    lighting,
+                                    ..settings
+                                });
+                                println!("lighting method: {}", lighting.name());
                             }
                             KeyCode::Space => self.paused = !self.paused,
                             _ => {}
