@@ -340,11 +340,13 @@ impl LightData {
 }
 
 impl FrameData {
-    /// Distance along the view axis to the farthest corner of any visible instance's
-    /// bounds (at least twice the near plane): the far end of cluster slicing.
-    pub fn visible_depth_extent(&self) -> f32 {
+    /// Distances along the view axis to the nearest and farthest corners of the visible
+    /// instances' bounds (clamped to the near plane, `far > near`): the span that cluster
+    /// slicing divides.
+    pub fn visible_depth_range(&self) -> (f32, f32) {
         let v = &self.view;
         let mut far = 2.0 * v.near;
+        let mut near = f32::INFINITY;
         for &i in self.visible.iter() {
             let b = &self.instances[i as usize].bounds;
             if b.is_empty() {
@@ -356,10 +358,15 @@ impl FrameData {
                     if k & 2 == 0 { b.min.y } else { b.max.y },
                     if k & 4 == 0 { b.min.z } else { b.max.z },
                 );
-                far = far.max(-v.view_from_world.transform_point3(corner).z);
+                let d = -v.view_from_world.transform_point3(corner).z;
+                far = far.max(d);
+                near = near.min(d);
             }
         }
-        far * 1.001 + 1e-3
+        // A box whose corners all lie ahead can still reach nearer between them only
+        // if it straddles the view axis, which its nearest corner already bounds.
+        let near = (near * 0.999).max(v.near);
+        (near.min(far * 0.5), far * 1.001 + 1e-3)
     }
 }
 

@@ -131,3 +131,42 @@ fn rust_mirrors_match_wgsl_layouts() {
         [world_from_object, normal_from_object, ids]
     );
 }
+
+/// `const NAME: u32 = Nu;` in a shader file.
+fn wgsl_const(file: &str, name: &str) -> u32 {
+    let src = SOURCES.iter().find(|(p, _)| *p == file).unwrap().1;
+    let line = src
+        .lines()
+        .find(|l| l.trim_start().starts_with(&format!("const {name}: u32 = ")))
+        .unwrap_or_else(|| panic!("{name} not in {file}"));
+    line.split('=')
+        .nth(1)
+        .unwrap()
+        .trim()
+        .trim_end_matches(';')
+        .trim_end_matches('u')
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn grid_constants_agree_between_rust_and_wgsl() {
+    use lamplight::render::passes::clustered::*;
+    assert_eq!(wgsl_const("common/tiles.wgsl", "TILE"), TILE);
+    assert_eq!(
+        wgsl_const("common/tiles.wgsl", "TILE_CAPACITY"),
+        TILE_CAPACITY
+    );
+    assert_eq!(
+        wgsl_const("common/clusters.wgsl", "CLUSTER_TILE"),
+        CLUSTER_TILE
+    );
+    assert_eq!(
+        wgsl_const("common/clusters.wgsl", "CLUSTER_SLICES"),
+        CLUSTER_SLICES
+    );
+    assert_eq!(
+        wgsl_const("common/clusters.wgsl", "CLUSTER_CAPACITY"),
+        CLUSTER_CAPACITY
+    );
+}

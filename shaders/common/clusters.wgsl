@@ -1,8 +1,8 @@
-// The cluster grid: 32×32-pixel tiles × exponential depth slices from the near plane
-// to the farthest visible geometry.
-const CLUSTER_TILE: u32 = 32u;
+// The cluster grid: 16×16-pixel tiles × exponential depth slices from the nearest to
+// the farthest visible geometry (view.depth_bounds.y .. x).
+const CLUSTER_TILE: u32 = 16u;
 const CLUSTER_SLICES: u32 = 16u;
-const CLUSTER_CAPACITY: u32 = 128u;
+const CLUSTER_CAPACITY: u32 = 256u;
 
 fn cluster_dims(view: View) -> vec3<u32> {
     let size = vec2<u32>(view.size.xy);
@@ -14,16 +14,20 @@ fn cluster_index(dims: vec3<u32>, c: vec3<u32>) -> u32 {
 }
 
 fn slice_scale(view: View) -> f32 {
-    return f32(CLUSTER_SLICES) / log2(max(view.depth_bounds.x / view.camera_position.w, 1.0001));
+    return f32(CLUSTER_SLICES) / log2(max(view.depth_bounds.x / view.depth_bounds.y, 1.0001));
 }
 
-// Slice of a view distance (>= near).
+// Slice of a view distance; everything nearer than the first slice belongs to it.
 fn slice_of(view: View, dist: f32) -> u32 {
-    let s = log2(max(dist / view.camera_position.w, 1.0)) * slice_scale(view);
+    let s = log2(max(dist / view.depth_bounds.y, 1.0)) * slice_scale(view);
     return min(u32(max(s, 0.0)), CLUSTER_SLICES - 1u);
 }
 
-// View distance at the near side of slice k (k = CLUSTER_SLICES gives the far bound).
+// View distance at the near side of slice k (k = CLUSTER_SLICES gives the far bound);
+// slice 0 reaches back to the near plane.
 fn slice_start(view: View, k: u32) -> f32 {
-    return view.camera_position.w * exp2(f32(k) / slice_scale(view));
+    if k == 0u {
+        return view.camera_position.w;
+    }
+    return view.depth_bounds.y * exp2(f32(k) / slice_scale(view));
 }

@@ -17,7 +17,7 @@ struct View {
     debug_view: u32,
     encode_srgb: u32,
     material_count: u32,
-    // x: distance to the farthest visible geometry (cluster slicing), yzw unused
+    // x: distance to the farthest visible geometry, y: to the nearest (cluster slicing)
     depth_bounds: vec4<f32>,
 }
 

@@ -33,7 +33,7 @@ impl ViewUniform {
         light_count: u32,
         material_count: u32,
         encode_srgb: bool,
-        far: f32,
+        (slice_near, far): (f32, f32),
     ) -> ViewUniform {
         let s = &view.settings;
         let debug_view = crate::frame::DebugView::ALL
@@ -63,7 +63,7 @@ impl ViewUniform {
             debug_view,
             encode_srgb: encode_srgb as u32,
             material_count: material_count.max(1),
-            depth_bounds: [far, 0.0, 0.0, 0.0],
+            depth_bounds: [far, slice_near, 0.0, 0.0],
         }
     }
 }

@@ -223,7 +223,7 @@ impl Renderer {
             self.scene.light_count,
             self.scene.material_count,
             !self.output_format.is_srgb(),
-            frame.visible_depth_extent(),
+            frame.visible_depth_range(),
         );
         self.ctx
             .queue

@@ -2,7 +2,7 @@
 //! per-tile or per-cluster lists, then a full-screen pass shades each pixel from its
 //! list. A list that overflows its capacity makes its pixels loop over every light.
 //!
-//! Tiles are 16×16 pixels with the tile's depth bounds; clusters are 32×32-pixel tiles
+//! Tiles are 16×16 pixels with the tile's depth bounds; clusters are 16×16-pixel tiles
 //! × 16 exponential depth slices up to the farthest visible geometry, assigned
 //! light-by-light.
 
@@ -19,10 +19,10 @@ use crate::render::timing::GpuTimer;
 pub const TILE: u32 = 16;
 /// Lights a tile lists before it falls back to every light.
 pub const TILE_CAPACITY: u32 = 1024;
-pub const CLUSTER_TILE: u32 = 32;
+pub const CLUSTER_TILE: u32 = 16;
 pub const CLUSTER_SLICES: u32 = 16;
 /// Lights a cluster lists before it falls back to every light.
-pub const CLUSTER_CAPACITY: u32 = 128;
+pub const CLUSTER_CAPACITY: u32 = 256;
 
 /// Which list structure a [`LightListPass`] builds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
