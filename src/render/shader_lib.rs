@@ -24,6 +24,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/culling.wgsl",
     "common/clusters.wgsl",
     "common/tiles.wgsl",
+    "common/list_shade.wgsl",
     "gbuffer/gbuffer.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled.wgsl",
