@@ -4,6 +4,7 @@
 //! [`frame::FrameData`] → [`render::Renderer`]. Only [`ecs`] imports `bevy_ecs`.
 
 pub mod bench;
+pub mod demo;
 pub mod ecs;
 pub mod frame;
 pub mod hdr;

@@ -60,10 +60,10 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Some(Command::Render(a)) => render::run(a),
         Some(Command::Reference(a)) => reference::run(a),
-        Some(Command::Demo(a)) => demo::run(a),
+        Some(Command::Demo(a)) => demo::run(Some(a)),
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Bench(a)) => bench::run(a),
-        None => demo::run(demo::DemoArgs::default()),
+        None => demo::run(None),
     }
 }
 

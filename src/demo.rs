@@ -1,0 +1,382 @@
+//! The arena demo: many moving point lights in a window with a fly camera, debug
+//! views and lighting methods on keys. Without a display it renders headless to a PNG
+//! and says so. `lamplight` (no arguments) and `examples/many_lights.rs` run it.
+
+use crate::ecs::{RenderOutput, SceneApp, Transform};
+use crate::frame::{LightingMethod, ViewSettings};
+use crate::render::surface::SurfaceOutput;
+use crate::render::{GpuContext, HeadlessRenderer};
+use crate::scene::{ArenaLayout, arena_scene};
+use glam::{EulerRot, Quat, Vec3};
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::window::{Window, WindowId};
+
+/// What the demo shows and for how long.
+#[derive(Clone, Debug)]
+pub struct DemoOptions {
+    /// Number of moving point lights in the arena.
+    pub lights: usize,
+    /// Render headless to `out` even when a display is available.
+    pub headless: bool,
+    pub out: PathBuf,
+    /// Window or headless image size.
+    pub size: (u32, u32),
+    /// Quit after this many frames (0: run until closed); headless renders at least one.
+    pub frames: u64,
+    /// The lighting method to start with (M cycles it).
+    pub method: LightingMethod,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        DemoOptions {
+            lights: 64,
+            headless: false,
+            out: PathBuf::from("out/demo.png"),
+            size: (1280, 720),
+            frames: 0,
+            method: LightingMethod::Auto,
+        }
+    }
+}
+
+/// Why the demo stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    #[error(transparent)]
+    Gpu(#[from] crate::render::GpuError),
+    #[error("cannot write {path}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("window: {0}")]
+    Window(String),
+}
+
+const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, Space = pause lights, Esc = quit";
+
+/// Runs the demo until its window closes (or `frames` have been shown).
+pub fn run(a: DemoOptions) -> Result<(), DemoError> {
+    let scene = arena_scene(&ArenaLayout {
+        lights: a.lights,
+        seed: 1,
+    });
+    if a.headless {
+        return headless(&a, &scene, "--headless given");
+    }
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    if !has_display {
+        return headless(
+            &a,
+            &scene,
+            "no display found (DISPLAY and WAYLAND_DISPLAY unset)",
+        );
+    }
+    let event_loop = match EventLoop::new() {
+        Ok(l) => l,
+        Err(e) => return headless(&a, &scene, &format!("cannot open the display ({e})")),
+    };
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
+        Box::new(event_loop.owned_display_handle()),
+    ));
+    let app = new_app(&scene, (1, 1), a.method);
+    let mut demo = Demo::new(a, app, instance);
+    event_loop
+        .run_app(&mut demo)
+        .map_err(|e| DemoError::Window(e.to_string()))?;
+    demo.error.map_or(Ok(()), Err)
+}
+
+/// The arena with moving lights, viewed with `method`.
+fn new_app(scene: &crate::scene::Scene, (w, h): (u32, u32), method: LightingMethod) -> SceneApp {
+    let mut app = SceneApp::new(scene, w, h);
+    app.animate_point_lights();
+    app.set_view_settings(ViewSettings {
+        lighting: method,
+        ..app.view_settings()
+    });
+    app
+}
+
+fn headless(a: &DemoOptions, scene: &crate::scene::Scene, why: &str) -> Result<(), DemoError> {
+    let ctx = GpuContext::headless()?;
+    let mut app = new_app(scene, a.size, a.method);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    let frames = a.frames.max(1);
+    for i in 0..frames {
+        app.set_time(i as f32 / 30.0);
+        app.update();
+    }
+    let image = match app.output_mut().as_deref() {
+        Some(RenderOutput::Headless(r)) => r.read_image()?,
+        _ => unreachable!("a headless output was installed above"),
+    };
+    crate::io::write_png(&a.out, &image).map_err(|source| DemoError::Write {
+        path: a.out.clone(),
+        source,
+    })?;
+    let ms = app.last_frame().stats.as_ref().map_or(0.0, |s| s.wall_ms);
+    println!(
+        "{why}: rendered the arena demo headless ({} lights, {} frame(s), last {ms:.1} ms on {}) to {}",
+        a.lights,
+        frames,
+        ctx.adapter_name(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Yaw/pitch fly camera.
+struct FlyCamera {
+    position: Vec3,
+    yaw: f32,
+    pitch: f32,
+}
+
+impl FlyCamera {
+    fn from_transform(t: &Transform) -> FlyCamera {
+        let (yaw, pitch, _) = t.rotation.to_euler(EulerRot::YXZ);
+        FlyCamera {
+            position: t.translation,
+            yaw,
+            pitch,
+        }
+    }
+
+    fn rotation(&self) -> Quat {
+        Quat::from_euler(EulerRot::YXZ, self.yaw, self.pitch, 0.0)
+    }
+
+    fn transform(&self) -> Transform {
+        Transform::from_translation(self.position).with_rotation(self.rotation())
+    }
+}
+
+struct Demo {
+    args: DemoOptions,
+    app: SceneApp,
+    instance: wgpu::Instance,
+    window: Option<Arc<Window>>,
+    camera: Option<FlyCamera>,
+    keys: HashSet<KeyCode>,
+    dragging: bool,
+    last_cursor: Option<(f64, f64)>,
+    start: Instant,
+    last_frame: Instant,
+    animation_time: f32,
+    paused: bool,
+    frames: u64,
+    fps_window: (Instant, u64),
+    error: Option<DemoError>,
+}
+
+impl Demo {
+    fn new(args: DemoOptions, app: SceneApp, instance: wgpu::Instance) -> Demo {
+        let now = Instant::now();
+        Demo {
+            args,
+            app,
+            instance,
+            window: None,
+            camera: None,
+            keys: HashSet::new(),
+            dragging: false,
+            last_cursor: None,
+            start: now,
+            last_frame: now,
+            animation_time: 0.0,
+            paused: false,
+            frames: 0,
+            fps_window: (now, 0),
+            error: None,
+        }
+    }
+
+    fn fail(&mut self, event_loop: &ActiveEventLoop, e: DemoError) {
+        self.error = Some(e);
+        event_loop.exit();
+    }
+
+    fn create_window(&mut self, event_loop: &ActiveEventLoop) -> Result<(), DemoError> {
+        let attrs = Window::default_attributes()
+            .with_title("lamplight — arena")
+            .with_inner_size(winit::dpi::PhysicalSize::new(
+                self.args.size.0,
+                self.args.size.1,
+            ));
+        let window = Arc::new(
+            event_loop
+                .create_window(attrs)
+                .map_err(|e| DemoError::Window(e.to_string()))?,
+        );
+        let surface = self
+            .instance
+            .create_surface(window.clone())
+            .map_err(crate::render::GpuError::from)?;
+        let ctx = pollster::block_on(GpuContext::with_instance(
+            self.instance.clone(),
+            Some(&surface),
+        ))?;
+        let size = window.inner_size();
+        let output = SurfaceOutput::new(&ctx, surface, size.width, size.height)?;
+        self.app.set_output(RenderOutput::Window(Box::new(output)));
+        self.app.resize(size.width, size.height);
+        self.camera = Some(FlyCamera::from_transform(&self.app.camera_transform()));
+        println!(
+            "lamplight demo on {}: {} moving lights. {HELP}",
+            ctx.adapter_name(),
+            self.args.lights
+        );
+        self.window = Some(window);
+        Ok(())
+    }
+
+    fn step(&mut self) {
+        let now = Instant::now();
+        let dt = (now - self.last_frame).as_secs_f32().min(0.25);
+        self.last_frame = now;
+        if let Some(cam) = &mut self.camera {
+            let fast =
+                self.keys.contains(&KeyCode::ShiftLeft) || self.keys.contains(&KeyCode::ShiftRight);
+            let speed = if fast { 30.0 } else { 8.0 } * dt;
+            let rot = cam.rotation();
+            let axis = |pos: KeyCode, neg: KeyCode| {
+                (self.keys.contains(&pos) as i32 - self.keys.contains(&neg) as i32) as f32
+            };
+            let forward = rot * Vec3::NEG_Z;
+            let right = rot * Vec3::X;
+            cam.position += (forward * axis(KeyCode::KeyW, KeyCode::KeyS)
+                + right * axis(KeyCode::KeyD, KeyCode::KeyA)
+                + Vec3::Y * axis(KeyCode::KeyE, KeyCode::KeyQ))
+                * speed;
+            cam.yaw += axis(KeyCode::ArrowLeft, KeyCode::ArrowRight) * 1.5 * dt;
+            cam.pitch = (cam.pitch + axis(KeyCode::ArrowUp, KeyCode::ArrowDown) * 1.5 * dt)
+                .clamp(-1.55, 1.55);
+            let t = cam.transform();
+            if t != self.app.camera_transform() {
+                self.app.set_camera_transform(t);
+            }
+        }
+        if !self.paused {
+            self.animation_time += dt;
+            self.app.set_time(self.animation_time);
+        }
+        self.app.update();
+        self.frames += 1;
+        self.fps_window.1 += 1;
+        let elapsed = self.fps_window.0.elapsed().as_secs_f32();
+        if elapsed > 1.0 {
+            if let Some(w) = &self.window {
+                let (ms, method) = self
+                    .app
+                    .last_frame()
+                    .stats
+                    .as_ref()
+                    .map_or((0.0, "-"), |s| (s.wall_ms, s.method));
+                w.set_title(&format!(
+                    "lamplight — arena, {} lights — {method} — view `{}` — {:.1} fps ({ms:.1} ms GPU frame)",
+                    self.args.lights,
+                    self.app.debug_view().name(),
+                    self.fps_window.1 as f32 / elapsed
+                ));
+            }
+            self.fps_window = (Instant::now(), 0);
+        }
+    }
+}
+
+impl ApplicationHandler for Demo {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.window.is_none() {
+            if let Err(e) = self.create_window(event_loop) {
+                self.fail(event_loop, e);
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => self.app.resize(size.width, size.height),
+            WindowEvent::KeyboardInput { event, .. } => {
+                let PhysicalKey::Code(code) = event.physical_key else {
+                    return;
+                };
+                if event.state == ElementState::Pressed {
+                    if !event.repeat {
+                        match code {
+                            KeyCode::Escape => event_loop.exit(),
+                            KeyCode::KeyV => {
+                                let next = self.app.debug_view().next();
+                                self.app.set_debug_view(next);
+                                println!("view: {}", next.name());
+                            }
+                            KeyCode::KeyM => {
+                                let settings = self.app.view_settings();
+                                let lighting = settings.lighting.next();
+                                self.app.set_view_settings(crate::frame::ViewSettings {
+                                    lighting,
+                                    ..settings
+                                });
+                                println!("lighting method: {}", lighting.name());
+                            }
+                            KeyCode::Space => self.paused = !self.paused,
+                            _ => {}
+                        }
+                    }
+                    self.keys.insert(code);
+                } else {
+                    self.keys.remove(&code);
+                }
+            }
+            WindowEvent::MouseInput {
+                state,
+                button: MouseButton::Left,
+                ..
+            } => {
+                self.dragging = state == ElementState::Pressed;
+                self.last_cursor = None;
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                if self.dragging {
+                    if let (Some((x, y)), Some(cam)) = (self.last_cursor, self.camera.as_mut()) {
+                        cam.yaw -= (position.x - x) as f32 * 0.004;
+                        cam.pitch =
+                            (cam.pitch - (position.y - y) as f32 * 0.004).clamp(-1.55, 1.55);
+                    }
+                    self.last_cursor = Some((position.x, position.y));
+                }
+            }
+            WindowEvent::RedrawRequested => {
+                self.step();
+                if self.args.frames > 0 && self.frames >= self.args.frames {
+                    event_loop.exit();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(w) = &self.window {
+            w.request_redraw();
+        }
+    }
+
+    fn exiting(&mut self, _event_loop: &ActiveEventLoop) {
+        let secs = self.start.elapsed().as_secs_f32();
+        println!("{} frames in {secs:.1} s", self.frames);
+    }
+}
