@@ -78,6 +78,7 @@ fn render_writes_a_lit_image_and_stats() {
         names,
         [
             "gbuffer",
+            "forward",
             "lighting",
             "tile_cull",
             "tiled_lighting",

@@ -23,6 +23,12 @@ fn methods() -> Vec<LightingMethod> {
         .collect()
 }
 
+/// Methods that shade while rasterising without a depth pre-pass, so they also shade
+/// fragments that a nearer one later covers.
+fn overdraws(m: LightingMethod) -> bool {
+    m == LightingMethod::ForwardNaive
+}
+
 fn render(
     r: &mut HeadlessRenderer,
     scene: &Scene,
@@ -88,12 +94,22 @@ fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
             m.name()
         );
         // Culling may only skip work that contributes nothing.
-        assert_eq!(
-            stats.useful_light_evaluations,
-            ref_stats.useful_light_evaluations,
-            "{name}: {} lost useful light evaluations",
-            m.name()
-        );
+        if overdraws(m) {
+            // Every hidden fragment drawn before the visible one is shaded too: the
+            // visible fragments alone give naive's count, overdraw only adds to it.
+            assert!(
+                stats.useful_light_evaluations >= ref_stats.useful_light_evaluations,
+                "{name}: {} lost useful light evaluations",
+                m.name()
+            );
+        } else {
+            assert_eq!(
+                stats.useful_light_evaluations,
+                ref_stats.useful_light_evaluations,
+                "{name}: {} lost useful light evaluations",
+                m.name()
+            );
+        }
     }
 }
 
@@ -315,4 +331,43 @@ fn heatmap_shows_fewer_evaluations_with_culling() {
         [0, 0, 0, 255],
         "sky evaluates no lights"
     );
+}
+
+#[test]
+fn forward_methods_skip_the_gbuffer_unless_a_gbuffer_view_is_shown() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let scene = arena(64);
+    for m in LightingMethod::ALL
+        .into_iter()
+        .filter(|m| !m.is_deferred() && implemented(*m))
+    {
+        let frame = |debug_view| {
+            FrameData::from_scene(
+                &scene,
+                W,
+                H,
+                ViewSettings {
+                    lighting: m,
+                    debug_view,
+                    ..Default::default()
+                },
+            )
+        };
+        for view in [DebugView::Final, DebugView::LightHeatmap] {
+            let stats = r.render(&frame(view));
+            let gbuffer = stats.pass("gbuffer").unwrap();
+            assert!(!gbuffer.ran, "{}: {:?}", m.name(), stats.passes);
+            let reason = gbuffer.reason.as_deref().unwrap();
+            assert!(
+                reason.contains(m.name()) && reason.contains("G-buffer debug view"),
+                "{reason}"
+            );
+            assert!(stats.pass("tonemap").unwrap().ran);
+        }
+        let stats = r.render(&frame(DebugView::Albedo));
+        assert!(stats.pass("gbuffer").unwrap().ran, "{:?}", stats.passes);
+        let (mean, _) = luma(&r.read_image().unwrap());
+        assert!(mean > 5.0, "{}: the albedo view is black", m.name());
+    }
 }

@@ -6,8 +6,8 @@ use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    debug_view::DebugViewPass, gbuffer::GBufferPass, lighting::LightingPass, lighting_flags,
-    tonemap::TonemapPass, uniform_entry,
+    debug_view::DebugViewPass, forward::ForwardPass, gbuffer::GBufferPass, lighting::LightingPass,
+    lighting_flags, tonemap::TonemapPass, uniform_entry,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -24,6 +24,7 @@ pub struct Renderer {
     view_buffer: wgpu::Buffer,
     view_group: wgpu::BindGroup,
     gbuffer: GBufferPass,
+    forward: ForwardPass,
     lighting: LightingPass,
     tiled: LightListPass,
     clustered: LightListPass,
@@ -37,8 +38,9 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 8] = [
+const PASSES: [&str; 9] = [
     "gbuffer",
+    "forward",
     "lighting",
     "tile_cull",
     "tiled_lighting",
@@ -79,7 +81,8 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
 pub fn implemented(method: LightingMethod) -> bool {
     matches!(
         method,
-        LightingMethod::DeferredNaive
+        LightingMethod::ForwardNaive
+            | LightingMethod::DeferredNaive
             | LightingMethod::DeferredTiled
             | LightingMethod::DeferredClustered
     )
@@ -109,6 +112,7 @@ impl Renderer {
         });
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
+            forward: ForwardPass::new(device, &view_layout),
             lighting: LightingPass::new(device, &view_layout),
             tiled: LightListPass::new(device, &view_layout, Grid::Tiles),
             clustered: LightListPass::new(device, &view_layout, Grid::Clusters),
@@ -147,6 +151,7 @@ impl Renderer {
             (!lit).then(|| format!("debug view `{}` replaces the lit image", debug.name()));
         let method_pass = |name: &str| match (&lit_skip, method) {
             (Some(r), _) => Some(r.clone()),
+            (None, LightingMethod::ForwardNaive) if name == "forward" => None,
             (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
             (None, LightingMethod::DeferredTiled)
                 if name == "tile_cull" || name == "tiled_lighting" =>
@@ -164,6 +169,11 @@ impl Renderer {
             .iter()
             .map(|&name| {
                 let skip = match name {
+                    "gbuffer" if lit && !method.is_deferred() => Some(format!(
+                        "lighting method {} shades while rasterising; the G-buffer is \
+                         only filled for a G-buffer debug view",
+                        method.name()
+                    )),
                     "gbuffer" => None,
                     "tonemap" => lit_skip.clone(),
                     "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
@@ -257,6 +267,20 @@ impl Renderer {
                     let (ts, slot) = self.timer.pass_writes();
                     self.gbuffer
                         .run(device, &mut encoder, view_group, scene, targets, ts);
+                    slot
+                }
+                "forward" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    self.forward.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        scene,
+                        targets,
+                        counters,
+                        flags,
+                        ts,
+                    );
                     slot
                 }
                 "lighting" => {

@@ -20,11 +20,14 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/lights.wgsl",
     "common/color.wgsl",
     "common/counters.wgsl",
+    "common/shade.wgsl",
     "common/deferred.wgsl",
+    "common/instance.wgsl",
     "common/culling.wgsl",
     "common/clusters.wgsl",
     "common/tiles.wgsl",
     "gbuffer/gbuffer.wgsl",
+    "forward/forward.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled.wgsl",
     "lighting/tiled_shade.wgsl",
@@ -57,6 +60,7 @@ impl ShaderVariant {
 
 /// Lighting shaders built with every flag combination of `passes::LIGHTING_FLAGS`.
 pub const LIGHTING_SHADERS: &[&str] = &[
+    "forward/forward.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled_shade.wgsl",
     "lighting/clustered.wgsl",

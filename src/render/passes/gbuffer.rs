@@ -1,4 +1,5 @@
-//! Rasterises visible instances into the material-ID G-buffer.
+//! Rasterises visible instances into the material-ID G-buffer. The instance pipeline,
+//! material bind groups and draw loop here are shared with the forward passes.
 
 use super::{storage_entry, texture_entry};
 use crate::render::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
@@ -7,6 +8,154 @@ use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]);
+
+/// Group 2 of every instance pipeline: the material's base colour texture and sampler.
+pub(crate) fn material_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("instance.material"),
+        entries: &[
+            texture_entry(0, wgpu::TextureSampleType::Float { filterable: true }),
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+        ],
+    })
+}
+
+pub(crate) fn base_color_sampler(device: &wgpu::Device) -> wgpu::Sampler {
+    device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("base colour"),
+        address_mode_u: wgpu::AddressMode::Repeat,
+        address_mode_v: wgpu::AddressMode::Repeat,
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        ..Default::default()
+    })
+}
+
+/// Per material: the bind group holding its base colour texture (white when untextured).
+pub(crate) fn material_groups(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    sampler: &wgpu::Sampler,
+    scene: &SceneGpu,
+) -> Vec<wgpu::BindGroup> {
+    (0..scene.material_count as usize)
+        .map(|m| {
+            let view = scene
+                .material_textures
+                .get(m)
+                .and_then(|t| t.map(|t| &scene.textures[t]))
+                .unwrap_or(&scene.white);
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("instance.material"),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::Sampler(sampler),
+                    },
+                ],
+            })
+        })
+        .collect()
+}
+
+/// An instance pipeline per winding: counter-clockwise front faces, and clockwise for
+/// mirrored instances. `fragment` is `None` for a depth-only pipeline.
+pub(crate) fn instance_pipelines(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
+    depth: wgpu::DepthStencilState,
+) -> [wgpu::RenderPipeline; 2] {
+    let module = create_module(device, variant);
+    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(|l| Some(*l)).collect();
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(variant.path),
+        bind_group_layouts: &layouts,
+        immediate_size: 0,
+    });
+    let pipeline = |front_face| {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(variant.path),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: VERTEX_STRIDE,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: Some(wgpu::Face::Back),
+                front_face,
+                ..Default::default()
+            },
+            depth_stencil: Some(depth.clone()),
+            multisample: wgpu::MultisampleState::default(),
+            fragment: fragment.map(|(entry, targets)| wgpu::FragmentState {
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+    };
+    [
+        pipeline(wgpu::FrontFace::Ccw),
+        pipeline(wgpu::FrontFace::Cw),
+    ]
+}
+
+/// Reverse-Z depth test `compare`, writing depth when `write`.
+pub(crate) fn depth_state(compare: wgpu::CompareFunction, write: bool) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: DEPTH_FORMAT,
+        depth_write_enabled: Some(write),
+        depth_compare: Some(compare),
+        stencil: Default::default(),
+        bias: Default::default(),
+    }
+}
+
+/// Draws every draw of the scene, with groups 0 and 1 already set; sets group 2 per
+/// material.
+pub(crate) fn draw_instances(
+    pass: &mut wgpu::RenderPass<'_>,
+    scene: &SceneGpu,
+    pipelines: &[wgpu::RenderPipeline; 2],
+    groups: &[wgpu::BindGroup],
+) {
+    for d in &scene.draws {
+        let mesh = &scene.meshes[d.mesh as usize];
+        if mesh.index_count == 0 {
+            continue;
+        }
+        pass.set_pipeline(&pipelines[d.mirrored as usize]);
+        pass.set_bind_group(2, &groups[d.material as usize], &[]);
+        pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+        pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(
+            0..mesh.index_count,
+            0,
+            d.first_instance..d.first_instance + d.instance_count,
+        );
+    }
+}
 
 #[derive(Debug)]
 pub struct GBufferPass {
@@ -27,68 +176,25 @@ impl GBufferPass {
             label: Some("gbuffer.scene"),
             entries: &[storage_entry(0, vf), storage_entry(1, vf)],
         });
-        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("gbuffer.material"),
-            entries: &[
-                texture_entry(0, wgpu::TextureSampleType::Float { filterable: true }),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let module = create_module(device, &VARIANT);
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("gbuffer"),
-            bind_group_layouts: &[
-                Some(view_layout),
-                Some(&scene_layout),
-                Some(&material_layout),
-            ],
-            immediate_size: 0,
-        });
-        let pipeline = |front_face| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("gbuffer"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: VERTEX_STRIDE, step_mode: wgpu::VertexStepMode::Vertex, attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2] })],
-            },
-            primitive: wgpu::PrimitiveState { cull_mode: Some(wgpu::Face::Back), front_face, ..Default::default() },
-            depth_stencil: Some(wgpu::DepthStencilState { format: DEPTH_FORMAT, depth_write_enabled: Some(true), depth_compare: Some(wgpu::CompareFunction::Greater), stencil: Default::default(), bias: Default::default() }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[Some(ALBEDO_FORMAT.into()), Some(NORMAL_MATERIAL_FORMAT.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        })
-        };
-        let pipelines = [
-            pipeline(wgpu::FrontFace::Ccw),
-            pipeline(wgpu::FrontFace::Cw),
-        ];
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("base colour"),
-            address_mode_u: wgpu::AddressMode::Repeat,
-            address_mode_v: wgpu::AddressMode::Repeat,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
+        let material_layout = material_layout(device);
+        let pipelines = instance_pipelines(
+            device,
+            &VARIANT,
+            &[view_layout, &scene_layout, &material_layout],
+            Some((
+                "fs",
+                &[
+                    Some(ALBEDO_FORMAT.into()),
+                    Some(NORMAL_MATERIAL_FORMAT.into()),
+                ],
+            )),
+            depth_state(wgpu::CompareFunction::Greater, true),
+        );
         GBufferPass {
             pipelines,
             scene_layout,
             material_layout,
-            sampler,
+            sampler: base_color_sampler(device),
             scene_group: None,
             material_groups: None,
         }
@@ -113,29 +219,7 @@ impl GBufferPass {
             self.scene_group = Some((scene.bindings_version, group));
         }
         if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
-            let groups = (0..scene.material_count as usize)
-                .map(|m| {
-                    let view = scene
-                        .material_textures
-                        .get(m)
-                        .and_then(|t| t.map(|t| &scene.textures[t]))
-                        .unwrap_or(&scene.white);
-                    device.create_bind_group(&wgpu::BindGroupDescriptor {
-                        label: Some("gbuffer.material"),
-                        layout: &self.material_layout,
-                        entries: &[
-                            wgpu::BindGroupEntry {
-                                binding: 0,
-                                resource: wgpu::BindingResource::TextureView(view),
-                            },
-                            wgpu::BindGroupEntry {
-                                binding: 1,
-                                resource: wgpu::BindingResource::Sampler(&self.sampler),
-                            },
-                        ],
-                    })
-                })
-                .collect();
+            let groups = material_groups(device, &self.material_layout, &self.sampler, scene);
             self.material_groups = Some((scene.bindings_version, groups));
         }
     }
@@ -183,20 +267,6 @@ impl GBufferPass {
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         let groups = &self.material_groups.as_ref().expect("prepared").1;
-        for d in &scene.draws {
-            let mesh = &scene.meshes[d.mesh as usize];
-            if mesh.index_count == 0 {
-                continue;
-            }
-            pass.set_pipeline(&self.pipelines[d.mirrored as usize]);
-            pass.set_bind_group(2, &groups[d.material as usize], &[]);
-            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(
-                0..mesh.index_count,
-                0,
-                d.first_instance..d.first_instance + d.instance_count,
-            );
-        }
+        draw_instances(&mut pass, scene, &self.pipelines, groups);
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod clustered;
 pub mod debug_view;
+pub mod forward;
 pub mod gbuffer;
 pub mod lighting;
 pub mod tonemap;

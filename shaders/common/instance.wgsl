@@ -1,0 +1,58 @@
+// The instance vertex stage and base-colour lookup shared by the G-buffer and forward
+// passes. The includer declares `view`, `instances` and `materials`.
+#include "common/view.wgsl"
+#include "common/material.wgsl"
+
+struct Instance {
+    world_from_object: mat4x4<f32>,
+    normal_from_object: mat3x3<f32>,
+    // x material ID
+    ids: vec4<u32>,
+}
+
+@group(2) @binding(0) var base_color_texture: texture_2d<f32>;
+@group(2) @binding(1) var base_color_sampler: sampler;
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+    @builtin(instance_index) instance: u32,
+}
+
+struct VertexOut {
+    // invariant: passes that draw the same geometry twice (depth pre-pass, then
+    // depth-equal shading) must get bit-identical depth
+    @invariant @builtin(position) clip: vec4<f32>,
+    @location(0) normal: vec3<f32>,
+    @location(1) uv: vec2<f32>,
+    @location(2) @interpolate(flat) material: u32,
+}
+
+@vertex
+fn vs(v: VertexIn) -> VertexOut {
+    let inst = instances[v.instance];
+    let world = inst.world_from_object * vec4<f32>(v.position, 1.0);
+    var out: VertexOut;
+    out.clip = view.clip_from_world * world;
+    out.normal = inst.normal_from_object * v.normal;
+    out.uv = v.uv;
+    out.material = inst.ids.x;
+    return out;
+}
+
+// Linear base colour, textured where the material has a texture.
+fn instance_base_color(in: VertexOut) -> vec3<f32> {
+    let mat = materials[in.material];
+    var base = mat.base_color;
+    if mat.params.y > 0.5 {
+        base *= textureSample(base_color_texture, base_color_sampler, in.uv);
+    }
+    return base.rgb;
+}
+
+// Unit shading normal, facing the viewer on back faces.
+fn instance_normal(in: VertexOut, front: bool) -> vec3<f32> {
+    let n = normalize(in.normal);
+    return select(-n, n, front);
+}
