@@ -29,6 +29,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// Whether timestamp queries are available (per-pass GPU timings).
     pub timestamps: bool,
+    /// Additive blending into `Rgba32Float` (deferred-volumes accumulates in it).
+    pub float32_blendable: bool,
 }
 
 impl GpuContext {
@@ -61,6 +63,12 @@ impl GpuContext {
             required_features |=
                 wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
         }
+        let float32_blendable = adapter
+            .features()
+            .contains(wgpu::Features::FLOAT32_BLENDABLE);
+        if float32_blendable {
+            required_features |= wgpu::Features::FLOAT32_BLENDABLE;
+        }
         let limits = wgpu::Limits::default().using_resolution(adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
@@ -80,6 +88,7 @@ impl GpuContext {
             device,
             queue,
             timestamps,
+            float32_blendable,
         })
     }
 

@@ -7,7 +7,7 @@ use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
     debug_view::DebugViewPass, forward::ForwardPass, gbuffer::GBufferPass, lighting::LightingPass,
-    lighting_flags, tonemap::TonemapPass, uniform_entry,
+    lighting_flags, tonemap::TonemapPass, uniform_entry, volumes::VolumesPass,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -26,6 +26,7 @@ pub struct Renderer {
     gbuffer: GBufferPass,
     forward: ForwardPass,
     lighting: LightingPass,
+    volumes: VolumesPass,
     tiled: LightListPass,
     clustered: LightListPass,
     tonemap: TonemapPass,
@@ -38,10 +39,13 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 9] = [
+const PASSES: [&str; 12] = [
     "gbuffer",
     "forward",
     "lighting",
+    "volume_base",
+    "volume_lights",
+    "volume_resolve",
     "tile_cull",
     "tiled_lighting",
     "cluster_assign",
@@ -83,6 +87,7 @@ pub fn implemented(method: LightingMethod) -> bool {
         method,
         LightingMethod::ForwardNaive
             | LightingMethod::DeferredNaive
+            | LightingMethod::DeferredVolumes
             | LightingMethod::DeferredTiled
             | LightingMethod::DeferredClustered
     )
@@ -114,6 +119,7 @@ impl Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
             forward: ForwardPass::new(device, &view_layout),
             lighting: LightingPass::new(device, &view_layout),
+            volumes: VolumesPass::new(device, &view_layout, ctx.float32_blendable),
             tiled: LightListPass::new(device, &view_layout, Grid::Tiles),
             clustered: LightListPass::new(device, &view_layout, Grid::Clusters),
             tonemap: TonemapPass::new(device, &view_layout, output_format),
@@ -144,7 +150,12 @@ impl Renderer {
     }
 
     /// Why each pass does not run this frame (`None`: it runs).
-    fn plan(frame: &FrameData, method: LightingMethod) -> Vec<(&'static str, Option<String>)> {
+    /// `resolves`: deferred-volumes accumulates in f32 and resolves into HDR.
+    fn plan(
+        frame: &FrameData,
+        method: LightingMethod,
+        resolves: bool,
+    ) -> Vec<(&'static str, Option<String>)> {
         let debug = frame.view.settings.debug_view;
         let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
         let lit_skip =
@@ -153,6 +164,17 @@ impl Renderer {
             (Some(r), _) => Some(r.clone()),
             (None, LightingMethod::ForwardNaive) if name == "forward" => None,
             (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
+            (None, LightingMethod::DeferredVolumes) if name == "volume_resolve" => (!resolves)
+                .then(|| {
+                    "the adapter cannot blend Rgba32Float: volumes add into the f16 HDR \
+                     target directly"
+                        .into()
+                }),
+            (None, LightingMethod::DeferredVolumes)
+                if name == "volume_base" || name == "volume_lights" =>
+            {
+                None
+            }
             (None, LightingMethod::DeferredTiled)
                 if name == "tile_cull" || name == "tiled_lighting" =>
             {
@@ -205,7 +227,7 @@ impl Renderer {
             method_reason,
             ..Default::default()
         };
-        let plan = Self::plan(frame, method);
+        let plan = Self::plan(frame, method, self.volumes.resolves());
         if w == 0 || h == 0 {
             stats.passes = plan
                 .iter()
@@ -328,11 +350,44 @@ impl Renderer {
                     slots[i + 1] = shade;
                     assign
                 }
-                "tiled_lighting" | "clustered_lighting" => slots[i],
+                "volume_base" => {
+                    let ([base, lights, resolve], bytes) = self.volumes.run(
+                        device,
+                        &self.ctx.queue,
+                        &mut encoder,
+                        view_group,
+                        frame,
+                        scene,
+                        targets,
+                        tv,
+                        counters,
+                        flags,
+                        &mut self.timer,
+                    );
+                    stats.upload_bytes += bytes;
+                    slots[i + 1] = lights;
+                    slots[i + 2] = resolve;
+                    base
+                }
+                "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve" => {
+                    slots[i]
+                }
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
-                    self.tonemap
-                        .run(device, &mut encoder, view_group, targets, tv, output, ts);
+                    // Volumes sum evaluated-light counts under the heat map; the
+                    // tonemap pass colours the sum.
+                    let counts = method == LightingMethod::DeferredVolumes
+                        && settings.debug_view == DebugView::LightHeatmap;
+                    self.tonemap.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        targets,
+                        tv,
+                        output,
+                        counts,
+                        ts,
+                    );
                     slot
                 }
                 "debug_view" => {

@@ -33,6 +33,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "lighting/tiled_shade.wgsl",
     "lighting/cluster_assign.wgsl",
     "lighting/clustered.wgsl",
+    "lighting/volumes.wgsl",
+    "lighting/volumes_resolve.wgsl",
     "tonemap/tonemap.wgsl",
     "debug/debug_view.wgsl",
 );
@@ -64,6 +66,7 @@ pub const LIGHTING_SHADERS: &[&str] = &[
     "lighting/deferred.wgsl",
     "lighting/tiled_shade.wgsl",
     "lighting/clustered.wgsl",
+    "lighting/volumes.wgsl",
 ];
 
 /// Every variant any pass can build; the naga validation test walks this list.
@@ -73,6 +76,8 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
+        ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
+        ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
     ];
     for path in LIGHTING_SHADERS {

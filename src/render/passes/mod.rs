@@ -7,6 +7,7 @@ pub mod forward;
 pub mod gbuffer;
 pub mod lighting;
 pub mod tonemap;
+pub mod volumes;
 
 use super::counters::LightCounters;
 use super::scene_gpu::SceneGpu;

@@ -5,10 +5,14 @@ use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("tonemap/tonemap.wgsl", &[]);
+/// The heat map from summed light counts in the HDR target's red channel.
+pub const COUNTS_VARIANT: ShaderVariant =
+    ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]);
 
 #[derive(Debug)]
 pub struct TonemapPass {
-    pipeline: wgpu::RenderPipeline,
+    /// Plain, and colouring summed light counts.
+    pipelines: [wgpu::RenderPipeline; 2],
     layout: wgpu::BindGroupLayout,
     group: Option<(u64, wgpu::BindGroup)>,
 }
@@ -26,9 +30,10 @@ impl TonemapPass {
                 wgpu::TextureSampleType::Float { filterable: false },
             )],
         });
-        let pipeline = fullscreen_pipeline(device, &VARIANT, &[view_layout, &layout], output);
+        let pipelines = [&VARIANT, &COUNTS_VARIANT]
+            .map(|v| fullscreen_pipeline(device, v, &[view_layout, &layout], output));
         TonemapPass {
-            pipeline,
+            pipelines,
             layout,
             group: None,
         }
@@ -42,6 +47,7 @@ impl TonemapPass {
         targets: &FrameTargets,
         targets_version: u64,
         output: &wgpu::TextureView,
+        counts: bool,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
         if self.group.as_ref().map(|g| g.0) != Some(targets_version) {
@@ -58,7 +64,7 @@ impl TonemapPass {
         super::draw_fullscreen(
             encoder,
             "tonemap",
-            &self.pipeline,
+            &self.pipelines[counts as usize],
             view_group,
             &self.group.as_ref().expect("just built").1,
             output,
