@@ -453,3 +453,21 @@ impl VolumesPass {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn icosphere_faces_lie_outside_the_unit_sphere_and_face_outwards() {
+        let (v, idx, scale) = circumscribing_icosphere();
+        assert_eq!(idx.len(), 80 * 3);
+        assert!(scale > 1.0 && scale < 1.2, "{scale}");
+        for t in idx.chunks(3) {
+            let [a, b, c] = [0, 1, 2].map(|k| v[t[k] as usize]);
+            let n = (b - a).cross(c - a).normalize();
+            // Counter-clockwise from outside, and the face plane clear of the sphere.
+            assert!(n.dot(a) >= 1.0, "{}", n.dot(a));
+        }
+    }
+}
