@@ -39,6 +39,7 @@ impl TonemapPass {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
         device: &wgpu::Device,
