@@ -78,7 +78,11 @@ fn render_writes_a_lit_image_and_stats() {
         names,
         [
             "gbuffer",
+            "forward",
             "lighting",
+            "volume_base",
+            "volume_lights",
+            "volume_resolve",
             "tile_cull",
             "tiled_lighting",
             "cluster_assign",

@@ -6,8 +6,8 @@ use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    debug_view::DebugViewPass, gbuffer::GBufferPass, lighting::LightingPass, lighting_flags,
-    tonemap::TonemapPass, uniform_entry,
+    debug_view::DebugViewPass, forward::ForwardPass, gbuffer::GBufferPass, lighting::LightingPass,
+    lighting_flags, tonemap::TonemapPass, uniform_entry, volumes::VolumesPass,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -24,7 +24,9 @@ pub struct Renderer {
     view_buffer: wgpu::Buffer,
     view_group: wgpu::BindGroup,
     gbuffer: GBufferPass,
+    forward: ForwardPass,
     lighting: LightingPass,
+    volumes: VolumesPass,
     tiled: LightListPass,
     clustered: LightListPass,
     tonemap: TonemapPass,
@@ -37,9 +39,13 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 8] = [
+const PASSES: [&str; 12] = [
     "gbuffer",
+    "forward",
     "lighting",
+    "volume_base",
+    "volume_lights",
+    "volume_resolve",
     "tile_cull",
     "tiled_lighting",
     "cluster_assign",
@@ -79,7 +85,9 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
 pub fn implemented(method: LightingMethod) -> bool {
     matches!(
         method,
-        LightingMethod::DeferredNaive
+        LightingMethod::ForwardNaive
+            | LightingMethod::DeferredNaive
+            | LightingMethod::DeferredVolumes
             | LightingMethod::DeferredTiled
             | LightingMethod::DeferredClustered
     )
@@ -109,7 +117,9 @@ impl Renderer {
         });
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
+            forward: ForwardPass::new(device, &view_layout),
             lighting: LightingPass::new(device, &view_layout),
+            volumes: VolumesPass::new(device, &view_layout, ctx.float32_blendable),
             tiled: LightListPass::new(device, &view_layout, Grid::Tiles),
             clustered: LightListPass::new(device, &view_layout, Grid::Clusters),
             tonemap: TonemapPass::new(device, &view_layout, output_format),
@@ -140,14 +150,31 @@ impl Renderer {
     }
 
     /// Why each pass does not run this frame (`None`: it runs).
-    fn plan(frame: &FrameData, method: LightingMethod) -> Vec<(&'static str, Option<String>)> {
+    /// `resolves`: deferred-volumes accumulates in f32 and resolves into HDR.
+    fn plan(
+        frame: &FrameData,
+        method: LightingMethod,
+        resolves: bool,
+    ) -> Vec<(&'static str, Option<String>)> {
         let debug = frame.view.settings.debug_view;
         let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
         let lit_skip =
             (!lit).then(|| format!("debug view `{}` replaces the lit image", debug.name()));
         let method_pass = |name: &str| match (&lit_skip, method) {
             (Some(r), _) => Some(r.clone()),
+            (None, LightingMethod::ForwardNaive) if name == "forward" => None,
             (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
+            (None, LightingMethod::DeferredVolumes) if name == "volume_resolve" => (!resolves)
+                .then(|| {
+                    "the adapter cannot blend Rgba32Float: volumes add into the f16 HDR \
+                     target directly"
+                        .into()
+                }),
+            (None, LightingMethod::DeferredVolumes)
+                if name == "volume_base" || name == "volume_lights" =>
+            {
+                None
+            }
             (None, LightingMethod::DeferredTiled)
                 if name == "tile_cull" || name == "tiled_lighting" =>
             {
@@ -164,6 +191,11 @@ impl Renderer {
             .iter()
             .map(|&name| {
                 let skip = match name {
+                    "gbuffer" if lit && !method.is_deferred() => Some(format!(
+                        "lighting method {} shades while rasterising; the G-buffer is \
+                         only filled for a G-buffer debug view",
+                        method.name()
+                    )),
                     "gbuffer" => None,
                     "tonemap" => lit_skip.clone(),
                     "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
@@ -195,7 +227,7 @@ impl Renderer {
             method_reason,
             ..Default::default()
         };
-        let plan = Self::plan(frame, method);
+        let plan = Self::plan(frame, method, self.volumes.resolves());
         if w == 0 || h == 0 {
             stats.passes = plan
                 .iter()
@@ -259,6 +291,20 @@ impl Renderer {
                         .run(device, &mut encoder, view_group, scene, targets, ts);
                     slot
                 }
+                "forward" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    self.forward.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        scene,
+                        targets,
+                        counters,
+                        flags,
+                        ts,
+                    );
+                    slot
+                }
                 "lighting" => {
                     let (ts, slot) = self.timer.pass_writes();
                     self.lighting.run(
@@ -304,11 +350,44 @@ impl Renderer {
                     slots[i + 1] = shade;
                     assign
                 }
-                "tiled_lighting" | "clustered_lighting" => slots[i],
+                "volume_base" => {
+                    let ([base, lights, resolve], bytes) = self.volumes.run(
+                        device,
+                        &self.ctx.queue,
+                        &mut encoder,
+                        view_group,
+                        frame,
+                        scene,
+                        targets,
+                        tv,
+                        counters,
+                        flags,
+                        &mut self.timer,
+                    );
+                    stats.upload_bytes += bytes;
+                    slots[i + 1] = lights;
+                    slots[i + 2] = resolve;
+                    base
+                }
+                "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve" => {
+                    slots[i]
+                }
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
-                    self.tonemap
-                        .run(device, &mut encoder, view_group, targets, tv, output, ts);
+                    // Volumes sum evaluated-light counts under the heat map; the
+                    // tonemap pass colours the sum.
+                    let counts = method == LightingMethod::DeferredVolumes
+                        && settings.debug_view == DebugView::LightHeatmap;
+                    self.tonemap.run(
+                        device,
+                        &mut encoder,
+                        view_group,
+                        targets,
+                        tv,
+                        output,
+                        counts,
+                        ts,
+                    );
                     slot
                 }
                 "debug_view" => {

@@ -20,17 +20,22 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/lights.wgsl",
     "common/color.wgsl",
     "common/counters.wgsl",
+    "common/shade.wgsl",
     "common/deferred.wgsl",
+    "common/instance.wgsl",
     "common/culling.wgsl",
     "common/clusters.wgsl",
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
     "gbuffer/gbuffer.wgsl",
+    "forward/forward.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled.wgsl",
     "lighting/tiled_shade.wgsl",
     "lighting/cluster_assign.wgsl",
     "lighting/clustered.wgsl",
+    "lighting/volumes.wgsl",
+    "lighting/volumes_resolve.wgsl",
     "tonemap/tonemap.wgsl",
     "debug/debug_view.wgsl",
 );
@@ -58,9 +63,11 @@ impl ShaderVariant {
 
 /// Lighting shaders built with every flag combination of `passes::LIGHTING_FLAGS`.
 pub const LIGHTING_SHADERS: &[&str] = &[
+    "forward/forward.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled_shade.wgsl",
     "lighting/clustered.wgsl",
+    "lighting/volumes.wgsl",
 ];
 
 /// Every variant any pass can build; the naga validation test walks this list.
@@ -70,6 +77,8 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
+        ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
+        ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
     ];
     for path in LIGHTING_SHADERS {

@@ -3,9 +3,11 @@
 
 pub mod clustered;
 pub mod debug_view;
+pub mod forward;
 pub mod gbuffer;
 pub mod lighting;
 pub mod tonemap;
+pub mod volumes;
 
 use super::counters::LightCounters;
 use super::scene_gpu::SceneGpu;
