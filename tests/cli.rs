@@ -92,17 +92,17 @@ fn render_writes_a_lit_image_and_stats() {
         ]
     );
     let pass = |n: &str| passes.iter().find(|p| p["name"] == n).unwrap();
-    // `auto` picks tiled for 64 local lights; the other methods' passes say why they did not run.
-    assert_eq!(s["method"], "deferred-tiled", "{}", s["method_reason"]);
+    // `auto` picks clustered for 64 local lights; the other methods' passes say why they did not run.
+    assert_eq!(s["method"], "deferred-clustered", "{}", s["method_reason"]);
     assert!(
-        pass("tiled_lighting")["ran"].as_bool().unwrap()
-            && pass("tile_cull")["ran"].as_bool().unwrap()
+        pass("clustered_lighting")["ran"].as_bool().unwrap()
+            && pass("cluster_assign")["ran"].as_bool().unwrap()
     );
     assert!(
         pass("lighting")["reason"]
             .as_str()
             .unwrap()
-            .contains("deferred-tiled")
+            .contains("deferred-clustered")
     );
     let debug = pass("debug_view");
     assert_eq!(debug["ran"], false);

@@ -152,8 +152,8 @@ fn zero_sized_output_skips_every_pass_without_crashing() {
     let stats = app.last_frame().stats.clone().unwrap();
     assert_eq!((stats.width, stats.height), (W / 2, H / 2));
     assert!(
-        stats.pass("tiled_lighting").unwrap().ran,
-        "auto picks tiled for the arena"
+        stats.pass("clustered_lighting").unwrap().ran,
+        "auto picks clustered for the arena"
     );
 }
 

@@ -75,8 +75,10 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
         )
     } else {
         (
-            LightingMethod::DeferredTiled,
-            format!("auto: {local} local lights: tiled culling is the fastest measured method"),
+            LightingMethod::DeferredClustered,
+            format!(
+                "auto: {local} local lights: clustered culling evaluates the fewest lights (BENCHMARKS.md)"
+            ),
         )
     }
 }
