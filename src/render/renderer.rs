@@ -322,8 +322,13 @@ impl Renderer {
                     );
                     slot
                 }
-                "tile_cull" => {
-                    let [cull, shade] = self.tiled.run(
+                "tile_cull" | "cluster_assign" => {
+                    let pass = if *name == "tile_cull" {
+                        &mut self.tiled
+                    } else {
+                        &mut self.clustered
+                    };
+                    let [cull, shade] = pass.run(
                         device,
                         &mut encoder,
                         view_group,
@@ -336,21 +341,6 @@ impl Renderer {
                     );
                     slots[i + 1] = shade;
                     cull
-                }
-                "cluster_assign" => {
-                    let [assign, shade] = self.clustered.run(
-                        device,
-                        &mut encoder,
-                        view_group,
-                        scene,
-                        targets,
-                        tv,
-                        counters,
-                        flags,
-                        &mut self.timer,
-                    );
-                    slots[i + 1] = shade;
-                    assign
                 }
                 "volume_base" => {
                     let ([base, lights, resolve], bytes) = self.volumes.run(
