@@ -1,12 +1,13 @@
 //! lamplight: a deferred renderer plugin for `bevy_ecs` with a material-ID G-buffer.
 //!
-//! Data flows one way: ECS components → systems (bounds, visibility, extract) →
+//! Data flows one way: ECS components → systems (bounds, visibility, light lists, extract) →
 //! [`frame::FrameData`] → [`render::Renderer`]. Only [`ecs`] imports `bevy_ecs`.
 
 pub mod ecs;
 pub mod frame;
 pub mod hdr;
 pub mod io;
+pub mod lights;
 pub mod math;
 pub mod render;
 pub mod scene;
