@@ -225,15 +225,15 @@ fn rebuild_matches_brute_force_on_random_scenes() {
 }
 
 #[test]
-fn any_cell_size_gives_the_same_lists() {
+fn any_tile_size_gives_the_same_lists() {
     let (objects, lights) = scene(99, 600, 250);
     let expected = brute(&objects, &lights);
     for cell in [1e-3, 0.05, 0.7, 3.0, 25.0, 1e4] {
-        let mut builder = LightListBuilder::with_cell_size(cell);
+        let mut builder = LightListBuilder::with_tile_size(cell);
         assert_same(
             builder.rebuild(&objects, &lights),
             &expected,
-            &format!("cell {cell}"),
+            &format!("tile {cell}"),
         );
     }
 }

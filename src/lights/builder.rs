@@ -1,8 +1,8 @@
 //! [`LightListBuilder`]: full rebuilds and exact incremental updates of the lists.
 
 use super::ObjectLightLists;
-use super::grid::ObjectGrid;
 use super::shape::LightShape;
+use super::tiles::{EMPTY, LOOSE, TileLists, Tiles};
 use crate::frame::LightData;
 use crate::math::Aabb;
 use std::sync::Arc;
@@ -21,9 +21,9 @@ pub struct LightListStats {
     pub moved_objects: usize,
     /// Lights whose volume changed or that were added or removed (updates only).
     pub changed_lights: usize,
-    /// Grid queries made (one per light on a rebuild) and boxes they tested in bulk.
-    pub queries: usize,
-    pub boxes_tested: usize,
+    /// Light entries in the tiles' lists, and how many of them were tested against boxes.
+    pub tile_entries: usize,
+    pub entries_tested: usize,
     /// List entries after the call.
     pub entries: usize,
 }
@@ -51,49 +51,57 @@ impl BitSet {
 
 /// Builds [`ObjectLightLists`] for boxes and lights, and keeps them up to date.
 ///
-/// [`rebuild`](Self::rebuild) bins the boxes into a loose multi-level grid (level-0 cells
-/// of half the median light radius; larger boxes go to levels with cells twice, four
-/// times … as large) and queries it once per light in index order, so each object's
-/// hits come out ascending; a counting sort by object turns them into the lists.
+/// [`rebuild`](Self::rebuild) lays loose tiles over the boxes (level-0 tiles about the
+/// median light radius, or the size of most boxes if larger; larger boxes go to levels
+/// with tiles twice, four times … as large), bins every light into the tiles whose boxes
+/// it may reach — in light order, so every tile's list is ascending — and tests each box
+/// against its tile's list only, writing the lists in object order.
 ///
 /// [`update`](Self::update) is told which objects and lights may have moved. It compares
-/// those with the copies it keeps (so listing an unchanged one costs a comparison), then
-/// queries the grid only with the changed lights (old and new volumes) and queries a
-/// small grid of the moved objects with the other lights. Objects untouched by all that
-/// keep their lists; the rest are patched. The result equals a rebuild exactly, because
-/// every decision is made by the same predicate on the same values.
+/// those with the copies it keeps (so listing an unchanged one costs a comparison), re-bins
+/// the lights if any changed, recomputes the moved objects' lists, and patches the lists
+/// of the objects in tiles that a changed light reached before or reaches now: they drop
+/// the changed lights and merge in those that reach them now. Every other list is copied.
+/// The result equals a rebuild exactly, because every decision is made by the same
+/// predicate on the same values.
 ///
 /// Scratch buffers and both list buffers are reused, so a steady stream of updates does
 /// not allocate — provided nobody still holds the [`shared`](Self::shared) lists from two
 /// calls back (those are written in place once released).
 #[derive(Clone, Debug)]
 pub struct LightListBuilder {
-    cell_size: Option<f32>,
+    tile_size: Option<f32>,
     rebuild_fraction: f32,
-    /// Level-0 cell size of the current grid.
-    cell: f32,
+    /// Level-0 tile size of the current layout.
+    tile: f32,
     built: bool,
     boxes: Vec<Aabb>,
     shapes: Vec<LightShape>,
-    grid: ObjectGrid,
-    moved_grid: ObjectGrid,
+    /// Each box's tile, [`EMPTY`] or [`LOOSE`].
+    tile_of: Vec<u32>,
+    tiles: Tiles,
+    /// Every light, binned at its current place.
+    lists: TileLists,
+    /// Lights tested against every box: those that are neither local nor reach nothing.
+    globals: Vec<u32>,
+    /// Moved boxes that fit no tile (and are tested against every light meanwhile)
+    /// since the last rebuild.
+    overflow: usize,
     current: Arc<ObjectLightLists>,
     spare: Arc<ObjectLightLists>,
     generation: u64,
     stats: LightListStats,
-    // Scratch.
-    /// Object hits, light after light.
-    hits: Vec<u32>,
-    /// `(light, end of its hits)` for each query, in light order.
-    runs: Vec<(u32, u32)>,
-    cursor: Vec<u32>,
-    /// An update's new hits, by object.
-    fresh: ObjectLightLists,
+    // Update scratch.
+    changed_lists: TileLists,
+    changed_globals: Vec<u32>,
     changed: Vec<u32>,
     changed_bits: BitSet,
     moved: Vec<u32>,
     moved_bits: BitSet,
-    dirty: BitSet,
+    stale_tiles: BitSet,
+    hits: Vec<u32>,
+    merged: Vec<u32>,
+    merged_too: Vec<u32>,
     samples: Vec<f32>,
 }
 
@@ -104,39 +112,43 @@ impl Default for LightListBuilder {
 }
 
 impl LightListBuilder {
-    /// A builder with no lists yet; the cell size follows the lights.
+    /// A builder with no lists yet; the tile size follows the lights and boxes.
     pub fn new() -> LightListBuilder {
         LightListBuilder {
-            cell_size: None,
+            tile_size: None,
             rebuild_fraction: 0.3,
-            cell: 1.0,
+            tile: 1.0,
             built: false,
             boxes: Vec::new(),
             shapes: Vec::new(),
-            grid: ObjectGrid::default(),
-            moved_grid: ObjectGrid::default(),
+            tile_of: Vec::new(),
+            tiles: Tiles::default(),
+            lists: TileLists::default(),
+            globals: Vec::new(),
+            overflow: 0,
             current: Arc::default(),
             spare: Arc::default(),
             generation: 0,
             stats: LightListStats::default(),
-            hits: Vec::new(),
-            runs: Vec::new(),
-            cursor: Vec::new(),
-            fresh: ObjectLightLists::new(),
+            changed_lists: TileLists::default(),
+            changed_globals: Vec::new(),
             changed: Vec::new(),
             changed_bits: BitSet::default(),
             moved: Vec::new(),
             moved_bits: BitSet::default(),
-            dirty: BitSet::default(),
+            stale_tiles: BitSet::default(),
+            hits: Vec::new(),
+            merged: Vec::new(),
+            merged_too: Vec::new(),
             samples: Vec::new(),
         }
     }
 
-    /// A builder with a fixed level-0 cell size (for tuning; the lists do not depend on it).
-    pub fn with_cell_size(cell: f32) -> LightListBuilder {
-        assert!(cell > 0.0 && cell.is_finite(), "cell size must be positive");
+    /// A builder with a fixed level-0 tile size (for tuning; the lists do not depend on it).
+    pub fn with_tile_size(tile: f32) -> LightListBuilder {
+        assert!(tile > 0.0 && tile.is_finite(), "tile size must be positive");
         LightListBuilder {
-            cell_size: Some(cell),
+            tile_size: Some(tile),
             ..LightListBuilder::new()
         }
     }
@@ -166,9 +178,9 @@ impl LightListBuilder {
         self.stats
     }
 
-    /// The level-0 cell size of the current grid.
-    pub fn cell_size(&self) -> f32 {
-        self.cell
+    /// The level-0 tile size of the current layout.
+    pub fn tile_size(&self) -> f32 {
+        self.tile
     }
 
     /// Objects and lights the current lists are for.
@@ -182,26 +194,38 @@ impl LightListBuilder {
         self.boxes.extend_from_slice(objects);
         self.shapes.clear();
         self.shapes.extend(lights.iter().map(LightShape::new));
-        self.cell = self
-            .cell_size
-            .unwrap_or_else(|| choose_cell(&self.shapes, &self.boxes, &mut self.samples));
-        self.grid
-            .build(&self.boxes, 0..objects.len() as u32, self.cell);
+        self.tile = self
+            .tile_size
+            .unwrap_or_else(|| choose_tile(&self.shapes, &self.boxes, &mut self.samples));
+        self.tiles.layout(&self.boxes, self.tile, &mut self.tile_of);
+        self.overflow = 0;
+        self.tiles
+            .bin(&self.shapes, 0..lights.len() as u32, &mut self.lists);
+        self.globals.clear();
+        self.globals
+            .extend((0..lights.len() as u32).filter(|&l| is_global(&self.shapes[l as usize])));
 
-        self.grid.counts = Default::default();
-        self.hits.clear();
-        self.runs.clear();
-        for (l, shape) in self.shapes.iter().enumerate() {
-            self.grid.query(shape, &self.boxes, &mut self.hits);
-            self.runs.push((l as u32, self.hits.len() as u32));
-        }
         let out = unique(&mut self.spare);
-        transpose(objects.len(), &self.runs, &self.hits, &mut self.cursor, out);
+        out.clear();
+        let mut tested = 0;
+        for o in 0..objects.len() {
+            tested += list_of(
+                &self.boxes[o],
+                self.tile_of[o],
+                &self.shapes,
+                &self.lists,
+                &self.globals,
+                &mut out.lights,
+                &mut self.hits,
+                &mut self.merged,
+            );
+            out.offsets.push(out.lights.len() as u32);
+        }
         self.stats = LightListStats {
             full_rebuild: true,
             lists_rewritten: objects.len(),
-            queries: self.runs.len(),
-            boxes_tested: self.grid.counts.boxes,
+            tile_entries: self.lists.entries(),
+            entries_tested: tested,
             entries: out.lights.len(),
             ..LightListStats::default()
         };
@@ -265,46 +289,37 @@ impl LightListBuilder {
 
         if self.changed.is_empty() && self.moved.is_empty() && n == n_old {
             self.stats = LightListStats {
+                tile_entries: self.lists.entries(),
                 entries: self.current.lights.len(),
                 ..LightListStats::default()
             };
             return &self.current;
         }
+        let (moved, changed) = (self.moved.len(), self.changed.len());
         let limit = self.rebuild_fraction;
-        if self.moved.len() as f32 > limit * n as f32
-            || self.changed.len() as f32 > limit * nl.max(1) as f32
-        {
-            let moved = (self.moved.len(), self.changed.len());
-            self.rebuild(objects, lights);
-            (self.stats.moved_objects, self.stats.changed_lights) = moved;
-            return &self.current;
+        if moved as f32 > limit * n as f32 || changed as f32 > limit * nl.max(1) as f32 {
+            return self.rebuild_counting(objects, lights, moved, changed);
         }
 
-        self.grid.counts = Default::default();
-        self.moved_grid.counts = Default::default();
-        let mut queries = 0;
-
-        // The unmoved objects the changed lights reached before: old volumes, old grid
-        // (which holds the unmoved objects' boxes as they still are).
-        self.dirty.reset(n);
-        for &o in &self.moved {
-            self.dirty.set(o as usize);
-        }
-        self.hits.clear();
+        // Tiles holding the boxes that a changed light may have reached before.
+        self.stale_tiles.reset(self.tiles.count());
+        let mut stale_everywhere = false;
         for &l in &self.changed {
-            if let Some(shape) = self.shapes.get(l as usize) {
-                self.grid.query(shape, &self.boxes, &mut self.hits);
-                queries += 1;
-            }
-        }
-        for &o in &self.hits {
-            if (o as usize) < n {
-                self.dirty.set(o as usize);
+            let Some(old) = self.shapes.get(l as usize) else {
+                continue;
+            };
+            if old.is_local() {
+                let stale = &mut self.stale_tiles;
+                self.tiles
+                    .for_each_run(old, |first, last| (first..=last).for_each(|t| stale.set(t)));
+            } else if !old.is_nothing() {
+                stale_everywhere = true;
             }
         }
 
         // Take in the new boxes and volumes.
         self.boxes.truncate(n);
+        self.tile_of.truncate(n);
         for &o in &self.moved {
             if let Some(b) = self.boxes.get_mut(o as usize) {
                 *b = objects[o as usize];
@@ -312,6 +327,20 @@ impl LightListBuilder {
         }
         let kept = self.boxes.len();
         self.boxes.extend_from_slice(&objects[kept..]);
+        self.tile_of.resize(n, EMPTY);
+        for &o in &self.moved {
+            let b = &self.boxes[o as usize];
+            self.tile_of[o as usize] = self.tiles.place(b).unwrap_or_else(|| {
+                // Counted, possibly twice for a box that goes back and forth, until the
+                // next rebuild lays tiles over the boxes where they are.
+                self.overflow += b.min.is_finite() as usize;
+                LOOSE
+            });
+        }
+        if self.overflow > 16 + n / 64 {
+            // Too many boxes left their tiles: lay new ones.
+            return self.rebuild_counting(objects, lights, moved, changed);
+        }
         self.shapes.truncate(nl);
         for &l in &self.changed {
             if let Some(s) = self.shapes.get_mut(l as usize) {
@@ -321,72 +350,108 @@ impl LightListBuilder {
         let kept = self.shapes.len();
         self.shapes
             .extend(lights[kept..].iter().map(LightShape::new));
-        let has_moved = !self.moved.is_empty();
-        if has_moved || n != n_old {
-            self.grid.build(&self.boxes, 0..n as u32, self.cell);
-        }
-        if has_moved {
-            self.moved_grid
-                .build(&self.boxes, self.moved.iter().copied(), self.cell);
-        }
 
-        // New hits, light after light: changed lights against every object, the other
-        // lights against the moved objects only.
-        self.hits.clear();
-        self.runs.clear();
-        if has_moved {
-            for (l, shape) in self.shapes.iter().enumerate() {
-                if self.changed_bits.get(l) {
-                    self.grid.query(shape, &self.boxes, &mut self.hits);
-                } else {
-                    self.moved_grid.query(shape, &self.boxes, &mut self.hits);
-                }
-                self.runs.push((l as u32, self.hits.len() as u32));
-            }
+        self.changed_globals.clear();
+        if !self.changed.is_empty() {
+            self.tiles.bin(&self.shapes, 0..nl as u32, &mut self.lists);
+            self.globals.clear();
+            self.globals
+                .extend((0..nl as u32).filter(|&l| is_global(&self.shapes[l as usize])));
+            let current = self.changed.iter().copied().filter(|&l| (l as usize) < nl);
+            self.tiles
+                .bin(&self.shapes, current.clone(), &mut self.changed_lists);
+            self.changed_globals
+                .extend(current.filter(|&l| is_global(&self.shapes[l as usize])));
         } else {
-            for &l in &self.changed {
-                if let Some(shape) = self.shapes.get(l as usize) {
-                    self.grid.query(shape, &self.boxes, &mut self.hits);
-                    self.runs.push((l, self.hits.len() as u32));
-                }
-            }
+            self.changed_lists.clear(self.tiles.count());
         }
-        queries += self.runs.len();
-        for &o in &self.hits {
-            self.dirty.set(o as usize);
-        }
-        transpose(n, &self.runs, &self.hits, &mut self.cursor, &mut self.fresh);
 
-        // Untouched objects keep their lists, moved ones take their new hits, and the
-        // rest drop the changed lights and merge in their new hits.
+        // Moved boxes get new lists; boxes in tiles that a changed light reached before
+        // or reaches now drop the changed lights and merge in those that reach them now;
+        // the rest keep their lists.
         let old = &*self.current;
         let out = unique(&mut self.spare);
         out.clear();
-        let mut rewritten = 0;
+        let (mut rewritten, mut tested) = (0, 0);
+        let any_changed = !self.changed.is_empty();
         for o in 0..n {
-            if !self.dirty.get(o) {
-                out.lights.extend_from_slice(old.for_object(o));
-            } else {
+            let b = &self.boxes[o];
+            let t = self.tile_of[o];
+            if self.moved_bits.get(o) {
                 rewritten += 1;
-                let new = self.fresh.for_object(o);
-                if self.moved_bits.get(o) {
-                    out.lights.extend_from_slice(new);
+                tested += list_of(
+                    b,
+                    t,
+                    &self.shapes,
+                    &self.lists,
+                    &self.globals,
+                    &mut out.lights,
+                    &mut self.hits,
+                    &mut self.merged,
+                );
+            } else if t == EMPTY || !any_changed {
+                out.lights.extend_from_slice(old.for_object(o));
+            } else if t == LOOSE
+                || stale_everywhere
+                || !self.changed_globals.is_empty()
+                || self.stale_tiles.get(t as usize)
+                || self.changed_lists.len_of(t as usize) > 0
+            {
+                rewritten += 1;
+                // The changed lights that reach the box now, ascending.
+                self.hits.clear();
+                if t == LOOSE {
+                    self.hits.extend(
+                        self.changed
+                            .iter()
+                            .copied()
+                            .filter(|&l| (l as usize) < nl && self.shapes[l as usize].touches(b)),
+                    );
                 } else {
-                    merge(old.for_object(o), new, &self.changed_bits, &mut out.lights);
+                    tested += list_of(
+                        b,
+                        t,
+                        &self.shapes,
+                        &self.changed_lists,
+                        &self.changed_globals,
+                        &mut self.hits,
+                        &mut self.merged,
+                        &mut self.merged_too,
+                    );
                 }
+                merge(
+                    old.for_object(o),
+                    &self.hits,
+                    &self.changed_bits,
+                    &mut out.lights,
+                );
+            } else {
+                out.lights.extend_from_slice(old.for_object(o));
             }
             out.offsets.push(out.lights.len() as u32);
         }
         self.stats = LightListStats {
             full_rebuild: false,
             lists_rewritten: rewritten,
-            moved_objects: self.moved.len(),
-            changed_lights: self.changed.len(),
-            queries,
-            boxes_tested: self.grid.counts.boxes + self.moved_grid.counts.boxes,
+            moved_objects: moved,
+            changed_lights: changed,
+            tile_entries: self.lists.entries(),
+            entries_tested: tested,
             entries: out.lights.len(),
         };
         self.finish()
+    }
+
+    fn rebuild_counting(
+        &mut self,
+        objects: &[Aabb],
+        lights: &[LightData],
+        moved: usize,
+        changed: usize,
+    ) -> &ObjectLightLists {
+        self.rebuild(objects, lights);
+        (self.stats.moved_objects, self.stats.changed_lights) = (moved, changed);
+        &self.current
     }
 
     /// Publishes the lists just written into `spare`.
@@ -396,6 +461,67 @@ impl LightListBuilder {
         self.built = true;
         &self.current
     }
+}
+
+/// A light tested against every box: it reaches everywhere, or its sphere is not finite.
+fn is_global(shape: &LightShape) -> bool {
+    !shape.is_local() && !shape.is_nothing()
+}
+
+/// Appends box `b`'s lights, ascending, to `out`: those of its tile's list that touch it
+/// and the touching `globals`, or every touching light for a loose box. Returns the
+/// number of tile entries tested.
+#[allow(clippy::too_many_arguments)]
+fn list_of(
+    b: &Aabb,
+    tile: u32,
+    shapes: &[LightShape],
+    lists: &TileLists,
+    globals: &[u32],
+    out: &mut Vec<u32>,
+    hits: &mut Vec<u32>,
+    merged: &mut Vec<u32>,
+) -> usize {
+    match tile {
+        EMPTY => 0,
+        LOOSE => {
+            out.extend((0..shapes.len() as u32).filter(|&l| shapes[l as usize].touches(b)));
+            0
+        }
+        t => {
+            let from = out.len();
+            let tested = lists.filter(t as usize, b, shapes, out);
+            if !globals.is_empty() {
+                hits.clear();
+                hits.extend(
+                    globals
+                        .iter()
+                        .copied()
+                        .filter(|&l| shapes[l as usize].touches(b)),
+                );
+                if !hits.is_empty() {
+                    merged.clear();
+                    merged.extend_from_slice(&out[from..]);
+                    out.truncate(from);
+                    merge_sorted(merged, hits, out);
+                }
+            }
+            tested
+        }
+    }
+}
+
+/// Two ascending lists without common entries, merged.
+fn merge_sorted(a: &[u32], b: &[u32], out: &mut Vec<u32>) {
+    let mut j = 0;
+    for &x in a {
+        while j < b.len() && b[j] < x {
+            out.push(b[j]);
+            j += 1;
+        }
+        out.push(x);
+    }
+    out.extend_from_slice(&b[j..]);
 }
 
 /// Bitwise equality, so that a NaN box equals itself.
@@ -410,38 +536,6 @@ fn unique(arc: &mut Arc<ObjectLightLists>) -> &mut ObjectLightLists {
         *arc = Arc::new(ObjectLightLists::new());
     }
     Arc::get_mut(arc).expect("just made unique")
-}
-
-/// Counting sort of light-major hits into per-object lists. Lights arrive in ascending
-/// order, so every list comes out ascending.
-fn transpose(
-    objects: usize,
-    runs: &[(u32, u32)],
-    hits: &[u32],
-    cursor: &mut Vec<u32>,
-    out: &mut ObjectLightLists,
-) {
-    out.offsets.clear();
-    out.offsets.resize(objects + 1, 0);
-    for &o in hits {
-        out.offsets[o as usize + 1] += 1;
-    }
-    for i in 0..objects {
-        out.offsets[i + 1] += out.offsets[i];
-    }
-    cursor.clear();
-    cursor.extend_from_slice(&out.offsets[..objects]);
-    out.lights.clear();
-    out.lights.resize(hits.len(), 0);
-    let mut start = 0;
-    for &(light, end) in runs {
-        for &o in &hits[start..end as usize] {
-            let at = &mut cursor[o as usize];
-            out.lights[*at as usize] = light;
-            *at += 1;
-        }
-        start = end as usize;
-    }
 }
 
 /// `old` without the changed lights, merged with `new` (changed lights only, so the two
@@ -461,8 +555,15 @@ fn merge(old: &[u32], new: &[u32], changed: &BitSet, out: &mut Vec<u32>) {
     out.extend_from_slice(&new[j..]);
 }
 
-/// Median of at most ~64 evenly spaced samples.
-fn sampled_median(values: impl ExactSizeIterator<Item = f32>, samples: &mut Vec<f32>) -> f32 {
+const TILE_PER_RADIUS: f32 = 1.0;
+
+/// The `q` quantile of at most ~64 evenly spaced samples of the finite, non-negative
+/// values (0 when there are none).
+fn sampled_quantile(
+    values: impl ExactSizeIterator<Item = f32>,
+    q: f32,
+    samples: &mut Vec<f32>,
+) -> f32 {
     let stride = (values.len() / 64).max(1);
     samples.clear();
     samples.extend(
@@ -473,26 +574,29 @@ fn sampled_median(values: impl ExactSizeIterator<Item = f32>, samples: &mut Vec<
     if samples.is_empty() {
         return 0.0;
     }
-    let mid = samples.len() / 2;
-    *samples.select_nth_unstable_by(mid, f32::total_cmp).1
+    let at = ((samples.len() - 1) as f32 * q) as usize;
+    *samples.select_nth_unstable_by(at, f32::total_cmp).1
 }
 
-/// Level-0 cell size: half the median light radius, which keeps a query to a few rows of
-/// cells; the boxes' median size when no light has a radius.
-fn choose_cell(shapes: &[LightShape], boxes: &[Aabb], samples: &mut Vec<f32>) -> f32 {
-    let radius = sampled_median(
+/// Level-0 tile size: the median light radius (a light then lands in a few tiles, and a
+/// tile's list is not much longer than what its boxes need), but no smaller than most
+/// boxes (the 90th percentile of their largest extent), so that most share level 0.
+fn choose_tile(shapes: &[LightShape], boxes: &[Aabb], samples: &mut Vec<f32>) -> f32 {
+    let radius = sampled_quantile(
         shapes
             .iter()
             .map(|s| s.bounding_sphere().map_or(f32::NAN, |(_, r)| r)),
+        0.5,
         samples,
     );
-    let cell = if radius > 0.0 {
-        0.5 * radius
-    } else {
-        sampled_median(boxes.iter().map(|b| (b.max - b.min).max_element()), samples)
-    };
-    if cell > 0.0 && cell.is_finite() {
-        cell
+    let size = sampled_quantile(
+        boxes.iter().map(|b| (b.max - b.min).max_element()),
+        0.9,
+        samples,
+    );
+    let tile = (TILE_PER_RADIUS * radius).max(size);
+    if tile > 0.0 && tile.is_finite() {
+        tile
     } else {
         1.0
     }

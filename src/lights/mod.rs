@@ -1,10 +1,11 @@
 //! Per-object light lists: for every object, the sorted indices of the lights whose
 //! volume touches its world-space bounds, for forward shading with many lights.
 //!
-//! [`LightListBuilder`] bins the objects into a loose multi-level grid and queries it once
-//! per light (never an objects × lights loop), then transposes the light → objects hits
-//! into [`ObjectLightLists`]. [`LightListBuilder::update`] redoes only the lights and
-//! objects that moved and produces exactly what a rebuild would. [`LightShape`] defines
+//! [`LightListBuilder`] lays loose tiles over the objects, bins every light into the tiles
+//! it may reach (in index order, so each tile's list is sorted), and tests each object
+//! only against its tile's list — never an objects × lights loop. [`LightListBuilder::update`]
+//! redoes only what the moved lights and objects affect, and produces exactly what a
+//! rebuild would. [`LightShape`] defines
 //! the volumes and the exact predicate ([`light_touches_aabb`]) that decides membership.
 //!
 //! Pure CPU code over plain data ([`Aabb`](crate::math::Aabb),
@@ -12,8 +13,8 @@
 //! [`LamplightSet::LightLists`](crate::ecs::LamplightSet::LightLists).
 
 mod builder;
-mod grid;
 mod shape;
+mod tiles;
 
 pub use builder::{LightListBuilder, LightListStats};
 pub use shape::{LightShape, light_touches_aabb};
