@@ -47,6 +47,29 @@ impl BitSet {
     fn set(&mut self, i: usize) {
         self.0[i / 64] |= 1 << (i % 64);
     }
+
+    /// Room for `n` bits, keeping those set.
+    fn grow(&mut self, n: usize) {
+        if self.0.len() < n.div_ceil(64) {
+            self.0.resize(n.div_ceil(64), 0);
+        }
+    }
+
+    /// The set bits below `n`, ascending.
+    fn ones_below(&self, n: usize) -> impl Iterator<Item = u32> + '_ {
+        self.0.iter().enumerate().flat_map(move |(w, &word)| {
+            let mut bits = word;
+            std::iter::from_fn(move || {
+                (bits != 0).then(|| {
+                    let b = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    w * 64 + b
+                })
+            })
+            .take_while(move |&i| i < n)
+            .map(|i| i as u32)
+        })
+    }
 }
 
 /// Builds [`ObjectLightLists`] for boxes and lights, and keeps them up to date.
@@ -80,8 +103,13 @@ pub struct LightListBuilder {
     /// Each box's tile, [`EMPTY`] or [`LOOSE`].
     tile_of: Vec<u32>,
     tiles: Tiles,
-    /// Every light, binned at its current place.
+    /// Every light, binned where it was at the last full binning.
     lists: TileLists,
+    /// Lights changed since then, whose entries in `lists` are out of date.
+    stale: BitSet,
+    stale_count: usize,
+    /// The stale lights that still exist, binned where they are now.
+    fresh: TileLists,
     /// Lights tested against every box: those that are neither local nor reach nothing.
     globals: Vec<u32>,
     /// Moved boxes that fit no tile (and are tested against every light meanwhile)
@@ -100,8 +128,7 @@ pub struct LightListBuilder {
     moved_bits: BitSet,
     stale_tiles: BitSet,
     hits: Vec<u32>,
-    merged: Vec<u32>,
-    merged_too: Vec<u32>,
+    scratch: Scratch,
     samples: Vec<f32>,
 }
 
@@ -124,6 +151,9 @@ impl LightListBuilder {
             tile_of: Vec::new(),
             tiles: Tiles::default(),
             lists: TileLists::default(),
+            stale: BitSet::default(),
+            stale_count: 0,
+            fresh: TileLists::default(),
             globals: Vec::new(),
             overflow: 0,
             current: Arc::default(),
@@ -138,8 +168,7 @@ impl LightListBuilder {
             moved_bits: BitSet::default(),
             stale_tiles: BitSet::default(),
             hits: Vec::new(),
-            merged: Vec::new(),
-            merged_too: Vec::new(),
+            scratch: Scratch::default(),
             samples: Vec::new(),
         }
     }
@@ -201,6 +230,9 @@ impl LightListBuilder {
         self.overflow = 0;
         self.tiles
             .bin(&self.shapes, 0..lights.len() as u32, &mut self.lists);
+        self.stale.reset(lights.len());
+        self.stale_count = 0;
+        self.fresh.clear(self.tiles.count());
         self.globals.clear();
         self.globals
             .extend((0..lights.len() as u32).filter(|&l| is_global(&self.shapes[l as usize])));
@@ -208,17 +240,15 @@ impl LightListBuilder {
         let out = unique(&mut self.spare);
         out.clear();
         let mut tested = 0;
+        let src = Sources {
+            shapes: &self.shapes,
+            lists: &self.lists,
+            stale: None,
+            globals: &self.globals,
+        };
         for o in 0..objects.len() {
-            tested += list_of(
-                &self.boxes[o],
-                self.tile_of[o],
-                &self.shapes,
-                &self.lists,
-                &self.globals,
-                &mut out.lights,
-                &mut self.hits,
-                &mut self.merged,
-            );
+            let (b, t) = (&self.boxes[o], self.tile_of[o]);
+            tested += list_of(b, t, &src, &mut out.lights, &mut self.scratch);
             out.offsets.push(out.lights.len() as u32);
         }
         self.stats = LightListStats {
@@ -353,7 +383,24 @@ impl LightListBuilder {
 
         self.changed_globals.clear();
         if !self.changed.is_empty() {
-            self.tiles.bin(&self.shapes, 0..nl as u32, &mut self.lists);
+            // Changed lights become stale in the full binning, which is redone only once a
+            // quarter of the lights are stale; until then the stale ones are binned apart.
+            self.stale.grow(l_old.max(nl));
+            for &l in &self.changed {
+                if !self.stale.get(l as usize) {
+                    self.stale.set(l as usize);
+                    self.stale_count += 1;
+                }
+            }
+            if self.stale_count * 4 > nl {
+                self.tiles.bin(&self.shapes, 0..nl as u32, &mut self.lists);
+                self.stale.reset(nl);
+                self.stale_count = 0;
+                self.fresh.clear(self.tiles.count());
+            } else {
+                self.tiles
+                    .bin(&self.shapes, self.stale.ones_below(nl), &mut self.fresh);
+            }
             self.globals.clear();
             self.globals
                 .extend((0..nl as u32).filter(|&l| is_global(&self.shapes[l as usize])));
@@ -374,21 +421,24 @@ impl LightListBuilder {
         out.clear();
         let (mut rewritten, mut tested) = (0, 0);
         let any_changed = !self.changed.is_empty();
+        let all = Sources {
+            shapes: &self.shapes,
+            lists: &self.lists,
+            stale: (self.stale_count > 0).then_some((&self.stale, &self.fresh)),
+            globals: &self.globals,
+        };
+        let changed_only = Sources {
+            shapes: &self.shapes,
+            lists: &self.changed_lists,
+            stale: None,
+            globals: &self.changed_globals,
+        };
         for o in 0..n {
             let b = &self.boxes[o];
             let t = self.tile_of[o];
             if self.moved_bits.get(o) {
                 rewritten += 1;
-                tested += list_of(
-                    b,
-                    t,
-                    &self.shapes,
-                    &self.lists,
-                    &self.globals,
-                    &mut out.lights,
-                    &mut self.hits,
-                    &mut self.merged,
-                );
+                tested += list_of(b, t, &all, &mut out.lights, &mut self.scratch);
             } else if t == EMPTY || !any_changed {
                 out.lights.extend_from_slice(old.for_object(o));
             } else if t == LOOSE
@@ -407,17 +457,10 @@ impl LightListBuilder {
                             .copied()
                             .filter(|&l| (l as usize) < nl && self.shapes[l as usize].touches(b)),
                     );
-                } else {
-                    tested += list_of(
-                        b,
-                        t,
-                        &self.shapes,
-                        &self.changed_lists,
-                        &self.changed_globals,
-                        &mut self.hits,
-                        &mut self.merged,
-                        &mut self.merged_too,
-                    );
+                } else if self.changed_lists.len_of(t as usize) > 0
+                    || !self.changed_globals.is_empty()
+                {
+                    tested += list_of(b, t, &changed_only, &mut self.hits, &mut self.scratch);
                 }
                 merge(
                     old.for_object(o),
@@ -468,47 +511,66 @@ fn is_global(shape: &LightShape) -> bool {
     !shape.is_local() && !shape.is_nothing()
 }
 
-/// Appends box `b`'s lights, ascending, to `out`: those of its tile's list that touch it
-/// and the touching `globals`, or every touching light for a loose box. Returns the
-/// number of tile entries tested.
-#[allow(clippy::too_many_arguments)]
-fn list_of(
-    b: &Aabb,
-    tile: u32,
-    shapes: &[LightShape],
-    lists: &TileLists,
-    globals: &[u32],
-    out: &mut Vec<u32>,
-    hits: &mut Vec<u32>,
-    merged: &mut Vec<u32>,
-) -> usize {
-    match tile {
-        EMPTY => 0,
+/// Where a box's lights come from: its tile's entries in `lists` (less the `stale`
+/// lights, which are found in `fresh` instead), and `globals`, tested directly.
+struct Sources<'a> {
+    shapes: &'a [LightShape],
+    lists: &'a TileLists,
+    stale: Option<(&'a BitSet, &'a TileLists)>,
+    globals: &'a [u32],
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    hits: Vec<u32>,
+    merged: Vec<u32>,
+}
+
+/// Appends box `b`'s lights, ascending, to `out`, or every touching light for a loose
+/// box. Returns the number of tile entries tested.
+fn list_of(b: &Aabb, tile: u32, src: &Sources, out: &mut Vec<u32>, scratch: &mut Scratch) -> usize {
+    let shapes = src.shapes;
+    let t = match tile {
+        EMPTY => return 0,
         LOOSE => {
             out.extend((0..shapes.len() as u32).filter(|&l| shapes[l as usize].touches(b)));
-            0
+            return 0;
         }
-        t => {
-            let from = out.len();
-            let tested = lists.filter(t as usize, b, shapes, out);
-            if !globals.is_empty() {
-                hits.clear();
-                hits.extend(
-                    globals
-                        .iter()
-                        .copied()
-                        .filter(|&l| shapes[l as usize].touches(b)),
-                );
-                if !hits.is_empty() {
-                    merged.clear();
-                    merged.extend_from_slice(&out[from..]);
-                    out.truncate(from);
-                    merge_sorted(merged, hits, out);
-                }
-            }
-            tested
+        t => t as usize,
+    };
+    let from = out.len();
+    let mut tested = src.lists.filter(t, b, shapes, out);
+    let merge_in = |hits: &[u32], out: &mut Vec<u32>, merged: &mut Vec<u32>| {
+        if !hits.is_empty() {
+            merged.clear();
+            merged.extend_from_slice(&out[from..]);
+            out.truncate(from);
+            merge_sorted(merged, hits, out);
         }
+    };
+    if let Some((stale, fresh)) = src.stale {
+        let mut kept = from;
+        for i in from..out.len() {
+            let l = out[i];
+            out[kept] = l;
+            kept += !stale.get(l as usize) as usize;
+        }
+        out.truncate(kept);
+        scratch.hits.clear();
+        tested += fresh.filter(t, b, shapes, &mut scratch.hits);
+        merge_in(&scratch.hits, out, &mut scratch.merged);
     }
+    if !src.globals.is_empty() {
+        scratch.hits.clear();
+        scratch.hits.extend(
+            src.globals
+                .iter()
+                .copied()
+                .filter(|&l| shapes[l as usize].touches(b)),
+        );
+        merge_in(&scratch.hits, out, &mut scratch.merged);
+    }
+    tested
 }
 
 /// Two ascending lists without common entries, merged.
@@ -541,18 +603,27 @@ fn unique(arc: &mut Arc<ObjectLightLists>) -> &mut ObjectLightLists {
 /// `old` without the changed lights, merged with `new` (changed lights only, so the two
 /// never share an entry), ascending.
 fn merge(old: &[u32], new: &[u32], changed: &BitSet, out: &mut Vec<u32>) {
-    let mut j = 0;
+    let base = out.len();
+    out.resize(base + old.len() + new.len(), 0);
+    let dst = &mut out[base..];
+    // Branch-free: every entry is written, only unchanged ones advance.
+    let mut k = 0;
     for &l in old {
-        if changed.get(l as usize) {
-            continue;
-        }
-        while j < new.len() && new[j] < l {
-            out.push(new[j]);
-            j += 1;
-        }
-        out.push(l);
+        dst[k] = l;
+        k += !changed.get(l as usize) as usize;
     }
-    out.extend_from_slice(&new[j..]);
+    // Then the (few) new entries, merged in from the back.
+    let (mut i, mut w) = (k, k + new.len());
+    for &l in new.iter().rev() {
+        while i > 0 && dst[i - 1] > l {
+            dst[w - 1] = dst[i - 1];
+            i -= 1;
+            w -= 1;
+        }
+        dst[w - 1] = l;
+        w -= 1;
+    }
+    out.truncate(base + k + new.len());
 }
 
 const TILE_PER_RADIUS: f32 = 1.0;

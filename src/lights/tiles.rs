@@ -457,7 +457,8 @@ impl TileLists {
     }
 
     /// Appends to `out`, ascending, the lights of tile `t` that touch `b` (by
-    /// [`LightShape::touches`]); returns how many entries it tested.
+    /// [`LightShape::touches`], for the shapes the lists were binned from); returns how
+    /// many entries it tested.
     pub fn filter(&self, t: usize, b: &Aabb, shapes: &[LightShape], out: &mut Vec<u32>) -> usize {
         let (start, end) = (self.start[t] as usize, self.start[t + 1] as usize);
         if start == end {
@@ -475,8 +476,10 @@ impl TileLists {
                     let j = i + mask.trailing_zeros() as usize;
                     mask &= mask - 1;
                     let l = self.light[j];
-                    let shape = &shapes[l as usize];
-                    if !shape.is_cone() || shape.cone_rest(b) {
+                    // A light missing from `shapes` is stale (see the builder), and the
+                    // caller drops it.
+                    let shape = shapes.get(l as usize);
+                    if shape.is_none_or(|s| !s.is_cone() || s.cone_rest(b)) {
                         out.push(l);
                     }
                 }
