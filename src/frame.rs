@@ -1,6 +1,7 @@
 //! The seam between the ECS and the renderer: plain data describing one frame.
 //! The renderer consumes only these types.
 
+use crate::lights::{LightListBuilder, ObjectLightLists};
 use crate::math::{Aabb, Frustum, perspective_reverse_z};
 use crate::scene::{Assets, LightKind, MaterialId, MeshId, Scene, SceneCamera};
 use glam::{Mat4, Vec3};
@@ -260,6 +261,11 @@ pub struct FrameData {
     pub visible: Arc<Vec<u32>>,
     pub lights: Arc<Vec<LightData>>,
     pub lights_generation: u64,
+    /// For each entry of `instances`, the indices into `lights` of the lights whose volume
+    /// touches its bounds, ascending (see [`crate::lights`]).
+    pub object_lights: Arc<ObjectLightLists>,
+    /// Bumped whenever `object_lights` changes; equal generations mean equal lists.
+    pub object_lights_generation: u64,
 }
 
 impl FrameData {
@@ -275,11 +281,14 @@ impl FrameData {
         let visible = (0..instances.len() as u32)
             .filter(|&i| frustum.intersects_aabb(&instances[i as usize].bounds))
             .collect();
-        let lights = scene
+        let lights: Vec<LightData> = scene
             .lights
             .iter()
             .map(|l| LightData::new(&l.kind, &l.world))
             .collect();
+        let bounds: Vec<Aabb> = instances.iter().map(|i| i.bounds).collect();
+        let mut builder = LightListBuilder::new();
+        builder.rebuild(&bounds, &lights);
         FrameData {
             view,
             assets: Arc::new(scene.assets.clone()),
@@ -288,6 +297,8 @@ impl FrameData {
             visible: Arc::new(visible),
             lights: Arc::new(lights),
             lights_generation: 1,
+            object_lights: builder.shared(),
+            object_lights_generation: 1,
         }
     }
 }

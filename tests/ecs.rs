@@ -3,9 +3,10 @@
 use bevy_ecs::prelude::*;
 use glam::{Mat4, Quat, Vec3};
 use lamplight::ecs::prelude::*;
-use lamplight::ecs::{SlotTable, light_volume};
+use lamplight::ecs::{LightListState, SlotTable, light_volume};
 use lamplight::frame::{DebugView, FrameData, InstanceData, LightData, ViewSettings};
-use lamplight::math::spot_cone_bounding_sphere;
+use lamplight::lights::LightListBuilder;
+use lamplight::math::{Aabb, spot_cone_bounding_sphere};
 use lamplight::scene::{
     Assets, LightKind, Material, MaterialId, MeshData, MeshId, Scene, SceneCamera, SceneInstance,
     SceneLight, TextureData, TextureId,
@@ -302,6 +303,38 @@ impl Fixture {
         self.assert_tables_consistent();
     }
 
+    /// The frame's light lists equal a rebuild from the frame's own tables, and the
+    /// builder's state agrees with them.
+    fn assert_light_lists_match_tables(&self, frame: &FrameData) {
+        let bounds: Vec<Aabb> = frame.instances.iter().map(|i| i.bounds).collect();
+        let expected = LightListBuilder::new()
+            .rebuild(&bounds, &frame.lights)
+            .clone();
+        if let Some(m) = frame.object_lights.first_mismatch(&expected) {
+            panic!("light lists differ from a rebuild: {m}");
+        }
+        let state = self.world.resource::<LightListState>();
+        assert!(Arc::ptr_eq(&state.builder().shared(), &frame.object_lights));
+    }
+
+    /// Scene light indices of the lights in instance entity `e`'s list.
+    fn scene_lights_of(&self, frame: &FrameData, e: Entity) -> Vec<u32> {
+        let mut scene_of_slot = vec![u32::MAX; frame.lights.len()];
+        for (k, &light) in self.lights.iter().enumerate() {
+            if let Some(slot) = self.world.resource::<SlotTable<LightData>>().slot(light) {
+                scene_of_slot[slot as usize] = k as u32;
+            }
+        }
+        let mut lights: Vec<u32> = frame
+            .object_lights
+            .for_object(self.instance_slot(e))
+            .iter()
+            .map(|&slot| scene_of_slot[slot as usize])
+            .collect();
+        lights.sort_unstable();
+        lights
+    }
+
     /// Slot tables: every slot's owner maps back to that slot.
     fn assert_tables_consistent(&self) {
         let instances = self.world.resource::<SlotTable<InstanceData>>();
@@ -389,6 +422,8 @@ fn first_frame_matches_from_scene() {
             lights_updated: f.scene.lights.len(),
             visible: expected.visible.len(),
             visibility_recomputed: true,
+            light_lists_updated: f.scene.instances.len(),
+            light_lists_rebuilt: true,
         }
     );
     // Every mesh entity got bounds and every point or spot light a volume.
@@ -431,6 +466,12 @@ fn unchanged_world_costs_nothing() {
         assert!(Arc::ptr_eq(&frame.lights, &first.lights));
         assert!(Arc::ptr_eq(&frame.visible, &first.visible));
         assert!(Arc::ptr_eq(&frame.assets, &first.assets));
+        // No light-list work either (`light_lists_updated` is 0 above).
+        assert_eq!(
+            frame.object_lights_generation,
+            first.object_lights_generation
+        );
+        assert!(Arc::ptr_eq(&frame.object_lights, &first.object_lights));
     }
 }
 
@@ -840,4 +881,135 @@ fn tables_are_updated_in_place_when_no_one_holds_the_old_frame() {
         before,
         "no copy of the instance table"
     );
+}
+
+#[test]
+fn light_lists_follow_the_slot_tables_and_match_from_scene() {
+    let mut f = Fixture::new();
+    let frame = f.run();
+    f.assert_light_lists_match_tables(&frame);
+    assert_eq!(frame.object_lights.len(), frame.instances.len());
+    assert_eq!(frame.object_lights_generation, 1);
+    // Indexed by slot, the ECS lists name the same scene lights as `from_scene`'s.
+    let expected = FrameData::from_scene(&f.scene, W, H, SETTINGS);
+    for (i, &e) in f.instances.iter().enumerate() {
+        assert_eq!(
+            f.scene_lights_of(&frame, e),
+            expected.object_lights.for_object(i),
+            "instance {i}"
+        );
+    }
+    // Not trivial: the sun reaches everything, the point lights only some.
+    let sun = 5;
+    assert!((0..f.instances.len()).all(|i| expected.object_lights.for_object(i).contains(&sun)));
+    let reached_by_first = (0..f.instances.len())
+        .filter(|&i| expected.object_lights.for_object(i).contains(&0))
+        .count();
+    assert!(reached_by_first > 0 && reached_by_first < f.instances.len());
+}
+
+#[test]
+fn moving_spawning_and_despawning_patch_the_light_lists() {
+    let mut f = Fixture::new();
+    let first = f.run();
+    let n = first.instances.len();
+
+    // One point light moves: only the lists near its old and new places are patched.
+    let e = f.lights[1];
+    f.set_transform(e, Transform::from_xyz(2.0, 2.0, 2.0));
+    let frame = f.run();
+    let stats = f.stats();
+    assert!(!stats.light_lists_rebuilt);
+    assert!(
+        stats.light_lists_updated > 0 && stats.light_lists_updated < n,
+        "{stats:?}"
+    );
+    assert_eq!(
+        frame.object_lights_generation,
+        first.object_lights_generation + 1
+    );
+    f.assert_light_lists_match_tables(&frame);
+
+    // An object moves, and the narrow spot turns.
+    let o = f.instances[7];
+    f.set_transform(o, Transform::from_xyz(-3.0, 0.5, 3.0));
+    let spot = f.lights[2];
+    let t = *f.world.get::<Transform>(spot).unwrap();
+    f.set_transform(spot, t.looking_to(Vec3::new(1.0, -1.0, 0.0), Vec3::Y));
+    let frame = f.run();
+    assert!(f.stats().light_lists_updated >= 1);
+    f.assert_light_lists_match_tables(&frame);
+
+    // Despawns swap-remove: the slots that received the last entries change meaning.
+    f.world.despawn(f.instances[4]);
+    f.world.despawn(f.lights[0]);
+    let frame = f.run();
+    assert_eq!(frame.object_lights.len(), n - 1);
+    f.assert_light_lists_match_tables(&frame);
+
+    // Spawns append.
+    let mesh = f.scene.instances[1].mesh;
+    let material = f.scene.instances[1].material;
+    f.world.spawn((
+        Transform::from_xyz(4.0, 1.0, -4.0),
+        MeshHandle(mesh),
+        MaterialHandle(material),
+    ));
+    f.world.spawn((
+        Transform::from_xyz(4.0, 2.0, -3.0),
+        PointLight {
+            color: Vec3::ONE,
+            intensity: 10.0,
+            range: 3.0,
+            radius: 0.0,
+        },
+    ));
+    let frame = f.run();
+    assert_eq!(frame.object_lights.len(), n);
+    f.assert_light_lists_match_tables(&frame);
+    let before = frame.object_lights.clone();
+    let generation = frame.object_lights_generation;
+    drop(frame);
+
+    // A light that only changes colour, and a sun that turns, touch no list.
+    f.world.get_mut::<PointLight>(f.lights[3]).unwrap().color = Vec3::X;
+    let sun = f.lights[5];
+    let t = *f.world.get::<Transform>(sun).unwrap();
+    f.set_transform(sun, t.looking_to(Vec3::NEG_Y, Vec3::Z));
+    let frame = f.run();
+    assert_eq!(f.stats().lights_updated, 2);
+    assert_eq!(f.stats().light_lists_updated, 0);
+    assert_eq!(frame.object_lights_generation, generation);
+    assert!(Arc::ptr_eq(&frame.object_lights, &before));
+    f.assert_light_lists_match_tables(&frame);
+}
+
+#[test]
+fn light_lists_set_runs_between_the_tables_and_the_frame() {
+    #[derive(Resource, Default)]
+    struct Seen(Vec<(usize, bool)>);
+
+    let mut world = World::new();
+    let mut schedule = Schedule::default();
+    world.init_resource::<Seen>();
+    schedule.add_systems(
+        (|mut seen: ResMut<Seen>,
+          instances: Res<SlotTable<InstanceData>>,
+          frame: Res<ExtractedFrame>| {
+            seen.0.push((instances.len(), frame.0.is_some()));
+        })
+        .in_set(LamplightSet::LightLists),
+    );
+    LamplightPlugin.install(&mut world, &mut schedule);
+    let scene = arena();
+    spawn_scene(&mut world, &scene);
+    for _ in 0..2 {
+        schedule.run(&mut world);
+        world.clear_trackers();
+    }
+    // The tables are already filled, and the frame is not built yet (the previous one
+    // was released).
+    let n = scene.instances.len();
+    assert_eq!(world.resource::<Seen>().0, [(n, false), (n, false)]);
+    assert!(world.resource::<ExtractedFrame>().0.is_some());
 }

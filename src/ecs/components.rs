@@ -264,4 +264,10 @@ pub struct EcsStats {
     pub visible: usize,
     /// Whether frustum culling ran, rather than reusing the previous result.
     pub visibility_recomputed: bool,
+    /// Per-object light lists recomputed or patched; 0 when no instance bounds and no
+    /// light volume changed.
+    pub light_lists_updated: usize,
+    /// Whether the light lists were rebuilt from scratch (the first frame, or when much
+    /// changed at once).
+    pub light_lists_rebuilt: bool,
 }

@@ -3,6 +3,7 @@
 
 use super::bounds::light_kind;
 use super::components::*;
+use super::light_lists::LightListState;
 use super::visibility::{InstanceFilter, VisibleEntities, pick_camera, view_data};
 use crate::frame::{FrameData, InstanceData, LightData};
 use bevy_ecs::entity::EntityHashMap;
@@ -22,6 +23,8 @@ pub struct SlotTable<T: Clone + PartialEq + Send + Sync + 'static> {
     generation: u64,
     layout_version: u64,
     dirty: bool,
+    /// Slots written since the last commit.
+    changed: Vec<u32>,
 }
 
 impl<T: Clone + PartialEq + Send + Sync + 'static> Default for SlotTable<T> {
@@ -33,6 +36,7 @@ impl<T: Clone + PartialEq + Send + Sync + 'static> Default for SlotTable<T> {
             generation: 0,
             layout_version: 0,
             dirty: false,
+            changed: Vec::new(),
         }
     }
 }
@@ -74,17 +78,30 @@ impl<T: Clone + PartialEq + Send + Sync + 'static> SlotTable<T> {
         self.layout_version
     }
 
+    /// The slots whose value was written since the last [`commit`](Self::commit), in
+    /// write order and possibly repeated: rewritten and appended slots, and the slot a
+    /// removal moved the last value into. A removal from the end only shortens the table.
+    /// Together with [`len`](Self::len) this says what changed, slot by slot.
+    pub fn changed_slots(&self) -> &[u32] {
+        &self.changed
+    }
+
     /// Writes `entity`'s value, appending a slot for a new entity. Writing the value a slot
     /// already holds does nothing. Returns whether anything was written.
     pub fn upsert(&mut self, entity: Entity, value: T) -> bool {
         match self.slots.get(&entity) {
             Some(&i) if self.values[i as usize] == value => return false,
-            Some(&i) => Arc::make_mut(&mut self.values)[i as usize] = value,
+            Some(&i) => {
+                Arc::make_mut(&mut self.values)[i as usize] = value;
+                self.changed.push(i);
+            }
             None => {
-                self.slots.insert(entity, self.entities.len() as u32);
+                let i = self.entities.len() as u32;
+                self.slots.insert(entity, i);
                 Arc::make_mut(&mut self.values).push(value);
                 self.entities.push(entity);
                 self.layout_version += 1;
+                self.changed.push(i);
             }
         }
         self.dirty = true;
@@ -101,6 +118,7 @@ impl<T: Clone + PartialEq + Send + Sync + 'static> SlotTable<T> {
         self.entities.swap_remove(i);
         if let Some(&moved) = self.entities.get(i) {
             self.slots.insert(moved, i as u32);
+            self.changed.push(i as u32);
         }
         self.layout_version += 1;
         self.dirty = true;
@@ -108,8 +126,10 @@ impl<T: Clone + PartialEq + Send + Sync + 'static> SlotTable<T> {
     }
 
     /// Ends a frame's writes: bumps the generation if anything was written since the last
-    /// commit, and reports whether it did.
+    /// commit, forgets the [`changed_slots`](Self::changed_slots), and reports whether
+    /// anything was written.
     pub fn commit(&mut self) -> bool {
+        self.changed.clear();
         let changed = std::mem::take(&mut self.dirty);
         if changed {
             self.generation += 1;
@@ -241,8 +261,9 @@ pub struct VisibleSlots {
 }
 
 /// Commits both tables (bumping their generations if they were written) and assembles
-/// [`ExtractedFrame`] from shared handles: the asset store, both tables and the visible
-/// indices are `Arc` clones, so an unchanged frame costs a few reference-count increments.
+/// [`ExtractedFrame`] from shared handles: the asset store, both tables, the visible
+/// indices and the light lists are `Arc` clones, so an unchanged frame costs a few
+/// reference-count increments.
 #[allow(clippy::too_many_arguments)]
 pub fn build_frame(
     assets: Res<AssetStore>,
@@ -251,6 +272,7 @@ pub fn build_frame(
     visible: Res<VisibleEntities>,
     mut instances: ResMut<SlotTable<InstanceData>>,
     mut lights: ResMut<SlotTable<LightData>>,
+    light_lists: Res<LightListState>,
     mut frame: ResMut<ExtractedFrame>,
     mut stats: ResMut<EcsStats>,
     mut slots: Local<VisibleSlots>,
@@ -278,6 +300,8 @@ pub fn build_frame(
                 visible: slots.indices.clone(),
                 lights: lights.values().clone(),
                 lights_generation: lights.generation(),
+                object_lights: light_lists.builder().shared(),
+                object_lights_generation: light_lists.builder().generation(),
             }
         });
 }

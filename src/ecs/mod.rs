@@ -10,6 +10,7 @@
 mod bounds;
 mod components;
 mod extract;
+mod light_lists;
 mod plugin;
 mod render;
 mod scene_app;
@@ -25,6 +26,7 @@ pub use components::{
 pub use extract::{
     SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
 };
+pub use light_lists::{LightListState, update_light_lists};
 pub use plugin::{LamplightPlugin, spawn_scene};
 pub use render::{LastFrameStats, RenderOutput, render_frame};
 pub use scene_app::{MovingLight, SceneApp};
@@ -39,6 +41,11 @@ pub enum LamplightSet {
     Visibility,
     /// Update the instance and light [`SlotTable`]s and build the [`ExtractedFrame`].
     Extract,
+    /// Inside [`Extract`](Self::Extract), after the tables are updated and before the frame
+    /// is built: bring the per-object light lists ([`LightListState`]) up to date. The lists
+    /// are indexed by table slot, and slots are only known once the tables are updated
+    /// (despawns swap-remove, spawns append), hence here rather than before `Extract`.
+    LightLists,
     /// Draw the [`ExtractedFrame`] into the [`RenderOutput`], if there is one.
     Render,
 }

@@ -6,6 +6,7 @@ use super::components::*;
 use super::extract::{
     SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
 };
+use super::light_lists::{LightListState, update_light_lists};
 use super::render::{LastFrameStats, render_frame};
 use super::visibility::{VisibleEntities, update_visibility};
 use crate::frame::{InstanceData, LightData};
@@ -76,10 +77,12 @@ impl LamplightPlugin {
         world.init_resource::<VisibleEntities>();
         world.init_resource::<SlotTable<InstanceData>>();
         world.init_resource::<SlotTable<LightData>>();
+        world.init_resource::<LightListState>();
         world.init_resource::<LastFrameStats>();
     }
 
-    /// Orders `Bounds → Visibility → Extract → Render` and adds the lamplight systems.
+    /// Orders `Bounds → Visibility → Extract → Render`, with `LightLists` inside `Extract`
+    /// between the table updates and the frame, and adds the lamplight systems.
     /// The render system draws only when a [`RenderOutput`](super::RenderOutput) resource is present.
     pub fn configure(&self, schedule: &mut Schedule) {
         schedule.configure_sets(
@@ -91,12 +94,20 @@ impl LamplightPlugin {
             )
                 .chain(),
         );
+        schedule.configure_sets(
+            LamplightSet::LightLists
+                .in_set(LamplightSet::Extract)
+                .after(extract_instances)
+                .after(extract_lights)
+                .before(build_frame),
+        );
         schedule.add_systems((
             (update_world_bounds, update_light_volumes).in_set(LamplightSet::Bounds),
             update_visibility.in_set(LamplightSet::Visibility),
             (
                 release_previous_frame,
                 (extract_instances, extract_lights),
+                update_light_lists.in_set(LamplightSet::LightLists),
                 build_frame,
             )
                 .chain()
