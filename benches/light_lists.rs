@@ -1,5 +1,5 @@
 //! Per-object light lists for 10,000 objects × 4,096 point lights of range 5 m, single
-//! core: a full rebuild, an update after 10 % of the lights and 10 % of the objects
+//! core: a full rebuild, updates after 10 % (and 1 %) of the lights and of the objects
 //! moved, and the brute-force objects × lights loop for scale.
 //!
 //! `cargo bench --bench light_lists` (criterion reports medians; see BENCHMARKS.md).
@@ -40,9 +40,12 @@ impl Rng {
 struct Arena {
     objects: Vec<Aabb>,
     lights: Vec<LightData>,
-    /// The same arena with 10 % of the objects and 10 % of the lights moved.
-    moved_objects: Vec<Aabb>,
-    moved_lights: Vec<LightData>,
+}
+
+/// The arena with some objects and lights moved by up to 2 m, and which.
+struct Moved {
+    objects: Vec<Aabb>,
+    lights: Vec<LightData>,
     object_indices: Vec<u32>,
     light_indices: Vec<u32>,
 }
@@ -80,33 +83,35 @@ fn arena(ground: f32, seed: u64) -> Arena {
             radius: 0.0,
         })
         .collect();
-    let mut moved_objects = objects.clone();
-    let mut moved_lights = lights.clone();
-    let (mut object_indices, mut light_indices) = (Vec::new(), Vec::new());
-    for (i, b) in moved_objects.iter_mut().enumerate() {
-        if i % 10 == 3 {
+    Arena { objects, lights }
+}
+
+/// Moves every `every`-th object and light.
+fn moved(a: &Arena, every: usize, seed: u64) -> Moved {
+    let mut rng = Rng(seed);
+    let mut m = Moved {
+        objects: a.objects.clone(),
+        lights: a.lights.clone(),
+        object_indices: Vec::new(),
+        light_indices: Vec::new(),
+    };
+    for (i, b) in m.objects.iter_mut().enumerate() {
+        if i % every == every / 3 {
             let d = Vec3::new(rng.range(-2.0, 2.0), 0.0, rng.range(-2.0, 2.0));
             *b = Aabb {
                 min: b.min + d,
                 max: b.max + d,
             };
-            object_indices.push(i as u32);
+            m.object_indices.push(i as u32);
         }
     }
-    for (i, l) in moved_lights.iter_mut().enumerate() {
-        if i % 10 == 7 {
+    for (i, l) in m.lights.iter_mut().enumerate() {
+        if i % every == every / 2 {
             l.position += Vec3::new(rng.range(-2.0, 2.0), 0.0, rng.range(-2.0, 2.0));
-            light_indices.push(i as u32);
+            m.light_indices.push(i as u32);
         }
     }
-    Arena {
-        objects,
-        lights,
-        moved_objects,
-        moved_lights,
-        object_indices,
-        light_indices,
-    }
+    m
 }
 
 fn bench(c: &mut Criterion) {
@@ -142,42 +147,47 @@ fn bench(c: &mut Criterion) {
             })
         });
 
-        // Alternate between the two states, so every update sees 10 % of each moved.
-        builder.rebuild(&a.objects, &a.lights);
-        let mut flip = false;
-        let mut updates = 0;
-        group.bench_function(BenchmarkId::new("update_10pct", &name), |b| {
-            b.iter(|| {
-                flip = !flip;
-                updates += 1;
-                let (objects, lights) = if flip {
-                    (&a.moved_objects, &a.moved_lights)
-                } else {
-                    (&a.objects, &a.lights)
-                };
-                black_box(builder.update(objects, lights, &a.object_indices, &a.light_indices));
-            })
-        });
-        if updates == 0 {
-            continue; // filtered out
+        // Alternate between the two states, so that every update sees the same share of
+        // objects and lights moved.
+        for (percent, every) in [(10, 10), (1, 100)] {
+            let m = moved(&a, every, 2);
+            builder.rebuild(&a.objects, &a.lights);
+            let mut flip = false;
+            let mut updates = 0;
+            let id = BenchmarkId::new(format!("update_{percent}pct"), &name);
+            group.bench_function(id, |b| {
+                b.iter(|| {
+                    flip = !flip;
+                    updates += 1;
+                    let (objects, lights) = if flip {
+                        (&m.objects, &m.lights)
+                    } else {
+                        (&a.objects, &a.lights)
+                    };
+                    black_box(builder.update(objects, lights, &m.object_indices, &m.light_indices));
+                })
+            });
+            if updates == 0 {
+                continue; // filtered out
+            }
+            let stats = builder.stats();
+            assert!(!stats.full_rebuild, "{stats:?}");
+            eprintln!(
+                "{name} update: {} objects and {} lights moved, {} lists rewritten",
+                stats.moved_objects, stats.changed_lights, stats.lists_rewritten
+            );
+            let (objects, lights) = if flip {
+                (&m.objects, &m.lights)
+            } else {
+                (&a.objects, &a.lights)
+            };
+            assert!(
+                builder
+                    .lists()
+                    .first_mismatch(LightListBuilder::new().rebuild(objects, lights))
+                    .is_none()
+            );
         }
-        let stats = builder.stats();
-        assert!(!stats.full_rebuild, "{stats:?}");
-        eprintln!(
-            "{name} update: {} objects and {} lights moved, {} lists rewritten",
-            stats.moved_objects, stats.changed_lights, stats.lists_rewritten
-        );
-        let (objects, lights) = if flip {
-            (&a.moved_objects, &a.moved_lights)
-        } else {
-            (&a.objects, &a.lights)
-        };
-        assert!(
-            builder
-                .lists()
-                .first_mismatch(LightListBuilder::new().rebuild(objects, lights))
-                .is_none()
-        );
     }
 
     let a = arena(150.0, 1);

@@ -555,3 +555,76 @@ fn spot_lists_are_tighter_than_their_range_spheres() {
         "{cone_entries} vs {bounding_only}"
     );
 }
+
+/// Counts this thread's heap allocations, to check the steady state allocates nothing.
+mod counting {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    pub struct Counting;
+
+    thread_local! {
+        pub static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+    }
+
+    // SAFETY: forwards to the system allocator, only counting.
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+            unsafe { System.alloc(layout) }
+        }
+
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { System.dealloc(ptr, layout) }
+        }
+
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+    }
+
+    pub fn count() -> usize {
+        ALLOCATIONS.with(|n| n.get())
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: counting::Counting = counting::Counting;
+
+#[test]
+fn steady_updates_and_rebuilds_do_not_allocate() {
+    let mut rng = Rng(31);
+    let (objects, lights) = scene(8, 800, 300);
+    let (mut moved_objects, mut moved_lights) = (objects.clone(), lights.clone());
+    let (mo, ml) = perturb(&mut rng, &mut moved_objects, &mut moved_lights, 0.1, 0.1);
+    let mut builder = LightListBuilder::new();
+    builder.set_rebuild_fraction(1.0);
+    builder.rebuild(&objects, &lights);
+    let step = |builder: &mut LightListBuilder, i: usize| {
+        if i % 2 == 0 {
+            builder.update(&moved_objects, &moved_lights, &mo, &ml);
+        } else {
+            builder.update(&objects, &lights, &mo, &ml);
+        }
+    };
+    // Warm-up grows every buffer to its working size.
+    for i in 0..6 {
+        step(&mut builder, i);
+    }
+    let before = counting::count();
+    for i in 0..10 {
+        step(&mut builder, i);
+    }
+    assert_eq!(counting::count() - before, 0, "updates allocated");
+    assert!(!builder.stats().full_rebuild && builder.stats().lists_rewritten > 0);
+
+    for _ in 0..3 {
+        builder.rebuild(&objects, &lights);
+    }
+    let before = counting::count();
+    for _ in 0..5 {
+        builder.rebuild(&objects, &lights);
+    }
+    assert_eq!(counting::count() - before, 0, "rebuilds allocated");
+}
