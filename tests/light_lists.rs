@@ -4,7 +4,8 @@
 use glam::Vec3;
 use lamplight::frame::{LightData, LightType};
 use lamplight::lights::{
-    LightListBuilder, LightShape, ListMismatch, ObjectLightLists, light_touches_aabb,
+    LightListBuilder, LightShape, ListMismatch, ObjectLightLists, force_baseline_simd,
+    light_touches_aabb,
 };
 use lamplight::math::Aabb;
 use lamplight::shading::light_incidence;
@@ -222,6 +223,20 @@ fn rebuild_matches_brute_force_on_random_scenes() {
         entries += lists.lights().len();
     }
     assert!(entries > 10_000, "the scenes are not trivially empty");
+}
+
+/// The SSE2 path (the x86-64 baseline) gives the same lists as the wider one the CPU may
+/// have, and as the oracle. (Other tests run meanwhile may use either; both are exact.)
+#[test]
+fn baseline_simd_matches_brute_force() {
+    force_baseline_simd(true);
+    for seed in 20..24 {
+        let (objects, lights) = scene(seed, 600, 250);
+        let lists = LightListBuilder::new().rebuild(&objects, &lights).clone();
+        assert_same(&lists, &brute(&objects, &lights), &format!("seed {seed}"));
+    }
+    check_updates(1.0, 0.05, 0.05, 50);
+    force_baseline_simd(false);
 }
 
 #[test]
@@ -602,7 +617,7 @@ fn steady_updates_and_rebuilds_do_not_allocate() {
     builder.set_rebuild_fraction(1.0);
     builder.rebuild(&objects, &lights);
     let step = |builder: &mut LightListBuilder, i: usize| {
-        if i % 2 == 0 {
+        if i.is_multiple_of(2) {
             builder.update(&moved_objects, &moved_lights, &mo, &ml);
         } else {
             builder.update(&objects, &lights, &mo, &ml);

@@ -18,6 +18,8 @@ mod tiles;
 
 pub use builder::{LightListBuilder, LightListStats};
 pub use shape::{LightShape, light_touches_aabb};
+#[doc(hidden)]
+pub use tiles::force_baseline_simd;
 
 use crate::frame::LightData;
 use crate::math::Aabb;

@@ -15,13 +15,16 @@
 use super::shape::LightShape;
 use crate::math::Aabb;
 use glam::Vec3;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Levels `0..=MAX_LEVEL`, tile sizes `tile · 2^k`; each twice, for the core and for
 /// boxes outside it.
 const MAX_LEVEL: usize = 24;
 const LEVELS: usize = MAX_LEVEL + 1;
-/// Lights tested per step; the light arrays are padded by this much.
+/// Lights tested per step (SSE2); the light arrays are padded by [`PAD`].
 pub(crate) const LANES: usize = 4;
+/// Padding after the light arrays: enough for the widest step (AVX2, 8 lanes).
+const PAD: usize = 8;
 /// Boxes centred farther out than this on some axis are loose.
 const FAR: f32 = 1e15;
 /// The tile of an empty box: no light reaches it.
@@ -233,6 +236,28 @@ pub(crate) struct TileLists {
     cone_marks: Vec<i32>,
     /// Every light's test sphere, `[x, y, z, r²]`.
     spheres: Vec<[f32; 4]>,
+    /// Whether to filter with AVX2 (see [`force_baseline_simd`]).
+    avx2: bool,
+}
+
+static BASELINE_ONLY: AtomicBool = AtomicBool::new(false);
+
+/// Makes lists binned from now on filter with the baseline SSE2 code even where AVX2 is
+/// available (both give the same lists; this is for testing the baseline path).
+#[doc(hidden)]
+pub fn force_baseline_simd(on: bool) {
+    BASELINE_ONLY.store(on, Ordering::Relaxed);
+}
+
+fn use_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        !BASELINE_ONLY.load(Ordering::Relaxed)
+            && std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("popcnt")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 impl Tiles {
@@ -355,6 +380,7 @@ impl Tiles {
         lists: &mut TileLists,
     ) {
         let tiles = self.count;
+        lists.avx2 = use_avx2();
         // Each light's runs of tiles, once; then the tiles' counts from +1/-1 marks at the
         // ends of each run (and the same for spot lights, which make a tile need the cone
         // test).
@@ -402,7 +428,7 @@ impl Tiles {
         lists.cursor.clear();
         lists.cursor.extend_from_slice(&lists.start[..tiles]);
         lists.light.clear();
-        lists.light.resize(n + LANES, u32::MAX);
+        lists.light.resize(n + PAD, u32::MAX);
         // Scattered stores of the light index only, then the spheres in entry order.
         let (cursor, light) = (&mut lists.cursor[..], &mut lists.light[..]);
         for span in &lists.spans {
@@ -419,7 +445,7 @@ impl Tiles {
         // Padding is never within reach (and is masked off anyway).
         for v in [&mut lists.cx, &mut lists.cy, &mut lists.cz, &mut lists.r2] {
             v.clear();
-            v.resize(n + LANES, f32::INFINITY);
+            v.resize(n + PAD, f32::INFINITY);
         }
         let spheres = &lists.spheres;
         let entries = lists.cx.iter_mut().zip(&mut lists.cy).zip(&mut lists.cz);
@@ -463,6 +489,12 @@ impl TileLists {
         let (start, end) = (self.start[t] as usize, self.start[t + 1] as usize);
         if start == end {
             return 0;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if !self.cones[t] && self.avx2 {
+            // SAFETY: `avx2` is only set where the CPU has AVX2 and POPCNT.
+            unsafe { avx2::filter_spheres(self, start, end, b, out) };
+            return end - start;
         }
         let test = BoxTest::new(b);
         if self.cones[t] {
@@ -584,6 +616,108 @@ impl BoxTest {
             mask |= ((box_distance2(self.b.min, self.b.max, c) <= lists.r2[j]) as u32) << k;
         }
         mask
+    }
+}
+
+/// The sphere test eight lights at a time, with the hits packed by one permute and
+/// stored at once, for CPUs with AVX2.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{PAD, TileLists};
+    use crate::math::Aabb;
+    use std::arch::x86_64::*;
+
+    /// For each 8-bit mask, the lanes of its set bits, packed to the front.
+    static COMPRESS: [[u32; 8]; 256] = {
+        let mut table = [[0; 8]; 256];
+        let mut mask = 0;
+        while mask < 256 {
+            let (mut k, mut lane) = (0, 0);
+            while lane < 8 {
+                if mask >> lane & 1 == 1 {
+                    table[mask][k] = lane as u32;
+                    k += 1;
+                }
+                lane += 1;
+            }
+            mask += 1;
+        }
+        table
+    };
+
+    /// Appends to `out`, ascending, the lights among entries `start..end` whose sphere
+    /// reaches `b`: the arithmetic of `box_distance2`, in the same order, so that the
+    /// result is bit for bit that of the SSE2 path and of `LightShape::touches`'s sphere
+    /// test (`maxps` returns its second operand on NaN in both widths, like `fmax`).
+    ///
+    /// # Safety
+    ///
+    /// The CPU must have AVX2 and POPCNT.
+    #[target_feature(enable = "avx2,popcnt")]
+    pub unsafe fn filter_spheres(
+        lists: &TileLists,
+        start: usize,
+        end: usize,
+        b: &Aabb,
+        out: &mut Vec<u32>,
+    ) {
+        let n = lists.light.len();
+        assert!(start <= end && end + PAD <= n);
+        assert!(
+            [&lists.cx, &lists.cy, &lists.cz, &lists.r2]
+                .iter()
+                .all(|a| a.len() == n)
+        );
+        out.reserve(end - start + 8);
+        let base = out.len();
+        let (min_x, min_y, min_z) = (
+            _mm256_set1_ps(b.min.x),
+            _mm256_set1_ps(b.min.y),
+            _mm256_set1_ps(b.min.z),
+        );
+        let (max_x, max_y, max_z) = (
+            _mm256_set1_ps(b.max.x),
+            _mm256_set1_ps(b.max.y),
+            _mm256_set1_ps(b.max.z),
+        );
+        let zero = _mm256_setzero_ps();
+        let gap = |lo: __m256, hi: __m256, p: __m256| {
+            _mm256_max_ps(
+                _mm256_max_ps(_mm256_sub_ps(lo, p), _mm256_sub_ps(p, hi)),
+                zero,
+            )
+        };
+        let mut hits = 0;
+        let mut i = start;
+        // SAFETY: loads read `i..i + 8` with `i < end`, inside the `PAD` entries past
+        // `end` (asserted above); each store writes 8 ids at `base + hits` with
+        // `hits <= i - start`, inside the room reserved above; the first `hits` of them
+        // are the ones kept.
+        unsafe {
+            let dst = out.as_mut_ptr().add(base);
+            while i < end {
+                let load = |a: &Vec<f32>| _mm256_loadu_ps(a.as_ptr().add(i));
+                let gx = gap(min_x, max_x, load(&lists.cx));
+                let gy = gap(min_y, max_y, load(&lists.cy));
+                let gz = gap(min_z, max_z, load(&lists.cz));
+                let d2 = _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(gx, gx), _mm256_mul_ps(gy, gy)),
+                    _mm256_mul_ps(gz, gz),
+                );
+                let within = _mm256_cmp_ps::<_CMP_LE_OQ>(d2, load(&lists.r2));
+                let mut mask = _mm256_movemask_ps(within) as u32;
+                if end - i < 8 {
+                    mask &= (1u32 << (end - i)) - 1;
+                }
+                let ids = _mm256_loadu_si256(lists.light.as_ptr().add(i).cast());
+                let lanes = _mm256_loadu_si256(COMPRESS[mask as usize].as_ptr().cast());
+                let packed = _mm256_permutevar8x32_epi32(ids, lanes);
+                _mm256_storeu_si256(dst.add(hits).cast(), packed);
+                hits += mask.count_ones() as usize;
+                i += 8;
+            }
+            out.set_len(base + hits);
+        }
     }
 }
 
