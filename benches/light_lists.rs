@@ -11,7 +11,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use glam::Vec3;
 use lamplight::frame::{LightData, LightType};
-use lamplight::lights::{LightListBuilder, ObjectLightLists};
+use lamplight::lights::{LightListBuilder, ObjectLightLists, force_baseline_simd};
 use lamplight::math::Aabb;
 use std::hint::black_box;
 use std::time::Duration;
@@ -146,6 +146,14 @@ fn bench(c: &mut Criterion) {
                 black_box(builder.rebuild(black_box(&a.objects), black_box(&a.lights)));
             })
         });
+        // The same with the x86-64 baseline (SSE2) filter, for CPUs without AVX2.
+        force_baseline_simd(true);
+        group.bench_function(BenchmarkId::new("rebuild_sse2", &name), |b| {
+            b.iter(|| {
+                black_box(builder.rebuild(black_box(&a.objects), black_box(&a.lights)));
+            })
+        });
+        force_baseline_simd(false);
 
         // Alternate between the two states, so that every update sees the same share of
         // objects and lights moved.
