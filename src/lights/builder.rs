@@ -81,12 +81,15 @@ impl BitSet {
 /// against its tile's list only, writing the lists in object order.
 ///
 /// [`update`](Self::update) is told which objects and lights may have moved. It compares
-/// those with the copies it keeps (so listing an unchanged one costs a comparison), re-bins
-/// the lights if any changed, recomputes the moved objects' lists, and patches the lists
-/// of the objects in tiles that a changed light reached before or reaches now: they drop
-/// the changed lights and merge in those that reach them now. Every other list is copied.
-/// The result equals a rebuild exactly, because every decision is made by the same
-/// predicate on the same values.
+/// those with the copies it keeps (so listing an unchanged one costs a comparison) and
+/// keeps the tiles. Changed lights are marked stale in the full binning and binned apart
+/// where they are now (everything is binned again once a quarter of the lights are
+/// stale). Moved objects get new lists; objects in tiles that a changed light reached
+/// before or reaches now drop the changed lights and merge in those that reach them now;
+/// every other list is copied. Objects that moved out of every tile are tested against
+/// every light until enough of them make a rebuild worthwhile. The result equals a
+/// rebuild exactly, because every decision is made by the same predicate on the same
+/// values.
 ///
 /// Scratch buffers and both list buffers are reused, so a steady stream of updates does
 /// not allocate — provided nobody still holds the [`shared`](Self::shared) lists from two

@@ -3,14 +3,13 @@
 //!
 //! [`LightListBuilder`] lays loose tiles over the objects, bins every light into the tiles
 //! it may reach (in index order, so each tile's list is sorted), and tests each object
-//! only against its tile's list — never an objects × lights loop. [`LightListBuilder::update`]
-//! redoes only what the moved lights and objects affect, and produces exactly what a
-//! rebuild would. [`LightShape`] defines
-//! the volumes and the exact predicate ([`light_touches_aabb`]) that decides membership.
+//! only against its tile's list — never an objects × lights loop.
+//! [`LightListBuilder::update`] redoes only what the moved lights and objects affect, and
+//! produces exactly what a rebuild would. [`LightShape`] defines the volumes and the exact
+//! predicate ([`light_touches_aabb`]) that decides membership.
 //!
-//! Pure CPU code over plain data ([`Aabb`](crate::math::Aabb),
-//! [`LightData`](crate::frame::LightData)), single-threaded; the ECS runs it in
-//! [`LamplightSet::LightLists`](crate::ecs::LamplightSet::LightLists).
+//! Pure CPU code over plain data ([`Aabb`], [`LightData`]), single-threaded; the ECS runs
+//! it in [`LamplightSet::LightLists`](crate::ecs::LamplightSet::LightLists).
 
 mod builder;
 mod shape;

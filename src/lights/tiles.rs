@@ -4,13 +4,16 @@
 //! Each object belongs to one tile: the tile of its centre, on the level whose tile size
 //! (`tile · 2^k`) is the first at least as large as the object's largest extent. A level's
 //! objects may stick out of their tiles by up to `reach` (the level's largest half-extent
-//! per axis), so a light is listed in every tile whose range, widened by `reach` and the
-//! light's radius, holds the tile: then every light that touches an object is in its
-//! tile's list. Lights are binned in index order, so every list is ascending, and the
-//! lights' test spheres are copied alongside for testing four at a time.
+//! per axis), so a light is listed in every tile that can hold the centre of a box it
+//! touches: within its radius plus `reach`, rows of tiles cut to the sphere's width. Then
+//! every light that touches an object is in its tile's list. Lights are binned in index
+//! order, so every list is ascending, and the lights' test spheres are copied alongside
+//! for testing four (SSE2) or eight (AVX2) at a time.
 //!
-//! Boxes that are empty belong to no tile (no light reaches them); boxes with non-finite
-//! coordinates, or too large for the top level, are `LOOSE` and tested against every light.
+//! Boxes centred outside the core (where most centres are) get levels of their own, so a
+//! few far-away boxes do not stretch the core's tiles. Boxes that are empty belong to no
+//! tile (no light reaches them); boxes with non-finite coordinates, too large for the top
+//! level, or absurdly far out are `LOOSE` and tested against every light.
 
 use super::shape::LightShape;
 use crate::math::Aabb;
