@@ -78,12 +78,7 @@ pub(crate) fn instance_pipelines(
     depth: wgpu::DepthStencilState,
 ) -> [wgpu::RenderPipeline; 2] {
     let module = create_module(device, variant);
-    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(|l| Some(*l)).collect();
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(variant.path),
-        bind_group_layouts: &layouts,
-        immediate_size: 0,
-    });
+    let layout = super::pipeline_layout(device, variant.path, layouts);
     let pipeline = |front_face| {
         device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some(variant.path),
@@ -252,14 +247,7 @@ impl GBufferPass {
                 clear(&targets.albedo.view),
                 clear(&targets.normal_material.view),
             ],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &targets.depth.view,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(0.0),
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
+            depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
             timestamp_writes: timestamps,
             occlusion_query_set: None,
             multiview_mask: None,

@@ -106,18 +106,41 @@ pub(crate) fn storage_rw_entry(
     storage_buffer_entry(binding, visibility, false)
 }
 
+/// A pipeline layout over `layouts` as groups 0, 1, ...
+pub(crate) fn pipeline_layout(
+    device: &wgpu::Device,
+    label: &str,
+    layouts: &[&wgpu::BindGroupLayout],
+) -> wgpu::PipelineLayout {
+    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(|l| Some(*l)).collect();
+    device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &layouts,
+        immediate_size: 0,
+    })
+}
+
+/// A depth attachment cleared to 0 (reverse-Z: infinitely far) and stored.
+pub(crate) fn cleared_depth(
+    view: &wgpu::TextureView,
+) -> wgpu::RenderPassDepthStencilAttachment<'_> {
+    wgpu::RenderPassDepthStencilAttachment {
+        view,
+        depth_ops: Some(wgpu::Operations {
+            load: wgpu::LoadOp::Clear(0.0),
+            store: wgpu::StoreOp::Store,
+        }),
+        stencil_ops: None,
+    }
+}
+
 pub(crate) fn compute_pipeline(
     device: &wgpu::Device,
     variant: &ShaderVariant,
     layouts: &[&wgpu::BindGroupLayout],
 ) -> wgpu::ComputePipeline {
     let module = create_module(device, variant);
-    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(|l| Some(*l)).collect();
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(variant.path),
-        bind_group_layouts: &layouts,
-        immediate_size: 0,
-    });
+    let layout = pipeline_layout(device, variant.path, layouts);
     device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(variant.path),
         layout: Some(&layout),
@@ -198,12 +221,7 @@ pub(crate) fn fullscreen_pipeline(
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
     let module = create_module(device, variant);
-    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(|l| Some(*l)).collect();
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some(variant.path),
-        bind_group_layouts: &layouts,
-        immediate_size: 0,
-    });
+    let layout = pipeline_layout(device, variant.path, layouts);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(variant.path),
         layout: Some(&layout),

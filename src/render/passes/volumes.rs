@@ -240,11 +240,7 @@ impl VolumesPass {
     ) -> Pipelines {
         let variant = ShaderVariant::new(PATH, flags);
         let module = create_module(device, &variant);
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some(PATH),
-            bind_group_layouts: &[Some(view_layout), Some(group_layout)],
-            immediate_size: 0,
-        });
+        let layout = super::pipeline_layout(device, PATH, &[view_layout, group_layout]);
         let pipeline = |vs: &str,
                         fs: &str,
                         buffers: &[Option<wgpu::VertexBufferLayout>],
