@@ -79,6 +79,10 @@ fn render_writes_a_lit_image_and_stats() {
         [
             "gbuffer",
             "forward",
+            "forward_lists",
+            "depth_prepass",
+            "multipass_lights",
+            "multipass_resolve",
             "lighting",
             "volume_base",
             "volume_lights",

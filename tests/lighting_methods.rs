@@ -26,7 +26,10 @@ fn methods() -> Vec<LightingMethod> {
 /// Methods that shade while rasterising without a depth pre-pass, so they also shade
 /// fragments that a nearer one later covers.
 fn overdraws(m: LightingMethod) -> bool {
-    m == LightingMethod::ForwardNaive
+    matches!(
+        m,
+        LightingMethod::ForwardNaive | LightingMethod::ForwardLists
+    )
 }
 
 fn render(
@@ -72,6 +75,11 @@ fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
     let (reference, ref_stats) = render(&mut r, scene, LightingMethod::DeferredNaive, w, h);
+    eprintln!(
+        "{name}: deferred-naive {} evaluations, {} useful",
+        ref_stats.light_evaluations.unwrap(),
+        ref_stats.useful_light_evaluations.unwrap()
+    );
     let (mean, _) = luma(&reference);
     assert!(mean > 5.0, "{name}: the reference image is black");
     for m in methods() {
@@ -106,7 +114,7 @@ fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
             assert_eq!(
                 stats.useful_light_evaluations,
                 ref_stats.useful_light_evaluations,
-                "{name}: {} lost useful light evaluations",
+                "{name}: {} lost (or gained) useful light evaluations",
                 m.name()
             );
         }

@@ -6,7 +6,7 @@
 struct Instance {
     world_from_object: mat4x4<f32>,
     normal_from_object: mat3x3<f32>,
-    // x material ID
+    // x material ID; yz pass-specific (see `VertexOut::list`)
     ids: vec4<u32>,
 }
 
@@ -27,6 +27,9 @@ struct VertexOut {
     @location(0) normal: vec3<f32>,
     @location(1) uv: vec2<f32>,
     @location(2) @interpolate(flat) material: u32,
+    // the instance's `ids.yz`: a light list (first, count) or a light index, for the
+    // forward passes that use them
+    @location(3) @interpolate(flat) list: vec2<u32>,
 }
 
 @vertex
@@ -38,6 +41,7 @@ fn vs(v: VertexIn) -> VertexOut {
     out.normal = inst.normal_from_object * v.normal;
     out.uv = v.uv;
     out.material = inst.ids.x;
+    out.list = inst.ids.yz;
     return out;
 }
 

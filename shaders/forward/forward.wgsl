@@ -1,29 +1,12 @@
 // Forward lighting, naive: every rasterised fragment loops over every light.
-#include "common/instance.wgsl"
-#include "common/shade.wgsl"
-#include "common/color.wgsl"
+#include "common/forward.wgsl"
 
-@group(0) @binding(0) var<uniform> view: View;
-@group(1) @binding(0) var<storage, read> instances: array<Instance>;
-@group(1) @binding(3) var<storage, read> materials: array<Material>;
-@group(1) @binding(4) var<storage, read> lights: array<Light>;
-
-// The fragment's surface as the deferred methods would read it back from the G-buffer:
-// the albedo target is 8-bit sRGB and the normal is stored in 11+11 bits, so forward
-// rounds both the same way (albedo through sRGB 8-bit, normal through pack/unpack).
-// Without this, forward and deferred differ by the G-buffer's quantisation, not a bug.
-// The position is rebuilt from the pixel centre and depth exactly as deferred does.
-fn forward_shading(in: VertexOut, front: bool) -> Shading {
-    let srgb8 = round(linear_to_srgb(clamp(instance_base_color(in), vec3<f32>(0.0), vec3<f32>(1.0))) * 255.0) / 255.0;
-    let packed = pack_normal_material(instance_normal(in, front), in.material);
-    return shading_from_surface(srgb_to_linear(srgb8), packed, in.clip.xy, in.clip.z);
-}
-
-@fragment
-fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+@fragment @early_depth_test(force)
+fn fs(in: VertexOut, @builtin(front_facing) front: bool, @builtin(sample_mask) coverage: u32) -> @location(0) vec4<f32> {
     var sh = forward_shading(in, front);
     for (var i = 0u; i < view.light_count; i++) {
         add_light(&sh, i);
     }
+    drop_helper_counts(&sh, coverage);
     return finish_shading(sh);
 }

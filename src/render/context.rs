@@ -69,6 +69,13 @@ impl GpuContext {
         if float32_blendable {
             required_features |= wgpu::Features::FLOAT32_BLENDABLE;
         }
+        // Forward passes force the depth test ahead of their counting fragment shaders.
+        if adapter
+            .features()
+            .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
+        {
+            required_features |= wgpu::Features::SHADER_EARLY_DEPTH_TEST;
+        }
         let limits = wgpu::Limits::default().using_resolution(adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {

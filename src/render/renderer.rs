@@ -6,8 +6,9 @@ use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    debug_view::DebugViewPass, forward::ForwardPass, gbuffer::GBufferPass, lighting::LightingPass,
-    lighting_flags, tonemap::TonemapPass, uniform_entry, volumes::VolumesPass,
+    debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
+    gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
+    tonemap::TonemapPass, uniform_entry, volumes::VolumesPass,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -25,6 +26,8 @@ pub struct Renderer {
     view_group: wgpu::BindGroup,
     gbuffer: GBufferPass,
     forward: ForwardPass,
+    forward_lists: ForwardListsPass,
+    multipass: MultipassPass,
     lighting: LightingPass,
     volumes: VolumesPass,
     tiled: LightListPass,
@@ -39,9 +42,13 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 12] = [
+const PASSES: [&str; 16] = [
     "gbuffer",
     "forward",
+    "forward_lists",
+    "depth_prepass",
+    "multipass_lights",
+    "multipass_resolve",
     "lighting",
     "volume_base",
     "volume_lights",
@@ -88,6 +95,8 @@ pub fn implemented(method: LightingMethod) -> bool {
     matches!(
         method,
         LightingMethod::ForwardNaive
+            | LightingMethod::ForwardLists
+            | LightingMethod::ForwardMultipass
             | LightingMethod::DeferredNaive
             | LightingMethod::DeferredVolumes
             | LightingMethod::DeferredTiled
@@ -120,6 +129,8 @@ impl Renderer {
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
             forward: ForwardPass::new(device, &view_layout),
+            forward_lists: ForwardListsPass::new(device, &view_layout),
+            multipass: MultipassPass::new(device, &view_layout, ctx.float32_blendable),
             lighting: LightingPass::new(device, &view_layout),
             volumes: VolumesPass::new(device, &view_layout, ctx.float32_blendable),
             tiled: LightListPass::new(device, &view_layout, Grid::Tiles),
@@ -152,12 +163,19 @@ impl Renderer {
     }
 
     /// Why each pass does not run this frame (`None`: it runs).
-    /// `resolves`: deferred-volumes accumulates in f32 and resolves into HDR.
+    /// `resolves`: the additive methods accumulate in f32 and resolve into HDR.
     fn plan(
         frame: &FrameData,
         method: LightingMethod,
         resolves: bool,
     ) -> Vec<(&'static str, Option<String>)> {
+        let no_resolve = || {
+            (!resolves).then(|| {
+                "the adapter cannot blend Rgba32Float: lights add into the f16 HDR target \
+                 directly"
+                    .to_string()
+            })
+        };
         let debug = frame.view.settings.debug_view;
         let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
         let lit_skip =
@@ -165,13 +183,15 @@ impl Renderer {
         let method_pass = |name: &str| match (&lit_skip, method) {
             (Some(r), _) => Some(r.clone()),
             (None, LightingMethod::ForwardNaive) if name == "forward" => None,
+            (None, LightingMethod::ForwardLists) if name == "forward_lists" => None,
+            (None, LightingMethod::ForwardMultipass) if name == "multipass_resolve" => no_resolve(),
+            (None, LightingMethod::ForwardMultipass)
+                if name == "depth_prepass" || name == "multipass_lights" =>
+            {
+                None
+            }
             (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
-            (None, LightingMethod::DeferredVolumes) if name == "volume_resolve" => (!resolves)
-                .then(|| {
-                    "the adapter cannot blend Rgba32Float: volumes add into the f16 HDR \
-                     target directly"
-                        .into()
-                }),
+            (None, LightingMethod::DeferredVolumes) if name == "volume_resolve" => no_resolve(),
             (None, LightingMethod::DeferredVolumes)
                 if name == "volume_base" || name == "volume_lights" =>
             {
@@ -229,7 +249,11 @@ impl Renderer {
             method_reason,
             ..Default::default()
         };
-        let plan = Self::plan(frame, method, self.volumes.resolves());
+        let resolves = match method {
+            LightingMethod::ForwardMultipass => self.multipass.resolves(),
+            _ => self.volumes.resolves(),
+        };
+        let plan = Self::plan(frame, method, resolves);
         if w == 0 || h == 0 {
             stats.passes = plan
                 .iter()
@@ -292,6 +316,41 @@ impl Renderer {
                     self.gbuffer
                         .run(device, &mut encoder, view_group, scene, targets, ts);
                     slot
+                }
+                "forward_lists" => {
+                    let (ts, slot) = self.timer.pass_writes();
+                    stats.upload_bytes += self.forward_lists.run(
+                        device,
+                        &self.ctx.queue,
+                        &mut encoder,
+                        view_group,
+                        frame,
+                        scene,
+                        targets,
+                        counters,
+                        flags,
+                        ts,
+                    );
+                    slot
+                }
+                "depth_prepass" => {
+                    let ([depth, lights, resolve], bytes) = self.multipass.run(
+                        device,
+                        &self.ctx.queue,
+                        &mut encoder,
+                        view_group,
+                        frame,
+                        scene,
+                        targets,
+                        tv,
+                        counters,
+                        flags,
+                        &mut self.timer,
+                    );
+                    stats.upload_bytes += bytes;
+                    slots[i + 1] = lights;
+                    slots[i + 2] = resolve;
+                    depth
                 }
                 "forward" => {
                     let (ts, slot) = self.timer.pass_writes();
@@ -361,15 +420,16 @@ impl Renderer {
                     slots[i + 2] = resolve;
                     base
                 }
-                "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve" => {
-                    slots[i]
-                }
+                "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve"
+                | "multipass_lights" | "multipass_resolve" => slots[i],
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
                     // Volumes sum evaluated-light counts under the heat map; the
                     // tonemap pass colours the sum.
-                    let counts = method == LightingMethod::DeferredVolumes
-                        && settings.debug_view == DebugView::LightHeatmap;
+                    let counts = matches!(
+                        method,
+                        LightingMethod::DeferredVolumes | LightingMethod::ForwardMultipass
+                    ) && settings.debug_view == DebugView::LightHeatmap;
                     self.tonemap.run(
                         device,
                         &mut encoder,

@@ -27,8 +27,11 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/clusters.wgsl",
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
+    "common/forward.wgsl",
     "gbuffer/gbuffer.wgsl",
     "forward/forward.wgsl",
+    "forward/forward_lists.wgsl",
+    "forward/multipass.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled.wgsl",
     "lighting/tiled_shade.wgsl",
@@ -64,6 +67,7 @@ impl ShaderVariant {
 /// Lighting shaders built with every flag combination of `passes::LIGHTING_FLAGS`.
 pub const LIGHTING_SHADERS: &[&str] = &[
     "forward/forward.wgsl",
+    "forward/multipass.wgsl",
     "lighting/deferred.wgsl",
     "lighting/tiled_shade.wgsl",
     "lighting/clustered.wgsl",
@@ -85,6 +89,12 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         for flags in super::passes::LIGHTING_FLAGS {
             v.push(ShaderVariant::new(path, flags));
         }
+    }
+    for flags in super::passes::forward_lists::LIST_FLAGS.iter().flatten() {
+        v.push(ShaderVariant::new(
+            super::passes::forward_lists::PATH,
+            flags,
+        ));
     }
     v
 }
@@ -168,8 +178,17 @@ fn expand(
 
 /// Creates a shader module for a variant. Panics only on a library bug, which the
 /// validation test rules out for every listed variant.
+/// Where the device lacks `SHADER_EARLY_DEPTH_TEST`, `@early_depth_test(force)` is
+/// dropped: the image is the same, but shaders with side effects (the light counters)
+/// may then also run for fragments that fail the depth test.
 pub fn create_module(device: &wgpu::Device, variant: &ShaderVariant) -> wgpu::ShaderModule {
-    let source = assemble(variant).unwrap_or_else(|e| panic!("shader library: {e}"));
+    let mut source = assemble(variant).unwrap_or_else(|e| panic!("shader library: {e}"));
+    if !device
+        .features()
+        .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
+    {
+        source = source.replace(" @early_depth_test(force)", "");
+    }
     device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(variant.path),
         source: wgpu::ShaderSource::Wgsl(source.into()),

@@ -6,7 +6,7 @@ use super::gbuffer::{
     base_color_sampler, depth_state, draw_instances, instance_pipelines, material_groups,
     material_layout,
 };
-use super::{Variants, storage_entry, storage_rw_entry};
+use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
 use crate::render::counters::LightCounters;
 use crate::render::gpu_types::BACKGROUND;
 use crate::render::scene_gpu::SceneGpu;
@@ -14,6 +14,20 @@ use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
 
 pub const PATH: &str = "forward/forward.wgsl";
+
+/// What a forward pass clears colour to: the background, black under the heat map.
+pub(crate) fn clear_color(flags: &[&str]) -> wgpu::Color {
+    if flags.contains(&"HEATMAP") {
+        wgpu::Color::BLACK
+    } else {
+        wgpu::Color {
+            r: BACKGROUND.x as f64,
+            g: BACKGROUND.y as f64,
+            b: BACKGROUND.z as f64,
+            a: 1.0,
+        }
+    }
+}
 
 #[derive(Debug)]
 pub struct ForwardPass {
@@ -53,20 +67,14 @@ impl ForwardPass {
     fn prepare(&mut self, device: &wgpu::Device, scene: &SceneGpu, counters: &LightCounters) {
         let v = scene.bindings_version;
         if self.scene_group.as_ref().map(|g| g.0) != Some(v) {
-            fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-                wgpu::BindGroupEntry {
-                    binding,
-                    resource: buffer.as_entire_binding(),
-                }
-            }
             let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("forward.scene"),
                 layout: &self.scene_layout,
                 entries: &[
-                    entry(0, &scene.instances.buffer),
-                    entry(3, &scene.materials.buffer),
-                    entry(4, &scene.lights.buffer),
-                    entry(5, &counters.buffer),
+                    buffer_entry(0, &scene.instances.buffer),
+                    buffer_entry(3, &scene.materials.buffer),
+                    buffer_entry(4, &scene.lights.buffer),
+                    buffer_entry(5, &counters.buffer),
                 ],
             });
             self.scene_group = Some((v, group));
@@ -102,16 +110,7 @@ impl ForwardPass {
                 depth_state(wgpu::CompareFunction::Greater, true),
             )
         });
-        let clear = if flags.contains(&"HEATMAP") {
-            wgpu::Color::BLACK
-        } else {
-            wgpu::Color {
-                r: BACKGROUND.x as f64,
-                g: BACKGROUND.y as f64,
-                b: BACKGROUND.z as f64,
-                a: 1.0,
-            }
-        };
+        let clear = clear_color(flags);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("forward"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -131,6 +130,6 @@ impl ForwardPass {
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         let groups = &self.material_groups.as_ref().expect("prepared").1;
-        draw_instances(&mut pass, scene, pipelines, groups);
+        draw_instances(&mut pass, scene, &scene.draws, pipelines, groups);
     }
 }

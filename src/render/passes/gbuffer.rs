@@ -3,7 +3,7 @@
 
 use super::{storage_entry, texture_entry};
 use crate::render::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
-use crate::render::scene_gpu::{SceneGpu, VERTEX_STRIDE};
+use crate::render::scene_gpu::{Draw, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::targets::FrameTargets;
 
@@ -127,15 +127,16 @@ pub(crate) fn depth_state(compare: wgpu::CompareFunction, write: bool) -> wgpu::
     }
 }
 
-/// Draws every draw of the scene, with groups 0 and 1 already set; sets group 2 per
-/// material.
+/// Issues `draws` (of `scene`'s meshes), with groups 0 and 1 already set; sets group 2
+/// per material.
 pub(crate) fn draw_instances(
     pass: &mut wgpu::RenderPass<'_>,
     scene: &SceneGpu,
+    draws: &[Draw],
     pipelines: &[wgpu::RenderPipeline; 2],
     groups: &[wgpu::BindGroup],
 ) {
-    for d in &scene.draws {
+    for d in draws {
         let mesh = &scene.meshes[d.mesh as usize];
         if mesh.index_count == 0 {
             continue;
@@ -255,6 +256,6 @@ impl GBufferPass {
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         let groups = &self.material_groups.as_ref().expect("prepared").1;
-        draw_instances(&mut pass, scene, &self.pipelines, groups);
+        draw_instances(&mut pass, scene, &scene.draws, &self.pipelines, groups);
     }
 }

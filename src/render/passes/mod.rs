@@ -1,11 +1,14 @@
 //! One file per pass. A pass owns its pipelines, built once; its `run` takes the
 //! resources it reads and the target it writes.
 
+pub mod accumulate;
 pub mod clustered;
 pub mod debug_view;
 pub mod forward;
+pub mod forward_lists;
 pub mod gbuffer;
 pub mod lighting;
+pub mod multipass;
 pub mod tonemap;
 pub mod volumes;
 
@@ -97,6 +100,14 @@ pub(crate) fn deferred_bindings<'a>(
             resource: counters.buffer.as_entire_binding(),
         },
     ]
+}
+
+/// A bind group entry for the whole of `buffer`.
+pub(crate) fn buffer_entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: buffer.as_entire_binding(),
+    }
 }
 
 pub(crate) fn storage_rw_entry(

@@ -10,29 +10,22 @@
 //! is attached read-only (`depth_ops: None`) while the fragment shader also reads it as
 //! a texture; wgpu 30 allows that, both being read-only uses, so no copy is needed.
 //!
-//! With thousands of overlapping lights, summing them by blending into the f16 HDR
-//! target loses precision (every add rounds to f16), where the single-pass methods sum
-//! in f32 and round once. So where the adapter can blend `Rgba32Float`, the passes
-//! accumulate into such a target and a resolve pass rounds it into HDR once.
+//! Where the adapter blends `Rgba32Float` the passes add into an f32
+//! [`Accumulation`] target, resolved into HDR once.
 
-use super::{
-    Variants, begin_overwrite, deferred_bindings, deferred_entries, draw_fullscreen,
-    fullscreen_pipeline, storage_entry, texture_entry,
-};
+use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
+use super::{Variants, begin_overwrite, deferred_bindings, deferred_entries, storage_entry};
 use crate::frame::FrameData;
 use crate::render::counters::LightCounters;
 use crate::render::gbuffer::DEPTH_FORMAT;
 use crate::render::scene_gpu::{GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::{ShaderVariant, create_module};
-use crate::render::targets::{FrameTargets, HDR_FORMAT, Target};
+use crate::render::targets::{FrameTargets, HDR_FORMAT};
 use crate::render::timing::GpuTimer;
 use glam::Vec3;
 use wgpu::util::DeviceExt;
 
 pub const PATH: &str = "lighting/volumes.wgsl";
-pub const RESOLVE: ShaderVariant = ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]);
-/// The accumulation target where the adapter can blend it.
-pub const ACCUMULATION_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
 
 /// A unit icosphere (one subdivision, 80 faces) scaled so that every face lies outside
 /// the unit sphere, with a small margin for rounding: vertices and CCW-outward indices.
@@ -157,16 +150,8 @@ pub struct VolumesPass {
     mesh_scale: f32,
     table: GrowableBuffer,
     group: Option<((u64, u64), wgpu::BindGroup)>,
-    /// `Some` where the adapter blends `Rgba32Float`: the resolve pipeline, its layout,
-    /// and the accumulation target with its bind group for the current frame targets.
-    resolve: Option<Resolve>,
-}
-
-#[derive(Debug)]
-struct Resolve {
-    pipeline: wgpu::RenderPipeline,
-    layout: wgpu::BindGroupLayout,
-    target: Option<(u64, Target, wgpu::BindGroup)>,
+    /// `Some` where the adapter blends `Rgba32Float`.
+    resolve: Option<Accumulation>,
 }
 
 impl VolumesPass {
@@ -204,25 +189,12 @@ impl VolumesPass {
             mesh_scale,
             table: GrowableBuffer::new(device, "volume lights", wgpu::BufferUsages::STORAGE),
             group: None,
-            resolve: float32_blendable.then(|| {
-                let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: Some("volumes.resolve"),
-                    entries: &[texture_entry(
-                        0,
-                        wgpu::TextureSampleType::Float { filterable: false },
-                    )],
-                });
-                Resolve {
-                    pipeline: fullscreen_pipeline(
-                        device,
-                        &RESOLVE,
-                        &[view_layout, &layout],
-                        HDR_FORMAT,
-                    ),
-                    layout,
-                    target: None,
-                }
-            }),
+            resolve: Accumulation::new(
+                device,
+                view_layout,
+                float32_blendable,
+                "volumes.accumulation",
+            ),
         }
     }
 
@@ -355,30 +327,9 @@ impl VolumesPass {
             });
             self.group = Some((key, group));
         }
-        if let Some(r) = &mut self.resolve
-            && r.target.as_ref().map(|t| t.0) != Some(targets_version)
-        {
-            let t = Target::new(
-                device,
-                "volumes.accumulation",
-                ACCUMULATION_FORMAT,
-                targets.width,
-                targets.height,
-                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            );
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("volumes.resolve"),
-                layout: &r.layout,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&t.view),
-                }],
-            });
-            r.target = Some((targets_version, t, group));
-        }
-        let (accumulation, format) = match &self.resolve {
+        let (accumulation, format) = match &mut self.resolve {
             Some(r) => (
-                &r.target.as_ref().expect("just built").1.view,
+                r.view(device, targets, targets_version),
                 ACCUMULATION_FORMAT,
             ),
             None => (&targets.hdr.view, HDR_FORMAT),
@@ -433,15 +384,7 @@ impl VolumesPass {
         if let Some(r) = &self.resolve {
             let (ts, slot) = timer.pass_writes();
             resolve_slot = slot;
-            draw_fullscreen(
-                encoder,
-                "volume_resolve",
-                &r.pipeline,
-                view_group,
-                &r.target.as_ref().expect("just built").2,
-                &targets.hdr.view,
-                ts,
-            );
+            r.resolve(encoder, "volume_resolve", view_group, &targets.hdr.view, ts);
         }
         (
             [base_slot, volume_slot, resolve_slot],

@@ -1,0 +1,33 @@
+// Bindings and the fragment surface shared by the forward passes. Same vertex stage,
+// instance and material data as the G-buffer pass; shading is `common/shade.wgsl`.
+#include "common/instance.wgsl"
+#include "common/shade.wgsl"
+#include "common/color.wgsl"
+
+@group(0) @binding(0) var<uniform> view: View;
+@group(1) @binding(0) var<storage, read> instances: array<Instance>;
+@group(1) @binding(3) var<storage, read> materials: array<Material>;
+@group(1) @binding(4) var<storage, read> lights: array<Light>;
+
+// The fragment's surface as the deferred methods would read it back from the G-buffer:
+// the albedo target is 8-bit sRGB and the normal is stored in 11+11 bits, so forward
+// rounds both the same way (albedo through sRGB 8-bit, normal through pack/unpack).
+// Without this, forward and deferred differ by the G-buffer's quantisation, not a bug.
+// The position is rebuilt from the pixel centre and depth exactly as deferred does.
+fn forward_shading(in: VertexOut, front: bool) -> Shading {
+    let srgb8 = round(linear_to_srgb(clamp(instance_base_color(in), vec3<f32>(0.0), vec3<f32>(1.0))) * 255.0) / 255.0;
+    let packed = pack_normal_material(instance_normal(in, front), in.material);
+    return shading_from_surface(srgb_to_linear(srgb8), packed, in.clip.xy, in.clip.z);
+}
+
+// Entry points force the depth test before the shader: the counters (and any storage
+// write) would otherwise make the driver test late and shade hidden fragments too.
+
+// Helper invocations (the quad neighbours a fragment runs for derivatives) cover no
+// sample; lavapipe lets their atomics through, so they must not reach the counters.
+fn drop_helper_counts(sh: ptr<function, Shading>, coverage: u32) {
+    if coverage == 0u {
+        (*sh).evaluated = 0u;
+        (*sh).useful = 0u;
+    }
+}

@@ -1,0 +1,40 @@
+// Forward lighting with per-object light lists: each fragment loops over the lights
+// whose volume touches its object's bounds (`list` = first, count in `light_indices`).
+// One variant per list capacity, with a loop of constant trip count the compiler can
+// unroll; objects are drawn grouped by variant. LIST_ANY loops to the list's length.
+#include "common/forward.wgsl"
+
+@group(1) @binding(6) var<storage, read> light_indices: array<u32>;
+
+#if LIST_4
+const LIST_CAP: u32 = 4u;
+#endif
+#if LIST_8
+const LIST_CAP: u32 = 8u;
+#endif
+#if LIST_16
+const LIST_CAP: u32 = 16u;
+#endif
+#if LIST_32
+const LIST_CAP: u32 = 32u;
+#endif
+
+@fragment @early_depth_test(force)
+fn fs(in: VertexOut, @builtin(front_facing) front: bool, @builtin(sample_mask) coverage: u32) -> @location(0) vec4<f32> {
+    var sh = forward_shading(in, front);
+    let first = in.list.x;
+    let count = in.list.y;
+#if LIST_ANY
+    for (var k = 0u; k < count; k++) {
+        add_light(&sh, light_indices[first + k]);
+    }
+#else
+    for (var k = 0u; k < LIST_CAP; k++) {
+        if k < count {
+            add_light(&sh, light_indices[first + k]);
+        }
+    }
+#endif
+    drop_helper_counts(&sh, coverage);
+    return finish_shading(sh);
+}

@@ -1,0 +1,437 @@
+//! Forward lighting with per-object light lists ([`FrameData::object_lights`]): each
+//! fragment shades only the lights whose volume touches its object's bounds. Objects are
+//! grouped by list length into shader variants specialised for 4, 8, 16 and 32 lights
+//! (constant trip counts) and one unbounded loop for longer lists.
+//!
+//! The pass keeps its own instance table (the scene's, with `ids.yz` = the object's list
+//! as first and count in a concatenated light-index buffer), rebuilt only when the
+//! visible set, the instances or the lists change.
+
+use super::forward::clear_color;
+use super::gbuffer::{
+    base_color_sampler, depth_state, draw_instances, instance_pipelines, material_groups,
+    material_layout,
+};
+use super::{LIGHTING_FLAGS, Variants, buffer_entry, storage_entry, storage_rw_entry};
+use crate::frame::FrameData;
+use crate::lights::{LightListBuilder, ObjectLightLists};
+use crate::math::Aabb;
+use crate::render::counters::LightCounters;
+use crate::render::gpu_types::GpuInstance;
+use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
+use crate::render::shader_lib::ShaderVariant;
+use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use std::ops::Range;
+use std::sync::Arc;
+
+pub const PATH: &str = "forward/forward_lists.wgsl";
+
+/// Capacities of the specialised variants; a longer list takes the unbounded loop.
+pub const LIST_CAPACITIES: [usize; 4] = [4, 8, 16, 32];
+/// Number of variants: the capacities, then unbounded.
+pub const VARIANTS: usize = LIST_CAPACITIES.len() + 1;
+
+macro_rules! with_lighting_flags {
+    ($v:literal) => {
+        [
+            &[$v],
+            &["COUNT", $v],
+            &["HEATMAP", $v],
+            &["COUNT", "HEATMAP", $v],
+        ]
+    };
+}
+
+/// Shader flags by list variant, then by lighting flags in [`LIGHTING_FLAGS`] order.
+pub const LIST_FLAGS: [[&[&str]; 4]; VARIANTS] = [
+    with_lighting_flags!("LIST_4"),
+    with_lighting_flags!("LIST_8"),
+    with_lighting_flags!("LIST_16"),
+    with_lighting_flags!("LIST_32"),
+    with_lighting_flags!("LIST_ANY"),
+];
+
+/// The variant that shades a list of `len` lights.
+pub fn variant_for(len: usize) -> usize {
+    LIST_CAPACITIES
+        .iter()
+        .position(|&c| len <= c)
+        .unwrap_or(LIST_CAPACITIES.len())
+}
+
+/// The frame's per-object lists, or lists built here when the frame's do not cover its
+/// instances (a hand-made `FrameData`).
+pub(crate) fn frame_lists<'a>(
+    frame: &'a FrameData,
+    builder: &'a mut LightListBuilder,
+) -> &'a ObjectLightLists {
+    if frame.object_lights.len() == frame.instances.len() {
+        &frame.object_lights
+    } else {
+        let bounds: Vec<Aabb> = frame.instances.iter().map(|i| i.bounds).collect();
+        builder.rebuild(&bounds, &frame.lights)
+    }
+}
+
+/// The visible instances the scene can draw: (instance index, clamped material, mirrored).
+pub(crate) fn drawable(
+    frame: &FrameData,
+    mesh_count: usize,
+    material_count: u32,
+) -> Vec<(u32, u32, bool)> {
+    frame
+        .visible
+        .iter()
+        .filter_map(|&i| {
+            let inst = &frame.instances[i as usize];
+            ((inst.mesh.0 as usize) < mesh_count).then(|| {
+                (
+                    i,
+                    inst.material.0.min(material_count.saturating_sub(1)),
+                    inst.world.determinant() < 0.0,
+                )
+            })
+        })
+        .collect()
+}
+
+/// Appends instance `slot` of the table to `draws`, extending the last draw when it is
+/// the same mesh, material and winding and `slot` directly follows it.
+pub(crate) fn push_draw(
+    draws: &mut Vec<Draw>,
+    mesh: u32,
+    material: u32,
+    mirrored: bool,
+    slot: u32,
+) {
+    if let Some(d) = draws.last_mut()
+        && d.mesh == mesh
+        && d.material == material
+        && d.mirrored == mirrored
+        && d.first_instance + d.instance_count == slot
+    {
+        d.instance_count += 1;
+        return;
+    }
+    draws.push(Draw {
+        mirrored,
+        mesh,
+        material,
+        first_instance: slot,
+        instance_count: 1,
+    });
+}
+
+/// The pass's instance table, light indices and draws, grouped by variant.
+#[derive(Debug, Default)]
+pub struct ListDraws {
+    /// `ids` = material, first light index, light count.
+    pub instances: Vec<GpuInstance>,
+    pub light_indices: Vec<u32>,
+    pub draws: Vec<Draw>,
+    /// `draws[ranges[v]]` are shaded by variant `v`.
+    pub ranges: [Range<usize>; VARIANTS],
+}
+
+/// Groups the visible instances by the variant their list needs, then by winding,
+/// material and mesh, as few draws as that allows.
+pub fn group_by_variant(
+    frame: &FrameData,
+    lists: &ObjectLightLists,
+    mesh_count: usize,
+    material_count: u32,
+) -> ListDraws {
+    let mut order: Vec<(usize, bool, u32, u32, u32)> = drawable(frame, mesh_count, material_count)
+        .into_iter()
+        .map(|(i, material, mirrored)| {
+            let inst = &frame.instances[i as usize];
+            let v = variant_for(lists.for_object(i as usize).len());
+            (v, mirrored, material, inst.mesh.0, i)
+        })
+        .collect();
+    order.sort_unstable();
+    let mut out = ListDraws::default();
+    let mut draw_variant = Vec::new();
+    for (slot, &(v, mirrored, material, mesh, i)) in order.iter().enumerate() {
+        let list = lists.for_object(i as usize);
+        let mut g = GpuInstance::new(&frame.instances[i as usize].world, material);
+        g.ids[1] = out.light_indices.len() as u32;
+        g.ids[2] = list.len() as u32;
+        out.light_indices.extend_from_slice(list);
+        out.instances.push(g);
+        // A new variant starts a new draw even when mesh and material repeat.
+        if draw_variant.last() != Some(&v) {
+            out.draws.push(Draw {
+                mirrored,
+                mesh,
+                material,
+                first_instance: slot as u32,
+                instance_count: 1,
+            });
+        } else {
+            push_draw(&mut out.draws, mesh, material, mirrored, slot as u32);
+        }
+        draw_variant.resize(out.draws.len(), v);
+    }
+    for (v, range) in out.ranges.iter_mut().enumerate() {
+        let start = draw_variant.partition_point(|&w| w < v);
+        *range = start..draw_variant.partition_point(|&w| w <= v);
+    }
+    out
+}
+
+type Key = (u64, usize, usize, u64, usize, u64);
+
+#[derive(Debug)]
+pub struct ForwardListsPass {
+    view_layout: wgpu::BindGroupLayout,
+    /// Instances (vertex), materials, lights, counters, light indices (fragment).
+    scene_layout: wgpu::BindGroupLayout,
+    material_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    pipelines: Variants<[wgpu::RenderPipeline; 2]>,
+    instances: GrowableBuffer,
+    light_indices: GrowableBuffer,
+    key: Option<Key>,
+    draws: Vec<Draw>,
+    ranges: [Range<usize>; VARIANTS],
+    /// Bumped when one of this pass's buffers is reallocated.
+    version: u64,
+    scene_group: Option<((u64, u64), wgpu::BindGroup)>,
+    material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
+    builder: LightListBuilder,
+}
+
+impl ForwardListsPass {
+    pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> ForwardListsPass {
+        let fragment = wgpu::ShaderStages::FRAGMENT;
+        let scene_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("forward_lists.scene"),
+            entries: &[
+                storage_entry(0, wgpu::ShaderStages::VERTEX),
+                storage_entry(3, wgpu::ShaderStages::VERTEX_FRAGMENT),
+                storage_entry(4, fragment),
+                storage_rw_entry(5, fragment),
+                storage_entry(6, fragment),
+            ],
+        });
+        let storage = wgpu::BufferUsages::STORAGE;
+        ForwardListsPass {
+            view_layout: view_layout.clone(),
+            scene_layout,
+            material_layout: material_layout(device),
+            sampler: base_color_sampler(device),
+            pipelines: Variants::default(),
+            instances: GrowableBuffer::new(device, "forward_lists.instances", storage),
+            light_indices: GrowableBuffer::new(device, "forward_lists.light_indices", storage),
+            key: None,
+            draws: Vec::new(),
+            ranges: Default::default(),
+            version: 0,
+            scene_group: None,
+            material_groups: None,
+            builder: LightListBuilder::new(),
+        }
+    }
+
+    /// Draws (instanced runs) issued per variant in the last frame.
+    pub fn draws_per_variant(&self) -> [usize; VARIANTS] {
+        std::array::from_fn(|v| self.ranges[v].len())
+    }
+
+    /// Rebuilds the instance table when its inputs changed; returns the bytes uploaded.
+    fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        frame: &FrameData,
+        scene: &SceneGpu,
+        counters: &LightCounters,
+    ) -> u64 {
+        let key = (
+            frame.instances_generation,
+            Arc::as_ptr(&frame.visible) as usize,
+            frame.visible.len(),
+            frame.object_lights_generation,
+            Arc::as_ptr(&frame.object_lights) as usize,
+            scene.bindings_version,
+        );
+        let mut bytes = 0;
+        if self.key != Some(key) {
+            let lists = frame_lists(frame, &mut self.builder);
+            let mut d = group_by_variant(frame, lists, scene.meshes.len(), scene.material_count);
+            if d.instances.is_empty() {
+                d.instances.push(bytemuck::Zeroable::zeroed());
+            }
+            if d.light_indices.is_empty() {
+                d.light_indices.push(0);
+            }
+            let a = self
+                .instances
+                .write(device, queue, bytemuck::cast_slice(&d.instances));
+            let b = self
+                .light_indices
+                .write(device, queue, bytemuck::cast_slice(&d.light_indices));
+            self.version += (a || b) as u64;
+            bytes =
+                (d.instances.len() * size_of::<GpuInstance>() + d.light_indices.len() * 4) as u64;
+            self.draws = d.draws;
+            self.ranges = d.ranges;
+            self.key = Some(key);
+        }
+        let v = (scene.bindings_version, self.version);
+        if self.scene_group.as_ref().map(|g| g.0) != Some(v) {
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("forward_lists.scene"),
+                layout: &self.scene_layout,
+                entries: &[
+                    buffer_entry(0, &self.instances.buffer),
+                    buffer_entry(3, &scene.materials.buffer),
+                    buffer_entry(4, &scene.lights.buffer),
+                    buffer_entry(5, &counters.buffer),
+                    buffer_entry(6, &self.light_indices.buffer),
+                ],
+            });
+            self.scene_group = Some((v, group));
+        }
+        if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
+            let groups = material_groups(device, &self.material_layout, &self.sampler, scene);
+            self.material_groups = Some((scene.bindings_version, groups));
+        }
+        bytes
+    }
+
+    /// Clears depth and HDR and shades the visible objects, each with its own lights.
+    /// Returns the bytes uploaded.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        view_group: &wgpu::BindGroup,
+        frame: &FrameData,
+        scene: &SceneGpu,
+        targets: &FrameTargets,
+        counters: &LightCounters,
+        flags: &'static [&'static str],
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> u64 {
+        let bytes = self.prepare(device, queue, frame, scene, counters);
+        let lighting = LIGHTING_FLAGS
+            .iter()
+            .position(|f| *f == flags)
+            .expect("flags come from lighting_flags()");
+        let layouts = [&self.view_layout, &self.scene_layout, &self.material_layout];
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("forward_lists"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &targets.hdr.view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear_color(flags)),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
+            timestamp_writes: timestamps,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, view_group, &[]);
+        pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
+        let groups = &self.material_groups.as_ref().expect("prepared").1;
+        for (v, range) in self.ranges.iter().enumerate() {
+            if range.is_empty() {
+                continue;
+            }
+            let pipelines = self.pipelines.get(LIST_FLAGS[v][lighting], |f| {
+                instance_pipelines(
+                    device,
+                    &ShaderVariant::new(PATH, f),
+                    &layouts,
+                    Some(("fs", &[Some(HDR_FORMAT.into())])),
+                    depth_state(wgpu::CompareFunction::Greater, true),
+                )
+            });
+            draw_instances(
+                &mut pass,
+                scene,
+                &self.draws[range.clone()],
+                pipelines,
+                groups,
+            );
+        }
+        bytes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn variants_cover_every_length() {
+        assert_eq!(variant_for(0), 0);
+        assert_eq!(variant_for(4), 0);
+        assert_eq!(variant_for(5), 1);
+        assert_eq!(variant_for(32), 3);
+        assert_eq!(variant_for(33), 4);
+        assert_eq!(variant_for(100_000), 4);
+    }
+
+    #[test]
+    fn instances_carry_their_object_lists_grouped_by_variant() {
+        use crate::frame::ViewSettings;
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/arena_256.gltf");
+        let scene = crate::scene::load_gltf(&path).unwrap();
+        let frame = FrameData::from_scene(&scene, 320, 180, ViewSettings::default());
+        let lists = &frame.object_lights;
+        let d = group_by_variant(
+            &frame,
+            lists,
+            frame.assets.meshes.len(),
+            frame.assets.materials.len() as u32,
+        );
+        assert_eq!(d.instances.len(), frame.visible.len());
+        let mut used = 0;
+        for (v, range) in d.ranges.iter().enumerate() {
+            used += !range.is_empty() as usize;
+            for draw in &d.draws[range.clone()] {
+                for s in draw.first_instance..draw.first_instance + draw.instance_count {
+                    let g = &d.instances[s as usize];
+                    let (first, len) = (g.ids[1] as usize, g.ids[2] as usize);
+                    assert_eq!(variant_for(len), v);
+                    // The slice is one visible object's list, and that object's mesh.
+                    let obj = frame
+                        .visible
+                        .iter()
+                        .find(|&&i| {
+                            GpuInstance::new(&frame.instances[i as usize].world, 0)
+                                .world_from_object
+                                == g.world_from_object
+                        })
+                        .unwrap();
+                    assert_eq!(frame.instances[*obj as usize].mesh.0, draw.mesh);
+                    assert_eq!(
+                        &d.light_indices[first..first + len],
+                        lists.for_object(*obj as usize)
+                    );
+                }
+            }
+        }
+        assert!(used >= 3, "the arena exercises several variants ({used})");
+    }
+
+    #[test]
+    fn lighting_flag_order_matches() {
+        for (li, flags) in LIGHTING_FLAGS.iter().enumerate() {
+            for per_variant in &LIST_FLAGS {
+                let f = per_variant[li];
+                assert_eq!(&f[..f.len() - 1], *flags);
+            }
+        }
+    }
+}

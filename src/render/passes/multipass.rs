@@ -1,0 +1,430 @@
+//! Forward lighting, one additive pass per light: a depth pre-pass, then a base pass
+//! (emissive and ambient light, depth test Equal) and, for every light, the visible
+//! objects whose bounds its volume touches, shaded for that light alone and added by
+//! blending. Consecutive lights' draws that share mesh and material are batched into
+//! one instanced draw, the light being per instance (`ids.y`).
+//!
+//! Adds go into the f32 [`Accumulation`] target where the adapter blends it (the f16
+//! HDR target otherwise), resolved into HDR once.
+
+use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
+use super::forward::clear_color;
+use super::forward_lists::{drawable, frame_lists, push_draw};
+use super::gbuffer::{
+    base_color_sampler, depth_state, draw_instances, instance_pipelines, material_groups,
+    material_layout,
+};
+use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
+use crate::frame::FrameData;
+use crate::lights::{LightListBuilder, ObjectLightLists};
+use crate::render::counters::LightCounters;
+use crate::render::gpu_types::GpuInstance;
+use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
+use crate::render::shader_lib::ShaderVariant;
+use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use crate::render::timing::GpuTimer;
+use std::sync::Arc;
+
+pub const PATH: &str = "forward/multipass.wgsl";
+
+/// The pass's instance table and draws: the base section (every visible instance), then
+/// per light, in light order, the instances it touches (`ids.y` = the light).
+#[derive(Debug, Default)]
+pub struct PassDraws {
+    pub instances: Vec<GpuInstance>,
+    pub base: Vec<Draw>,
+    pub lights: Vec<Draw>,
+    /// Instances drawn by the light passes: the (object, light) pairs.
+    pub light_instances: usize,
+}
+
+/// Inverts the per-object lists into per-light draws over the visible instances.
+pub fn per_light_draws(
+    frame: &FrameData,
+    lists: &ObjectLightLists,
+    mesh_count: usize,
+    material_count: u32,
+) -> PassDraws {
+    let mut order = drawable(frame, mesh_count, material_count);
+    order.sort_unstable_by_key(|&(i, material, mirrored)| {
+        (mirrored, material, frame.instances[i as usize].mesh.0, i)
+    });
+    let mut out = PassDraws::default();
+    let base: Vec<GpuInstance> = order
+        .iter()
+        .map(|&(i, material, _)| GpuInstance::new(&frame.instances[i as usize].world, material))
+        .collect();
+    for (slot, &(i, material, mirrored)) in order.iter().enumerate() {
+        let mesh = frame.instances[i as usize].mesh.0;
+        push_draw(&mut out.base, mesh, material, mirrored, slot as u32);
+    }
+    // Counting sort of (light, base slot) pairs by light, slots ascending within each.
+    let n_lights = frame.lights.len();
+    let mut starts = vec![0u32; n_lights + 1];
+    for &(i, _, _) in &order {
+        for &l in lists.for_object(i as usize) {
+            starts[l as usize + 1] += 1;
+        }
+    }
+    for l in 0..n_lights {
+        starts[l + 1] += starts[l];
+    }
+    let mut fill = starts.clone();
+    let mut pairs = vec![0u32; starts[n_lights] as usize];
+    for (slot, &(i, _, _)) in order.iter().enumerate() {
+        for &l in lists.for_object(i as usize) {
+            pairs[fill[l as usize] as usize] = slot as u32;
+            fill[l as usize] += 1;
+        }
+    }
+    out.light_instances = pairs.len();
+    out.instances = base.clone();
+    out.instances.reserve(pairs.len());
+    for l in 0..n_lights {
+        for &slot in &pairs[starts[l] as usize..starts[l + 1] as usize] {
+            let (i, material, mirrored) = order[slot as usize];
+            let mut g = base[slot as usize];
+            g.ids[1] = l as u32;
+            let mesh = frame.instances[i as usize].mesh.0;
+            push_draw(
+                &mut out.lights,
+                mesh,
+                material,
+                mirrored,
+                out.instances.len() as u32,
+            );
+            out.instances.push(g);
+        }
+    }
+    out
+}
+
+#[derive(Debug)]
+struct Pipelines {
+    depth: [wgpu::RenderPipeline; 2],
+    base: [wgpu::RenderPipeline; 2],
+    light: [wgpu::RenderPipeline; 2],
+}
+
+type Key = (u64, usize, usize, u64, usize, u64);
+
+#[derive(Debug)]
+pub struct MultipassPass {
+    view_layout: wgpu::BindGroupLayout,
+    /// Instances (vertex), materials, lights, counters (fragment) at 0, 3, 4, 5.
+    scene_layout: wgpu::BindGroupLayout,
+    material_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    pipelines: Variants<Pipelines>,
+    instances: GrowableBuffer,
+    key: Option<Key>,
+    base: Vec<Draw>,
+    lights: Vec<Draw>,
+    version: u64,
+    scene_group: Option<((u64, u64), wgpu::BindGroup)>,
+    material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
+    builder: LightListBuilder,
+    accumulation: Option<Accumulation>,
+}
+
+impl MultipassPass {
+    pub fn new(
+        device: &wgpu::Device,
+        view_layout: &wgpu::BindGroupLayout,
+        float32_blendable: bool,
+    ) -> MultipassPass {
+        let fragment = wgpu::ShaderStages::FRAGMENT;
+        let scene_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("multipass.scene"),
+            entries: &[
+                storage_entry(0, wgpu::ShaderStages::VERTEX),
+                storage_entry(3, wgpu::ShaderStages::VERTEX_FRAGMENT),
+                storage_entry(4, fragment),
+                storage_rw_entry(5, fragment),
+            ],
+        });
+        MultipassPass {
+            view_layout: view_layout.clone(),
+            scene_layout,
+            material_layout: material_layout(device),
+            sampler: base_color_sampler(device),
+            pipelines: Variants::default(),
+            instances: GrowableBuffer::new(
+                device,
+                "multipass.instances",
+                wgpu::BufferUsages::STORAGE,
+            ),
+            key: None,
+            base: Vec::new(),
+            lights: Vec::new(),
+            version: 0,
+            scene_group: None,
+            material_groups: None,
+            builder: LightListBuilder::new(),
+            accumulation: Accumulation::new(
+                device,
+                view_layout,
+                float32_blendable,
+                "multipass.accumulation",
+            ),
+        }
+    }
+
+    /// Whether the passes accumulate in f32 and a resolve pass runs.
+    pub fn resolves(&self) -> bool {
+        self.accumulation.is_some()
+    }
+
+    /// Instanced draws of the last frame's light passes.
+    pub fn light_draws(&self) -> usize {
+        self.lights.len()
+    }
+
+    fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        frame: &FrameData,
+        scene: &SceneGpu,
+        counters: &LightCounters,
+    ) -> u64 {
+        let key = (
+            frame.instances_generation,
+            Arc::as_ptr(&frame.visible) as usize,
+            frame.visible.len(),
+            frame.object_lights_generation,
+            Arc::as_ptr(&frame.object_lights) as usize,
+            scene.bindings_version,
+        );
+        let mut bytes = 0;
+        if self.key != Some(key) {
+            let lists = frame_lists(frame, &mut self.builder);
+            let mut d = per_light_draws(frame, lists, scene.meshes.len(), scene.material_count);
+            if d.instances.is_empty() {
+                d.instances.push(bytemuck::Zeroable::zeroed());
+            }
+            if self
+                .instances
+                .write(device, queue, bytemuck::cast_slice(&d.instances))
+            {
+                self.version += 1;
+            }
+            bytes = (d.instances.len() * size_of::<GpuInstance>()) as u64;
+            self.base = d.base;
+            self.lights = d.lights;
+            self.key = Some(key);
+        }
+        let v = (scene.bindings_version, self.version);
+        if self.scene_group.as_ref().map(|g| g.0) != Some(v) {
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("multipass.scene"),
+                layout: &self.scene_layout,
+                entries: &[
+                    buffer_entry(0, &self.instances.buffer),
+                    buffer_entry(3, &scene.materials.buffer),
+                    buffer_entry(4, &scene.lights.buffer),
+                    buffer_entry(5, &counters.buffer),
+                ],
+            });
+            self.scene_group = Some((v, group));
+        }
+        if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
+            let groups = material_groups(device, &self.material_layout, &self.sampler, scene);
+            self.material_groups = Some((scene.bindings_version, groups));
+        }
+        bytes
+    }
+
+    fn build(
+        device: &wgpu::Device,
+        layouts: &[&wgpu::BindGroupLayout],
+        format: wgpu::TextureFormat,
+        flags: &'static [&'static str],
+    ) -> Pipelines {
+        let variant = ShaderVariant::new(PATH, flags);
+        let add = wgpu::BlendComponent {
+            src_factor: wgpu::BlendFactor::One,
+            dst_factor: wgpu::BlendFactor::One,
+            operation: wgpu::BlendOperation::Add,
+        };
+        let equal = || depth_state(wgpu::CompareFunction::Equal, false);
+        Pipelines {
+            depth: instance_pipelines(
+                device,
+                &variant,
+                layouts,
+                None,
+                depth_state(wgpu::CompareFunction::Greater, true),
+            ),
+            base: instance_pipelines(
+                device,
+                &variant,
+                layouts,
+                Some(("base_fs", &[Some(format.into())])),
+                equal(),
+            ),
+            light: instance_pipelines(
+                device,
+                &variant,
+                layouts,
+                Some((
+                    "light_fs",
+                    &[Some(wgpu::ColorTargetState {
+                        format,
+                        blend: Some(wgpu::BlendState {
+                            color: add,
+                            alpha: add,
+                        }),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                )),
+                equal(),
+            ),
+        }
+    }
+
+    /// Depth pre-pass, base and per-light passes, and the resolve where there is one.
+    /// Returns the timestamp slots of the three passes and the bytes uploaded.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        view_group: &wgpu::BindGroup,
+        frame: &FrameData,
+        scene: &SceneGpu,
+        targets: &FrameTargets,
+        targets_version: u64,
+        counters: &LightCounters,
+        flags: &'static [&'static str],
+        timer: &mut GpuTimer,
+    ) -> ([Option<u32>; 3], u64) {
+        let bytes = self.prepare(device, queue, frame, scene, counters);
+        let (accumulation, format) = match &mut self.accumulation {
+            Some(a) => (
+                a.view(device, targets, targets_version),
+                ACCUMULATION_FORMAT,
+            ),
+            None => (&targets.hdr.view, HDR_FORMAT),
+        };
+        let layouts = [&self.view_layout, &self.scene_layout, &self.material_layout];
+        let p = self
+            .pipelines
+            .get(flags, |f| Self::build(device, &layouts, format, f));
+        let scene_group = &self.scene_group.as_ref().expect("prepared").1;
+        let groups = &self.material_groups.as_ref().expect("prepared").1;
+
+        let (ts, depth_slot) = timer.pass_writes();
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("depth_prepass"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
+                timestamp_writes: ts,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, view_group, &[]);
+            pass.set_bind_group(1, scene_group, &[]);
+            draw_instances(&mut pass, scene, &self.base, &p.depth, groups);
+        }
+        let (ts, lights_slot) = timer.pass_writes();
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("multipass_lights"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: accumulation,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(clear_color(flags)),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.depth.view,
+                    depth_ops: None,
+                    stencil_ops: None,
+                }),
+                timestamp_writes: ts,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, view_group, &[]);
+            pass.set_bind_group(1, scene_group, &[]);
+            draw_instances(&mut pass, scene, &self.base, &p.base, groups);
+            draw_instances(&mut pass, scene, &self.lights, &p.light, groups);
+        }
+        let mut resolve_slot = None;
+        if let Some(a) = &self.accumulation {
+            let (ts, slot) = timer.pass_writes();
+            resolve_slot = slot;
+            a.resolve(
+                encoder,
+                "multipass_resolve",
+                view_group,
+                &targets.hdr.view,
+                ts,
+            );
+        }
+        ([depth_slot, lights_slot, resolve_slot], bytes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::ViewSettings;
+
+    fn arena_frame(lights: usize) -> FrameData {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("assets/scenes/arena_{lights}.gltf"));
+        let scene = crate::scene::load_gltf(&path).unwrap();
+        FrameData::from_scene(&scene, 320, 180, ViewSettings::default())
+    }
+
+    #[test]
+    fn every_visible_object_light_pair_is_drawn_once() {
+        let frame = arena_frame(256);
+        let meshes = frame.assets.meshes.len();
+        let materials = frame.assets.materials.len() as u32;
+        let d = per_light_draws(&frame, &frame.object_lights, meshes, materials);
+        let n_base: u32 = d.base.iter().map(|x| x.instance_count).sum();
+        assert_eq!(n_base as usize, frame.visible.len());
+        // Recover (object, light) pairs from the table through the light draws.
+        let world_of = |g: &GpuInstance| g.world_from_object;
+        let mut drawn = Vec::new();
+        for draw in &d.lights {
+            for s in draw.first_instance..draw.first_instance + draw.instance_count {
+                let g = &d.instances[s as usize];
+                let obj = frame
+                    .visible
+                    .iter()
+                    .position(|&i| {
+                        GpuInstance::new(&frame.instances[i as usize].world, 0).world_from_object
+                            == world_of(g)
+                            && frame.instances[i as usize].mesh.0 == draw.mesh
+                    })
+                    .expect("drawn instance is visible");
+                drawn.push((frame.visible[obj], g.ids[1]));
+            }
+        }
+        drawn.sort_unstable();
+        let mut expected: Vec<(u32, u32)> = frame
+            .visible
+            .iter()
+            .flat_map(|&i| {
+                frame
+                    .object_lights
+                    .for_object(i as usize)
+                    .iter()
+                    .map(move |&l| (i, l))
+            })
+            .collect();
+        expected.sort_unstable();
+        assert!(!expected.is_empty());
+        assert_eq!(drawn, expected);
+        assert_eq!(d.light_instances, expected.len());
+    }
+}
