@@ -6,6 +6,15 @@ use crate::math::{Aabb, Frustum, perspective_reverse_z};
 use crate::scene::{Assets, LightKind, MaterialId, MeshId, Scene, SceneCamera};
 use glam::{Mat4, Vec3};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// A generation number no other call has returned. Every `*_generation` of a
+/// [`FrameData`] comes from here, so frames from different sources (ECS worlds,
+/// [`FrameData::from_scene`]) never claim to be equal to a renderer that saw both.
+pub fn next_generation() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
 
 /// What the final image shows.
 #[derive(
@@ -416,12 +425,12 @@ impl FrameData {
             view,
             assets: Arc::new(scene.assets.clone()),
             instances: Arc::new(instances),
-            instances_generation: 1,
+            instances_generation: next_generation(),
             visible: Arc::new(visible),
             lights: Arc::new(lights),
-            lights_generation: 1,
+            lights_generation: next_generation(),
             object_lights: builder.shared(),
-            object_lights_generation: 1,
+            object_lights_generation: next_generation(),
         }
     }
 }

@@ -372,7 +372,7 @@ fn check_updates(rebuild_fraction: f32, object_fraction: f32, light_fraction: f3
             LightListBuilder::new().rebuild(&objects, &lights),
             &what,
         );
-        assert_eq!(builder.generation(), before + 1, "{what}");
+        assert!(builder.generation() > before, "{what}");
     }
 }
 

@@ -71,6 +71,26 @@ fn diff(a: &image::RgbaImage, b: &image::RgbaImage) -> (u8, usize) {
     (worst, n)
 }
 
+/// Largest channel difference, pixels that differ, and FLIP mean.
+fn image_error(reference: &image::RgbaImage, img: &image::RgbaImage) -> (u8, usize, f64) {
+    let (worst, n) = diff(reference, img);
+    let flip = lamplight::metrics::flip_display(img, reference)
+        .unwrap()
+        .mean;
+    (worst, n, flip)
+}
+
+/// The issue's bar for "the same image": max channel difference ≤ 2/255, FLIP ≤ 0.001.
+fn same_image(reference: &image::RgbaImage, img: &image::RgbaImage) -> Result<(), String> {
+    let (worst, n, flip) = image_error(reference, img);
+    if worst > 2 || flip > 0.001 {
+        return Err(format!(
+            "max diff {worst}/255 over {n} px, FLIP {flip:.5} (limits 2/255, 0.001)"
+        ));
+    }
+    Ok(())
+}
+
 fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
@@ -84,23 +104,20 @@ fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
     assert!(mean > 5.0, "{name}: the reference image is black");
     for m in methods() {
         let (img, stats) = render(&mut r, scene, m, w, h);
-        let (worst, n) = diff(&reference, &img);
+        let (worst, n, flip) = image_error(&reference, &img);
         eprintln!(
-            "{name}: {} max diff {worst}/255 over {n} px, {} of {} evaluations (naive), {} useful",
+            "{name}: {} max diff {worst}/255 over {n} px, FLIP {flip:.5}, {} of {} evaluations \
+             (naive), {} useful",
             m.name(),
             stats.light_evaluations.unwrap(),
             ref_stats.light_evaluations.unwrap(),
             stats.useful_light_evaluations.unwrap()
         );
-        if worst > 2 {
+        if let Err(e) = same_image(&reference, &img) {
             save_image(&format!("{name}_{}", m.name()), &img);
             save_image(&format!("{name}_deferred-naive"), &reference);
+            panic!("{name}: {} against deferred-naive: {e}", m.name());
         }
-        assert!(
-            worst <= 2,
-            "{name}: {} differs from deferred-naive by {worst}/255",
-            m.name()
-        );
         // Culling may only skip work that contributes nothing.
         if overdraws(m) {
             // Every hidden fragment drawn before the visible one is shaded too: the
@@ -149,6 +166,33 @@ fn point(p: Vec3, c: Vec3, intensity: f32, range: f32) -> SceneLight {
         },
         world: Mat4::from_translation(p),
     }
+}
+
+#[test]
+fn the_comparison_rejects_a_frame_missing_one_light() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let mut scene = arena(64);
+    let (reference, _) = render(&mut r, &scene, LightingMethod::DeferredNaive, W, H);
+    // Drop the light that lights the most pixels: as if culling lost it.
+    let count = |img: &image::RgbaImage, reference: &image::RgbaImage| diff(reference, img).1;
+    let mut worst = (0, 0);
+    for k in 0..scene.lights.len() {
+        let mut s = scene.clone();
+        s.lights.remove(k);
+        let (img, _) = render(&mut r, &s, LightingMethod::DeferredNaive, W, H);
+        let c = count(&img, &reference);
+        if c > worst.1 {
+            worst = (k, c);
+        }
+    }
+    assert!(worst.1 > 0, "no light of arena_64 is visible");
+    scene.lights.remove(worst.0);
+    let (img, _) = render(&mut r, &scene, LightingMethod::DeferredNaive, W, H);
+    let (d, n, flip) = image_error(&reference, &img);
+    eprintln!("one light dropped: max diff {d}/255 over {n} px, FLIP {flip:.5}");
+    assert!(same_image(&reference, &img).is_err());
+    assert!(same_image(&reference, &reference).is_ok());
 }
 
 #[test]

@@ -10,7 +10,7 @@
 
 // The G-buffer sample at `px` (depth > 0), with emissive and ambient light already added.
 fn begin_shading(px: vec2<i32>, frag_xy: vec2<f32>, depth: f32) -> Shading {
-    let albedo = textureLoad(albedo_texture, px, 0).rgb;
+    let albedo = decode_albedo(textureLoad(albedo_texture, px, 0).rgb);
     let packed = textureLoad(normal_material_texture, px, 0).r;
     return shading_from_surface(albedo, packed, frag_xy, depth);
 }

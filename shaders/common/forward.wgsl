@@ -9,15 +9,14 @@
 @group(1) @binding(3) var<storage, read> materials: array<Material>;
 @group(1) @binding(4) var<storage, read> lights: array<Light>;
 
-// The fragment's surface as the deferred methods would read it back from the G-buffer:
-// the albedo target is 8-bit sRGB and the normal is stored in 11+11 bits, so forward
-// rounds both the same way (albedo through sRGB 8-bit, normal through pack/unpack).
-// Without this, forward and deferred differ by the G-buffer's quantisation, not a bug.
+// The fragment's surface as the deferred methods read it back from the G-buffer: the
+// albedo goes through the G-buffer's 8-bit sRGB encoding and the normal through its
+// 11+11-bit packing, so forward and deferred differ by nothing but summation order.
 // The position is rebuilt from the pixel centre and depth exactly as deferred does.
 fn forward_shading(in: VertexOut, front: bool) -> Shading {
-    let srgb8 = round(linear_to_srgb(clamp(instance_base_color(in), vec3<f32>(0.0), vec3<f32>(1.0))) * 255.0) / 255.0;
+    let albedo = decode_albedo(encode_albedo(instance_base_color(in)));
     let packed = pack_normal_material(instance_normal(in, front), in.material);
-    return shading_from_surface(srgb_to_linear(srgb8), packed, in.clip.xy, in.clip.z);
+    return shading_from_surface(albedo, packed, in.clip.xy, in.clip.z);
 }
 
 // Entry points force the depth test before the shader: the counters (and any storage

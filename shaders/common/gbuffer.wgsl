@@ -1,4 +1,17 @@
 // Material-ID G-buffer packing. Mirrors `render::gbuffer` (tested there).
+#include "common/color.wgsl"
+
+// Albedo is stored sRGB-encoded in an Rgba8Unorm target, encoded and decoded here
+// rather than by an sRGB format: the shader's rounding is exact (k / 255 survives the
+// unorm store), so the forward methods, which round the same way, get the very albedo
+// deferred reads back. Drivers' own sRGB conversions differ by an LSB here and there.
+fn encode_albedo(linear: vec3<f32>) -> vec3<f32> {
+    return round(linear_to_srgb(clamp(linear, vec3<f32>(0.0), vec3<f32>(1.0))) * 255.0) / 255.0;
+}
+
+fn decode_albedo(stored: vec3<f32>) -> vec3<f32> {
+    return srgb_to_linear(round(stored * 255.0) / 255.0);
+}
 const NORMAL_BITS: u32 = 11u;
 const MATERIAL_BITS: u32 = 10u;
 

@@ -26,7 +26,7 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
         let packed = textureLoad(normal_material_texture, px, 0).r;
         switch view.debug_view {
             case DEBUG_ALBEDO: {
-                display = linear_to_srgb(textureLoad(albedo_texture, px, 0).rgb);
+                display = linear_to_srgb(decode_albedo(textureLoad(albedo_texture, px, 0).rgb));
             }
             case DEBUG_NORMAL: {
                 display = unpack_normal(packed) * 0.5 + 0.5;

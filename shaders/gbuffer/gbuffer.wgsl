@@ -14,7 +14,7 @@ struct GBufferOut {
 @fragment
 fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> GBufferOut {
     var out: GBufferOut;
-    out.albedo = vec4<f32>(instance_base_color(in), 1.0);
+    out.albedo = vec4<f32>(encode_albedo(instance_base_color(in)), 1.0);
     out.normal_material = pack_normal_material(instance_normal(in, front), in.material);
     return out;
 }

@@ -132,7 +132,7 @@ impl<T: Clone + PartialEq + Send + Sync + 'static> SlotTable<T> {
         self.changed.clear();
         let changed = std::mem::take(&mut self.dirty);
         if changed {
-            self.generation += 1;
+            self.generation = crate::frame::next_generation();
         }
         changed
     }

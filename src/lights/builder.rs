@@ -503,7 +503,7 @@ impl LightListBuilder {
     /// Publishes the lists just written into `spare`.
     fn finish(&mut self) -> &ObjectLightLists {
         std::mem::swap(&mut self.current, &mut self.spare);
-        self.generation += 1;
+        self.generation = crate::frame::next_generation();
         self.built = true;
         &self.current
     }

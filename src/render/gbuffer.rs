@@ -3,7 +3,7 @@
 //!
 //! | target | format | bytes | contents |
 //! |---|---|---|---|
-//! | `albedo` | `Rgba8UnormSrgb` | 4 | base colour RGB (sRGB-encoded), A unused (reserved for AO) |
+//! | `albedo` | `Rgba8Unorm` | 4 | base colour RGB, sRGB-encoded by the shader, A unused (reserved for AO) |
 //! | `normal_material` | `R32Uint` | 4 | octahedral normal 11+11 bits, material ID 10 bits |
 //! | depth | `Depth32Float` | 4 | reverse-Z depth (1 = near, 0 = infinity) |
 //!
@@ -12,7 +12,9 @@
 
 use glam::{Vec2, Vec3};
 
-pub const ALBEDO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// sRGB-encoded in the shader (`encode_albedo` in `common/gbuffer.wgsl`), not by the
+/// format, so that forward shading can round exactly as the G-buffer does.
+pub const ALBEDO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub const NORMAL_MATERIAL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
@@ -26,7 +28,11 @@ pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 4;
 
 /// A human-readable description of each target, for stats and docs.
 pub const LAYOUT: &[(&str, &str, u32)] = &[
-    ("albedo", "Rgba8UnormSrgb: base colour RGB, A reserved", 4),
+    (
+        "albedo",
+        "Rgba8Unorm: base colour RGB, sRGB-encoded, A reserved",
+        4,
+    ),
     (
         "normal_material",
         "R32Uint: octahedral normal 11+11 bits | material ID 10 bits",
