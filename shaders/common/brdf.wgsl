@@ -30,7 +30,9 @@ fn brdf_cos(s: Surface, l: vec3<f32>) -> vec3<f32> {
     let dn = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
     let d = a2 / (PI * dn * dn);
     let vis = 0.5 / (n_dot_l * sqrt(n_dot_v * n_dot_v * (1.0 - a2) + a2) + n_dot_v * sqrt(n_dot_l * n_dot_l * (1.0 - a2) + a2));
-    let f = s.f0 + (vec3<f32>(1.0) - s.f0) * pow(1.0 - v_dot_h, 5.0);
+    let m = 1.0 - v_dot_h;
+    let m2 = m * m;
+    let f = s.f0 + (vec3<f32>(1.0) - s.f0) * (m2 * m2 * m);
     let diffuse = (vec3<f32>(1.0) - f) * s.diffuse_color / PI;
     return (diffuse + d * vis * f) * n_dot_l;
 }

@@ -26,22 +26,42 @@ fn shading_from_surface(albedo: vec3<f32>, packed: u32, frag_xy: vec2<f32>, dept
     return Shading(s, p, mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb, 0u, 0u);
 }
 
-// Evaluates light `i`; only its position is loaded when the pixel is out of range.
+// Evaluates light `i`, loading only what it needs: the position when the pixel is out
+// of range, then the radiance, and the direction and cone only for spot and directional
+// lights. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`.
 fn add_light(sh: ptr<function, Shading>, i: u32) {
     (*sh).evaluated += 1u;
     let pr = lights[i].position_range;
     let d = pr.xyz - (*sh).p;
-    if dot(d, d) >= pr.w * pr.w {
+    let d2 = dot(d, d);
+    if d2 >= pr.w * pr.w {
         return;
     }
-    let light = lights[i];
-    if bitcast<u32>(light.radiance_type.w) == LIGHT_SPOT && dot(-normalize(d), light.direction_cos_outer.xyz) <= light.direction_cos_outer.w {
-        return;
+    let rt = lights[i].radiance_type;
+    let ty = bitcast<u32>(rt.w);
+    var l: vec3<f32>;
+    var irradiance = rt.rgb;
+    if ty == LIGHT_DIRECTIONAL {
+        l = -lights[i].direction_cos_outer.xyz;
+    } else {
+        let dist2 = max(d2, 1e-8);
+        l = d * inverseSqrt(dist2);
+        var atten = range_window(dist2, pr.w) / max(dist2, 1e-4);
+        if ty == LIGHT_SPOT {
+            let dc = lights[i].direction_cos_outer;
+            let cos_axis = dot(-l, dc.xyz);
+            if cos_axis <= dc.w {
+                return;
+            }
+            let cos_inner = lights[i].params.x;
+            let t = clamp((cos_axis - dc.w) / max(cos_inner - dc.w, 1e-4), 0.0, 1.0);
+            atten *= t * t;
+        }
+        irradiance *= atten;
     }
     // Inside the light's volume: this evaluation can contribute.
     (*sh).useful += 1u;
-    let inc = light_incidence(light, (*sh).p);
-    (*sh).color += brdf_cos((*sh).s, inc.l) * inc.irradiance;
+    (*sh).color += brdf_cos((*sh).s, l) * irradiance;
 }
 
 // The value a lighting pass writes: radiance, or the heat map of evaluated lights.
