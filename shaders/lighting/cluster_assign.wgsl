@@ -55,14 +55,39 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let k0 = slice_of(view, d0);
     let k1 = slice_of(view, d1);
+    // The cluster test of `sphere_meets_sub_frustum`, separated: a tile column's side
+    // planes depend on its x edges only, a row's on its y edges, and the box test is a
+    // sum of per-axis squared distances, so each factor is computed once per loop level.
+    let r2 = r * r;
     for (var k = k0; k <= k1; k++) {
         let z_near = -slice_start(view, k);
         let z_far = -slice_start(view, k + 1u);
+        let dz = clamp(c.z, z_far, z_near) - c.z;
+        let left_z = r2 - dz * dz;
+        if left_z < 0.0 {
+            continue;
+        }
         for (var ty = t0.y; ty <= t1.y; ty++) {
+            let y0 = ray_y(f32(ty * CLUSTER_TILE));
+            let y1 = ray_y(f32((ty + 1u) * CLUSTER_TILE));
+            let ym = ray_y((f32(ty) + 0.5) * f32(CLUSTER_TILE));
+            if !inside_edge(vec3<f32>(0.0, 1.0, y0), vec3<f32>(0.0, ym, -1.0), c, r) || !inside_edge(vec3<f32>(0.0, 1.0, y1), vec3<f32>(0.0, ym, -1.0), c, r) {
+                continue;
+            }
+            let dy = axis_distance(c.y, y0, y1, z_near, z_far);
+            let left_yz = left_z - dy * dy;
+            if left_yz < 0.0 {
+                continue;
+            }
             for (var tx = t0.x; tx <= t1.x; tx++) {
-                let p0 = vec2<f32>(vec2<u32>(tx, ty) * CLUSTER_TILE);
-                let f = make_sub_frustum(view, p0, p0 + vec2<f32>(f32(CLUSTER_TILE)), z_near, z_far);
-                if sphere_meets_sub_frustum(f, c, r) {
+                let x0 = ray_x(f32(tx * CLUSTER_TILE));
+                let x1 = ray_x(f32((tx + 1u) * CLUSTER_TILE));
+                let xm = ray_x((f32(tx) + 0.5) * f32(CLUSTER_TILE));
+                if !inside_edge(vec3<f32>(1.0, 0.0, x0), vec3<f32>(xm, 0.0, -1.0), c, r) || !inside_edge(vec3<f32>(1.0, 0.0, x1), vec3<f32>(xm, 0.0, -1.0), c, r) {
+                    continue;
+                }
+                let dx = axis_distance(c.x, x0, x1, z_near, z_far);
+                if dx * dx <= left_yz {
                     let ci = cluster_index(dims, vec3<u32>(tx, ty, k));
                     let slot = atomicAdd(&cluster_counts[ci], 1u);
                     if slot < CLUSTER_CAPACITY {
@@ -72,4 +97,29 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         }
     }
+}
+
+// View-space x (y) of the view ray through pixel column x (row y), at z = -1.
+fn ray_x(x: f32) -> f32 {
+    return (x * view.size.z * 2.0 - 1.0) / view.projection.x;
+}
+
+fn ray_y(y: f32) -> f32 {
+    return (1.0 - y * view.size.w * 2.0) / view.projection.y;
+}
+
+// Whether the sphere reaches the inner side of the plane through the eye with normal
+// direction `n` (either sign), the inner side being where `inside` lies.
+fn inside_edge(n_in: vec3<f32>, inside: vec3<f32>, c: vec3<f32>, r: f32) -> bool {
+    let n = normalize(n_in);
+    let p = select(n, -n, dot(n, inside) < 0.0);
+    return dot(p, c) >= -r;
+}
+
+// Distance along one axis from the centre coordinate `c` to the cluster box's extent
+// between rays `a` and `b` over view depths z_near..z_far (negative).
+fn axis_distance(c: f32, a: f32, b: f32, z_near: f32, z_far: f32) -> f32 {
+    let lo = min(min(a, b) * -z_near, min(a, b) * -z_far);
+    let hi = max(max(a, b) * -z_near, max(a, b) * -z_far);
+    return clamp(c, lo, hi) - c;
 }
