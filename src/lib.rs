@@ -3,6 +3,7 @@
 //! Data flows one way: ECS components → systems (bounds, visibility, light lists, extract) →
 //! [`frame::FrameData`] → [`render::Renderer`]. Only [`ecs`] imports `bevy_ecs`.
 
+pub mod bake;
 pub mod bench;
 pub mod demo;
 pub mod ecs;

@@ -1,5 +1,6 @@
 //! Command-line interface.
 
+mod bake;
 mod bench;
 mod compare;
 mod demo;
@@ -31,6 +32,10 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Error metrics (FLIP, PSNR, relMSE) between two images, with an optional heatmap.
     Compare(compare::CompareArgs),
+    /// Bake lightmaps for the static objects of a glTF scene (HDR atlases + manifest).
+    Bake(bake::BakeArgs),
+    /// Join the shares of `bake --tile I/N` into the finished lightmaps.
+    BakeMerge(bake::BakeMergeArgs),
     /// Time renderer configurations and measure their error against a reference (TOML spec).
     Bench(bench::BenchArgs),
 }
@@ -63,6 +68,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Demo(a)) => demo::run(Some(a)),
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::Bake(a)) => bake::run(a),
+        Some(Command::BakeMerge(a)) => bake::run_merge(a),
         None => demo::run(None),
     }
 }

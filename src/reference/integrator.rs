@@ -72,24 +72,8 @@ impl<'a> Integrator<'a> {
         }
     }
 
-    /// The camera ray through a point of the image (pixel units, y down), starting at
-    /// the near plane.
     fn camera_ray(&self, px: f32, py: f32) -> Ray {
-        let v = &self.frame.view;
-        let ndc_x = px / v.width as f32 * 2.0 - 1.0;
-        let ndc_y = 1.0 - py / v.height as f32 * 2.0;
-        let dir_view = Vec3::new(
-            ndc_x / v.clip_from_view.x_axis.x,
-            ndc_y / v.clip_from_view.y_axis.y,
-            -1.0,
-        );
-        // With view-space z = -1 per unit of t, t is the view depth: t_min clips at near.
-        Ray {
-            origin: v.position(),
-            dir: v.world_from_view.transform_vector3(dir_view),
-            t_min: v.near,
-            t_max: f32::INFINITY,
-        }
+        camera_ray(&self.frame.view, px, py)
     }
 
     pub fn sample(&self, x: u32, y: u32, rng: &mut Rng, c: &mut Counters) -> Vec3 {
@@ -305,6 +289,25 @@ impl<'a> Integrator<'a> {
         } else {
             1.0
         }
+    }
+}
+
+/// The camera ray through a point of the image (pixel units, y down), starting at
+/// the near plane.
+pub(crate) fn camera_ray(v: &crate::frame::ViewData, px: f32, py: f32) -> Ray {
+    let ndc_x = px / v.width as f32 * 2.0 - 1.0;
+    let ndc_y = 1.0 - py / v.height as f32 * 2.0;
+    let dir_view = Vec3::new(
+        ndc_x / v.clip_from_view.x_axis.x,
+        ndc_y / v.clip_from_view.y_axis.y,
+        -1.0,
+    );
+    // With view-space z = -1 per unit of t, t is the view depth: t_min clips at near.
+    Ray {
+        origin: v.position(),
+        dir: v.world_from_view.transform_vector3(dir_view),
+        t_min: v.near,
+        t_max: f32::INFINITY,
     }
 }
 

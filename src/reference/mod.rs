@@ -20,9 +20,10 @@
 //!   [`ReferenceStats::non_finite_samples`]); no NaN or infinity reaches the image.
 
 mod integrator;
-mod material;
-mod sampling;
+pub(crate) mod material;
+pub(crate) mod sampling;
 
+pub(crate) use integrator::camera_ray;
 pub use sampling::Rng;
 
 use crate::frame::FrameData;

@@ -680,6 +680,14 @@ fn read_uint(b: &[u8], c: ComponentType, i: usize) -> u32 {
     }
 }
 
+/// Whether a glTF `extras` object holds `key: true`.
+fn extras_flag(extras: Option<&Box<serde_json::value::RawValue>>, key: &str) -> bool {
+    extras
+        .and_then(|e| serde_json::from_str::<serde_json::Value>(e.get()).ok())
+        .and_then(|v| v.get(key)?.as_bool())
+        .unwrap_or(false)
+}
+
 fn mode_name(mode: &Checked<json::mesh::Mode>) -> String {
     use json::mesh::Mode::*;
     match mode {
@@ -927,6 +935,20 @@ impl Importer<'_, '_> {
                 }
                 None => None,
             };
+            let uv1 = match attr(json::mesh::Semantic::TexCoords(1)) {
+                Some(a) => {
+                    let uv = doc.vectors::<2>(a, true, &from)?;
+                    same_count(a, uv.len())?;
+                    if let Some(vertex) = uv.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
+                        return Err(SceneError::InvalidAccessor {
+                            accessor: a,
+                            reason: format!("TEXCOORD_1 of vertex {vertex} is not finite"),
+                        });
+                    }
+                    Some(uv)
+                }
+                None => None,
+            };
             let indices = match prim.indices {
                 Some(a) => {
                     let a = a.value();
@@ -971,12 +993,9 @@ impl Importer<'_, '_> {
             if mesh.primitives.len() > 1 {
                 name = format!("{name}#{pi}");
             }
-            out.push((
-                self.scene
-                    .assets
-                    .add_mesh(MeshData::new(name, positions, normals, uvs, indices)),
-                material,
-            ));
+            let mut data = MeshData::new(name, positions, normals, uvs, indices);
+            data.uv1 = uv1;
+            out.push((self.scene.assets.add_mesh(data), material));
         }
         Ok(out)
     }
@@ -998,7 +1017,11 @@ impl Importer<'_, '_> {
             let prims = meshes
                 .get(m.value())
                 .ok_or_else(|| missing(format!("node {gi}"), "mesh", m.value()))?;
+            let is_static = extras_flag(node.extras.as_ref(), "lamplight_static");
             for &(mesh, material) in prims {
+                if is_static {
+                    self.scene.static_instances.push(self.scene.instances.len());
+                }
                 self.scene.instances.push(SceneInstance {
                     name: name.clone(),
                     mesh,
@@ -1084,6 +1107,11 @@ impl Importer<'_, '_> {
                 }),
                 Checked::Invalid => None,
             };
+            let baked = extras_flag(light.extras.as_ref(), "lamplight_baked")
+                || extras_flag(node.extras.as_ref(), "lamplight_baked");
+            if baked && kind.is_some() {
+                self.scene.baked_lights.push(self.scene.lights.len());
+            }
             match kind {
                 Some(kind) => self.scene.lights.push(SceneLight {
                     name: light_name,

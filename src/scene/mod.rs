@@ -27,6 +27,8 @@ pub struct MeshData {
     pub positions: Vec<[f32; 3]>,
     pub normals: Vec<[f32; 3]>,
     pub uvs: Vec<[f32; 2]>,
+    /// Lightmap UVs (glTF `TEXCOORD_1`), one per vertex, when the source has them.
+    pub uv1: Option<Vec<[f32; 2]>>,
     pub indices: Vec<u32>,
     /// Object-space bounds of `positions`.
     pub bounds: Aabb,
@@ -50,6 +52,7 @@ impl MeshData {
             positions,
             normals,
             uvs,
+            uv1: None,
             indices,
             bounds,
         }
@@ -238,6 +241,12 @@ pub struct Scene {
     pub cameras: Vec<SceneCamera>,
     /// Non-fatal problems met while building the scene (e.g. skipped orthographic cameras).
     pub warnings: Vec<String>,
+    /// Indices into `instances` marked static for lightmap baking (glTF node extras
+    /// `{"lamplight_static": true}`); see [`crate::bake`].
+    pub static_instances: Vec<usize>,
+    /// Indices into `lights` marked as baked into lightmaps (light or node extras
+    /// `{"lamplight_baked": true}`); see [`crate::bake`].
+    pub baked_lights: Vec<usize>,
 }
 
 impl Scene {

@@ -74,6 +74,8 @@ pub struct SurfaceHit {
     pub material: u32,
     /// Index into the frame's instances.
     pub instance: u32,
+    /// The triangle's number within its mesh (its index triple), degenerate ones counted.
+    pub primitive: u32,
     /// Whether the ray hit the side the triangle's winding (counter-clockwise) faces.
     pub front_face: bool,
 }
@@ -86,6 +88,7 @@ struct Attributes {
     uvs: [Vec2; 3],
     material: u32,
     instance: u32,
+    primitive: u32,
 }
 
 /// A triangle BVH over a frame's instances.
@@ -254,6 +257,7 @@ impl TraceScene {
             uv: b0 * a.uvs[0] + b1 * a.uvs[1] + b2 * a.uvs[2],
             material: a.material,
             instance: a.instance,
+            primitive: a.primitive,
             front_face,
         }
     }
@@ -292,7 +296,7 @@ fn instance_triangles(
     };
     let n = mesh.positions.len();
     let mut out = Vec::with_capacity(mesh.indices.len() / 3);
-    for idx in mesh.indices.chunks_exact(3) {
+    for (primitive, idx) in mesh.indices.chunks_exact(3).enumerate() {
         let idx = [idx[0] as usize, idx[1] as usize, idx[2] as usize];
         if idx.iter().any(|&i| i >= n) {
             continue;
@@ -313,6 +317,7 @@ fn instance_triangles(
                 uvs,
                 material: inst.material.0,
                 instance,
+                primitive: primitive as u32,
             },
         ));
     }

@@ -1,0 +1,993 @@
+//! Lightmap baker: static lights' direct light and diffuse interreflections, traced on
+//! [`crate::trace`] into linear HDR irradiance atlases plus a JSON manifest.
+//!
+//! **What is static.** An instance is baked when its glTF node's extras hold
+//! `"lamplight_static": true` ([`crate::scene::Scene::static_instances`]), or every
+//! instance with [`Selection::All`] (`--static all`). Only static instances occlude and
+//! bounce light in the bake; their emissive materials are light sources.
+//! **Which lights are baked.** A light whose extras (on the light or its node) hold
+//! `"lamplight_baked": true` ([`crate::scene::Scene::baked_lights`]), or every light
+//! with [`Selection::All`] (`--bake-lights all`). The manifest lists them so the run
+//! time does not add them again on lightmapped objects; the others stay dynamic.
+//!
+//! The atlases store irradiance `E` (W/m² per unit radiance scale, RGB); a diffuse
+//! surface of albedo ρ shows `ρ E / π`. Texel `k` of the bake (atlas by atlas, row by
+//! row over covered texels) draws its random numbers from `(seed, k)` alone, so a bake
+//! is the same whatever the thread count and however it is split into tiles.
+//!
+//! Steps: [`uv`] (lightmap UVs, packing), [`raster`] (texels), [`transport`] (light),
+//! [`post`] (fill, denoise, dilate, stitch), [`manifest`] (the index); writing is
+//! atomic and content-hashed ([`bake_to_dir`]), shares merge ([`merge_dir`]).
+
+pub mod lookup;
+pub mod manifest;
+pub mod post;
+pub mod raster;
+pub mod transport;
+pub mod uv;
+
+use crate::frame::LightData;
+use crate::hdr::HdrImage;
+use crate::reference::material::MaterialTable;
+use crate::scene::Scene;
+use crate::trace::TraceScene;
+use glam::{Vec2, Vec3};
+use manifest::{
+    AtlasEntry, BAKER_VERSION, BakeFigures, InstanceEntry, MANIFEST_FILE, Manifest, SettingsEntry,
+    UvSource,
+};
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use transport::{Emitter, Transport};
+use uv::{InstanceGeometry, Layout};
+
+pub use lookup::{Lightmaps, render_lightmapped};
+
+/// Which instances or lights take part.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Selection {
+    /// Those the glTF extras mark (see the module docs).
+    #[default]
+    Extras,
+    All,
+}
+
+impl Selection {
+    pub fn name(self) -> &'static str {
+        match self {
+            Selection::Extras => "extras",
+            Selection::All => "all",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Selection, String> {
+        match s {
+            "extras" => Ok(Selection::Extras),
+            "all" => Ok(Selection::All),
+            _ => Err(format!("`{s}` is not `extras` or `all`")),
+        }
+    }
+}
+
+/// How a bake is sampled and laid out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BakeSettings {
+    /// Lightmap texels per world unit along each axis.
+    pub texels_per_unit: f32,
+    /// Samples per texel.
+    pub samples: u32,
+    /// Diffuse bounces after the direct light (0 = direct only).
+    pub bounces: u32,
+    pub seed: u64,
+    /// Texels of padding around every chart.
+    pub padding: u32,
+    /// Largest atlas side.
+    pub max_atlas_size: u32,
+    /// Edge-aware denoiser after the light (off by default; reported in the figures).
+    pub denoise: bool,
+    pub statics: Selection,
+    pub lights: Selection,
+}
+
+impl Default for BakeSettings {
+    fn default() -> Self {
+        BakeSettings {
+            texels_per_unit: 8.0,
+            samples: 64,
+            bounces: 2,
+            seed: 0,
+            padding: 2,
+            max_atlas_size: 4096,
+            denoise: false,
+            statics: Selection::Extras,
+            lights: Selection::Extras,
+        }
+    }
+}
+
+impl BakeSettings {
+    fn entry(&self) -> SettingsEntry {
+        SettingsEntry {
+            texels_per_unit: self.texels_per_unit,
+            samples: self.samples,
+            bounces: self.bounces,
+            seed: self.seed,
+            padding: self.padding,
+            max_atlas_size: self.max_atlas_size,
+            denoise: self.denoise,
+            statics: self.statics.name().into(),
+            lights: self.lights.name().into(),
+        }
+    }
+
+    fn from_entry(e: &SettingsEntry) -> Result<BakeSettings, BakeError> {
+        let sel = |s: &str| Selection::parse(s).map_err(BakeError::Share);
+        Ok(BakeSettings {
+            texels_per_unit: e.texels_per_unit,
+            samples: e.samples,
+            bounces: e.bounces,
+            seed: e.seed,
+            padding: e.padding,
+            max_atlas_size: e.max_atlas_size,
+            denoise: e.denoise,
+            statics: sel(&e.statics)?,
+            lights: sel(&e.lights)?,
+        })
+    }
+}
+
+/// Largest accepted [`BakeSettings::max_atlas_size`].
+pub const MAX_ATLAS_SIZE: u32 = 16384;
+/// Largest accepted [`BakeSettings::padding`].
+pub const MAX_PADDING: u32 = 64;
+
+/// Why a bake could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    #[error("texels per unit {0} must be a positive, finite number")]
+    TexelDensity(f32),
+    #[error("samples per texel must be at least 1")]
+    ZeroSamples,
+    #[error("atlas size {0} is outside 16..={MAX_ATLAS_SIZE}")]
+    AtlasSize(u32),
+    #[error("padding {0} is above the limit of {MAX_PADDING} texels")]
+    Padding(u32),
+    #[error(
+        "{texels} lightmap texels at {texels_per_unit} texels per unit exceed the limit of {limit}; lower --texels-per-unit"
+    )]
+    TooManyTexels {
+        texels: u64,
+        limit: u64,
+        texels_per_unit: f32,
+    },
+    #[error(
+        "instance {instance} ({name}) needs a {width}x{height} lightmap at {texels_per_unit} texels per unit, above the atlas limit of {limit}; lower --texels-per-unit"
+    )]
+    ChartTooLarge {
+        instance: usize,
+        name: String,
+        width: u64,
+        height: u64,
+        limit: u32,
+        texels_per_unit: f32,
+    },
+    #[error(
+        "no instance is static ({instances} in the scene): mark nodes with extras {{\"lamplight_static\": true}} or bake with --static all"
+    )]
+    NoStaticInstances { instances: usize },
+    #[error("tile {0}")]
+    Tile(String),
+    #[error("{path}: {reason}")]
+    Io { path: PathBuf, reason: String },
+    #[error("bake shares: {0}")]
+    Share(String),
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> BakeError {
+    BakeError::Io {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
+}
+
+/// One share of a bake: `index` of `count` (0-based), `--tile index/count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tile {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Tile {
+    /// `I/N` with `0 <= I < N`.
+    pub fn parse(s: &str) -> Result<Tile, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("`{s}` is not I/N, e.g. 0/4"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<u32>()
+                .map_err(|_| format!("`{v}` in `{s}` is not a whole number"))
+        };
+        let (index, count) = (parse(i)?, parse(n)?);
+        if count == 0 || index >= count {
+            return Err(format!("tile {index}/{count}: need 0 <= I < N"));
+        }
+        Ok(Tile { index, count })
+    }
+}
+
+/// Raw per-texel results of a range of the bake's texels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawTexels {
+    pub start: usize,
+    /// RGB irradiance and validity (1 valid, 0 inside geometry) per texel.
+    pub values: Vec<[f32; 4]>,
+    pub rays: u64,
+    pub seconds: f64,
+}
+
+/// A finished bake in memory.
+#[derive(Clone, Debug)]
+pub struct BakeOutput {
+    pub atlases: Vec<HdrImage>,
+    /// Per atlas, whether each texel is covered by a triangle.
+    pub covered: Vec<Vec<bool>>,
+    /// The manifest (atlas file names and hashes are filled in when written).
+    pub manifest: Manifest,
+    /// Mean bilinear difference across seams before and after stitching.
+    pub seam_error: (f64, f64),
+}
+
+/// A planned bake: layout, texels and the scene to trace, ready to run in shares.
+pub struct BakeJob<'a> {
+    scene: &'a Scene,
+    settings: BakeSettings,
+    statics: Vec<usize>,
+    baked_lights: Vec<usize>,
+    geometry: Vec<InstanceGeometry>,
+    layout: Layout,
+    texels: Vec<raster::Texel>,
+    trace: TraceScene,
+    lights: Vec<LightData>,
+    emitters: Vec<Emitter>,
+    input_hash: String,
+    warnings: Vec<String>,
+}
+
+impl<'a> BakeJob<'a> {
+    /// Validates the settings, selects static instances and baked lights, lays out the
+    /// lightmaps, rasterises the texels and builds the BVH of the static geometry.
+    pub fn new(scene: &'a Scene, settings: &BakeSettings) -> Result<BakeJob<'a>, BakeError> {
+        let s = settings;
+        if !(s.texels_per_unit.is_finite() && s.texels_per_unit > 0.0) {
+            return Err(BakeError::TexelDensity(s.texels_per_unit));
+        }
+        if s.samples == 0 {
+            return Err(BakeError::ZeroSamples);
+        }
+        if !(16..=MAX_ATLAS_SIZE).contains(&s.max_atlas_size) {
+            return Err(BakeError::AtlasSize(s.max_atlas_size));
+        }
+        if s.padding > MAX_PADDING {
+            return Err(BakeError::Padding(s.padding));
+        }
+        let mut statics: Vec<usize> = match s.statics {
+            Selection::All => (0..scene.instances.len()).collect(),
+            Selection::Extras => scene
+                .static_instances
+                .iter()
+                .copied()
+                .filter(|&i| i < scene.instances.len())
+                .collect(),
+        };
+        statics.sort_unstable();
+        statics.dedup();
+        if statics.is_empty() {
+            return Err(BakeError::NoStaticInstances {
+                instances: scene.instances.len(),
+            });
+        }
+        let mut baked_lights: Vec<usize> = match s.lights {
+            Selection::All => (0..scene.lights.len()).collect(),
+            Selection::Extras => scene
+                .baked_lights
+                .iter()
+                .copied()
+                .filter(|&i| i < scene.lights.len())
+                .collect(),
+        };
+        baked_lights.sort_unstable();
+        baked_lights.dedup();
+        let mut warnings = Vec::new();
+        let geometry: Vec<InstanceGeometry> = statics
+            .iter()
+            .map(|&i| {
+                let inst = &scene.instances[i];
+                let mesh = &scene.assets.meshes[inst.mesh.0 as usize];
+                if mesh.uv1.as_ref().is_some_and(|u| u.len() != mesh.positions.len()) {
+                    warnings.push(format!(
+                        "instance {i} ({}): TEXCOORD_1 count differs from POSITION; generating lightmap UVs",
+                        inst.name
+                    ));
+                }
+                InstanceGeometry::new(i, &inst.name, mesh, &inst.world)
+            })
+            .collect();
+        let layout = uv::layout(&geometry, s.texels_per_unit, s.padding, s.max_atlas_size)?;
+        warnings.extend(layout.warnings.iter().cloned());
+        let texels = raster::rasterize(&geometry, &layout);
+        let frame_instances: Vec<crate::frame::InstanceData> = statics
+            .iter()
+            .map(|&i| {
+                let inst = &scene.instances[i];
+                crate::frame::InstanceData::new(&scene.assets, inst.mesh, inst.material, inst.world)
+            })
+            .collect();
+        let trace = TraceScene::from_instances(&scene.assets, &frame_instances);
+        let lights: Vec<LightData> = baked_lights
+            .iter()
+            .map(|&i| LightData::new(&scene.lights[i].kind, &scene.lights[i].world))
+            .collect();
+        let emitters = emitters(scene, &geometry);
+        if lights.is_empty() && emitters.is_empty() {
+            warnings.push(
+                "no baked light sources (no baked lights, no emissive static surfaces): the lightmaps are black"
+                    .into(),
+            );
+        }
+        let input_hash = input_hash(scene, s, &statics, &baked_lights);
+        Ok(BakeJob {
+            scene,
+            settings: *s,
+            statics,
+            baked_lights,
+            geometry,
+            layout,
+            texels,
+            trace,
+            lights,
+            emitters,
+            input_hash,
+            warnings,
+        })
+    }
+
+    /// Covered texels over all atlases.
+    pub fn texel_count(&self) -> usize {
+        self.texels.len()
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.trace.triangle_count()
+    }
+
+    pub fn input_hash(&self) -> &str {
+        &self.input_hash
+    }
+
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    pub fn settings(&self) -> &BakeSettings {
+        &self.settings
+    }
+
+    /// Atlas sizes.
+    pub fn atlas_sizes(&self) -> &[(u32, u32)] {
+        &self.layout.atlases
+    }
+
+    /// The texels share `tile` covers: a contiguous, disjoint slice of the texel order.
+    pub fn tile_range(&self, tile: Tile) -> Range<usize> {
+        let n = self.texels.len() as u64;
+        let at = |i: u32| (n * i as u64 / tile.count as u64) as usize;
+        at(tile.index)..at(tile.index + 1)
+    }
+
+    /// Traces the texels of `range` on the rayon pool, with a progress bar when asked.
+    pub fn run(&self, range: Range<usize>, progress: bool) -> RawTexels {
+        let start = Instant::now();
+        let t = Transport::new(
+            &self.trace,
+            MaterialTable::new(&self.scene.assets),
+            self.lights.clone(),
+            self.emitters.clone(),
+            self.settings.samples,
+            self.settings.bounces,
+            self.settings.seed,
+        );
+        let bar = progress_bar(progress, range.len() as u64);
+        let first = range.start;
+        let results: Vec<(Vec<[f32; 4]>, u64)> = self.texels[range.clone()]
+            .par_chunks(64)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let mut rays = 0;
+                let out = chunk
+                    .iter()
+                    .enumerate()
+                    .map(|(k, tx)| {
+                        let r = t.texel(tx, (first + c * 64 + k) as u64);
+                        rays += r.rays;
+                        let [x, y, z] = r.irradiance;
+                        [x, y, z, if r.valid { 1.0 } else { 0.0 }]
+                    })
+                    .collect();
+                bar.inc(chunk.len() as u64);
+                (out, rays)
+            })
+            .collect();
+        bar.finish_and_clear();
+        let rays = results.iter().map(|r| r.1).sum();
+        RawTexels {
+            start: first,
+            values: results.into_iter().flat_map(|r| r.0).collect(),
+            rays,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Post-processes a whole bake's raw texels into atlases and the manifest.
+    pub fn finish(&self, raw: &RawTexels) -> Result<BakeOutput, BakeError> {
+        if raw.start != 0 || raw.values.len() != self.texels.len() {
+            return Err(BakeError::Share(format!(
+                "results cover texels {}..{}, the bake has {}",
+                raw.start,
+                raw.start + raw.values.len(),
+                self.texels.len()
+            )));
+        }
+        let s = &self.settings;
+        let mut images: Vec<post::AtlasImage> = self
+            .layout
+            .atlases
+            .iter()
+            .map(|&(w, h)| {
+                let n = w as usize * h as usize;
+                post::AtlasImage {
+                    width: w,
+                    height: h,
+                    texels: vec![Vec3::ZERO; n],
+                    owner: vec![u32::MAX; n],
+                    valid: vec![false; n],
+                    normal: vec![Vec3::ZERO; n],
+                }
+            })
+            .collect();
+        let mut invalid = 0u64;
+        for (t, v) in self.texels.iter().zip(&raw.values) {
+            let img = &mut images[t.atlas as usize];
+            let i = (t.y * img.width + t.x) as usize;
+            img.texels[i] = Vec3::new(v[0], v[1], v[2]);
+            img.owner[i] = t.instance;
+            img.valid[i] = v[3] > 0.5;
+            img.normal[i] = t.normal;
+            invalid += (v[3] <= 0.5) as u64;
+        }
+        let (mut before, mut after, mut n_seams) = (0.0, 0.0, 0usize);
+        for (a, img) in images.iter_mut().enumerate() {
+            img.fill_invalid();
+            if s.denoise {
+                img.denoise();
+            }
+            img.dilate(s.padding + 2);
+            let seams: Vec<uv::Seam> = self
+                .layout
+                .seams
+                .iter()
+                .filter(|x| x.atlas as usize == a)
+                .copied()
+                .collect();
+            before += img.seam_error(&seams) * seams.len() as f64;
+            img.stitch_seams(&seams, 8);
+            after += img.seam_error(&seams) * seams.len() as f64;
+            n_seams += seams.len();
+        }
+        let norm = n_seams.max(1) as f64;
+        let covered = images
+            .iter()
+            .map(|i| i.owner.iter().map(|&o| o != u32::MAX).collect())
+            .collect();
+        let atlases = images
+            .iter()
+            .map(|i| HdrImage {
+                width: i.width,
+                height: i.height,
+                pixels: i.texels.iter().map(|v| v.to_array()).collect(),
+            })
+            .collect();
+        let samples = self.texels.len() as f64 * s.samples as f64;
+        Ok(BakeOutput {
+            atlases,
+            covered,
+            manifest: self.manifest(BakeFigures {
+                texels: self.texels.len() as u64,
+                invalid_texels: invalid,
+                triangles: self.trace.triangle_count() as u64,
+                seconds: raw.seconds,
+                texel_samples_per_second: samples / raw.seconds.max(1e-9),
+            }),
+            seam_error: (before / norm, after / norm),
+        })
+    }
+
+    fn manifest(&self, figures: BakeFigures) -> Manifest {
+        let instances = self
+            .statics
+            .iter()
+            .zip(&self.layout.instances)
+            .map(|(&i, l)| {
+                let (aw, ah) = self.layout.atlases[l.atlas as usize];
+                let (aw, ah) = (aw as f32, ah as f32);
+                let [x, y, w, h] = l.rect;
+                let (scale_offset, uv1) = match l.uv_source {
+                    UvSource::Generated => {
+                        let o = Vec2::new(x as f32, y as f32);
+                        let sz = Vec2::new(w as f32, h as f32);
+                        let uv1 = l
+                            .corners
+                            .iter()
+                            .flat_map(|c| match c {
+                                Some(c) => c.map(|p| ((p - o) / sz).to_array()),
+                                None => [[0.0; 2]; 3],
+                            })
+                            .collect();
+                        (
+                            [w as f32 / aw, h as f32 / ah, x as f32 / aw, y as f32 / ah],
+                            uv1,
+                        )
+                    }
+                    UvSource::Texcoord1 => (
+                        [
+                            l.uv_scale.x / aw,
+                            l.uv_scale.y / ah,
+                            l.uv_offset.x / aw,
+                            l.uv_offset.y / ah,
+                        ],
+                        Vec::new(),
+                    ),
+                };
+                InstanceEntry {
+                    instance: i,
+                    name: self.scene.instances[i].name.clone(),
+                    atlas: l.atlas,
+                    rect: l.rect,
+                    scale_offset,
+                    uv_source: l.uv_source,
+                    uv1,
+                }
+            })
+            .collect();
+        Manifest {
+            baker_version: BAKER_VERSION,
+            input_hash: self.input_hash.clone(),
+            settings: self.settings.entry(),
+            baked_lights: self.baked_lights.clone(),
+            atlases: self
+                .layout
+                .atlases
+                .iter()
+                .enumerate()
+                .map(|(i, &(width, height))| AtlasEntry {
+                    file: atlas_file(&self.input_hash, i),
+                    width,
+                    height,
+                    sha256: String::new(),
+                })
+                .collect(),
+            instances,
+            figures,
+            warnings: self.warnings.clone(),
+        }
+    }
+
+    /// The geometry of static instance `k` of the layout (for tests and tools).
+    pub fn geometry(&self) -> &[InstanceGeometry] {
+        &self.geometry
+    }
+}
+
+/// Bakes the whole scene in memory.
+pub fn bake(
+    scene: &Scene,
+    settings: &BakeSettings,
+    progress: bool,
+) -> Result<BakeOutput, BakeError> {
+    let job = BakeJob::new(scene, settings)?;
+    let raw = job.run(0..job.texel_count(), progress);
+    job.finish(&raw)
+}
+
+fn atlas_file(hash: &str, i: usize) -> String {
+    format!("lightmap-{}-{i}.exr", &hash[..12])
+}
+
+fn emitters(scene: &Scene, geometry: &[InstanceGeometry]) -> Vec<Emitter> {
+    let mut out = Vec::new();
+    for g in geometry {
+        let inst = &scene.instances[g.instance];
+        let Some(m) = scene
+            .assets
+            .materials
+            .get(inst.material.0 as usize)
+            .or_else(|| scene.assets.materials.last())
+        else {
+            continue;
+        };
+        let radiance = Vec3::from(m.emissive);
+        if !(radiance.is_finite() && radiance.max_element() > 0.0) {
+            continue;
+        }
+        for v in g.triangles.iter().flatten() {
+            let c = (v[1] - v[0]).cross(v[2] - v[0]);
+            out.push(Emitter {
+                v: *v,
+                normal: c.normalize(),
+                area: 0.5 * c.length(),
+                radiance,
+            });
+        }
+    }
+    out
+}
+
+fn input_hash(
+    scene: &Scene,
+    s: &BakeSettings,
+    statics: &[usize],
+    baked_lights: &[usize],
+) -> String {
+    let mut h = Sha256::new();
+    h.update(BAKER_VERSION.to_le_bytes());
+    h.update(serde_json::to_vec(&s.entry()).unwrap_or_default());
+    let f32s = |h: &mut Sha256, v: &[f32]| {
+        for x in v {
+            h.update(x.to_bits().to_le_bytes());
+        }
+    };
+    for &i in statics {
+        let inst = &scene.instances[i];
+        h.update((i as u64).to_le_bytes());
+        f32s(&mut h, &inst.world.to_cols_array());
+        h.update(inst.material.0.to_le_bytes());
+        let m = &scene.assets.meshes[inst.mesh.0 as usize];
+        f32s(&mut h, m.positions.as_flattened());
+        f32s(&mut h, m.normals.as_flattened());
+        f32s(&mut h, m.uvs.as_flattened());
+        if let Some(u) = &m.uv1 {
+            h.update(b"uv1");
+            f32s(&mut h, u.as_flattened());
+        }
+        for x in &m.indices {
+            h.update(x.to_le_bytes());
+        }
+    }
+    for m in &scene.assets.materials {
+        f32s(&mut h, &m.base_color);
+        f32s(&mut h, &[m.metallic, m.roughness]);
+        f32s(&mut h, &m.emissive);
+        if let Some(t) = m
+            .base_color_texture
+            .and_then(|t| scene.assets.textures.get(t.0 as usize))
+        {
+            h.update(t.width.to_le_bytes());
+            h.update(t.height.to_le_bytes());
+            h.update(&t.rgba8);
+        }
+    }
+    for &i in baked_lights {
+        let l = LightData::new(&scene.lights[i].kind, &scene.lights[i].world);
+        h.update(format!("{l:?}").as_bytes());
+    }
+    h.finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect::<String>()
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+fn progress_bar(progress: bool, len: u64) -> indicatif::ProgressBar {
+    if !progress {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(len),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "bake {bar:40} {pos}/{len} texels, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar
+}
+
+/// What [`bake_to_dir`] or [`merge_dir`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BakeReport {
+    /// The directory already holds this bake; nothing was traced or written.
+    UpToDate { manifest: PathBuf },
+    /// A full bake was written.
+    Written {
+        manifest: PathBuf,
+        atlases: Vec<PathBuf>,
+        texels: u64,
+        seconds: f64,
+        seam_error: (f64, f64),
+    },
+    /// One share (`--tile`) was written, for [`merge_dir`].
+    Share { path: PathBuf, texels: u64 },
+}
+
+/// Whether `dir` holds a complete, undamaged bake with this input hash.
+pub fn is_up_to_date(dir: &Path, input_hash: &str) -> bool {
+    let Ok(bytes) = std::fs::read(dir.join(MANIFEST_FILE)) else {
+        return false;
+    };
+    let Ok(m) = serde_json::from_slice::<Manifest>(&bytes) else {
+        return false;
+    };
+    m.baker_version == BAKER_VERSION
+        && m.input_hash == input_hash
+        && m.atlases
+            .iter()
+            .all(|a| std::fs::read(dir.join(&a.file)).is_ok_and(|b| sha256_hex(&b) == a.sha256))
+}
+
+/// Bakes into `dir` (or, with `tile`, writes that share under `dir/shares/`). Does
+/// nothing when the directory already holds the same bake. Atlases are written first
+/// under hash-named files, then the manifest replaces the old one in one rename, then
+/// the previous bake's atlases are removed: an interrupted bake leaves the previous
+/// result usable.
+pub fn bake_to_dir(
+    scene: &Scene,
+    settings: &BakeSettings,
+    dir: &Path,
+    tile: Option<Tile>,
+    progress: bool,
+) -> Result<(BakeReport, Vec<String>), BakeError> {
+    let job = BakeJob::new(scene, settings)?;
+    let warnings = job.warnings.clone();
+    if is_up_to_date(dir, &job.input_hash) {
+        return Ok((
+            BakeReport::UpToDate {
+                manifest: dir.join(MANIFEST_FILE),
+            },
+            warnings,
+        ));
+    }
+    match tile {
+        Some(tile) => {
+            let path = share_path(dir, &job.input_hash, tile);
+            if read_share(&path).is_ok_and(|(h, _)| h.input_hash == job.input_hash) {
+                return Ok((BakeReport::UpToDate { manifest: path }, warnings));
+            }
+            let raw = job.run(job.tile_range(tile), progress);
+            write_share(&path, &job, tile, &raw)?;
+            Ok((
+                BakeReport::Share {
+                    path,
+                    texels: raw.values.len() as u64,
+                },
+                warnings,
+            ))
+        }
+        None => {
+            let raw = job.run(0..job.texel_count(), progress);
+            let out = job.finish(&raw)?;
+            Ok((write_output(dir, out)?, warnings))
+        }
+    }
+}
+
+/// Writes a finished bake into `dir` atomically (see [`bake_to_dir`]).
+pub fn write_output(dir: &Path, mut out: BakeOutput) -> Result<BakeReport, BakeError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let previous: Vec<String> = std::fs::read(dir.join(MANIFEST_FILE))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<Manifest>(&b).ok())
+        .map(|m| m.atlases.into_iter().map(|a| a.file).collect())
+        .unwrap_or_default();
+    let mut paths = Vec::new();
+    for (entry, img) in out.manifest.atlases.iter_mut().zip(&out.atlases) {
+        let path = dir.join(&entry.file);
+        img.save_exr(&path).map_err(|e| io_err(&path, e))?;
+        let bytes = std::fs::read(&path).map_err(|e| io_err(&path, e))?;
+        entry.sha256 = sha256_hex(&bytes);
+        paths.push(path);
+    }
+    let manifest_path = dir.join(MANIFEST_FILE);
+    let json = serde_json::to_vec_pretty(&out.manifest).map_err(|e| io_err(&manifest_path, e))?;
+    crate::io::write_atomic(&manifest_path, &json).map_err(|e| io_err(&manifest_path, e))?;
+    for old in previous {
+        if !out.manifest.atlases.iter().any(|a| a.file == old) {
+            let _ = std::fs::remove_file(dir.join(old));
+        }
+    }
+    Ok(BakeReport::Written {
+        manifest: manifest_path,
+        atlases: paths,
+        texels: out.manifest.figures.texels,
+        seconds: out.manifest.figures.seconds,
+        seam_error: out.seam_error,
+    })
+}
+
+/// Header of a share file.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+struct ShareHeader {
+    input_hash: String,
+    settings: SettingsEntry,
+    index: u32,
+    count: u32,
+    start: usize,
+    end: usize,
+    rays: u64,
+    seconds: f64,
+}
+
+const SHARE_MAGIC: &[u8; 8] = b"LLSHARE1";
+
+fn share_path(dir: &Path, hash: &str, tile: Tile) -> PathBuf {
+    dir.join("shares").join(format!(
+        "{}-{}-of-{}.bin",
+        &hash[..12],
+        tile.index,
+        tile.count
+    ))
+}
+
+fn write_share(path: &Path, job: &BakeJob, tile: Tile, raw: &RawTexels) -> Result<(), BakeError> {
+    let header = ShareHeader {
+        input_hash: job.input_hash.clone(),
+        settings: job.settings.entry(),
+        index: tile.index,
+        count: tile.count,
+        start: raw.start,
+        end: raw.start + raw.values.len(),
+        rays: raw.rays,
+        seconds: raw.seconds,
+    };
+    let json = serde_json::to_vec(&header).map_err(|e| io_err(path, e))?;
+    let mut bytes = Vec::with_capacity(16 + json.len() + raw.values.len() * 16);
+    bytes.extend_from_slice(SHARE_MAGIC);
+    bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&json);
+    for v in &raw.values {
+        for c in v {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    crate::io::write_atomic(path, &bytes).map_err(|e| io_err(path, e))
+}
+
+fn read_share(path: &Path) -> Result<(ShareHeader, Vec<[f32; 4]>), BakeError> {
+    let bad = |r: &str| BakeError::Share(format!("{}: {r}", path.display()));
+    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+    if bytes.len() < 16 || &bytes[..8] != SHARE_MAGIC {
+        return Err(bad("not a lamplight bake share"));
+    }
+    let len = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+    let body = bytes.get(16..).ok_or_else(|| bad("truncated"))?;
+    if len > body.len() {
+        return Err(bad("truncated header"));
+    }
+    let header: ShareHeader =
+        serde_json::from_slice(&body[..len]).map_err(|e| bad(&e.to_string()))?;
+    let data = &body[len..];
+    let n = header
+        .end
+        .checked_sub(header.start)
+        .ok_or_else(|| bad("bad range"))?;
+    if data.len() != n * 16 {
+        return Err(bad(&format!(
+            "holds {} bytes of texels, its range needs {}",
+            data.len(),
+            n * 16
+        )));
+    }
+    let values = data
+        .chunks_exact(16)
+        .map(|c| {
+            std::array::from_fn(|k| f32::from_le_bytes(c[k * 4..k * 4 + 4].try_into().unwrap()))
+        })
+        .collect();
+    Ok((header, values))
+}
+
+/// Joins the shares under `dir/shares/` into the finished bake (identical to a
+/// single-process bake with the same settings), then removes the shares.
+pub fn merge_dir(scene: &Scene, dir: &Path) -> Result<(BakeReport, Vec<String>), BakeError> {
+    let share_dir = dir.join("shares");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&share_dir)
+        .map_err(|e| io_err(&share_dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "bin"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(BakeError::Share(format!(
+            "no shares in {}",
+            share_dir.display()
+        )));
+    }
+    let shares: Vec<(ShareHeader, Vec<[f32; 4]>)> = files
+        .iter()
+        .map(|p| read_share(p))
+        .collect::<Result<_, _>>()?;
+    // The newest bake's shares: those whose settings plan to their own hash.
+    let settings = BakeSettings::from_entry(&shares[0].0.settings)?;
+    let job = BakeJob::new(scene, &settings)?;
+    let mine: Vec<&(ShareHeader, Vec<[f32; 4]>)> = shares
+        .iter()
+        .filter(|(h, _)| h.input_hash == job.input_hash)
+        .collect();
+    if mine.is_empty() {
+        return Err(BakeError::Share(
+            "the shares were baked from different inputs or settings than this scene".into(),
+        ));
+    }
+    let count = mine[0].0.count;
+    let mut have = vec![None; count as usize];
+    for s in &mine {
+        if s.0.count != count {
+            return Err(BakeError::Share(format!(
+                "shares split the bake both {count} and {} ways",
+                s.0.count
+            )));
+        }
+        have[s.0.index as usize] = Some(*s);
+    }
+    let missing: Vec<String> = (0..count)
+        .filter(|&i| have[i as usize].is_none())
+        .map(|i| format!("{i}/{count}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(BakeError::Share(format!(
+            "missing shares {}",
+            missing.join(", ")
+        )));
+    }
+    let mut values = Vec::with_capacity(job.texel_count());
+    let (mut rays, mut seconds) = (0, 0.0);
+    for (i, s) in have.iter().enumerate() {
+        let (h, v) = s.unwrap();
+        let want = job.tile_range(Tile {
+            index: i as u32,
+            count,
+        });
+        if (h.start, h.end) != (want.start, want.end) {
+            return Err(BakeError::Share(format!(
+                "share {i}/{count} covers texels {}..{}, expected {}..{}",
+                h.start, h.end, want.start, want.end
+            )));
+        }
+        values.extend_from_slice(v);
+        rays += h.rays;
+        seconds += h.seconds;
+    }
+    let out = job.finish(&RawTexels {
+        start: 0,
+        values,
+        rays,
+        seconds,
+    })?;
+    let report = write_output(dir, out)?;
+    for f in files {
+        if read_share(&f).is_ok_and(|(h, _)| h.input_hash == job.input_hash) {
+            let _ = std::fs::remove_file(f);
+        }
+    }
+    Ok((report, job.warnings.clone()))
+}
