@@ -656,3 +656,69 @@ fn cornell_box_final_frame_matches_the_path_tracer() {
     assert!(wrong > 0.05, "direct-only relMSE {wrong}");
     let _ = Vec2::ZERO;
 }
+
+fn bin() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"));
+    c.env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY");
+    c
+}
+
+#[test]
+fn bake_command_writes_reports_up_to_date_and_merges_tiles() {
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/scenes/cornell_box.gltf"
+    );
+    let (single, tiled) = (tmp("cli-single"), tmp("cli-tiled"));
+    let bake = |out: &PathBuf, extra: &[&str]| {
+        let o = bin()
+            .args(["bake", scene, "--out", out.to_str().unwrap()])
+            .args([
+                "--texels-per-unit",
+                "24",
+                "--samples",
+                "4",
+                "--bounces",
+                "1",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        let text =
+            String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+        (o.status.success(), text)
+    };
+    let (ok, text) = bake(&single, &["--quiet"]);
+    assert!(ok && text.contains("baked"), "{text}");
+    let (ok, text) = bake(&single, &["--quiet"]);
+    assert!(ok && text.contains("up to date"), "{text}");
+    for t in ["0/2", "1/2"] {
+        let (ok, text) = bake(&tiled, &["--quiet", "--tile", t]);
+        assert!(ok && text.contains("share"), "{text}");
+    }
+    let o = bin()
+        .args(["bake-merge", scene, "--out", tiled.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &PathBuf| std::fs::read_to_string(d.join("manifest.json")).unwrap();
+    let (a, b): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_str(&read(&single)).unwrap(),
+        serde_json::from_str(&read(&tiled)).unwrap(),
+    );
+    assert_eq!(a["atlases"], b["atlases"], "merged atlases differ");
+    let o = bin()
+        .args(["bake", scene, "--out", tiled.to_str().unwrap()])
+        .args(["--texels-per-unit", "1e7", "--quiet"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && text.contains("limit"), "{text}");
+    let (ok, text) = bake(&tiled, &["--quiet", "--tile", "2/2"]);
+    assert!(!ok && text.contains("I < N"), "{text}");
+    let (ok, text) = bake(&tiled, &["--quiet", "--static", "none"]);
+    assert!(!ok && text.contains("extras"), "{text}");
+    for d in [single, tiled] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}

@@ -1064,3 +1064,46 @@ fn shared_arena_scenes() {
         );
     }
 }
+
+#[test]
+fn lightmap_uvs_and_bake_flags_come_from_texcoord1_and_extras() {
+    let mut b = Builder::default();
+    let pos = b.vec3(&[
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [1.0, 0.0, 1.0],
+        [1.0, 0.0, 0.0],
+    ]);
+    let uv1 = b.vec2(&[[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]);
+    let bad_uv1 = b.vec2(&[[0.0, 0.0], [f32::NAN, 1.0], [1.0, 1.0], [1.0, 0.0]]);
+    let idx = b.indices(&[0, 1, 3, 1, 2, 3]);
+    let mut doc = b.gltf(json!({
+        "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": {"KHR_lights_punctual": {"lights": [
+            {"type": "point", "intensity": 3.0, "extras": {"lamplight_baked": true}},
+            {"type": "point", "intensity": 3.0},
+            {"type": "directional", "intensity": 1.0}
+        ]}},
+        "meshes": [{"primitives": [{"attributes": {"POSITION": pos, "TEXCOORD_1": uv1}, "indices": idx}]}],
+        "nodes": [
+            {"mesh": 0, "extras": {"lamplight_static": true}},
+            {"mesh": 0},
+            {"mesh": 0, "extras": {"lamplight_static": false}},
+            {"extensions": {"KHR_lights_punctual": {"light": 0}}},
+            {"extensions": {"KHR_lights_punctual": {"light": 1}}},
+            {"extensions": {"KHR_lights_punctual": {"light": 2}}, "extras": {"lamplight_baked": true}}
+        ],
+        "scenes": [{"nodes": [0, 1, 2, 3, 4, 5]}],
+        "scene": 0
+    }));
+    let scene = load(&doc).unwrap();
+    assert_eq!(
+        scene.assets.meshes[0].uv1.as_deref(),
+        Some(&[[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]][..])
+    );
+    assert_eq!(scene.static_instances, vec![0]);
+    assert_eq!(scene.baked_lights, vec![0, 2]);
+    doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_1"] = json!(bad_uv1);
+    let e = load_err(&doc);
+    assert!(e.to_string().contains("TEXCOORD_1"), "{e}");
+}

@@ -159,7 +159,7 @@ impl<'a> Transport<'a> {
     /// Inside-geometry test: stratified hemisphere rays that mostly meet back faces
     /// mean the texel lies inside something (or under an intersecting object).
     fn is_valid(&self, t: &Texel, index: u64, rays: &mut u64) -> bool {
-        let mut rng = Rng::for_sample(self.seed ^ 0x5eed_0f_1a11d, index, u64::MAX);
+        let mut rng = Rng::for_sample(self.seed ^ 0x05ee_d0f1_a11d, index, u64::MAX);
         let o = offset_ray_origin(t.position, t.geometric_normal);
         let mut back = 0;
         for k in 0..VALIDITY_RAYS {

@@ -149,7 +149,7 @@ pub fn layout(
     }
     let pad = padding as f32;
     // One block per instance: its charts' corners (block-relative texels) and size.
-    let mut blocks: Vec<(Vec<Option<[Vec2; 3]>>, Vec2, UvSource, Vec2, Vec2)> = Vec::new();
+    let mut blocks: Vec<Block> = Vec::new();
     for g in geometry {
         let degenerate = g.triangles.iter().filter(|t| t.is_none()).count();
         if degenerate > 0 {
@@ -246,7 +246,7 @@ fn texcoord1_block(
             }
         }
     }
-    if !(uv_area > 1e-12) || !lo.is_finite() {
+    if uv_area.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) || !lo.is_finite() {
         warnings.push(format!(
             "instance {} ({}): TEXCOORD_1 has no area; generating lightmap UVs instead",
             g.instance, g.name
@@ -475,7 +475,8 @@ pub fn shelf_pack(sizes: &[(u32, u32)], width: u32, max_height: u32) -> Vec<(u32
 /// Edges shared by two triangles of an instance whose lightmap corners differ.
 fn find_seams(g: &InstanceGeometry, corners: &[Option<[Vec2; 3]>], atlas: u32) -> Vec<Seam> {
     let key = |p: Vec3| p.to_array().map(f32::to_bits);
-    let mut edges: HashMap<([u32; 3], [u32; 3]), Vec<(usize, usize)>> = HashMap::new();
+    type Key = ([u32; 3], [u32; 3]);
+    let mut edges: HashMap<Key, Vec<(usize, usize)>> = HashMap::new();
     for (t, v) in g.triangles.iter().enumerate() {
         if let (Some(v), Some(_)) = (v, corners[t]) {
             for k in 0..3 {

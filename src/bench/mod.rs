@@ -25,6 +25,7 @@ mod run;
 pub mod spec;
 
 pub use knobs::RenderKnobs;
+pub use plot::{FAMILY as PLOT_FONT_FAMILY, register_font as register_plot_font};
 pub use report::{BenchReport, BenchRow, PassTime, mark_pareto};
 pub use run::{BenchError, ReferenceFn, reference_key, run};
 pub use spec::{BenchSpec, ConfigSpec, MIN_FRAMES, SceneSpec};

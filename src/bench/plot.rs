@@ -11,7 +11,8 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-const FAMILY: &str = "sans-serif";
+/// Font family name the bundled plot font is registered under.
+pub const FAMILY: &str = "sans-serif";
 pub const WIDTH: u32 = 1200;
 pub const HEIGHT: u32 = 800;
 const LEGEND_WIDTH: u32 = 250;
@@ -30,7 +31,8 @@ const COLOURS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-fn register_font() -> Result<(), String> {
+/// Registers the bundled DejaVu Sans for plotters (once).
+pub fn register_font() -> Result<(), String> {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *REGISTERED
         .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());

@@ -1,6 +1,7 @@
 //! Command-line interface.
 
 mod bake;
+mod bake_bench;
 mod bench;
 mod compare;
 mod demo;
@@ -36,6 +37,9 @@ pub enum Command {
     Bake(bake::BakeArgs),
     /// Join the shares of `bake --tile I/N` into the finished lightmaps.
     BakeMerge(bake::BakeMergeArgs),
+    /// Measure the baker: relMSE over bake time (vs a converged bake and the path tracer),
+    /// throughput, scaling with texels and triangles.
+    BakeBench(bake_bench::BakeBenchArgs),
     /// Time renderer configurations and measure their error against a reference (TOML spec).
     Bench(bench::BenchArgs),
 }
@@ -70,6 +74,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Bake(a)) => bake::run(a),
         Some(Command::BakeMerge(a)) => bake::run_merge(a),
+        Some(Command::BakeBench(a)) => bake_bench::run(a),
         None => demo::run(None),
     }
 }

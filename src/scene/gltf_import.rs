@@ -681,7 +681,7 @@ fn read_uint(b: &[u8], c: ComponentType, i: usize) -> u32 {
 }
 
 /// Whether a glTF `extras` object holds `key: true`.
-fn extras_flag(extras: Option<&Box<serde_json::value::RawValue>>, key: &str) -> bool {
+fn extras_flag(extras: Option<&serde_json::value::RawValue>, key: &str) -> bool {
     extras
         .and_then(|e| serde_json::from_str::<serde_json::Value>(e.get()).ok())
         .and_then(|v| v.get(key)?.as_bool())
@@ -1017,7 +1017,7 @@ impl Importer<'_, '_> {
             let prims = meshes
                 .get(m.value())
                 .ok_or_else(|| missing(format!("node {gi}"), "mesh", m.value()))?;
-            let is_static = extras_flag(node.extras.as_ref(), "lamplight_static");
+            let is_static = extras_flag(node.extras.as_deref(), "lamplight_static");
             for &(mesh, material) in prims {
                 if is_static {
                     self.scene.static_instances.push(self.scene.instances.len());
@@ -1107,8 +1107,8 @@ impl Importer<'_, '_> {
                 }),
                 Checked::Invalid => None,
             };
-            let baked = extras_flag(light.extras.as_ref(), "lamplight_baked")
-                || extras_flag(node.extras.as_ref(), "lamplight_baked");
+            let baked = extras_flag(light.extras.as_deref(), "lamplight_baked")
+                || extras_flag(node.extras.as_deref(), "lamplight_baked");
             if baked && kind.is_some() {
                 self.scene.baked_lights.push(self.scene.lights.len());
             }
