@@ -186,16 +186,18 @@ mod tests {
     #[test]
     fn conservative_cover_includes_edge_texels_and_clamps_points() {
         let tri = [
-            Vec2::new(1.5, 1.5),
-            Vec2::new(6.5, 1.5),
-            Vec2::new(1.5, 6.5),
+            Vec2::new(1.3, 1.2),
+            Vec2::new(6.7, 1.6),
+            Vec2::new(1.4, 6.1),
         ];
         let mut hits = Vec::new();
         cover(&tri, 10, 10, |i, d, b| hits.push((i, d, b)));
-        // Texel (1,1) has its centre on the corner; (6,1) only touches the tip region.
+        // Texel (1,1) holds the corner with its centre inside; (6,1) holds the tip with
+        // its centre below the bottom edge.
         assert!(hits.iter().any(|h| h.0 == 11 && h.1 == 0.0));
-        assert!(hits.iter().any(|h| h.0 == 16));
-        assert!(!hits.iter().any(|h| h.0 == 0 || h.0 == 77));
+        assert!(hits.iter().any(|h| h.0 == 16 && h.1 > 0.0));
+        assert!(hits.iter().any(|h| h.0 == 33 && h.1 == 0.0));
+        assert!(!hits.iter().any(|h| h.0 == 0 || h.0 == 77 || h.0 == 55));
         for (_, d, b) in &hits {
             assert!(*d < 0.75, "{d}");
             assert!(b.iter().all(|c| (0.0..=1.0).contains(c)));

@@ -37,8 +37,8 @@ pub struct BakeBenchArgs {
     /// Samples per texel of the converged bake the curve is measured against.
     #[arg(long, default_value_t = 8192)]
     pub converged_samples: u32,
-    /// Samples per pixel of the path-traced reference frame.
-    #[arg(long, default_value_t = 4096)]
+    /// Samples per pixel of each of the two path-traced reference frames.
+    #[arg(long, default_value_t = 2048)]
     pub reference_spp: u32,
     /// Size of the compared frame.
     #[arg(long, default_value = "96x96", value_parser = parse_size)]
@@ -77,7 +77,14 @@ struct Report {
     bounces: u32,
     texels: u64,
     converged_samples: u32,
+    /// Samples per pixel of the reference (two independent halves averaged).
     reference_spp: u32,
+    /// Seconds the two reference renders took (0 when cached).
+    reference_seconds: f64,
+    /// Estimated relMSE of the reference itself (its noise): the floor of frame relMSE.
+    reference_noise_relmse: f64,
+    /// Converged lightmaps' frame against the reference.
+    converged_frame_relmse: f64,
     frame: (u32, u32),
     curve: Vec<CurvePoint>,
     scaling: Vec<ScalePoint>,
@@ -212,30 +219,49 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
         ..Default::default()
     };
     let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, view);
-    let ref_path = a.out.join(format!(
-        "reference-{}x{}-{}spp-gi{}.exr",
-        a.size.0, a.size.1, a.reference_spp, a.bounces
-    ));
-    let reference = cached(&ref_path, || {
-        eprintln!("reference: {} spp", a.reference_spp);
-        render_reference(
-            &frame,
-            &ReferenceSettings {
-                spp: a.reference_spp,
-                seed: 7,
-                effects: Effects {
-                    shadows: true,
-                    area_lights: true,
-                    indirect_bounces: a.bounces,
-                    ..Default::default()
+    // Two independent references; their mean is the reference, their difference
+    // measures its noise (relMSE(a, b) / 4 estimates the mean's own relMSE).
+    let mut refs = Vec::new();
+    let mut ref_seconds = 0.0;
+    for seed in [7u64, 8] {
+        let path = a.out.join(format!(
+            "reference-{}x{}-{}spp-gi{}-seed{seed}.exr",
+            a.size.0, a.size.1, a.reference_spp, a.bounces
+        ));
+        let start = Instant::now();
+        refs.push(cached(&path, || {
+            eprintln!("reference: {} spp, seed {seed}", a.reference_spp);
+            render_reference(
+                &frame,
+                &ReferenceSettings {
+                    spp: a.reference_spp,
+                    seed,
+                    effects: Effects {
+                        shadows: true,
+                        area_lights: true,
+                        indirect_bounces: a.bounces,
+                        ..Default::default()
+                    },
+                    pixel_jitter: false,
+                    diffuse_only: true,
                 },
-                pixel_jitter: false,
-                diffuse_only: true,
-            },
-            true,
-        )
-        .map_err(invalid)
-    })?;
+                true,
+            )
+            .map_err(invalid)
+        })?);
+        ref_seconds += start.elapsed().as_secs_f64();
+    }
+    let ref_noise = relmse(&refs[0], &refs[1]).map_err(invalid)?.value / 4.0;
+    let reference = HdrImage {
+        width: refs[0].width,
+        height: refs[0].height,
+        pixels: refs[0]
+            .pixels
+            .iter()
+            .zip(&refs[1].pixels)
+            .map(|(x, y)| std::array::from_fn(|k| 0.5 * (x[k] + y[k])))
+            .collect(),
+    };
     let conv_frame = render_lightmapped(
         &scene,
         &frame,
@@ -354,14 +380,17 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
         bounces: a.bounces,
         texels,
         converged_samples: a.converged_samples,
-        reference_spp: a.reference_spp,
+        reference_spp: 2 * a.reference_spp,
+        reference_seconds: ref_seconds,
+        reference_noise_relmse: ref_noise,
+        converged_frame_relmse: floor,
         frame: a.size,
         curve,
         scaling,
     };
     let json = serde_json::to_vec_pretty(&report).map_err(invalid)?;
     lamplight::io::write_atomic(&a.out.join("bake_bench.json"), &json).map_err(invalid)?;
-    let png = plot(&report, floor).map_err(invalid)?;
+    let png = plot(&report, floor, ref_noise).map_err(invalid)?;
     lamplight::io::write_atomic(&a.out.join("bake_curve.png"), &png).map_err(invalid)?;
 
     println!(
@@ -411,7 +440,7 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn plot(r: &Report, floor: f64) -> Result<Vec<u8>, String> {
+fn plot(r: &Report, floor: f64, noise: f64) -> Result<Vec<u8>, String> {
     lamplight::bench::register_plot_font()?;
     let (w, h) = (1000u32, 650u32);
     let mut rgb = vec![255u8; (w * h * 3) as usize];
@@ -424,7 +453,7 @@ fn plot(r: &Report, floor: f64) -> Result<Vec<u8>, String> {
             .curve
             .iter()
             .flat_map(|p| [p.lightmap_relmse, p.frame_relmse])
-            .chain([floor, 0.01])
+            .chain([floor, noise, 0.01])
             .filter(|v| *v > 0.0)
             .collect();
         let x0 = xs.iter().copied().fold(f64::INFINITY, f64::min).max(1e-3) * 0.8;
@@ -526,6 +555,17 @@ fn plot(r: &Report, floor: f64) -> Result<Vec<u8>, String> {
                 .map_err(|e| e.to_string())?
                 .label("converged lightmaps vs path tracer")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], black));
+        }
+        let dashed = RGBColor(150, 60, 150);
+        if noise > 0.0 {
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(x0, noise), (x1, noise)],
+                    dashed.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?
+                .label("path tracer's own noise (estimated)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], dashed));
         }
         chart
             .configure_series_labels()
