@@ -381,6 +381,21 @@ impl<'a> BakeJob<'a> {
         &self.layout.atlases
     }
 
+    /// Per atlas, whether each texel is covered by a triangle (as [`BakeOutput::covered`]).
+    pub fn covered(&self) -> Vec<Vec<bool>> {
+        let mut out: Vec<Vec<bool>> = self
+            .layout
+            .atlases
+            .iter()
+            .map(|&(w, h)| vec![false; w as usize * h as usize])
+            .collect();
+        for t in &self.texels {
+            let w = self.layout.atlases[t.atlas as usize].0;
+            out[t.atlas as usize][(t.y * w + t.x) as usize] = true;
+        }
+        out
+    }
+
     /// The texels share `tile` covers: a contiguous, disjoint slice of the texel order.
     pub fn tile_range(&self, tile: Tile) -> Range<usize> {
         let n = self.texels.len() as u64;
@@ -926,8 +941,18 @@ pub fn merge_dir(scene: &Scene, dir: &Path) -> Result<(BakeReport, Vec<String>),
         .iter()
         .map(|p| read_share(p))
         .collect::<Result<_, _>>()?;
-    // The newest bake's shares: those whose settings plan to their own hash.
-    let settings = BakeSettings::from_entry(&shares[0].0.settings)?;
+    // Shares of older bakes may lie beside the newest: merge the newest file's bake.
+    let newest = files
+        .iter()
+        .enumerate()
+        .max_by_key(|(i, p)| {
+            (
+                std::fs::metadata(p).and_then(|m| m.modified()).ok(),
+                std::cmp::Reverse(*i),
+            )
+        })
+        .map_or(0, |(i, _)| i);
+    let settings = BakeSettings::from_entry(&shares[newest].0.settings)?;
     let job = BakeJob::new(scene, &settings)?;
     let mine: Vec<&(ShareHeader, Vec<[f32; 4]>)> = shares
         .iter()

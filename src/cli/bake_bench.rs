@@ -95,11 +95,10 @@ fn invalid(e: impl std::fmt::Display) -> CliError {
 }
 
 /// Covered texels of every atlas as one row, for relMSE over texels that exist.
-fn covered(out: &BakeOutput) -> HdrImage {
-    let pixels: Vec<[f32; 3]> = out
-        .atlases
+fn covered(atlases: &[HdrImage], masks: &[Vec<bool>]) -> HdrImage {
+    let pixels: Vec<[f32; 3]> = atlases
         .iter()
-        .zip(&out.covered)
+        .zip(masks)
         .flat_map(|(img, cov)| {
             img.pixels
                 .iter()
@@ -115,16 +114,25 @@ fn covered(out: &BakeOutput) -> HdrImage {
     }
 }
 
+/// The fastest of up to three runs (one when a run takes over 5 s): the machine is
+/// shared, and the minimum is the least disturbed.
 fn timed_bake(scene: &Scene, s: &BakeSettings) -> Result<(BakeOutput, f64, u64), CliError> {
-    let start = Instant::now();
-    let job = BakeJob::new(scene, s).map_err(invalid)?;
-    let raw = job.run(0..job.texel_count(), false);
-    let out = job.finish(&raw).map_err(invalid)?;
-    Ok((
-        out,
-        start.elapsed().as_secs_f64(),
-        job.triangle_count() as u64,
-    ))
+    let mut best: Option<(BakeOutput, f64, u64)> = None;
+    for _ in 0..3 {
+        let start = Instant::now();
+        let job = BakeJob::new(scene, s).map_err(invalid)?;
+        let raw = job.run(0..job.texel_count(), false);
+        let out = job.finish(&raw).map_err(invalid)?;
+        let secs = start.elapsed().as_secs_f64();
+        let tris = job.triangle_count() as u64;
+        if best.as_ref().is_none_or(|b| secs < b.1) {
+            best = Some((out, secs, tris));
+        }
+        if secs > 5.0 {
+            break;
+        }
+    }
+    Ok(best.expect("at least one run"))
 }
 
 /// Loads `path` if it exists, else makes and saves it.
@@ -200,18 +208,17 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
     };
     let conv_job = BakeJob::new(&scene, &conv_settings).map_err(invalid)?;
     let texels = conv_job.texel_count() as u64;
-    let converged_out = {
-        eprintln!(
-            "converged bake: {texels} texels x {} samples",
-            a.converged_samples
-        );
-        let start = Instant::now();
-        let raw = conv_job.run(0..conv_job.texel_count(), true);
-        let out = conv_job.finish(&raw).map_err(invalid)?;
-        eprintln!("  {:.1} s", start.elapsed().as_secs_f64());
-        out
-    };
-    let converged = covered(&converged_out);
+    // The converged bake is kept in OUT/converged (re-used while its inputs match).
+    eprintln!(
+        "converged bake: {texels} texels x {} samples",
+        a.converged_samples
+    );
+    let conv_dir = a.out.join("converged");
+    let start = Instant::now();
+    lamplight::bake::bake_to_dir(&scene, &conv_settings, &conv_dir, None, true).map_err(invalid)?;
+    eprintln!("  {:.1} s", start.elapsed().as_secs_f64());
+    let converged_maps = Lightmaps::load(&conv_dir).map_err(invalid)?;
+    let converged = covered(&converged_maps.atlases, &conv_job.covered());
     drop(conv_job);
 
     let view = ViewSettings {
@@ -262,14 +269,7 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
             .map(|(x, y)| std::array::from_fn(|k| 0.5 * (x[k] + y[k])))
             .collect(),
     };
-    let conv_frame = render_lightmapped(
-        &scene,
-        &frame,
-        &Lightmaps::new(
-            converged_out.manifest.clone(),
-            converged_out.atlases.clone(),
-        ),
-    );
+    let conv_frame = render_lightmapped(&scene, &frame, &converged_maps);
     let floor = relmse(&conv_frame, &reference).map_err(invalid)?.value;
     lamplight::io::write_png(
         &a.out.join("frame_converged.png"),
@@ -291,7 +291,9 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
                 ..base
             };
             let (out, seconds, _) = timed_bake(&scene, &s)?;
-            let lm = relmse(&covered(&out), &converged).map_err(invalid)?.value;
+            let lm = relmse(&covered(&out.atlases, &out.covered), &converged)
+                .map_err(invalid)?
+                .value;
             let img = render_lightmapped(
                 &scene,
                 &frame,
@@ -394,17 +396,19 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
     lamplight::io::write_atomic(&a.out.join("bake_curve.png"), &png).map_err(invalid)?;
 
     println!(
-        "{}: {} texels at {} texels/unit, {} bounces, {} threads; converged bake {} samples; reference {} spp at {}x{} (converged lightmaps vs reference: relMSE {:.5})\n",
+        "{}: {} texels at {} texels/unit, {} bounces, {} threads; converged bake {} samples; reference {} spp at {}x{} ({:.0} s); frame relMSE of the converged lightmaps {:.5}, of which the reference's own noise is about {:.5}\n",
         report.scene,
         texels,
         a.texels_per_unit,
         a.bounces,
         report.threads,
         a.converged_samples,
-        a.reference_spp,
+        2 * a.reference_spp,
         a.size.0,
         a.size.1,
-        floor
+        ref_seconds,
+        floor,
+        ref_noise
     );
     println!(
         "| samples/texel | denoise | bake s | lightmap relMSE vs converged | frame relMSE vs reference | texel-samples/s |"
@@ -477,6 +481,8 @@ fn plot(r: &Report, floor: f64, noise: f64) -> Result<Vec<u8>, String> {
             .configure_mesh()
             .x_desc("bake wall time, s")
             .y_desc("relMSE")
+            .x_labels(6)
+            .x_label_formatter(&|x| format!("{x:.1}"))
             .label_style((family, 16))
             .axis_desc_style((family, 18))
             .draw()
