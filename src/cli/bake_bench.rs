@@ -79,6 +79,8 @@ struct Report {
     converged_samples: u32,
     /// Samples per pixel of the reference (two independent halves averaged).
     reference_spp: u32,
+    /// The reference's `gi` (diffuse bounces as the path tracer counts them).
+    reference_gi: u32,
     /// Seconds the two reference renders took (0 when cached).
     reference_seconds: f64,
     /// Estimated relMSE of the reference itself (its noise): the floor of frame relMSE.
@@ -228,12 +230,34 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
     let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, view);
     // Two independent references; their mean is the reference, their difference
     // measures its noise (relMSE(a, b) / 4 estimates the mean's own relMSE).
+    // The path tracer reaches emissive surfaces only by hitting them, so its first
+    // "bounce" is their direct light: with emissive sources only, B baked bounces
+    // match gi = B + 1. (Punctual lights are sampled directly: gi = B.)
+    let emissive_only = scene.baked_lights.is_empty()
+        && scene
+            .assets
+            .materials
+            .iter()
+            .any(|m| m.emissive.iter().any(|&c| c > 0.0));
+    if !emissive_only && !scene.baked_lights.is_empty() {
+        let emissive = scene
+            .assets
+            .materials
+            .iter()
+            .any(|m| m.emissive.iter().any(|&c| c > 0.0));
+        if emissive {
+            eprintln!(
+                "warning: emissive surfaces and punctual lights together: the reference's bounce count cannot match the bake's for both"
+            );
+        }
+    }
+    let ref_gi = a.bounces + emissive_only as u32;
     let mut refs = Vec::new();
     let mut ref_seconds = 0.0;
     for seed in [7u64, 8] {
         let path = a.out.join(format!(
             "reference-{}x{}-{}spp-gi{}-seed{seed}.exr",
-            a.size.0, a.size.1, a.reference_spp, a.bounces
+            a.size.0, a.size.1, a.reference_spp, ref_gi
         ));
         let start = Instant::now();
         refs.push(cached(&path, || {
@@ -246,7 +270,7 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
                     effects: Effects {
                         shadows: true,
                         area_lights: true,
-                        indirect_bounces: a.bounces,
+                        indirect_bounces: ref_gi,
                         ..Default::default()
                     },
                     pixel_jitter: false,
@@ -383,6 +407,7 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
         texels,
         converged_samples: a.converged_samples,
         reference_spp: 2 * a.reference_spp,
+        reference_gi: ref_gi,
         reference_seconds: ref_seconds,
         reference_noise_relmse: ref_noise,
         converged_frame_relmse: floor,
