@@ -485,6 +485,12 @@ fn bad_inputs_are_typed_errors_or_warnings() {
         ),
         Err(BakeError::ZeroSamples)
     ));
+    let mut broken = scene.clone();
+    broken.instances[0].mesh = lamplight::scene::MeshId(7);
+    assert!(matches!(
+        bake(&broken, &tpu(4.0), false),
+        Err(BakeError::MissingMesh { mesh: 7, .. })
+    ));
     // Nothing marked static by extras.
     let e = bake(&scene, &BakeSettings::default(), false).unwrap_err();
     assert!(e.to_string().contains("lamplight_static"), "{e}");

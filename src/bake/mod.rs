@@ -178,8 +178,8 @@ pub enum BakeError {
         "no instance is static ({instances} in the scene): mark nodes with extras {{\"lamplight_static\": true}} or bake with --static all"
     )]
     NoStaticInstances { instances: usize },
-    #[error("tile {0}")]
-    Tile(String),
+    #[error("instance {instance} refers to mesh {mesh}, which does not exist")]
+    MissingMesh { instance: usize, mesh: u32 },
     #[error("{path}: {reason}")]
     Io { path: PathBuf, reason: String },
     #[error("bake shares: {0}")]
@@ -262,45 +262,7 @@ impl<'a> BakeJob<'a> {
     /// lightmaps, rasterises the texels and builds the BVH of the static geometry.
     pub fn new(scene: &'a Scene, settings: &BakeSettings) -> Result<BakeJob<'a>, BakeError> {
         let s = settings;
-        if !(s.texels_per_unit.is_finite() && s.texels_per_unit > 0.0) {
-            return Err(BakeError::TexelDensity(s.texels_per_unit));
-        }
-        if s.samples == 0 {
-            return Err(BakeError::ZeroSamples);
-        }
-        if !(16..=MAX_ATLAS_SIZE).contains(&s.max_atlas_size) {
-            return Err(BakeError::AtlasSize(s.max_atlas_size));
-        }
-        if s.padding > MAX_PADDING {
-            return Err(BakeError::Padding(s.padding));
-        }
-        let mut statics: Vec<usize> = match s.statics {
-            Selection::All => (0..scene.instances.len()).collect(),
-            Selection::Extras => scene
-                .static_instances
-                .iter()
-                .copied()
-                .filter(|&i| i < scene.instances.len())
-                .collect(),
-        };
-        statics.sort_unstable();
-        statics.dedup();
-        if statics.is_empty() {
-            return Err(BakeError::NoStaticInstances {
-                instances: scene.instances.len(),
-            });
-        }
-        let mut baked_lights: Vec<usize> = match s.lights {
-            Selection::All => (0..scene.lights.len()).collect(),
-            Selection::Extras => scene
-                .baked_lights
-                .iter()
-                .copied()
-                .filter(|&i| i < scene.lights.len())
-                .collect(),
-        };
-        baked_lights.sort_unstable();
-        baked_lights.dedup();
+        let (statics, baked_lights) = select(scene, s)?;
         let mut warnings = Vec::new();
         let geometry: Vec<InstanceGeometry> = statics
             .iter()
@@ -606,6 +568,65 @@ impl<'a> BakeJob<'a> {
     }
 }
 
+/// Validates the settings and picks the static instances and baked lights.
+fn select(scene: &Scene, s: &BakeSettings) -> Result<(Vec<usize>, Vec<usize>), BakeError> {
+    if !(s.texels_per_unit.is_finite() && s.texels_per_unit > 0.0) {
+        return Err(BakeError::TexelDensity(s.texels_per_unit));
+    }
+    if s.samples == 0 {
+        return Err(BakeError::ZeroSamples);
+    }
+    if !(16..=MAX_ATLAS_SIZE).contains(&s.max_atlas_size) {
+        return Err(BakeError::AtlasSize(s.max_atlas_size));
+    }
+    if s.padding > MAX_PADDING {
+        return Err(BakeError::Padding(s.padding));
+    }
+    let mut statics: Vec<usize> = match s.statics {
+        Selection::All => (0..scene.instances.len()).collect(),
+        Selection::Extras => scene
+            .static_instances
+            .iter()
+            .copied()
+            .filter(|&i| i < scene.instances.len())
+            .collect(),
+    };
+    statics.sort_unstable();
+    statics.dedup();
+    if let Some(&i) = statics
+        .iter()
+        .find(|&&i| scene.instances[i].mesh.0 as usize >= scene.assets.meshes.len())
+    {
+        return Err(BakeError::MissingMesh {
+            instance: i,
+            mesh: scene.instances[i].mesh.0,
+        });
+    }
+    if statics.is_empty() {
+        return Err(BakeError::NoStaticInstances {
+            instances: scene.instances.len(),
+        });
+    }
+    let mut baked_lights: Vec<usize> = match s.lights {
+        Selection::All => (0..scene.lights.len()).collect(),
+        Selection::Extras => scene
+            .baked_lights
+            .iter()
+            .copied()
+            .filter(|&i| i < scene.lights.len())
+            .collect(),
+    };
+    baked_lights.sort_unstable();
+    baked_lights.dedup();
+    Ok((statics, baked_lights))
+}
+
+/// The content hash [`BakeJob::input_hash`] would give, without laying anything out.
+pub fn input_hash_of(scene: &Scene, settings: &BakeSettings) -> Result<String, BakeError> {
+    let (statics, baked_lights) = select(scene, settings)?;
+    Ok(input_hash(scene, settings, &statics, &baked_lights))
+}
+
 /// Bakes the whole scene in memory.
 pub fn bake(
     scene: &Scene,
@@ -772,16 +793,18 @@ pub fn bake_to_dir(
     tile: Option<Tile>,
     progress: bool,
 ) -> Result<(BakeReport, Vec<String>), BakeError> {
-    let job = BakeJob::new(scene, settings)?;
-    let warnings = job.warnings.clone();
-    if is_up_to_date(dir, &job.input_hash) {
+    // Checked before any layout or BVH work: an up-to-date bake costs a hash.
+    let hash = input_hash_of(scene, settings)?;
+    if is_up_to_date(dir, &hash) {
         return Ok((
             BakeReport::UpToDate {
                 manifest: dir.join(MANIFEST_FILE),
             },
-            warnings,
+            Vec::new(),
         ));
     }
+    let job = BakeJob::new(scene, settings)?;
+    let warnings = job.warnings.clone();
     match tile {
         Some(tile) => {
             let path = share_path(dir, &job.input_hash, tile);
