@@ -174,6 +174,7 @@ fn arena() -> Scene {
         lights,
         cameras: vec![camera],
         warnings: Vec::new(),
+        ..Default::default()
     }
 }
 

@@ -61,9 +61,9 @@ pub struct BakeMergeArgs {
     pub out: PathBuf,
 }
 
-fn load(path: &PathBuf) -> Result<lamplight::scene::Scene, CliError> {
+fn load(path: &std::path::Path) -> Result<lamplight::scene::Scene, CliError> {
     let scene = lamplight::scene::load_gltf(path).map_err(|source| CliError::Scene {
-        path: path.clone(),
+        path: path.to_path_buf(),
         source,
     })?;
     for w in &scene.warnings {
