@@ -21,10 +21,10 @@
 
 pub mod lookup;
 pub mod manifest;
-pub mod post;
-pub mod raster;
-pub mod transport;
-pub mod uv;
+mod post;
+mod raster;
+mod transport;
+mod uv;
 
 use crate::frame::LightData;
 use crate::hdr::HdrImage;
@@ -45,6 +45,7 @@ use transport::{Emitter, Transport};
 use uv::{InstanceGeometry, Layout};
 
 pub use lookup::{Lightmaps, render_lightmapped};
+pub use uv::MAX_TEXELS;
 
 /// Which instances or lights take part.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -247,7 +248,6 @@ pub struct BakeJob<'a> {
     settings: BakeSettings,
     statics: Vec<usize>,
     baked_lights: Vec<usize>,
-    geometry: Vec<InstanceGeometry>,
     layout: Layout,
     texels: Vec<raster::Texel>,
     trace: TraceScene,
@@ -306,7 +306,6 @@ impl<'a> BakeJob<'a> {
             settings: *s,
             statics,
             baked_lights,
-            geometry,
             layout,
             texels,
             trace,
@@ -560,11 +559,6 @@ impl<'a> BakeJob<'a> {
             figures,
             warnings: self.warnings.clone(),
         }
-    }
-
-    /// The geometry of static instance `k` of the layout (for tests and tools).
-    pub fn geometry(&self) -> &[InstanceGeometry] {
-        &self.geometry
     }
 }
 

@@ -106,11 +106,6 @@ impl<'a> Transport<'a> {
         }
     }
 
-    /// Whether any light source is present.
-    pub fn has_sources(&self) -> bool {
-        !self.lights.is_empty() || self.emitter_cdf.last().is_some_and(|&w| w > 0.0)
-    }
-
     /// All samples of one texel; `index` is its place in the bake's texel order.
     pub fn texel(&self, t: &Texel, index: u64) -> TexelResult {
         let mut rays = 0u64;
