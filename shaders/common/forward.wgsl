@@ -1,5 +1,7 @@
 // Bindings and the fragment surface shared by the forward passes. Same vertex stage,
 // instance and material data as the G-buffer pass; shading is `common/shade.wgsl`.
+// Their entry points force the depth test before the shader: the counters (a storage
+// write) would otherwise make the driver test late and shade hidden fragments too.
 #include "common/instance.wgsl"
 #include "common/shade.wgsl"
 #include "common/color.wgsl"
@@ -17,16 +19,4 @@ fn forward_shading(in: VertexOut, front: bool) -> Shading {
     let albedo = decode_albedo(encode_albedo(instance_base_color(in)));
     let packed = pack_normal_material(instance_normal(in, front), in.material);
     return shading_from_surface(albedo, packed, in.clip.xy, in.clip.z);
-}
-
-// Entry points force the depth test before the shader: the counters (and any storage
-// write) would otherwise make the driver test late and shade hidden fragments too.
-
-// Helper invocations (the quad neighbours a fragment runs for derivatives) cover no
-// sample; lavapipe lets their atomics through, so they must not reach the counters.
-fn drop_helper_counts(sh: ptr<function, Shading>, coverage: u32) {
-    if coverage == 0u {
-        (*sh).evaluated = 0u;
-        (*sh).useful = 0u;
-    }
 }

@@ -74,6 +74,18 @@ fn finish_shading(sh: Shading) -> vec4<f32> {
 #endif
 }
 
+// What an additive pass (light volumes, forward multipass) writes: radiance, or under
+// HEATMAP the number of evaluated lights, which adds up under blending; the tonemap
+// pass turns the sum into the heat-map colour.
+fn additive_output(sh: Shading) -> vec4<f32> {
+    flush_counts(sh.evaluated, sh.useful);
+#if HEATMAP
+    return vec4<f32>(f32(sh.evaluated), 0.0, 0.0, 1.0);
+#else
+    return vec4<f32>(sh.color, 1.0);
+#endif
+}
+
 fn background() -> vec4<f32> {
 #if HEATMAP
     return vec4<f32>(0.0, 0.0, 0.0, 1.0);

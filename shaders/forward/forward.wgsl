@@ -2,11 +2,10 @@
 #include "common/forward.wgsl"
 
 @fragment @early_depth_test(force)
-fn fs(in: VertexOut, @builtin(front_facing) front: bool, @builtin(sample_mask) coverage: u32) -> @location(0) vec4<f32> {
+fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     var sh = forward_shading(in, front);
     for (var i = 0u; i < view.light_count; i++) {
         add_light(&sh, i);
     }
-    drop_helper_counts(&sh, coverage);
     return finish_shading(sh);
 }

@@ -20,7 +20,7 @@ const LIST_CAP: u32 = 32u;
 #endif
 
 @fragment @early_depth_test(force)
-fn fs(in: VertexOut, @builtin(front_facing) front: bool, @builtin(sample_mask) coverage: u32) -> @location(0) vec4<f32> {
+fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     var sh = forward_shading(in, front);
     let first = in.list.x;
     let count = in.list.y;
@@ -35,6 +35,5 @@ fn fs(in: VertexOut, @builtin(front_facing) front: bool, @builtin(sample_mask) c
         }
     }
 #endif
-    drop_helper_counts(&sh, coverage);
     return finish_shading(sh);
 }

@@ -9,17 +9,6 @@
 // instance (the draws' first_instance points past the unbounded ones).
 @group(1) @binding(6) var<storage, read> volume_lights: array<u32>;
 
-// Radiance, or under HEATMAP the number of evaluated lights, which adds up under
-// blending; the tonemap pass turns the sum into the heat-map colour.
-fn volume_output(sh: Shading) -> vec4<f32> {
-    flush_counts(sh.evaluated, sh.useful);
-#if HEATMAP
-    return vec4<f32>(f32(sh.evaluated), 0.0, 0.0, 1.0);
-#else
-    return vec4<f32>(sh.color, 1.0);
-#endif
-}
-
 @fragment
 fn base_fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let px = vec2<i32>(frag.xy);
@@ -32,7 +21,7 @@ fn base_fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     for (var k = 0u; k < n; k++) {
         add_light(&sh, volume_lights[1u + k]);
     }
-    return volume_output(sh);
+    return additive_output(sh);
 }
 
 struct VolumeOut {
@@ -66,5 +55,5 @@ fn volume_fs(in: VolumeOut) -> @location(0) vec4<f32> {
     // Emissive and ambient came from the base pass; add only this light.
     sh.color = vec3<f32>(0.0);
     add_light(&sh, in.light);
-    return volume_output(sh);
+    return additive_output(sh);
 }

@@ -29,59 +29,150 @@ pub(crate) fn clear_color(flags: &[&str]) -> wgpu::Color {
     }
 }
 
+/// Groups 1 and 2 of a forward instance pass: its instance table (vertex stage,
+/// binding 0), the material table, lights and counters (3, 4, 5), any further storage
+/// buffers the pass reads in its fragment stage (6, ...), and per-material textures.
+/// Bind groups are rebuilt only when a buffer is reallocated.
 #[derive(Debug)]
-pub struct ForwardPass {
-    view_layout: wgpu::BindGroupLayout,
-    /// Instances (vertex), materials, lights, counters (fragment) at 0, 3, 4, 5.
-    scene_layout: wgpu::BindGroupLayout,
+pub(crate) struct ForwardBindings {
+    label: &'static str,
+    layout: wgpu::BindGroupLayout,
     material_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
-    pipelines: Variants<[wgpu::RenderPipeline; 2]>,
-    scene_group: Option<(u64, wgpu::BindGroup)>,
+    group: Option<((u64, u64), wgpu::BindGroup)>,
     material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
 }
 
-impl ForwardPass {
-    pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> ForwardPass {
+impl ForwardBindings {
+    /// `extra`: how many fragment-stage storage buffers follow binding 5.
+    pub fn new(device: &wgpu::Device, label: &'static str, extra: u32) -> ForwardBindings {
         let fragment = wgpu::ShaderStages::FRAGMENT;
-        let scene_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("forward.scene"),
-            entries: &[
-                storage_entry(0, wgpu::ShaderStages::VERTEX),
-                storage_entry(3, wgpu::ShaderStages::VERTEX_FRAGMENT),
-                storage_entry(4, fragment),
-                storage_rw_entry(5, fragment),
-            ],
-        });
-        ForwardPass {
-            view_layout: view_layout.clone(),
-            scene_layout,
+        let mut entries = vec![
+            storage_entry(0, wgpu::ShaderStages::VERTEX),
+            storage_entry(3, wgpu::ShaderStages::VERTEX_FRAGMENT),
+            storage_entry(4, fragment),
+            storage_rw_entry(5, fragment),
+        ];
+        entries.extend((0..extra).map(|k| storage_entry(6 + k, fragment)));
+        ForwardBindings {
+            label,
+            layout: device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(label),
+                entries: &entries,
+            }),
             material_layout: material_layout(device),
             sampler: base_color_sampler(device),
-            pipelines: Variants::default(),
-            scene_group: None,
+            group: None,
             material_groups: None,
         }
     }
 
-    fn prepare(&mut self, device: &wgpu::Device, scene: &SceneGpu, counters: &LightCounters) {
-        let v = scene.bindings_version;
-        if self.scene_group.as_ref().map(|g| g.0) != Some(v) {
+    /// Groups 1 and 2, for the pipeline layout after the view's group 0.
+    pub fn layouts(&self) -> [&wgpu::BindGroupLayout; 2] {
+        [&self.layout, &self.material_layout]
+    }
+
+    /// Builds the groups for these buffers; `version` changes whenever the pass
+    /// reallocates `instances` or one of `extra`.
+    pub fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        scene: &SceneGpu,
+        counters: &LightCounters,
+        instances: &wgpu::Buffer,
+        extra: &[&wgpu::Buffer],
+        version: u64,
+    ) {
+        let key = (scene.bindings_version, version);
+        if self.group.as_ref().map(|g| g.0) != Some(key) {
+            let mut entries = vec![
+                buffer_entry(0, instances),
+                buffer_entry(3, &scene.materials.buffer),
+                buffer_entry(4, &scene.lights.buffer),
+                buffer_entry(5, &counters.buffer),
+            ];
+            entries.extend(
+                extra
+                    .iter()
+                    .enumerate()
+                    .map(|(k, b)| buffer_entry(6 + k as u32, b)),
+            );
             let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("forward.scene"),
-                layout: &self.scene_layout,
-                entries: &[
-                    buffer_entry(0, &scene.instances.buffer),
-                    buffer_entry(3, &scene.materials.buffer),
-                    buffer_entry(4, &scene.lights.buffer),
-                    buffer_entry(5, &counters.buffer),
-                ],
+                label: Some(self.label),
+                layout: &self.layout,
+                entries: &entries,
             });
-            self.scene_group = Some((v, group));
+            self.group = Some((key, group));
         }
+        let v = scene.bindings_version;
         if self.material_groups.as_ref().map(|g| g.0) != Some(v) {
             let groups = material_groups(device, &self.material_layout, &self.sampler, scene);
             self.material_groups = Some((v, groups));
+        }
+    }
+
+    /// Sets groups 0 (the view) and 1; returns the per-material groups for group 2.
+    pub fn bind(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        view_group: &wgpu::BindGroup,
+    ) -> &[wgpu::BindGroup] {
+        pass.set_bind_group(0, view_group, &[]);
+        pass.set_bind_group(1, &self.group.as_ref().expect("prepared").1, &[]);
+        &self.material_groups.as_ref().expect("prepared").1
+    }
+}
+
+/// A render pass into `color` (cleared to `clear`, or loaded when `None`) with the
+/// depth buffer cleared (`depth_write`) or attached read-only.
+pub(crate) fn begin_instance_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    color: &wgpu::TextureView,
+    clear: Option<wgpu::Color>,
+    depth: &wgpu::TextureView,
+    depth_write: bool,
+    timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: color,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: clear.map_or(wgpu::LoadOp::Load, wgpu::LoadOp::Clear),
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: Some(if depth_write {
+            super::cleared_depth(depth)
+        } else {
+            wgpu::RenderPassDepthStencilAttachment {
+                view: depth,
+                depth_ops: None,
+                stencil_ops: None,
+            }
+        }),
+        timestamp_writes: timestamps,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+#[derive(Debug)]
+pub struct ForwardPass {
+    view_layout: wgpu::BindGroupLayout,
+    bindings: ForwardBindings,
+    pipelines: Variants<[wgpu::RenderPipeline; 2]>,
+}
+
+impl ForwardPass {
+    pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> ForwardPass {
+        ForwardPass {
+            view_layout: view_layout.clone(),
+            bindings: ForwardBindings::new(device, "forward.scene", 0),
+            pipelines: Variants::default(),
         }
     }
 
@@ -99,8 +190,10 @@ impl ForwardPass {
         flags: &'static [&'static str],
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
-        self.prepare(device, scene, counters);
-        let layouts = [&self.view_layout, &self.scene_layout, &self.material_layout];
+        self.bindings
+            .prepare(device, scene, counters, &scene.instances.buffer, &[], 0);
+        let [scene_layout, material_layout] = self.bindings.layouts();
+        let layouts = [&self.view_layout, scene_layout, material_layout];
         let pipelines = self.pipelines.get(flags, |f| {
             instance_pipelines(
                 device,
@@ -110,26 +203,16 @@ impl ForwardPass {
                 depth_state(wgpu::CompareFunction::Greater, true),
             )
         });
-        let clear = clear_color(flags);
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("forward"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &targets.hdr.view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(clear),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
-            timestamp_writes: timestamps,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        pass.set_bind_group(0, view_group, &[]);
-        pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
-        let groups = &self.material_groups.as_ref().expect("prepared").1;
+        let mut pass = begin_instance_pass(
+            encoder,
+            "forward",
+            &targets.hdr.view,
+            Some(clear_color(flags)),
+            &targets.depth.view,
+            true,
+            timestamps,
+        );
+        let groups = self.bindings.bind(&mut pass, view_group);
         draw_instances(&mut pass, scene, &scene.draws, pipelines, groups);
     }
 }

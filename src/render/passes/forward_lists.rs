@@ -7,12 +7,9 @@
 //! as first and count in a concatenated light-index buffer), rebuilt only when the
 //! visible set, the instances or the lists change.
 
-use super::forward::clear_color;
-use super::gbuffer::{
-    base_color_sampler, depth_state, draw_instances, instance_pipelines, material_groups,
-    material_layout,
-};
-use super::{LIGHTING_FLAGS, Variants, buffer_entry, storage_entry, storage_rw_entry};
+use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
+use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
+use super::{LIGHTING_FLAGS, Variants};
 use crate::frame::FrameData;
 use crate::lights::{LightListBuilder, ObjectLightLists};
 use crate::math::Aabb;
@@ -185,10 +182,8 @@ type Key = (u64, usize, usize, u64, usize, u64);
 #[derive(Debug)]
 pub struct ForwardListsPass {
     view_layout: wgpu::BindGroupLayout,
-    /// Instances (vertex), materials, lights, counters, light indices (fragment).
-    scene_layout: wgpu::BindGroupLayout,
-    material_layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
+    /// The forward bindings plus the light indices at 6.
+    bindings: ForwardBindings,
     pipelines: Variants<[wgpu::RenderPipeline; 2]>,
     instances: GrowableBuffer,
     light_indices: GrowableBuffer,
@@ -197,30 +192,15 @@ pub struct ForwardListsPass {
     ranges: [Range<usize>; VARIANTS],
     /// Bumped when one of this pass's buffers is reallocated.
     version: u64,
-    scene_group: Option<((u64, u64), wgpu::BindGroup)>,
-    material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
     builder: LightListBuilder,
 }
 
 impl ForwardListsPass {
     pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> ForwardListsPass {
-        let fragment = wgpu::ShaderStages::FRAGMENT;
-        let scene_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("forward_lists.scene"),
-            entries: &[
-                storage_entry(0, wgpu::ShaderStages::VERTEX),
-                storage_entry(3, wgpu::ShaderStages::VERTEX_FRAGMENT),
-                storage_entry(4, fragment),
-                storage_rw_entry(5, fragment),
-                storage_entry(6, fragment),
-            ],
-        });
         let storage = wgpu::BufferUsages::STORAGE;
         ForwardListsPass {
             view_layout: view_layout.clone(),
-            scene_layout,
-            material_layout: material_layout(device),
-            sampler: base_color_sampler(device),
+            bindings: ForwardBindings::new(device, "forward_lists.scene", 1),
             pipelines: Variants::default(),
             instances: GrowableBuffer::new(device, "forward_lists.instances", storage),
             light_indices: GrowableBuffer::new(device, "forward_lists.light_indices", storage),
@@ -228,8 +208,6 @@ impl ForwardListsPass {
             draws: Vec::new(),
             ranges: Default::default(),
             version: 0,
-            scene_group: None,
-            material_groups: None,
             builder: LightListBuilder::new(),
         }
     }
@@ -279,25 +257,14 @@ impl ForwardListsPass {
             self.ranges = d.ranges;
             self.key = Some(key);
         }
-        let v = (scene.bindings_version, self.version);
-        if self.scene_group.as_ref().map(|g| g.0) != Some(v) {
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("forward_lists.scene"),
-                layout: &self.scene_layout,
-                entries: &[
-                    buffer_entry(0, &self.instances.buffer),
-                    buffer_entry(3, &scene.materials.buffer),
-                    buffer_entry(4, &scene.lights.buffer),
-                    buffer_entry(5, &counters.buffer),
-                    buffer_entry(6, &self.light_indices.buffer),
-                ],
-            });
-            self.scene_group = Some((v, group));
-        }
-        if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
-            let groups = material_groups(device, &self.material_layout, &self.sampler, scene);
-            self.material_groups = Some((scene.bindings_version, groups));
-        }
+        self.bindings.prepare(
+            device,
+            scene,
+            counters,
+            &self.instances.buffer,
+            &[&self.light_indices.buffer],
+            self.version,
+        );
         bytes
     }
 
@@ -322,26 +289,18 @@ impl ForwardListsPass {
             .iter()
             .position(|f| *f == flags)
             .expect("flags come from lighting_flags()");
-        let layouts = [&self.view_layout, &self.scene_layout, &self.material_layout];
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("forward_lists"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &targets.hdr.view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(clear_color(flags)),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
-            timestamp_writes: timestamps,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        pass.set_bind_group(0, view_group, &[]);
-        pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
-        let groups = &self.material_groups.as_ref().expect("prepared").1;
+        let [scene_layout, material_layout] = self.bindings.layouts();
+        let layouts = [&self.view_layout, scene_layout, material_layout];
+        let mut pass = begin_instance_pass(
+            encoder,
+            "forward_lists",
+            &targets.hdr.view,
+            Some(clear_color(flags)),
+            &targets.depth.view,
+            true,
+            timestamps,
+        );
+        let groups = self.bindings.bind(&mut pass, view_group);
         for (v, range) in self.ranges.iter().enumerate() {
             if range.is_empty() {
                 continue;

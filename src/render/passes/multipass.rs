@@ -7,14 +7,11 @@
 //! Adds go into the f32 [`Accumulation`] target where the adapter blends it (the f16
 //! HDR target otherwise), resolved into HDR once.
 
+use super::Variants;
 use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
-use super::forward::clear_color;
+use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::forward_lists::{drawable, frame_lists, push_draw};
-use super::gbuffer::{
-    base_color_sampler, depth_state, draw_instances, instance_pipelines, material_groups,
-    material_layout,
-};
-use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
+use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
 use crate::frame::FrameData;
 use crate::lights::{LightListBuilder, ObjectLightLists};
 use crate::render::counters::LightCounters;
@@ -111,18 +108,13 @@ type Key = (u64, usize, usize, u64, usize, u64);
 #[derive(Debug)]
 pub struct MultipassPass {
     view_layout: wgpu::BindGroupLayout,
-    /// Instances (vertex), materials, lights, counters (fragment) at 0, 3, 4, 5.
-    scene_layout: wgpu::BindGroupLayout,
-    material_layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
+    bindings: ForwardBindings,
     pipelines: Variants<Pipelines>,
     instances: GrowableBuffer,
     key: Option<Key>,
     base: Vec<Draw>,
     lights: Vec<Draw>,
     version: u64,
-    scene_group: Option<((u64, u64), wgpu::BindGroup)>,
-    material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
     builder: LightListBuilder,
     accumulation: Option<Accumulation>,
 }
@@ -133,21 +125,9 @@ impl MultipassPass {
         view_layout: &wgpu::BindGroupLayout,
         float32_blendable: bool,
     ) -> MultipassPass {
-        let fragment = wgpu::ShaderStages::FRAGMENT;
-        let scene_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("multipass.scene"),
-            entries: &[
-                storage_entry(0, wgpu::ShaderStages::VERTEX),
-                storage_entry(3, wgpu::ShaderStages::VERTEX_FRAGMENT),
-                storage_entry(4, fragment),
-                storage_rw_entry(5, fragment),
-            ],
-        });
         MultipassPass {
             view_layout: view_layout.clone(),
-            scene_layout,
-            material_layout: material_layout(device),
-            sampler: base_color_sampler(device),
+            bindings: ForwardBindings::new(device, "multipass.scene", 0),
             pipelines: Variants::default(),
             instances: GrowableBuffer::new(
                 device,
@@ -158,8 +138,6 @@ impl MultipassPass {
             base: Vec::new(),
             lights: Vec::new(),
             version: 0,
-            scene_group: None,
-            material_groups: None,
             builder: LightListBuilder::new(),
             accumulation: Accumulation::new(
                 device,
@@ -214,24 +192,14 @@ impl MultipassPass {
             self.lights = d.lights;
             self.key = Some(key);
         }
-        let v = (scene.bindings_version, self.version);
-        if self.scene_group.as_ref().map(|g| g.0) != Some(v) {
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("multipass.scene"),
-                layout: &self.scene_layout,
-                entries: &[
-                    buffer_entry(0, &self.instances.buffer),
-                    buffer_entry(3, &scene.materials.buffer),
-                    buffer_entry(4, &scene.lights.buffer),
-                    buffer_entry(5, &counters.buffer),
-                ],
-            });
-            self.scene_group = Some((v, group));
-        }
-        if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
-            let groups = material_groups(device, &self.material_layout, &self.sampler, scene);
-            self.material_groups = Some((scene.bindings_version, groups));
-        }
+        self.bindings.prepare(
+            device,
+            scene,
+            counters,
+            &self.instances.buffer,
+            &[],
+            self.version,
+        );
         bytes
     }
 
@@ -308,12 +276,11 @@ impl MultipassPass {
             ),
             None => (&targets.hdr.view, HDR_FORMAT),
         };
-        let layouts = [&self.view_layout, &self.scene_layout, &self.material_layout];
+        let [scene_layout, material_layout] = self.bindings.layouts();
+        let layouts = [&self.view_layout, scene_layout, material_layout];
         let p = self
             .pipelines
             .get(flags, |f| Self::build(device, &layouts, format, f));
-        let scene_group = &self.scene_group.as_ref().expect("prepared").1;
-        let groups = &self.material_groups.as_ref().expect("prepared").1;
 
         let (ts, depth_slot) = timer.pass_writes();
         {
@@ -325,34 +292,22 @@ impl MultipassPass {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, view_group, &[]);
-            pass.set_bind_group(1, scene_group, &[]);
+            let groups = self.bindings.bind(&mut pass, view_group);
             draw_instances(&mut pass, scene, &self.base, &p.depth, groups);
         }
         let (ts, lights_slot) = timer.pass_writes();
         {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("multipass_lights"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: accumulation,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(clear_color(flags)),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &targets.depth.view,
-                    depth_ops: None,
-                    stencil_ops: None,
-                }),
-                timestamp_writes: ts,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, view_group, &[]);
-            pass.set_bind_group(1, scene_group, &[]);
+            // Depth read-only: tested Equal against the pre-pass.
+            let mut pass = begin_instance_pass(
+                encoder,
+                "multipass_lights",
+                accumulation,
+                Some(clear_color(flags)),
+                &targets.depth.view,
+                false,
+                ts,
+            );
+            let groups = self.bindings.bind(&mut pass, view_group);
             draw_instances(&mut pass, scene, &self.base, &p.base, groups);
             draw_instances(&mut pass, scene, &self.lights, &p.light, groups);
         }
