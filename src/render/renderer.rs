@@ -475,7 +475,14 @@ impl Renderer {
                 ms: slot.and_then(|s| times.get(s as usize).copied()),
             })
             .collect();
-        stats.draws = self.scene.draws.len() as u32;
+        let ran = |name| stats.passes.iter().any(|p| p.name == name && p.ran);
+        stats.draws = if ran("forward_lists") {
+            self.forward_lists.draw_count()
+        } else if ran("depth_prepass") {
+            self.multipass.draw_count()
+        } else {
+            self.scene.draws.len()
+        } as u32;
         stats.instances_drawn = self.scene.draws.iter().map(|d| d.instance_count).sum();
         stats.triangles = self
             .scene

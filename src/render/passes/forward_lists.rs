@@ -177,7 +177,22 @@ pub fn group_by_variant(
     out
 }
 
-type Key = (u64, usize, usize, u64, usize, u64);
+/// What a pass's instance table built from the per-object lists depends on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct ListInputs([u64; 6]);
+
+impl ListInputs {
+    pub fn of(frame: &FrameData, scene: &SceneGpu) -> ListInputs {
+        ListInputs([
+            frame.instances_generation,
+            Arc::as_ptr(&frame.visible) as usize as u64,
+            frame.visible.len() as u64,
+            frame.object_lights_generation,
+            Arc::as_ptr(&frame.object_lights) as usize as u64,
+            scene.bindings_version,
+        ])
+    }
+}
 
 #[derive(Debug)]
 pub struct ForwardListsPass {
@@ -187,7 +202,7 @@ pub struct ForwardListsPass {
     pipelines: Variants<[wgpu::RenderPipeline; 2]>,
     instances: GrowableBuffer,
     light_indices: GrowableBuffer,
-    key: Option<Key>,
+    key: Option<ListInputs>,
     draws: Vec<Draw>,
     ranges: [Range<usize>; VARIANTS],
     /// Bumped when one of this pass's buffers is reallocated.
@@ -212,9 +227,9 @@ impl ForwardListsPass {
         }
     }
 
-    /// Draws (instanced runs) issued per variant in the last frame.
-    pub fn draws_per_variant(&self) -> [usize; VARIANTS] {
-        std::array::from_fn(|v| self.ranges[v].len())
+    /// Instanced draws of the last frame.
+    pub fn draw_count(&self) -> usize {
+        self.draws.len()
     }
 
     /// Rebuilds the instance table when its inputs changed; returns the bytes uploaded.
@@ -226,14 +241,7 @@ impl ForwardListsPass {
         scene: &SceneGpu,
         counters: &LightCounters,
     ) -> u64 {
-        let key = (
-            frame.instances_generation,
-            Arc::as_ptr(&frame.visible) as usize,
-            frame.visible.len(),
-            frame.object_lights_generation,
-            Arc::as_ptr(&frame.object_lights) as usize,
-            scene.bindings_version,
-        );
+        let key = ListInputs::of(frame, scene);
         let mut bytes = 0;
         if self.key != Some(key) {
             let lists = frame_lists(frame, &mut self.builder);

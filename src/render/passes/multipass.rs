@@ -10,7 +10,7 @@
 use super::Variants;
 use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
 use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
-use super::forward_lists::{drawable, frame_lists, push_draw};
+use super::forward_lists::{ListInputs, drawable, frame_lists, push_draw};
 use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
 use crate::frame::FrameData;
 use crate::lights::{LightListBuilder, ObjectLightLists};
@@ -20,7 +20,6 @@ use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
 use crate::render::timing::GpuTimer;
-use std::sync::Arc;
 
 pub const PATH: &str = "forward/multipass.wgsl";
 
@@ -103,15 +102,13 @@ struct Pipelines {
     light: [wgpu::RenderPipeline; 2],
 }
 
-type Key = (u64, usize, usize, u64, usize, u64);
-
 #[derive(Debug)]
 pub struct MultipassPass {
     view_layout: wgpu::BindGroupLayout,
     bindings: ForwardBindings,
     pipelines: Variants<Pipelines>,
     instances: GrowableBuffer,
-    key: Option<Key>,
+    key: Option<ListInputs>,
     base: Vec<Draw>,
     lights: Vec<Draw>,
     version: u64,
@@ -153,9 +150,9 @@ impl MultipassPass {
         self.accumulation.is_some()
     }
 
-    /// Instanced draws of the last frame's light passes.
-    pub fn light_draws(&self) -> usize {
-        self.lights.len()
+    /// Instanced draws of the last frame (pre-pass, base and light passes).
+    pub fn draw_count(&self) -> usize {
+        2 * self.base.len() + self.lights.len()
     }
 
     fn prepare(
@@ -166,14 +163,7 @@ impl MultipassPass {
         scene: &SceneGpu,
         counters: &LightCounters,
     ) -> u64 {
-        let key = (
-            frame.instances_generation,
-            Arc::as_ptr(&frame.visible) as usize,
-            frame.visible.len(),
-            frame.object_lights_generation,
-            Arc::as_ptr(&frame.object_lights) as usize,
-            scene.bindings_version,
-        );
+        let key = ListInputs::of(frame, scene);
         let mut bytes = 0;
         if self.key != Some(key) {
             let lists = frame_lists(frame, &mut self.builder);
