@@ -11,6 +11,8 @@
 //!   p95 / max, PSNR, relMSE, Pareto flag;
 //! - `results.md`: the same as a markdown table with the conditions above it;
 //! - `plot.png`: frame time against ꟻLIP mean, Pareto front per scene;
+//! - `scaling.png` (when the scenes differ in light count): frame time and light
+//!   evaluations against the number of lights, a line per config;
 //! - `images/SCENE--CONFIG.png` (what the config rendered) and
 //!   `heatmaps/SCENE--CONFIG.flip.png` (its ꟻLIP error map);
 //! - `reference/SCENE-WxH-KEY.exr`: the cached references.

@@ -231,3 +231,209 @@ fn draw(report: &BenchReport, rgb: &mut [u8]) -> Result<(), Box<dyn std::error::
     root.present()?;
     Ok(())
 }
+
+/// `scaling.png`: median frame time (left) and light evaluations (right) against the
+/// scene's light count, log scales, a line per config. `None` when the rows do not span
+/// at least two light counts.
+pub fn scaling_png(report: &BenchReport) -> Option<Result<Vec<u8>, String>> {
+    let mut counts: Vec<u32> = report.rows.iter().map(|r| r.lights).collect();
+    counts.sort_unstable();
+    counts.dedup();
+    if counts.len() < 2 {
+        return None;
+    }
+    Some((|| {
+        register_font()?;
+        let mut rgb = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
+        draw_scaling(report, &counts, &mut rgb)
+            .map_err(|e| format!("cannot draw the scaling plot: {e}"))?;
+        let img = image::RgbImage::from_raw(WIDTH, HEIGHT, rgb).expect("buffer fits");
+        let mut png = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .map_err(|e| format!("cannot encode the scaling plot: {e}"))?;
+        Ok(png)
+    })())
+}
+
+fn configs(rows: &[BenchRow]) -> Vec<&str> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in rows {
+        if !names.contains(&r.config.as_str()) {
+            names.push(&r.config);
+        }
+    }
+    names
+}
+
+fn draw_scaling(
+    report: &BenchReport,
+    counts: &[u32],
+    rgb: &mut [u8],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::with_buffer(rgb, (WIDTH, HEIGHT)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, footer) = root.split_vertically(HEIGHT - 34);
+    let (charts, legend) = top.split_horizontally(WIDTH - LEGEND_WIDTH);
+    let panels = charts.split_evenly((1, 2));
+    let rows = &report.rows;
+    let names = configs(rows);
+    // Light counts sit evenly spaced at their index; the axis labels name them.
+    let x_of = |lights: u32| counts.iter().position(|&c| c == lights).unwrap_or(0) as f64;
+    let label = |x: &f64| {
+        counts
+            .get(x.round() as usize)
+            .filter(|_| (x - x.round()).abs() < 1e-6)
+            .map(|c| c.to_string())
+            .unwrap_or_default()
+    };
+    let x_range = -0.3..(counts.len() as f64 - 0.7);
+    type Value = fn(&BenchRow) -> Option<f64>;
+    let series: [(&str, &str, Value); 2] = [
+        ("frame time", "median frame time, ms", |r| Some(r.frame_ms)),
+        ("light evaluations", "pixel x light pairs evaluated", |r| {
+            r.light_evaluations.filter(|&e| e > 0).map(|e| e as f64)
+        }),
+    ];
+    for (panel, (title, y_desc, value)) in panels.iter().zip(series) {
+        let values: Vec<f64> = rows.iter().filter_map(value).collect();
+        if values.is_empty() {
+            continue;
+        }
+        let lo = values.iter().copied().fold(f64::MAX, f64::min) * 0.7;
+        let hi = values.iter().copied().fold(0.0, f64::max) * 1.4;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(title, (FAMILY, 24))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x_range.clone(), (lo..hi).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("lights in the scene")
+            .y_desc(y_desc)
+            .x_labels(counts.len() * 4)
+            .x_label_formatter(&label)
+            .y_labels(12)
+            .y_label_formatter(&|v| {
+                if *v >= 1e6 {
+                    format!("{}M", v / 1e6)
+                } else {
+                    format!("{v}")
+                }
+            })
+            .label_style((FAMILY, 16))
+            .axis_desc_style((FAMILY, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (i, name) in names.iter().enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
+            let mut points: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.config == *name)
+                .filter_map(|r| value(r).map(|v| (x_of(r.lights), v)))
+                .collect();
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart.draw_series(LineSeries::new(points.clone(), colour.stroke_width(3)))?;
+            chart.draw_series(
+                points
+                    .into_iter()
+                    .map(|p| Circle::new(p, 5, colour.filled())),
+            )?;
+        }
+    }
+    let mut y = 90;
+    legend.draw(&Text::new(
+        "configs".to_owned(),
+        (16, y),
+        (FAMILY, 20).into_font().color(&BLACK),
+    ))?;
+    for (i, name) in names.iter().enumerate() {
+        y += 30;
+        let colour = COLOURS[i % COLOURS.len()];
+        legend.draw(&PathElement::new(
+            [(16, y + 10), (48, y + 10)],
+            colour.stroke_width(3),
+        ))?;
+        legend.draw(&Text::new(
+            name.to_string(),
+            (58, y),
+            (FAMILY, 18).into_font().color(&BLACK),
+        ))?;
+    }
+    let (w, h) = rows.first().map(|r| (r.width, r.height)).unwrap_or((0, 0));
+    footer.draw_text(
+        &format!(
+            "{}: {w}x{h}, {}; evaluations from one counted frame",
+            report.name, report.adapter
+        ),
+        &(FAMILY, 16).into_font().color(&RGBColor(90, 90, 90)),
+        (24, 6),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::report::BenchRow;
+
+    fn row(config: &str, lights: u32, ms: f64) -> BenchRow {
+        BenchRow {
+            scene: format!("arena_{lights}"),
+            config: config.into(),
+            knobs: String::new(),
+            width: 64,
+            height: 36,
+            warmup: 1,
+            frames: 10,
+            frame_ms: ms,
+            frame_ms_min: ms,
+            frame_ms_max: ms,
+            passes: vec![],
+            exposure: 1.0,
+            flip_mean: 0.0,
+            flip_p50: 0.0,
+            flip_p95: 0.0,
+            flip_max: 0.0,
+            psnr_db: f64::INFINITY,
+            relmse: 0.0,
+            pareto: false,
+            method: config.into(),
+            light_evaluations: Some(lights as u64 * 1000),
+            useful_light_evaluations: Some(lights as u64 * 500),
+            lights,
+        }
+    }
+
+    fn report(rows: Vec<BenchRow>) -> BenchReport {
+        BenchReport {
+            name: "t".into(),
+            adapter: "a".into(),
+            timestamps: false,
+            references: vec![],
+            rows,
+            csv: Default::default(),
+            markdown: Default::default(),
+            plot: Default::default(),
+            scaling_plot: None,
+        }
+    }
+
+    #[test]
+    fn scaling_plot_needs_two_light_counts_and_draws_each_config() {
+        assert!(scaling_png(&report(vec![row("a", 64, 1.0), row("b", 64, 2.0)])).is_none());
+        let rows = [0, 64, 256]
+            .into_iter()
+            .flat_map(|n| [row("naive", n, 10.0 + n as f64), row("tiled", n, 5.0)])
+            .collect();
+        let png = scaling_png(&report(rows)).unwrap().unwrap();
+        let img = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (WIDTH, HEIGHT));
+        // Both configs' colours appear (their lines), not just axes and text.
+        for c in &COLOURS[..2] {
+            let n = img.pixels().filter(|p| p.0 == [c.0, c.1, c.2]).count();
+            assert!(n > 100, "colour {c:?}: {n} pixels");
+        }
+    }
+}

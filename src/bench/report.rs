@@ -45,6 +45,8 @@ pub struct BenchRow {
     /// counted frame after the timed ones).
     pub light_evaluations: Option<u64>,
     pub useful_light_evaluations: Option<u64>,
+    /// Lights in the frame.
+    pub lights: u32,
 }
 
 /// Everything a bench run measured, and where it wrote it.
@@ -60,6 +62,8 @@ pub struct BenchReport {
     pub csv: PathBuf,
     pub markdown: PathBuf,
     pub plot: PathBuf,
+    /// `scaling.png`, written when the scenes differ in light count.
+    pub scaling_plot: Option<PathBuf>,
 }
 
 /// Marks each row that no other row of the same scene dominates in (frame time, ꟻLIP mean).
@@ -153,6 +157,7 @@ impl BenchReport {
                 "method",
                 "light_evaluations",
                 "useful_light_evaluations",
+                "lights",
             ]
             .map(String::from),
         );
@@ -191,6 +196,7 @@ impl BenchReport {
                 r.useful_light_evaluations
                     .map(|v| v.to_string())
                     .unwrap_or_default(),
+                r.lights.to_string(),
             ]);
             out += &(f.join(",") + "\n");
         }
@@ -322,6 +328,7 @@ mod tests {
             method: "deferred-naive".into(),
             light_evaluations: Some(10),
             useful_light_evaluations: Some(4),
+            lights: 3,
         }
     }
 
@@ -350,6 +357,7 @@ mod tests {
             csv: PathBuf::new(),
             markdown: PathBuf::new(),
             plot: PathBuf::new(),
+            scaling_plot: None,
         };
         let csv = report.to_csv();
         let lines: Vec<&str> = csv.lines().collect();

@@ -341,6 +341,7 @@ pub fn run(
                 method: counts.method.to_string(),
                 light_evaluations: counts.light_evaluations,
                 useful_light_evaluations: counts.useful_light_evaluations,
+                lights: counts.lights,
             };
             progress(&format!(
                 "[{}/{total}] {} / {}: {:.3} ms, FLIP {:.4} (p95 {:.4}), PSNR {:.2} dB, relMSE {:.3e}",
@@ -366,6 +367,7 @@ pub fn run(
         csv: out_dir.join("results.csv"),
         markdown: out_dir.join("results.md"),
         plot: out_dir.join("plot.png"),
+        scaling_plot: None,
     };
     crate::io::write_atomic(&report.csv, report.to_csv().as_bytes())
         .map_err(write_err(&report.csv))?;
@@ -373,5 +375,12 @@ pub fn run(
         .map_err(write_err(&report.markdown))?;
     let png = super::plot::plot_png(&report).map_err(BenchError::Invalid)?;
     crate::io::write_atomic(&report.plot, &png).map_err(write_err(&report.plot))?;
+    let mut report = report;
+    if let Some(png) = super::plot::scaling_png(&report) {
+        let path = out_dir.join("scaling.png");
+        crate::io::write_atomic(&path, &png.map_err(BenchError::Invalid)?)
+            .map_err(write_err(&path))?;
+        report.scaling_plot = Some(path);
+    }
     Ok(report)
 }
