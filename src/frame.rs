@@ -139,6 +139,116 @@ pub struct ViewSettings {
     /// Count light evaluations (all, and those inside the light's range) into the stats.
     /// Costs a little time, so timed runs leave it off.
     pub count_light_evaluations: bool,
+    /// How shadow maps are filtered and how many fit.
+    pub shadows: ShadowConfig,
+}
+
+/// How a shadow map is filtered.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShadowFilter {
+    /// Shadow maps are neither rendered nor sampled.
+    Off,
+    /// One nearest-texel comparison.
+    Hard,
+    /// Percentage-closer filtering: `taps` bilinear comparisons on a per-pixel rotated disk.
+    Pcf,
+    /// Percentage-closer soft shadows: a blocker search, then PCF over the penumbra a
+    /// spherical light of the light's `radius` casts (PCF for lights without a radius).
+    Pcss,
+    /// PCSS for lights with a radius, PCF for the others.
+    #[default]
+    Auto,
+}
+
+impl ShadowFilter {
+    pub const ALL: [ShadowFilter; 5] = [
+        ShadowFilter::Off,
+        ShadowFilter::Hard,
+        ShadowFilter::Pcf,
+        ShadowFilter::Pcss,
+        ShadowFilter::Auto,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadowFilter::Off => "off",
+            ShadowFilter::Hard => "hard",
+            ShadowFilter::Pcf => "pcf",
+            ShadowFilter::Pcss => "pcss",
+            ShadowFilter::Auto => "auto",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<ShadowFilter> {
+        ShadowFilter::ALL.into_iter().find(|v| v.name() == s)
+    }
+}
+
+/// Frame-wide shadow settings (per-light switches are [`ShadowSettings`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowConfig {
+    pub filter: ShadowFilter,
+    /// Filter taps for PCF and for PCSS's penumbra filter (1..=64).
+    pub taps: u32,
+    /// Layers of the shadow texture array: a spot light takes 1, a point light 6, a
+    /// directional light one per cascade. Lights beyond it, least important on screen
+    /// first, lose their shadows (the stats list them).
+    pub capacity: u32,
+    /// Cascades of a directional light (1..=4).
+    pub cascades: u32,
+    /// Largest map resolution; lights asking for more are clamped to it.
+    pub max_resolution: u32,
+}
+
+impl ShadowConfig {
+    /// The defaults: auto filter, 16 taps, 24 layers, 4 cascades, at most 4096².
+    pub const DEFAULT: ShadowConfig = ShadowConfig {
+        filter: ShadowFilter::Auto,
+        taps: 16,
+        capacity: 24,
+        cascades: 4,
+        max_resolution: 4096,
+    };
+}
+
+impl Default for ShadowConfig {
+    fn default() -> Self {
+        ShadowConfig::DEFAULT
+    }
+}
+
+/// Whether a light casts shadows, and at what shadow-map resolution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ShadowSettings {
+    pub enabled: bool,
+    /// Texels along each side of the light's map (each face for point lights, each
+    /// cascade for directional ones).
+    pub resolution: u32,
+}
+
+impl ShadowSettings {
+    /// No shadows (the default of every light).
+    pub const OFF: ShadowSettings = ShadowSettings {
+        enabled: false,
+        resolution: 1024,
+    };
+
+    /// Shadows at `resolution`² texels per map.
+    pub fn on(resolution: u32) -> ShadowSettings {
+        ShadowSettings {
+            enabled: true,
+            resolution,
+        }
+    }
+}
+
+impl Default for ShadowSettings {
+    fn default() -> Self {
+        ShadowSettings::OFF
+    }
 }
 
 impl Default for ViewSettings {
@@ -149,6 +259,7 @@ impl Default for ViewSettings {
             ambient: Vec3::splat(0.03),
             lighting: LightingMethod::Auto,
             count_light_evaluations: false,
+            shadows: ShadowConfig::DEFAULT,
         }
     }
 }
@@ -265,6 +376,8 @@ pub struct LightData {
     pub cos_outer: f32,
     /// Emitter radius (0 = punctual).
     pub radius: f32,
+    /// Whether the light casts shadows (off unless asked for).
+    pub shadows: ShadowSettings,
 }
 
 impl LightData {
@@ -289,6 +402,7 @@ impl LightData {
                 cos_inner: -1.0,
                 cos_outer: -1.0,
                 radius,
+                shadows: ShadowSettings::OFF,
             },
             LightKind::Spot {
                 color,
@@ -309,6 +423,7 @@ impl LightData {
                     cos_inner: inner.cos(),
                     cos_outer: outer.cos(),
                     radius,
+                    shadows: ShadowSettings::OFF,
                 }
             }
             LightKind::Directional { color, illuminance } => LightData {
@@ -320,6 +435,7 @@ impl LightData {
                 cos_inner: -1.0,
                 cos_outer: -1.0,
                 radius: 0.0,
+                shadows: ShadowSettings::OFF,
             },
         }
     }

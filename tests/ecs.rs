@@ -21,6 +21,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     ambient: Vec3::new(0.01, 0.02, 0.03),
     lighting: lamplight::frame::LightingMethod::DeferredTiled,
     count_light_evaluations: true,
+    shadows: lamplight::frame::ShadowConfig::DEFAULT,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {

@@ -1,7 +1,9 @@
 //! CPU-only: every shader variant parses and validates with naga, and the Rust
 //! mirrors of WGSL structs have naga's sizes and offsets.
 
-use lamplight::render::gpu_types::{GpuInstance, GpuLight, GpuMaterial, ViewUniform};
+use lamplight::render::gpu_types::{
+    GpuInstance, GpuLight, GpuMaterial, GpuShadowMap, GpuShadowView, ViewUniform,
+};
 use lamplight::render::shader_lib::{SOURCES, ShaderVariant, all_variants, assemble};
 use std::mem::{offset_of, size_of};
 
@@ -130,6 +132,29 @@ fn rust_mirrors_match_wgsl_layouts() {
         GpuInstance,
         [world_from_object, normal_from_object, ids]
     );
+    let shadowed = module(&ShaderVariant::new("lighting/deferred.wgsl", &["SHADOWS"]));
+    assert_layout!(
+        shadowed,
+        "ShadowMap",
+        GpuShadowMap,
+        [clip_from_camera, viewport, params, split]
+    );
+    let depth = module(&ShaderVariant::new("shadows/depth.wgsl", &[]));
+    assert_layout!(
+        depth,
+        "ShadowView",
+        GpuShadowView,
+        [clip_from_camera, camera]
+    );
+}
+
+#[test]
+fn shadow_filter_codes_agree_between_rust_and_wgsl() {
+    use lamplight::render::passes::shadows::*;
+    let f = "common/shadows.wgsl";
+    assert_eq!(wgsl_const(f, "SHADOW_HARD"), FILTER_HARD);
+    assert_eq!(wgsl_const(f, "SHADOW_PCF"), FILTER_PCF);
+    assert_eq!(wgsl_const(f, "SHADOW_PCSS"), FILTER_PCSS);
 }
 
 /// `const NAME: u32 = Nu;` in a shader file.

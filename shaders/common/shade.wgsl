@@ -7,6 +7,9 @@
 #include "common/brdf.wgsl"
 #include "common/lights.wgsl"
 #include "common/counters.wgsl"
+#if SHADOWS
+#include "common/shadows.wgsl"
+#endif
 
 struct Shading {
     s: Surface,
@@ -15,6 +18,8 @@ struct Shading {
     color: vec3<f32>,
     evaluated: u32,
     useful: u32,
+    // pixel position (per-pixel rotation of shadow filter taps)
+    frag: vec2<f32>,
 }
 
 // The surface at pixel `frag_xy` with reverse-Z `depth` (> 0), `packed` as the G-buffer
@@ -23,10 +28,11 @@ fn shading_from_surface(albedo: vec3<f32>, packed: u32, frag_xy: vec2<f32>, dept
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
     let s = make_surface(albedo, mat.params.x, mat.emissive_roughness.a, unpack_normal(packed), normalize(-p));
-    return Shading(s, p, mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb, 0u, 0u);
+    return Shading(s, p, mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb, 0u, 0u, frag_xy);
 }
 
 // Evaluates light `i`; only its position is loaded when the pixel is out of range.
+// Under SHADOWS its shadow map's visibility multiplies in, so every method gets shadows.
 fn add_light(sh: ptr<function, Shading>, i: u32) {
     (*sh).evaluated += 1u;
     let pr = lights[i].position_range;
@@ -41,7 +47,16 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     // Inside the light's volume: this evaluation can contribute.
     (*sh).useful += 1u;
     let inc = light_incidence(light, (*sh).p);
+#if SHADOWS
+    // Facing away, the light adds nothing: no shadow lookup.
+    if dot((*sh).s.n, inc.l) <= 0.0 {
+        return;
+    }
+    let visibility = shadow_visibility(*sh, light, i, inc.l);
+    (*sh).color += brdf_cos((*sh).s, inc.l) * (inc.irradiance * visibility);
+#else
     (*sh).color += brdf_cos((*sh).s, inc.l) * inc.irradiance;
+#endif
 }
 
 // The value a lighting pass writes: radiance, or the heat map of evaluated lights.

@@ -26,6 +26,8 @@
 //! size, and NaN or infinite values are typed [`MetricError`]s, never panics.
 
 use crate::hdr::HdrImage;
+
+pub mod visibility;
 use std::path::Path;
 
 /// ε of [`relmse`]: keeps near-black reference pixels from dominating (radiance units).

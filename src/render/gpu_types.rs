@@ -102,6 +102,25 @@ impl GpuLight {
     }
 }
 
+/// `ShadowMap` in `shaders/common/shadows.wgsl`: one shadow map (a spot light, a
+/// point-light face or a cascade) as the lighting passes sample it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuShadowMap {
+    pub clip_from_camera: [[f32; 4]; 4],
+    pub viewport: [f32; 4],
+    pub params: [f32; 4],
+    pub split: [f32; 4],
+}
+
+/// `ShadowView` in `shaders/shadows/depth.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct GpuShadowView {
+    pub clip_from_camera: [[f32; 4]; 4],
+    pub camera: [f32; 4],
+}
+
 /// `Material` in `shaders/common/material.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]

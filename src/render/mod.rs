@@ -18,4 +18,4 @@ pub mod timing;
 pub use context::{GpuContext, GpuError};
 pub use headless::HeadlessRenderer;
 pub use renderer::Renderer;
-pub use stats::{FrameStats, PassStats};
+pub use stats::{FrameStats, PassStats, ShadowMapState, ShadowMapStats};

@@ -1,4 +1,5 @@
-//! The frame: G-buffer → lighting (by the chosen method) → tonemap, or a debug view.
+//! The frame: shadow maps → G-buffer → lighting (by the chosen method) → tonemap, or a
+//! debug view.
 //! Every pass is reported in [`FrameStats`] as run or skipped, with the reason.
 
 use super::context::GpuContext;
@@ -7,7 +8,8 @@ use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
     debug_view::DebugViewPass, forward::ForwardPass, gbuffer::GBufferPass, lighting::LightingPass,
-    lighting_flags, tonemap::TonemapPass, uniform_entry, volumes::VolumesPass,
+    lighting_flags, shadows::ShadowPass, shadows::ShadowPlan, tonemap::TonemapPass, uniform_entry,
+    volumes::VolumesPass,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -22,7 +24,10 @@ pub struct Renderer {
     ctx: GpuContext,
     output_format: wgpu::TextureFormat,
     view_buffer: wgpu::Buffer,
-    view_group: wgpu::BindGroup,
+    view_layout: wgpu::BindGroupLayout,
+    /// The view uniform and the shadow resources, rebuilt when the latter change.
+    view_group: (u64, wgpu::BindGroup),
+    shadows: ShadowPass,
     gbuffer: GBufferPass,
     forward: ForwardPass,
     lighting: LightingPass,
@@ -39,7 +44,8 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 12] = [
+const PASSES: [&str; 13] = [
+    "shadows",
     "gbuffer",
     "forward",
     "lighting",
@@ -99,9 +105,37 @@ impl Renderer {
     /// Builds the passes up front; shader variants compile on first use.
     pub fn new(ctx: &GpuContext, output_format: wgpu::TextureFormat) -> Renderer {
         let device = &ctx.device;
+        let fragment = wgpu::ShaderStages::FRAGMENT;
         let view_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("view"),
-            entries: &[uniform_entry(0)],
+            // The view, then the shadow maps the SHADOWS variants sample.
+            entries: &[
+                uniform_entry(0),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: fragment,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: fragment,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: fragment,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+                super::passes::storage_entry(4, fragment),
+                super::passes::storage_entry(5, fragment),
+            ],
         });
         let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("view"),
@@ -109,14 +143,11 @@ impl Renderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let view_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("view"),
-            layout: &view_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: view_buffer.as_entire_binding(),
-            }],
-        });
+        let shadows = ShadowPass::new(device);
+        let view_group = (
+            shadows.version,
+            Self::view_group(device, &view_layout, &view_buffer, &shadows),
+        );
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
             forward: ForwardPass::new(device, &view_layout),
@@ -132,10 +163,50 @@ impl Renderer {
             targets_version: 0,
             timer: GpuTimer::new(ctx),
             view_buffer,
+            view_layout,
             view_group,
+            shadows,
             output_format,
             ctx: ctx.clone(),
         }
+    }
+
+    fn view_group(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        view_buffer: &wgpu::Buffer,
+        shadows: &ShadowPass,
+    ) -> wgpu::BindGroup {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("view"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: view_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(shadows.atlas_view()),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&shadows.linear),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::Sampler(&shadows.nearest),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: shadows.maps.buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: shadows.light_shadows.buffer.as_entire_binding(),
+                },
+            ],
+        })
     }
 
     pub fn context(&self) -> &GpuContext {
@@ -157,6 +228,7 @@ impl Renderer {
         frame: &FrameData,
         method: LightingMethod,
         resolves: bool,
+        shadows: &ShadowPlan,
     ) -> Vec<(&'static str, Option<String>)> {
         let debug = frame.view.settings.debug_view;
         let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
@@ -199,6 +271,15 @@ impl Renderer {
                         method.name()
                     )),
                     "gbuffer" => None,
+                    "shadows" => lit_skip.clone().or_else(|| {
+                        if !shadows.any_requested {
+                            Some("no light casts shadows".into())
+                        } else if !shadows.samples() {
+                            Some("no shadow-casting light needs a map (see shadow_maps)".into())
+                        } else {
+                            None
+                        }
+                    }),
                     "tonemap" => lit_skip.clone(),
                     "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
                     other => method_pass(other),
@@ -229,7 +310,8 @@ impl Renderer {
             method_reason,
             ..Default::default()
         };
-        let plan = Self::plan(frame, method, self.volumes.resolves());
+        let shadow_plan = self.shadows.plan(frame);
+        let plan = Self::plan(frame, method, self.volumes.resolves(), &shadow_plan);
         if w == 0 || h == 0 {
             stats.passes = plan
                 .iter()
@@ -266,27 +348,59 @@ impl Renderer {
 
         let settings = &frame.view.settings;
         let count = settings.count_light_evaluations;
-        let flags = lighting_flags(count, settings.debug_view == DebugView::LightHeatmap);
-        let targets = self.targets.as_ref().expect("created above");
-        let (tv, view_group, scene, counters) = (
-            self.targets_version,
-            &self.view_group,
-            &self.scene,
-            &self.counters,
-        );
+        let heatmap = settings.debug_view == DebugView::LightHeatmap;
+        let shadows_run = plan
+            .iter()
+            .any(|(n, skip)| *n == "shadows" && skip.is_none());
+        let flags = lighting_flags(count, heatmap, shadows_run && shadow_plan.samples());
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("frame"),
         });
+        self.timer.begin_frame();
+        let mut shadow_slot = None;
+        let mut shadows_drawn = false;
+        if shadows_run {
+            let (maps, bytes, slot) = self.shadows.run(
+                device,
+                &self.ctx.queue,
+                &mut encoder,
+                frame,
+                &self.scene,
+                &shadow_plan,
+                &mut self.timer,
+            );
+            stats.upload_bytes += bytes;
+            shadows_drawn = maps
+                .iter()
+                .any(|m| m.state == super::stats::ShadowMapState::Rendered);
+            stats.shadow_maps = maps;
+            shadow_slot = slot;
+        } else {
+            stats.shadow_maps = shadow_plan.skipped.clone();
+        }
+        if self.view_group.0 != self.shadows.version {
+            self.view_group = (
+                self.shadows.version,
+                Self::view_group(device, &self.view_layout, &self.view_buffer, &self.shadows),
+            );
+        }
+        let targets = self.targets.as_ref().expect("created above");
+        let (tv, view_group, scene, counters) = (
+            self.targets_version,
+            &self.view_group.1,
+            &self.scene,
+            &self.counters,
+        );
         if count {
             counters.clear(&mut encoder);
         }
-        self.timer.begin_frame();
         let mut slots: Vec<Option<u32>> = vec![None; plan.len()];
         for (i, (name, skip)) in plan.iter().enumerate() {
             if skip.is_some() {
                 continue;
             }
             slots[i] = match *name {
+                "shadows" => shadow_slot,
                 "gbuffer" => {
                     let (ts, slot) = self.timer.pass_writes();
                     self.gbuffer
@@ -415,6 +529,16 @@ impl Renderer {
                 ms: slot.and_then(|s| times.get(s as usize).copied()),
             })
             .collect();
+        if shadows_run && !shadows_drawn {
+            if let Some(p) = stats.passes.iter_mut().find(|p| p.name == "shadows") {
+                p.ran = false;
+                p.reason = Some(
+                    "every shadow map was reused from an earlier frame or needs no drawing \
+                     (see shadow_maps)"
+                        .into(),
+                );
+            }
+        }
         stats.draws = self.scene.draws.len() as u32;
         stats.instances_drawn = self.scene.draws.iter().map(|d| d.instance_count).sum();
         stats.triangles = self

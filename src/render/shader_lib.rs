@@ -27,6 +27,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/clusters.wgsl",
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
+    "common/shadows.wgsl",
+    "shadows/depth.wgsl",
     "gbuffer/gbuffer.wgsl",
     "forward/forward.wgsl",
     "lighting/deferred.wgsl",
@@ -80,6 +82,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
         ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
+        ShaderVariant::new("shadows/depth.wgsl", &[]),
     ];
     for path in LIGHTING_SHADERS {
         for flags in super::passes::LIGHTING_FLAGS {

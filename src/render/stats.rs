@@ -14,6 +14,33 @@ pub struct PassStats {
     pub ms: Option<f64>,
 }
 
+/// What became of one shadow map this frame.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShadowMapState {
+    /// Drawn this frame.
+    Rendered,
+    /// Last frame's map still holds: neither the light nor a caster in its volume changed.
+    Reused,
+    /// No map: see the reason.
+    Skipped,
+}
+
+/// One shadow map of a shadow-casting light (a spot light, a point-light face or a
+/// directional cascade).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ShadowMapStats {
+    /// Index of the light in the frame's lights.
+    pub light: u32,
+    /// `spot`, `point +x` .. `point -z`, `cascade 0` ..; `light` when the whole light
+    /// was skipped.
+    pub map: String,
+    pub resolution: u32,
+    pub state: ShadowMapState,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
 /// Counters and timings of one rendered frame.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct FrameStats {
@@ -36,10 +63,17 @@ pub struct FrameStats {
     pub upload_bytes: u64,
     /// CPU time from the start of encoding to GPU completion.
     pub wall_ms: f64,
+    /// Every shadow map of every shadow-casting light: rendered, reused or skipped.
+    pub shadow_maps: Vec<ShadowMapStats>,
 }
 
 impl FrameStats {
     pub fn pass(&self, name: &str) -> Option<&PassStats> {
         self.passes.iter().find(|p| p.name == name)
+    }
+
+    /// Shadow maps in `state`.
+    pub fn shadow_maps_in(&self, state: ShadowMapState) -> usize {
+        self.shadow_maps.iter().filter(|m| m.state == state).count()
     }
 }

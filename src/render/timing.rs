@@ -71,6 +71,20 @@ impl GpuTimer {
         }
     }
 
+    /// One slot spanning several passes: the query set and the slot, whose timestamp
+    /// indices are `2 slot` (written at the first pass's start) and `2 slot + 1` (at the
+    /// last pass's end).
+    pub fn span_slot(&mut self) -> Option<(&wgpu::QuerySet, u32)> {
+        match &self.query_set {
+            Some(qs) if self.used < MAX_PASSES => {
+                let slot = self.used;
+                self.used += 1;
+                Some((qs, slot))
+            }
+            _ => None,
+        }
+    }
+
     /// As [`Self::pass_writes`], for a compute pass.
     pub fn compute_pass_writes(
         &mut self,

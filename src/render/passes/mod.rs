@@ -6,6 +6,7 @@ pub mod debug_view;
 pub mod forward;
 pub mod gbuffer;
 pub mod lighting;
+pub mod shadows;
 pub mod tonemap;
 pub mod volumes;
 
@@ -15,18 +16,24 @@ use super::shader_lib::{ShaderVariant, create_module};
 use super::targets::FrameTargets;
 use std::collections::HashMap;
 
-/// Shader flags of a lighting variant: light counters and/or the heat-map output.
-pub fn lighting_flags(count: bool, heatmap: bool) -> &'static [&'static str] {
-    match (count, heatmap) {
-        (false, false) => &[],
-        (true, false) => &["COUNT"],
-        (false, true) => &["HEATMAP"],
-        (true, true) => &["COUNT", "HEATMAP"],
-    }
+/// Shader flags of a lighting variant: light counters, the heat-map output and/or
+/// shadow-map lookups.
+pub fn lighting_flags(count: bool, heatmap: bool, shadows: bool) -> &'static [&'static str] {
+    LIGHTING_FLAGS[count as usize | (heatmap as usize) << 1 | (shadows as usize) << 2]
 }
 
-/// Every flag combination a lighting shader is built with.
-pub const LIGHTING_FLAGS: [&[&str]; 4] = [&[], &["COUNT"], &["HEATMAP"], &["COUNT", "HEATMAP"]];
+/// Every flag combination a lighting shader is built with, indexed by
+/// `count | heatmap << 1 | shadows << 2`.
+pub const LIGHTING_FLAGS: [&[&str]; 8] = [
+    &[],
+    &["COUNT"],
+    &["HEATMAP"],
+    &["COUNT", "HEATMAP"],
+    &["SHADOWS"],
+    &["COUNT", "SHADOWS"],
+    &["HEATMAP", "SHADOWS"],
+    &["COUNT", "HEATMAP", "SHADOWS"],
+];
 
 /// Pipelines built on first use, one per flag combination.
 #[derive(Debug)]

@@ -1,0 +1,213 @@
+// Shadow-map visibility (flag SHADOWS), multiplied into every light in `add_light`.
+// Mirrors `render::gpu_types::GpuShadowMap`. The includer declares `view`.
+//
+// Bias without hand tuning: the receiver moves along its normal by a fraction of the
+// world size of a shadow texel there, and each tap's reference depth follows the
+// receiver's plane in the map (the depth gradient over the map, from two points on the
+// tangent plane), plus a slope-scaled allowance of one texel of that gradient for the
+// map's quantisation. Reverse-Z maps: larger depth is nearer the light.
+
+struct ShadowMap {
+    // camera-relative position (w = 1) to the map's reverse-Z clip space
+    clip_from_camera: mat4x4<f32>,
+    // xy: the map's share of the array layer (resolution / layer size), z: layer,
+    // w: resolution in texels (0: the map holds no caster, everything is lit)
+    viewport: vec4<f32>,
+    // x: 1 orthographic, 0 perspective; y: near plane (perspective); z: world size of a
+    // texel (orthographic) or of a texel per unit of distance (perspective); w: emitter radius
+    params: vec4<f32>,
+    // w: for a cascade, the view depth up to which it is used
+    split: vec4<f32>,
+}
+
+const SHADOW_NONE: u32 = 0u;
+const SHADOW_HARD: u32 = 1u;
+const SHADOW_PCF: u32 = 2u;
+const SHADOW_PCSS: u32 = 3u;
+// Normal offset, in texels of the receiver's world texel size.
+const SHADOW_NORMAL_OFFSET: f32 = 0.75;
+// Slope-scaled allowance, in texels of the receiver plane's depth gradient.
+const SHADOW_SLOPE_BIAS: f32 = 1.5;
+// The largest blocker search and penumbra radius, as a share of the map.
+const SHADOW_MAX_SEARCH_UV: f32 = 0.06;
+const SHADOW_BLOCKER_TAPS: u32 = 16u;
+const GOLDEN_ANGLE: f32 = 2.39996323;
+
+@group(0) @binding(1) var shadow_atlas: texture_depth_2d_array;
+@group(0) @binding(2) var shadow_linear: sampler_comparison;
+@group(0) @binding(3) var shadow_nearest: sampler_comparison;
+@group(0) @binding(4) var<storage, read> shadow_maps: array<ShadowMap>;
+// Per light: first map, map count, filter, taps.
+@group(0) @binding(5) var<storage, read> light_shadows: array<vec4<u32>>;
+
+// Which of the light's maps covers `p` (camera-relative); `count` maps from `first`.
+fn shadow_map_index(ls: vec4<u32>, ty: u32, light_pos: vec3<f32>, p: vec3<f32>) -> i32 {
+    if ty == LIGHT_DIRECTIONAL {
+        let depth = -to_view_space(view, p).z;
+        for (var k = 0u; k < ls.y; k++) {
+            if depth <= shadow_maps[ls.x + k].split.w {
+                return i32(ls.x + k);
+            }
+        }
+        return -1;
+    }
+    if ls.y < 6u {
+        return i32(ls.x);
+    }
+    // Cube faces +X, -X, +Y, -Y, +Z, -Z.
+    let d = p - light_pos;
+    let a = abs(d);
+    var face = 0u;
+    if a.x >= a.y && a.x >= a.z {
+        face = select(1u, 0u, d.x > 0.0);
+    } else if a.y >= a.z {
+        face = select(3u, 2u, d.y > 0.0);
+    } else {
+        face = select(5u, 4u, d.z > 0.0);
+    }
+    return i32(ls.x + face);
+}
+
+struct MapPoint {
+    uv: vec2<f32>,
+    depth: f32,
+    ok: bool,
+}
+
+fn project_to_map(m: ShadowMap, p: vec3<f32>) -> MapPoint {
+    let c = m.clip_from_camera * vec4<f32>(p, 1.0);
+    if !(c.w > 0.0) {
+        return MapPoint(vec2<f32>(0.0), 0.0, false);
+    }
+    let ndc = c.xyz / c.w;
+    return MapPoint(vec2<f32>(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y), ndc.z, true);
+}
+
+// Interleaved gradient noise: a per-pixel rotation of the tap disk.
+fn shadow_noise(frag: vec2<f32>) -> f32 {
+    return fract(52.9829189 * fract(dot(floor(frag), vec2<f32>(0.06711056, 0.00583715))));
+}
+
+// Tap `k` of `n` on a unit Vogel disk rotated by `angle` (evenly spread, Poisson-like).
+fn disk_tap(k: u32, n: u32, angle: f32) -> vec2<f32> {
+    let r = sqrt((f32(k) + 0.5) / f32(n));
+    let t = f32(k) * GOLDEN_ANGLE + angle;
+    return r * vec2<f32>(cos(t), sin(t));
+}
+
+// One comparison at map uv `uv` (0..1 within the map) against `ref_depth`.
+fn shadow_compare(m: ShadowMap, uv: vec2<f32>, ref_depth: f32, nearest: bool) -> f32 {
+    let res = m.viewport.w;
+    let t = clamp(uv, vec2<f32>(0.5 / res), vec2<f32>(1.0 - 0.5 / res)) * m.viewport.xy;
+    let layer = i32(m.viewport.z);
+    if nearest {
+        return textureSampleCompareLevel(shadow_atlas, shadow_nearest, t, layer, ref_depth);
+    }
+    return textureSampleCompareLevel(shadow_atlas, shadow_linear, t, layer, ref_depth);
+}
+
+fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
+    let res = m.viewport.w;
+    let texel = vec2<i32>(clamp(uv * res, vec2<f32>(0.0), vec2<f32>(res - 1.0)));
+    return textureLoad(shadow_atlas, texel, i32(m.viewport.z), 0);
+}
+
+// Percentage-closer filter of `n` taps within `radius` (map uv) around `c`.
+fn shadow_pcf(m: ShadowMap, c: MapPoint, grad: vec2<f32>, bias: f32, radius: f32, n: u32, angle: f32) -> f32 {
+    var sum = 0.0;
+    for (var k = 0u; k < n; k++) {
+        let o = disk_tap(k, n, angle) * radius;
+        sum += shadow_compare(m, c.uv + o, c.depth + dot(grad, o) + bias, false);
+    }
+    return sum / f32(n);
+}
+
+// Visibility of light `i` at the shading point: 1 lit, 0 shadowed. `l` points to the light.
+fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
+    let ls = light_shadows[i];
+    if ls.y == 0u || ls.z == SHADOW_NONE {
+        return 1.0;
+    }
+    let ty = bitcast<u32>(light.radiance_type.w);
+    let index = shadow_map_index(ls, ty, light.position_range.xyz, sh.p);
+    if index < 0 {
+        return 1.0;
+    }
+    let m = shadow_maps[u32(index)];
+    let res = m.viewport.w;
+    if res <= 0.0 {
+        return 1.0;
+    }
+    let ortho = m.params.x > 0.5;
+    let n = sh.s.n;
+    let c0 = project_to_map(m, sh.p);
+    if !c0.ok {
+        return 1.0;
+    }
+    // World size of a texel at the receiver.
+    let z_recv = select(m.params.y / max(c0.depth, 1e-30), 1.0, ortho);
+    let texel_world = m.params.z * z_recv;
+    let cos_t = clamp(dot(n, l), 0.0, 1.0);
+    let sin_t = sqrt(1.0 - cos_t * cos_t);
+    let p = sh.p + n * (texel_world * SHADOW_NORMAL_OFFSET * (0.25 + sin_t));
+    let c = project_to_map(m, p);
+    if !c.ok || any(c.uv < vec2<f32>(0.0)) || any(c.uv > vec2<f32>(1.0)) || c.depth > 1.0 {
+        return 1.0;
+    }
+    // The receiver plane's depth gradient over the map, from two tangent points.
+    var t1 = cross(n, l);
+    if dot(t1, t1) < 1e-8 {
+        t1 = cross(n, select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(n.x) > 0.5));
+    }
+    t1 = normalize(t1);
+    let t2 = cross(n, t1);
+    let a = project_to_map(m, p + t1 * texel_world);
+    let b = project_to_map(m, p + t2 * texel_world);
+    let du = mat2x2<f32>(a.uv - c.uv, b.uv - c.uv);
+    let det = determinant(du);
+    var grad = vec2<f32>(0.0);
+    if abs(det) > 1e-20 {
+        // Solve du^T grad = (dd_a, dd_b).
+        let dd = vec2<f32>(a.depth - c.depth, b.depth - c.depth);
+        grad = vec2<f32>(dd.x * du[1].y - dd.y * du[0].y, du[0].x * dd.y - du[1].x * dd.x) / det;
+    }
+    if !(all(abs(grad) < vec2<f32>(1e30))) {
+        grad = vec2<f32>(0.0);
+    }
+    let texel_uv = 1.0 / res;
+    let bias = SHADOW_SLOPE_BIAS * texel_uv * length(grad) + 1e-6 * abs(c.depth);
+    let mode = ls.z;
+    if mode == SHADOW_HARD {
+        return shadow_compare(m, c.uv, c.depth + bias, true);
+    }
+    let angle = 6.2831853 * shadow_noise(sh.frag);
+    let taps = max(ls.w, 1u);
+    let pcf_radius = max(1.0, 0.5 * sqrt(f32(taps))) * texel_uv;
+    let radius_world = m.params.w;
+    if mode != SHADOW_PCSS || ortho || radius_world <= 0.0 {
+        return shadow_pcf(m, c, grad, bias, pcf_radius, taps, angle);
+    }
+    // PCSS: blockers can hide part of a sphere of radius R from the receiver only inside
+    // the cone towards it; search where that cone crosses the nearer depths.
+    let near = m.params.y;
+    let uv_per_world = 1.0 / (m.params.z * res * z_recv);
+    let z_min = max(near, 0.1 * z_recv);
+    let search = min(radius_world * (z_recv - z_min) / z_min * uv_per_world, SHADOW_MAX_SEARCH_UV);
+    var blockers = 0.0;
+    var blocker_sum = 0.0;
+    for (var k = 0u; k < SHADOW_BLOCKER_TAPS; k++) {
+        let o = disk_tap(k, SHADOW_BLOCKER_TAPS, angle) * search;
+        let d = shadow_depth_at(m, c.uv + o);
+        if d > c.depth + dot(grad, o) + bias {
+            blockers += 1.0;
+            blocker_sum += near / max(d, 1e-30);
+        }
+    }
+    if blockers == 0.0 {
+        return 1.0;
+    }
+    let z_block = blocker_sum / blockers;
+    let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
+    let radius = clamp(penumbra, pcf_radius, SHADOW_MAX_SEARCH_UV);
+    return shadow_pcf(m, c, grad, bias, radius, taps, angle);
+}

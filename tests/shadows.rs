@@ -1,0 +1,292 @@
+//! Shadow maps against the reference's shadow rays: per-pixel visibility (acne and
+//! leaks as fractions of receiver pixels), a sweep of light elevation, distance from
+//! the origin, near/far ratio and contact, caching, skipping and capacity.
+
+mod common;
+
+use common::{camera_looking_at, gpu, plane, save_image, unit_box};
+use glam::{Mat4, Quat, Vec3};
+use lamplight::frame::{FrameData, ShadowFilter, ShadowSettings, ViewSettings};
+use lamplight::hdr::HdrImage;
+use lamplight::metrics::Which;
+use lamplight::metrics::visibility::{
+    VisibilityReport, compare_visibility, mismatch_image, visibility,
+};
+use lamplight::reference::{Effects, ReferenceSettings, render_reference};
+use lamplight::render::{HeadlessRenderer, ShadowMapState};
+use lamplight::scene::{LightKind, Material, Scene, SceneInstance, SceneLight};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+const W: u32 = 160;
+const H: u32 = 120;
+/// Receivers: pixels the light reaches with at least this share of the brightest one.
+const RECEIVER: f32 = 1e-3;
+
+fn material(c: [f32; 3]) -> Material {
+    Material {
+        name: "m".into(),
+        base_color: [c[0], c[1], c[2], 1.0],
+        base_color_texture: None,
+        metallic: 0.0,
+        roughness: 0.8,
+        emissive: [0.0; 3],
+    }
+}
+
+/// A floor with a box standing on it (contact), a floating box and a thin slab, all
+/// scaled by `scale` and moved by `offset`; one light.
+fn caster_scene(light: LightKind, light_world: Mat4, scale: f32, offset: Vec3) -> Scene {
+    let mut scene = Scene::default();
+    let floor = scene.assets.add_mesh(plane(12.0));
+    let cube = scene.assets.add_mesh(unit_box());
+    let grey = scene.assets.add_material(material([0.7, 0.7, 0.7]));
+    let red = scene.assets.add_material(material([0.8, 0.3, 0.2]));
+    let place = |m: Mat4| Mat4::from_translation(offset) * Mat4::from_scale(Vec3::splat(scale)) * m;
+    let mut add = |name: &str, mesh, material, world| {
+        scene.instances.push(SceneInstance {
+            name: name.into(),
+            mesh,
+            material,
+            world,
+        })
+    };
+    add("floor", floor, grey, place(Mat4::IDENTITY));
+    add(
+        "standing box",
+        cube,
+        red,
+        place(
+            Mat4::from_translation(Vec3::new(-1.5, 0.75, 0.0))
+                * Mat4::from_scale(Vec3::new(1.0, 1.5, 1.0)),
+        ),
+    );
+    add(
+        "floating box",
+        cube,
+        red,
+        place(
+            Mat4::from_translation(Vec3::new(1.5, 1.2, 0.5))
+                * Mat4::from_rotation_y(0.6)
+                * Mat4::from_scale(Vec3::splat(0.8)),
+        ),
+    );
+    add(
+        "slab",
+        cube,
+        grey,
+        place(
+            Mat4::from_translation(Vec3::new(0.2, 0.6, -2.0))
+                * Mat4::from_scale(Vec3::new(2.0, 0.05, 0.6)),
+        ),
+    );
+    scene.lights.push(SceneLight {
+        name: "light".into(),
+        kind: light,
+        world: Mat4::from_translation(offset) * Mat4::from_scale(Vec3::splat(scale)) * light_world,
+    });
+    let mut cam = camera_looking_at(
+        offset + Vec3::new(0.0, 6.0, 7.0) * scale,
+        offset + Vec3::new(0.0, 0.3, -0.3) * scale,
+        55.0,
+    );
+    cam.znear = 0.1 * scale;
+    scene.cameras.push(cam);
+    scene
+}
+
+fn looking(pos: Vec3, target: Vec3) -> Mat4 {
+    let dir = (target - pos).normalize();
+    Mat4::from_translation(pos) * Mat4::from_quat(Quat::from_rotation_arc(Vec3::NEG_Z, dir))
+}
+
+fn spot(radius: f32) -> (LightKind, Mat4) {
+    (
+        LightKind::Spot {
+            color: Vec3::ONE,
+            intensity: 60.0,
+            range: 30.0,
+            inner_angle: 0.5,
+            outer_angle: 0.9,
+            radius,
+        },
+        looking(Vec3::new(4.0, 3.5, 3.0), Vec3::new(-0.5, 0.0, -0.5)),
+    )
+}
+
+fn point(radius: f32) -> (LightKind, Mat4) {
+    (
+        LightKind::Point {
+            color: Vec3::ONE,
+            intensity: 40.0,
+            range: 30.0,
+            radius,
+        },
+        Mat4::from_translation(Vec3::new(2.5, 3.0, 2.0)),
+    )
+}
+
+/// A sun `elevation_deg` above the horizon.
+fn sun(elevation_deg: f32) -> (LightKind, Mat4) {
+    let e = elevation_deg.to_radians();
+    let dir = Vec3::new(-e.cos() * 0.8, -e.sin(), -e.cos() * 0.6).normalize();
+    (
+        LightKind::Directional {
+            color: Vec3::ONE,
+            illuminance: 3.0,
+        },
+        Mat4::from_quat(Quat::from_rotation_arc(Vec3::NEG_Z, dir)),
+    )
+}
+
+fn view(filter: ShadowFilter) -> ViewSettings {
+    let mut s = ViewSettings {
+        ambient: Vec3::ZERO,
+        ..Default::default()
+    };
+    s.shadows.filter = filter;
+    s
+}
+
+/// Generations unique across the test's frames (equal generations promise equal data).
+fn generation() -> u64 {
+    static NEXT: AtomicU64 = AtomicU64::new(1000);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
+
+/// The frame with every light's shadows set to `shadows`.
+fn frame(scene: &Scene, settings: ViewSettings, shadows: ShadowSettings) -> FrameData {
+    let mut f = FrameData::from_scene(scene, W, H, settings);
+    for l in Arc::make_mut(&mut f.lights) {
+        l.shadows = shadows;
+    }
+    f.lights_generation = generation();
+    f.instances_generation = generation();
+    f
+}
+
+struct Pair {
+    shadowed: HdrImage,
+    unshadowed: HdrImage,
+}
+
+fn gpu_pair(r: &mut HeadlessRenderer, scene: &Scene, settings: ViewSettings, res: u32) -> Pair {
+    let on = frame(scene, settings, ShadowSettings::on(res));
+    let stats = r.render(&on);
+    assert!(
+        stats
+            .shadow_maps
+            .iter()
+            .any(|m| m.state != ShadowMapState::Skipped),
+        "some shadow map must be sampled: {:?}",
+        stats.shadow_maps
+    );
+    let shadowed = r.read_hdr().unwrap();
+    r.render(&frame(scene, settings, ShadowSettings::OFF));
+    Pair {
+        shadowed,
+        unshadowed: r.read_hdr().unwrap(),
+    }
+}
+
+fn reference_pair(scene: &Scene, settings: ViewSettings, effects: Effects, spp: u32) -> Pair {
+    let f = frame(scene, settings, ShadowSettings::OFF);
+    let s = ReferenceSettings {
+        spp,
+        effects,
+        ..Default::default()
+    };
+    let shadowed = render_reference(&f, &s, false).unwrap();
+    let unshadowed = render_reference(
+        &f,
+        &ReferenceSettings {
+            effects: Effects {
+                shadows: false,
+                ..effects
+            },
+            ..s
+        },
+        false,
+    )
+    .unwrap();
+    Pair {
+        shadowed,
+        unshadowed,
+    }
+}
+
+fn hard() -> Effects {
+    Effects {
+        shadows: true,
+        ..Default::default()
+    }
+}
+
+/// GPU against reference visibility; saves the mismatch picture and the shadowed frame.
+fn compare(name: &str, gpu: &Pair, reference: &Pair) -> VisibilityReport {
+    let rep = compare_visibility(
+        &gpu.shadowed,
+        &gpu.unshadowed,
+        &reference.shadowed,
+        &reference.unshadowed,
+        RECEIVER,
+    )
+    .unwrap();
+    let t = visibility(&gpu.shadowed, &gpu.unshadowed, RECEIVER, Which::Test).unwrap();
+    let r = visibility(
+        &reference.shadowed,
+        &reference.unshadowed,
+        RECEIVER,
+        Which::Reference,
+    )
+    .unwrap();
+    save_image(
+        &format!("shadows_{name}_mismatch"),
+        &mismatch_image(&t, &r, W, H),
+    );
+    save_image(&format!("shadows_{name}"), &gpu.shadowed.to_display(1.0));
+    eprintln!(
+        "{name}: {} receivers, {} shadowed in truth, acne {:.3}%, leaks {:.3}%",
+        rep.receivers,
+        rep.shadowed_in_truth,
+        100.0 * rep.acne_fraction(),
+        100.0 * rep.leak_fraction()
+    );
+    rep
+}
+
+fn assert_matches(name: &str, rep: &VisibilityReport) {
+    assert!(
+        rep.receivers > (W * H / 4) as usize,
+        "{name}: too few receivers: {rep:?}"
+    );
+    assert!(
+        rep.shadowed_in_truth > rep.receivers / 100,
+        "{name}: the scene must hold shadows: {rep:?}"
+    );
+    assert!(
+        rep.mismatch_fraction() <= 0.01,
+        "{name}: acne {:.3}% + leaks {:.3}% > 1% of receivers",
+        100.0 * rep.acne_fraction(),
+        100.0 * rep.leak_fraction()
+    );
+}
+
+#[test]
+fn hard_shadows_match_shadow_rays_for_every_light_type() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for (name, (kind, world)) in [
+        ("spot", spot(0.0)),
+        ("point", point(0.0)),
+        ("sun", sun(40.0)),
+    ] {
+        let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+        for filter in [ShadowFilter::Hard, ShadowFilter::Pcf] {
+            let g = gpu_pair(&mut r, &scene, view(filter), 1024);
+            let reference = reference_pair(&scene, view(filter), hard(), 1);
+            let rep = compare(&format!("{name}_{}", filter.name()), &g, &reference);
+            assert_matches(&format!("{name} {}", filter.name()), &rep);
+        }
+    }
+}
