@@ -36,7 +36,27 @@ fn material(c: [f32; 3]) -> Material {
 
 /// A floor with a box standing on it (contact), a floating box and a thin slab, all
 /// scaled by `scale` and moved by `offset`; one light.
-fn caster_scene(light: LightKind, light_world: Mat4, scale: f32, offset: Vec3) -> Scene {
+fn caster_scene(mut light: LightKind, light_world: Mat4, scale: f32, offset: Vec3) -> Scene {
+    match &mut light {
+        // Same irradiance at every scale: the HDR target is f16.
+        LightKind::Point {
+            range,
+            radius,
+            intensity,
+            ..
+        }
+        | LightKind::Spot {
+            range,
+            radius,
+            intensity,
+            ..
+        } => {
+            *range *= scale;
+            *radius *= scale;
+            *intensity *= scale * scale;
+        }
+        LightKind::Directional { .. } => {}
+    }
     let mut scene = Scene::default();
     let floor = scene.assets.add_mesh(plane(12.0));
     let cube = scene.assets.add_mesh(unit_box());
@@ -245,6 +265,10 @@ fn compare(name: &str, gpu: &Pair, reference: &Pair) -> VisibilityReport {
         &mismatch_image(&t, &r, W, H),
     );
     save_image(&format!("shadows_{name}"), &gpu.shadowed.to_display(1.0));
+    save_image(
+        &format!("shadows_{name}_reference"),
+        &reference.shadowed.to_display(1.0),
+    );
     eprintln!(
         "{name}: {} receivers, {} shadowed in truth, acne {:.3}%, leaks {:.3}%",
         rep.receivers,
@@ -287,6 +311,97 @@ fn hard_shadows_match_shadow_rays_for_every_light_type() {
             let reference = reference_pair(&scene, view(filter), hard(), 1);
             let rep = compare(&format!("{name}_{}", filter.name()), &g, &reference);
             assert_matches(&format!("{name} {}", filter.name()), &rep);
+        }
+    }
+}
+
+/// GPU (PCF, the default for lights without a radius) against shadow rays.
+fn check_case(r: &mut HeadlessRenderer, name: &str, scene: &Scene) -> VisibilityReport {
+    check_against(r, name, scene, scene)
+}
+
+/// `scene` on the GPU against shadow rays in `truth` (the same view of the same shapes).
+fn check_against(
+    r: &mut HeadlessRenderer,
+    name: &str,
+    scene: &Scene,
+    truth: &Scene,
+) -> VisibilityReport {
+    let settings = view(ShadowFilter::Auto);
+    let g = gpu_pair(r, scene, settings, 1024);
+    let rep = compare(name, &g, &reference_pair(truth, settings, hard(), 1));
+    assert!(
+        g.shadowed
+            .pixels
+            .iter()
+            .all(|p| p.iter().all(|c| c.is_finite())),
+        "{name}: non-finite pixels"
+    );
+    rep
+}
+
+#[test]
+fn sweep_light_elevation() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for e in [1.0, 5.0, 15.0, 30.0, 60.0, 89.0] {
+        let (kind, world) = sun(e);
+        let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+        let rep = check_case(&mut r, &format!("elevation_{e}"), &scene);
+        assert!(
+            rep.mismatch_fraction() <= 0.01,
+            "elevation {e}°: acne {:.3}% leaks {:.3}%",
+            100.0 * rep.acne_fraction(),
+            100.0 * rep.leak_fraction()
+        );
+    }
+}
+
+/// The truth is the reference at the origin: its f32 tracer itself loses shadows at
+/// 100 km (rays start centimetres off the surface there), while the scene's shapes and
+/// the view relative to them are the same at every offset.
+#[test]
+fn sweep_distance_from_origin() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for d in [0.0, 1.0e3, 1.0e4, 1.0e5] {
+        for (name, (kind, world)) in [
+            ("spot", spot(0.0)),
+            ("point", point(0.0)),
+            ("sun", sun(35.0)),
+        ] {
+            let offset = Vec3::new(d, 0.1 * d, -0.7 * d);
+            let scene = caster_scene(kind, world, 1.0, offset);
+            let truth = caster_scene(kind, world, 1.0, Vec3::ZERO);
+            let rep = check_against(&mut r, &format!("offset_{name}_{d}"), &scene, &truth);
+            assert!(
+                rep.mismatch_fraction() <= 0.01,
+                "{name} at {d} m: acne {:.3}% leaks {:.3}%",
+                100.0 * rep.acne_fraction(),
+                100.0 * rep.leak_fraction()
+            );
+        }
+    }
+}
+
+#[test]
+fn sweep_scene_scale_and_near_plane() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for scale in [1.0e-3, 1.0e-1, 1.0, 1.0e2, 1.0e4] {
+        // near / distance to the scene from 1e-5 to 1e-1.
+        for near in [1.0e-5, 1.0e-3, 1.0e-1] {
+            for (name, (kind, world)) in [("spot", spot(0.0)), ("sun", sun(35.0))] {
+                let mut scene = caster_scene(kind, world, scale, Vec3::ZERO);
+                scene.cameras[0].znear = near * 9.0 * scale;
+                let rep = check_case(&mut r, &format!("scale_{name}_{scale}_{near}"), &scene);
+                assert!(
+                    rep.mismatch_fraction() <= 0.01,
+                    "{name} at scale {scale}, near {near}: acne {:.3}% leaks {:.3}%",
+                    100.0 * rep.acne_fraction(),
+                    100.0 * rep.leak_fraction()
+                );
+            }
         }
     }
 }

@@ -32,9 +32,14 @@ struct VertexOut {
 @vertex
 fn vs(v: VertexIn) -> VertexOut {
     let inst = instances[v.instance];
-    let world = inst.world_from_object * vec4<f32>(v.position, 1.0);
+    // Camera-relative before projecting (the translation minus the camera first), so
+    // positions far from the origin keep their precision, as the shadow maps' do.
+    let m = inst.world_from_object;
+    let rel = (m * vec4<f32>(v.position, 0.0)).xyz + (m[3].xyz - view.camera_position.xyz);
+    let vp = to_view_space(view, rel);
     var out: VertexOut;
-    out.clip = view.clip_from_world * world;
+    // Reverse-Z, infinite far: z_clip = near, w = -z_view.
+    out.clip = vec4<f32>(vp.x * view.projection.x, vp.y * view.projection.y, view.camera_position.w, -vp.z);
     out.normal = inst.normal_from_object * v.normal;
     out.uv = v.uv;
     out.material = inst.ids.x;

@@ -321,7 +321,19 @@ fn light_maps(
     } else {
         1.0e4
     };
-    let near = (range * 1e-3).max(1e-3);
+    // Near plane: half way to the nearest caster's bounds, within range * [1e-5, 1e-2].
+    let nearest = frame
+        .instances
+        .iter()
+        .filter(|i| !i.bounds.is_empty())
+        .map(|i| {
+            light
+                .position
+                .clamp(i.bounds.min, i.bounds.max)
+                .distance(light.position) as f64
+        })
+        .fold(f64::INFINITY, f64::min);
+    let near = (0.5 * nearest).clamp(range * 1e-5, range * 1e-2).max(1e-30);
     let radius = light.radius.max(0.0);
     let mut maps = Vec::new();
     let mut push = |name: String, clip_from_world: DMat4, params: [f32; 4], split: f32, key| {
