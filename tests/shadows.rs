@@ -405,3 +405,368 @@ fn sweep_scene_scale_and_near_plane() {
         }
     }
 }
+
+fn flip_mean(test: &HdrImage, reference: &HdrImage) -> f64 {
+    lamplight::metrics::flip(test, reference, 1.0).unwrap().mean
+}
+
+/// PCSS against a spherical area light sampled by shadow rays: closer than hard or
+/// PCF shadows, and within the FLIP target.
+#[test]
+fn pcss_approaches_the_area_light_reference() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for (name, (kind, world)) in [("spot", spot(0.3)), ("point", point(0.3))] {
+        let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+        let area = Effects {
+            shadows: true,
+            area_lights: true,
+            ..Default::default()
+        };
+        let reference = reference_pair(&scene, view(ShadowFilter::Auto), area, 256);
+        save_image(
+            &format!("shadows_area_{name}_reference"),
+            &reference.shadowed.to_display(1.0),
+        );
+        let mut flips = Vec::new();
+        for filter in [ShadowFilter::Hard, ShadowFilter::Pcf, ShadowFilter::Auto] {
+            let g = gpu_pair(&mut r, &scene, view(filter), 1024);
+            save_image(
+                &format!("shadows_area_{name}_{}", filter.name()),
+                &g.shadowed.to_display(1.0),
+            );
+            let f = flip_mean(&g.shadowed, &reference.shadowed);
+            eprintln!("{name} {}: FLIP {f:.4}", filter.name());
+            flips.push(f);
+        }
+        assert!(
+            flips[2] < flips[0] && flips[2] < flips[1],
+            "{name}: PCSS must beat hard and PCF: {flips:?}"
+        );
+        assert!(flips[2] <= 0.05, "{name}: PCSS FLIP {} > 0.05", flips[2]);
+    }
+}
+
+fn states(stats: &lamplight::render::FrameStats) -> Vec<(String, ShadowMapState)> {
+    stats
+        .shadow_maps
+        .iter()
+        .map(|m| (m.map.clone(), m.state))
+        .collect()
+}
+
+#[test]
+fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (kind, world) = point(0.0);
+    let mut scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+    // Far outside the point light's range (30 m): not a caster of it.
+    let far_box = scene.instances[1].clone();
+    scene.instances.push(SceneInstance {
+        name: "far box".into(),
+        world: Mat4::from_translation(Vec3::new(80.0, 0.5, 0.0)),
+        ..far_box
+    });
+    let mut f = frame(&scene, view(ShadowFilter::Auto), ShadowSettings::on(256));
+    let first = r.render(&f);
+    assert!(first.pass("shadows").unwrap().ran);
+    assert_eq!(first.shadow_maps.len(), 6, "{:?}", first.shadow_maps);
+    assert!(
+        first
+            .shadow_maps
+            .iter()
+            .all(|m| m.state != ShadowMapState::Reused)
+    );
+    let rendered = first.shadow_maps_in(ShadowMapState::Rendered);
+    assert!(rendered >= 3, "{:?}", first.shadow_maps);
+    let image = r.read_hdr().unwrap();
+
+    let second = r.render(&f);
+    assert_eq!(
+        second.shadow_maps_in(ShadowMapState::Reused),
+        rendered,
+        "{:?}",
+        second.shadow_maps
+    );
+    assert_eq!(second.shadow_maps_in(ShadowMapState::Rendered), 0);
+    let pass = second.pass("shadows").unwrap();
+    assert!(
+        !pass.ran && pass.reason.as_deref().unwrap().contains("reused"),
+        "{pass:?}"
+    );
+    assert_eq!(
+        r.read_hdr().unwrap().pixels,
+        image.pixels,
+        "reused maps shade the same"
+    );
+
+    // Moving an object outside the light's volume keeps the maps.
+    let n = f.instances.len();
+    Arc::make_mut(&mut f.instances)[n - 1].world =
+        Mat4::from_translation(Vec3::new(90.0, 0.5, 0.0));
+    f.instances_generation = generation();
+    let third = r.render(&f);
+    assert_eq!(
+        states(&third),
+        states(&second),
+        "a change outside the volume keeps the maps"
+    );
+
+    // Moving a caster inside it renders them again.
+    let inst = &mut Arc::make_mut(&mut f.instances)[2];
+    inst.world = Mat4::from_translation(Vec3::new(0.3, 0.0, 0.0)) * inst.world;
+    inst.bounds = inst
+        .bounds
+        .transformed(&Mat4::from_translation(Vec3::new(0.3, 0.0, 0.0)));
+    f.instances_generation = generation();
+    let fourth = r.render(&f);
+    assert_eq!(
+        fourth.shadow_maps_in(ShadowMapState::Rendered),
+        rendered,
+        "{:?}",
+        fourth.shadow_maps
+    );
+
+    // So does moving the light.
+    Arc::make_mut(&mut f.lights)[0].position += Vec3::new(0.0, 0.2, 0.0);
+    f.lights_generation = generation();
+    let fifth = r.render(&f);
+    assert!(
+        fifth.shadow_maps_in(ShadowMapState::Rendered) >= 3,
+        "{:?}",
+        fifth.shadow_maps
+    );
+}
+
+#[test]
+fn maps_are_skipped_with_their_reason() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (kind, world) = spot(0.0);
+    let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+
+    let stats = r.render(&frame(
+        &scene,
+        view(ShadowFilter::Auto),
+        ShadowSettings::OFF,
+    ));
+    let pass = stats.pass("shadows").unwrap();
+    assert!(
+        !pass.ran && pass.reason.as_deref() == Some("no light casts shadows"),
+        "{pass:?}"
+    );
+
+    let stats = r.render(&frame(
+        &scene,
+        view(ShadowFilter::Off),
+        ShadowSettings::on(512),
+    ));
+    assert_eq!(stats.shadow_maps.len(), 1);
+    assert!(
+        stats.shadow_maps[0]
+            .reason
+            .as_deref()
+            .unwrap()
+            .contains("filter is off")
+    );
+    assert!(!stats.pass("shadows").unwrap().ran);
+
+    // The light behind the camera, its cone away from the view.
+    let mut away = scene.clone();
+    away.lights[0].world = looking(Vec3::new(0.0, 6.0, 40.0), Vec3::new(0.0, 6.0, 80.0));
+    let stats = r.render(&frame(
+        &away,
+        view(ShadowFilter::Auto),
+        ShadowSettings::on(512),
+    ));
+    assert!(
+        stats.shadow_maps[0]
+            .reason
+            .as_deref()
+            .unwrap()
+            .contains("outside the view"),
+        "{:?}",
+        stats.shadow_maps
+    );
+
+    // No caster in its range.
+    let mut empty = scene.clone();
+    empty.instances.truncate(0);
+    let stats = r.render(&frame(
+        &empty,
+        view(ShadowFilter::Auto),
+        ShadowSettings::on(512),
+    ));
+    assert!(
+        stats.shadow_maps[0]
+            .reason
+            .as_deref()
+            .unwrap()
+            .contains("no shadow caster"),
+        "{:?}",
+        stats.shadow_maps
+    );
+
+    // Invalid lights are skipped and shade no NaN.
+    let mut f = frame(&scene, view(ShadowFilter::Auto), ShadowSettings::on(0));
+    Arc::make_mut(&mut f.lights)[0].direction = Vec3::NAN;
+    let stats = r.render(&f);
+    assert!(
+        stats.shadow_maps[0]
+            .reason
+            .as_deref()
+            .unwrap()
+            .contains("invalid"),
+        "{:?}",
+        stats.shadow_maps
+    );
+    assert!(
+        r.read_hdr()
+            .unwrap()
+            .pixels
+            .iter()
+            .flatten()
+            .all(|c| c.is_finite())
+    );
+}
+
+#[test]
+fn over_capacity_the_lights_that_matter_most_on_screen_keep_their_shadows() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (kind, world) = point(0.0);
+    let mut scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+    let LightKind::Point {
+        color, intensity, ..
+    } = kind
+    else {
+        unreachable!()
+    };
+    // A small light far from the camera: it matters least.
+    scene.lights.push(SceneLight {
+        name: "far".into(),
+        kind: LightKind::Point {
+            color,
+            intensity,
+            range: 4.0,
+            radius: 0.0,
+        },
+        world: Mat4::from_translation(Vec3::new(-3.0, 1.5, -8.0)),
+    });
+    scene.lights.push(SceneLight {
+        name: "near".into(),
+        kind,
+        world: Mat4::from_translation(Vec3::new(-2.0, 3.0, 2.0)),
+    });
+    let mut settings = view(ShadowFilter::Auto);
+    settings.shadows.capacity = 12;
+    let stats = r.render(&frame(&scene, settings, ShadowSettings::on(256)));
+    let skipped: Vec<_> = stats
+        .shadow_maps
+        .iter()
+        .filter(|m| {
+            m.reason
+                .as_deref()
+                .is_some_and(|r| r.contains("over capacity"))
+        })
+        .collect();
+    assert_eq!(skipped.len(), 1, "{:?}", stats.shadow_maps);
+    assert_eq!(
+        skipped[0].light, 1,
+        "the far, small light loses its shadows"
+    );
+    assert!(
+        skipped[0]
+            .reason
+            .as_deref()
+            .unwrap()
+            .contains("ranks 3 of 3")
+    );
+    let mapped: Vec<u32> = stats
+        .shadow_maps
+        .iter()
+        .filter(|m| m.map != "light")
+        .map(|m| m.light)
+        .collect();
+    assert_eq!(mapped.len(), 12);
+    assert!(mapped.iter().all(|&l| l == 0 || l == 2));
+}
+
+#[test]
+fn the_visibility_comparator_fails_on_wrong_visibility() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (kind, world) = spot(0.0);
+    let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+    let settings = view(ShadowFilter::Pcf);
+    let g = gpu_pair(&mut r, &scene, settings, 1024);
+    let truth = reference_pair(&scene, settings, hard(), 1);
+    let good = compare_visibility(
+        &g.shadowed,
+        &g.unshadowed,
+        &truth.shadowed,
+        &truth.unshadowed,
+        RECEIVER,
+    )
+    .unwrap();
+    assert!(good.mismatch_fraction() <= 0.01);
+    // No shadows at all: every truly shadowed receiver leaks.
+    let lit = compare_visibility(
+        &g.unshadowed,
+        &g.unshadowed,
+        &truth.shadowed,
+        &truth.unshadowed,
+        RECEIVER,
+    )
+    .unwrap();
+    assert_eq!(lit.leaks, lit.shadowed_in_truth);
+    assert!(lit.mismatch_fraction() > 0.01, "{lit:?}");
+    // Shadows moved by 6 pixels: acne and leaks both.
+    let mut shifted = g.shadowed.clone();
+    for y in 0..H {
+        for x in 0..W {
+            let sx = (x + 6).min(W - 1);
+            shifted.pixels[(y * W + x) as usize] = g.shadowed.pixels[(y * W + sx) as usize];
+        }
+    }
+    let moved = compare_visibility(
+        &shifted,
+        &g.unshadowed,
+        &truth.shadowed,
+        &truth.unshadowed,
+        RECEIVER,
+    )
+    .unwrap();
+    assert!(
+        moved.acne > 0 && moved.leaks > 0 && moved.mismatch_fraction() > 0.01,
+        "{moved:?}"
+    );
+    // Everything shadowed: every truly lit receiver is acne.
+    let dark = HdrImage::new(W, H);
+    let acne = compare_visibility(
+        &dark,
+        &g.unshadowed,
+        &truth.shadowed,
+        &truth.unshadowed,
+        RECEIVER,
+    )
+    .unwrap();
+    assert_eq!(acne.acne, acne.receivers - acne.shadowed_in_truth);
+    // NaN in the test image is a typed error, not a count.
+    let mut nan = g.shadowed.clone();
+    nan.pixels[5] = [f32::NAN; 3];
+    assert!(matches!(
+        compare_visibility(
+            &nan,
+            &g.unshadowed,
+            &truth.shadowed,
+            &truth.unshadowed,
+            RECEIVER
+        ),
+        Err(lamplight::metrics::MetricError::NonFinite {
+            image: Which::Test,
+            pixels: 1
+        })
+    ));
+}
