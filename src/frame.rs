@@ -151,7 +151,7 @@ pub struct ViewSettings {
 pub enum ShadowFilter {
     /// Shadow maps are neither rendered nor sampled.
     Off,
-    /// One nearest-texel comparison.
+    /// One bilinear comparison (the four texels around the point, hardware PCF).
     Hard,
     /// Percentage-closer filtering: `taps` bilinear comparisons on a per-pixel rotated disk.
     Pcf,
@@ -201,16 +201,20 @@ pub struct ShadowConfig {
     pub cascades: u32,
     /// Largest map resolution; lights asking for more are clamped to it.
     pub max_resolution: u32,
+    /// Reuse a map while its light and the casters in its volume are unchanged.
+    /// Off, every map is drawn every frame (to time the drawing).
+    pub cache: bool,
 }
 
 impl ShadowConfig {
-    /// The defaults: auto filter, 16 taps, 24 layers, 4 cascades, at most 4096².
+    /// The defaults: auto filter, 16 taps, 24 layers, 4 cascades, at most 4096², cached.
     pub const DEFAULT: ShadowConfig = ShadowConfig {
         filter: ShadowFilter::Auto,
         taps: 16,
         capacity: 24,
         cascades: 4,
         max_resolution: 4096,
+        cache: true,
     };
 }
 

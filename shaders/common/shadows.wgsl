@@ -30,12 +30,11 @@ const SHADOW_NORMAL_OFFSET: f32 = 0.75;
 const SHADOW_SLOPE_BIAS: f32 = 1.5;
 // The largest blocker search and penumbra radius, as a share of the map.
 const SHADOW_MAX_SEARCH_UV: f32 = 0.06;
-const SHADOW_BLOCKER_TAPS: u32 = 16u;
+const SHADOW_BLOCKER_TAPS: u32 = 12u;
 const GOLDEN_ANGLE: f32 = 2.39996323;
 
 @group(0) @binding(1) var shadow_atlas: texture_depth_2d_array;
-@group(0) @binding(2) var shadow_linear: sampler_comparison;
-@group(0) @binding(3) var shadow_nearest: sampler_comparison;
+@group(0) @binding(2) var shadow_cmp: sampler_comparison;
 @group(0) @binding(4) var<storage, read> shadow_maps: array<ShadowMap>;
 // Per light: first map, map count, filter, taps.
 @group(0) @binding(5) var<storage, read> light_shadows: array<vec4<u32>>;
@@ -95,15 +94,11 @@ fn disk_tap(k: u32, n: u32, angle: f32) -> vec2<f32> {
     return r * vec2<f32>(cos(t), sin(t));
 }
 
-// One comparison at map uv `uv` (0..1 within the map) against `ref_depth`.
-fn shadow_compare(m: ShadowMap, uv: vec2<f32>, ref_depth: f32, nearest: bool) -> f32 {
+// One bilinear comparison at map uv `uv` (0..1 within the map) against `ref_depth`.
+fn shadow_compare(m: ShadowMap, uv: vec2<f32>, ref_depth: f32) -> f32 {
     let res = m.viewport.w;
     let t = clamp(uv, vec2<f32>(0.5 / res), vec2<f32>(1.0 - 0.5 / res)) * m.viewport.xy;
-    let layer = i32(m.viewport.z);
-    if nearest {
-        return textureSampleCompareLevel(shadow_atlas, shadow_nearest, t, layer, ref_depth);
-    }
-    return textureSampleCompareLevel(shadow_atlas, shadow_linear, t, layer, ref_depth);
+    return textureSampleCompareLevel(shadow_atlas, shadow_cmp, t, i32(m.viewport.z), ref_depth);
 }
 
 fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
@@ -112,17 +107,11 @@ fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
     return textureLoad(shadow_atlas, texel, i32(m.viewport.z), 0);
 }
 
-// Percentage-closer filter of `n` taps within `radius` (map uv) around `c`.
-fn shadow_pcf(m: ShadowMap, c: MapPoint, grad: vec2<f32>, bias: f32, radius: f32, n: u32, angle: f32) -> f32 {
-    var sum = 0.0;
-    for (var k = 0u; k < n; k++) {
-        let o = disk_tap(k, n, angle) * radius;
-        sum += shadow_compare(m, c.uv + o, c.depth + dot(grad, o) + bias, false);
-    }
-    return sum / f32(n);
-}
-
 // Visibility of light `i` at the shading point: 1 lit, 0 shadowed. `l` points to the light.
+//
+// Written for software rasterisers too, which run a branch's code for every pixel of a
+// SIMD group and skip only loops no pixel enters: one projection path, one blocker loop
+// and one filter loop, whatever the filter.
 fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
     let ls = light_shadows[i];
     if ls.y == 0u || ls.z == SHADOW_NONE {
@@ -140,13 +129,10 @@ fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
     }
     let ortho = m.params.x > 0.5;
     let n = sh.s.n;
-    let c0 = project_to_map(m, sh.p);
-    if !c0.ok {
-        return 1.0;
-    }
-    // World size of a texel at the receiver.
-    let z_recv = select(m.params.y / max(c0.depth, 1e-30), 1.0, ortho);
-    let texel_world = m.params.z * z_recv;
+    // World size of a texel at the receiver (perspective: at its distance from the
+    // light, which bounds its depth).
+    let z_dist = select(length(light.position_range.xyz - sh.p), 1.0, ortho);
+    let texel_world = m.params.z * z_dist;
     let cos_t = clamp(dot(n, l), 0.0, 1.0);
     let sin_t = sqrt(1.0 - cos_t * cos_t);
     let p = sh.p + n * (texel_world * SHADOW_NORMAL_OFFSET * (0.25 + sin_t));
@@ -177,25 +163,29 @@ fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
     let texel_uv = 1.0 / res;
     let bias = SHADOW_SLOPE_BIAS * texel_uv * length(grad) + 1e-6 * abs(c.depth);
     let mode = ls.z;
-    if mode == SHADOW_HARD {
-        return shadow_compare(m, c.uv, c.depth + bias, true);
-    }
     let angle = 6.2831853 * shadow_noise(sh.frag);
-    let taps = max(ls.w, 1u);
-    let pcf_radius = max(1.0, 0.5 * sqrt(f32(taps))) * texel_uv;
-    let radius_world = m.params.w;
-    if mode != SHADOW_PCSS || ortho || radius_world <= 0.0 {
-        return shadow_pcf(m, c, grad, bias, pcf_radius, taps, angle);
+    var taps = max(ls.w, 1u);
+    var radius = max(1.0, 0.5 * sqrt(f32(taps))) * texel_uv;
+    if mode == SHADOW_HARD {
+        taps = 1u;
+        radius = 0.0;
     }
     // PCSS: blockers can hide part of a sphere of radius R from the receiver only inside
-    // the cone towards it; search where that cone crosses the nearer depths.
+    // the cone towards it; search where that cone crosses the nearer depths, then filter
+    // over the penumbra the mean blocker depth gives.
+    let radius_world = m.params.w;
     let near = m.params.y;
+    let z_recv = select(near / max(c.depth, 1e-30), 1.0, ortho);
     let uv_per_world = 1.0 / (m.params.z * res * z_recv);
+    var search_taps = 0u;
+    if mode == SHADOW_PCSS && !ortho && radius_world > 0.0 {
+        search_taps = SHADOW_BLOCKER_TAPS;
+    }
     let z_min = max(near, 0.1 * z_recv);
     let search = min(radius_world * (z_recv - z_min) / z_min * uv_per_world, SHADOW_MAX_SEARCH_UV);
     var blockers = 0.0;
     var blocker_sum = 0.0;
-    for (var k = 0u; k < SHADOW_BLOCKER_TAPS; k++) {
+    for (var k = 0u; k < search_taps; k++) {
         let o = disk_tap(k, SHADOW_BLOCKER_TAPS, angle) * search;
         let d = shadow_depth_at(m, c.uv + o);
         if d > c.depth + dot(grad, o) + bias {
@@ -203,11 +193,37 @@ fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
             blocker_sum += near / max(d, 1e-30);
         }
     }
-    if blockers == 0.0 {
-        return 1.0;
+    if search_taps > 0u {
+        if blockers == 0.0 {
+            return 1.0;
+        }
+        let z_block = blocker_sum / blockers;
+        let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
+        radius = clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV);
     }
-    let z_block = blocker_sum / blockers;
-    let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
-    let radius = clamp(penumbra, pcf_radius, SHADOW_MAX_SEARCH_UV);
-    return shadow_pcf(m, c, grad, bias, radius, taps, angle);
+    // Four taps on the rim first; when they agree (fully lit or fully shadowed, most
+    // pixels) the filter stops there. One loop, so a software rasteriser has one
+    // sampling site to run.
+    let rim_taps = select(0u, 4u, taps > 4u);
+    var sum = 0.0;
+    var rim = 0.0;
+    for (var k = 0u; k < rim_taps + taps; k++) {
+        var o: vec2<f32>;
+        if k < rim_taps {
+            let t = angle + 1.5707963 * f32(k);
+            o = vec2<f32>(cos(t), sin(t)) * radius;
+        } else {
+            o = disk_tap(k - rim_taps, taps, angle) * radius;
+        }
+        let v = shadow_compare(m, c.uv + o, c.depth + dot(grad, o) + bias);
+        if k < rim_taps {
+            rim += v;
+            if k + 1u == rim_taps && (rim == 0.0 || rim == f32(rim_taps)) {
+                return rim / f32(rim_taps);
+            }
+        } else {
+            sum += v;
+        }
+    }
+    return sum / f32(taps);
 }

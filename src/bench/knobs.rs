@@ -4,7 +4,7 @@
 //! its value and how it changes the frame. The spec parser, the error for an unknown knob, the
 //! report's description of a configuration and [`RenderKnobs::NAMES`] all follow from it.
 
-use crate::frame::{FrameData, LightingMethod};
+use crate::frame::{FrameData, LightingMethod, ShadowFilter, ShadowSettings};
 use glam::Vec3;
 
 macro_rules! knobs {
@@ -104,6 +104,32 @@ knobs! {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.lighting = v,
     }
+    /// Every light casts shadows at this shadow-map resolution (0: no light does).
+    shadow_resolution: u32 {
+        check: |v| if *v <= 16384 { Ok(()) } else { Err(format!("must be at most 16384, not {v}")) },
+        apply: |frame, v| {
+            for l in std::sync::Arc::make_mut(&mut frame.lights) {
+                l.shadows = if v == 0 { ShadowSettings::OFF } else { ShadowSettings::on(v) };
+            }
+            frame.lights_generation = frame.lights_generation.wrapping_add(1 << 40);
+        },
+    }
+    /// Shadow filter: `off`, `hard`, `pcf`, `pcss` or `auto` (PCSS for lights with a radius).
+    shadow_filter: ShadowFilter {
+        check: |_v| Ok(()),
+        apply: |frame, v| frame.view.settings.shadows.filter = v,
+    }
+    /// Filter taps of PCF and of PCSS's penumbra filter (1..=64).
+    shadow_taps: u32 {
+        check: |v| if (1..=64).contains(v) { Ok(()) } else { Err(format!("must be 1..=64, not {v}")) },
+        apply: |frame, v| frame.view.settings.shadows.taps = v,
+    }
+    /// Reuse unchanged shadow maps across frames (default true); false draws them every
+    /// frame, which times their drawing.
+    shadow_cache: bool {
+        check: |_v| Ok(()),
+        apply: |frame, v| frame.view.settings.shadows.cache = v,
+    }
 }
 
 #[cfg(test)]
@@ -116,7 +142,18 @@ mod tests {
         assert_eq!(k.exposure, Some(2.0));
         assert_eq!(k.describe(), "exposure=2.0 ambient=[0.0, 0.1, 0.2]");
         assert_eq!(RenderKnobs::default().describe(), "defaults");
-        assert_eq!(RenderKnobs::NAMES, ["exposure", "ambient", "method"]);
+        assert_eq!(
+            RenderKnobs::NAMES,
+            [
+                "exposure",
+                "ambient",
+                "method",
+                "shadow_resolution",
+                "shadow_filter",
+                "shadow_taps",
+                "shadow_cache"
+            ]
+        );
         let m: RenderKnobs = toml::from_str("method = \"deferred-tiled\"").unwrap();
         assert_eq!(m.method, Some(LightingMethod::DeferredTiled));
         let err = toml::from_str::<RenderKnobs>("shadow_res = 1024")

@@ -2,8 +2,10 @@
 
 use super::{CliError, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
-use lamplight::frame::{DebugView, LightingMethod, ViewSettings};
-use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer};
+use lamplight::frame::{
+    DebugView, LightingMethod, ShadowConfig, ShadowFilter, ShadowSettings, ViewSettings,
+};
+use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -33,6 +35,27 @@ pub struct RenderArgs {
     /// Write frame statistics as JSON.
     #[arg(long)]
     pub stats: Option<PathBuf>,
+    /// Every light casts shadows with maps of this resolution (0: none do).
+    #[arg(long, default_value_t = 0)]
+    pub shadows: u32,
+    /// off | hard | pcf | pcss | auto (PCSS for lights with a radius, else PCF)
+    #[arg(long, default_value = "auto", value_parser = parse_shadow_filter)]
+    pub shadow_filter: ShadowFilter,
+    /// PCF taps (and PCSS's penumbra filter taps), 1..=64.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub shadow_taps: u32,
+    /// Draw every shadow map every frame instead of reusing unchanged ones.
+    #[arg(long)]
+    pub no_shadow_cache: bool,
+}
+
+fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
+    ShadowFilter::parse(s).ok_or_else(|| {
+        format!(
+            "unknown shadow filter `{s}`; one of: {}",
+            ShadowFilter::ALL.map(|v| v.name()).join(", ")
+        )
+    })
 }
 
 #[derive(Serialize)]
@@ -82,6 +105,12 @@ struct RenderReport {
     useful_light_evaluations: Option<u64>,
     upload_bytes_first_frame: u64,
     upload_bytes_last_frame: u64,
+    /// Wall times of the first and second frame (the first also builds pipelines).
+    first_frame_ms: f64,
+    second_frame_ms: f64,
+    /// Every shadow map: rendered, reused or skipped with the reason (first and last frame).
+    shadow_maps_first_frame: Vec<ShadowMapStats>,
+    shadow_maps_last_frame: Vec<ShadowMapStats>,
 }
 
 pub fn run(a: RenderArgs) -> Result<(), CliError> {
@@ -108,8 +137,17 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     app.set_view_settings(ViewSettings {
         debug_view: a.view,
         lighting: a.method,
+        shadows: ShadowConfig {
+            filter: a.shadow_filter,
+            taps: a.shadow_taps,
+            cache: !a.no_shadow_cache,
+            ..ShadowConfig::DEFAULT
+        },
         ..app.view_settings()
     });
+    if a.shadows > 0 {
+        app.set_shadows(Some(ShadowSettings::on(a.shadows)));
+    }
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -121,7 +159,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             .expect("a scene always has a camera")
     };
     let first = next_frame();
-    for _ in 1..a.warmup {
+    let second = next_frame();
+    for _ in 2..a.warmup {
         next_frame();
     }
     let timed: Vec<FrameStats> = (0..a.frames).map(|_| next_frame()).collect();
@@ -200,6 +239,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         useful_light_evaluations: counted.useful_light_evaluations,
         upload_bytes_first_frame: first.upload_bytes,
         upload_bytes_last_frame: last.upload_bytes,
+        first_frame_ms: first.wall_ms,
+        second_frame_ms: second.wall_ms,
+        shadow_maps_first_frame: first.shadow_maps.clone(),
+        shadow_maps_last_frame: last.shadow_maps.clone(),
     };
     let evals = match (report.light_evaluations, report.useful_light_evaluations) {
         (Some(e), Some(u)) => format!(

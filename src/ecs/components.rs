@@ -170,6 +170,10 @@ pub struct SpotLight {
     pub radius: f32,
 }
 
+/// Makes the entity's light cast shadows (lights without it cast none).
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct CastsShadows(pub crate::frame::ShadowSettings);
+
 /// A light at infinity shining down the entity's local -Z (illuminance in lux); only the rotation matters.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 #[require(Transform)]

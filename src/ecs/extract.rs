@@ -197,23 +197,31 @@ pub fn extract_instances(
     stats.instances_updated = updated;
 }
 
+/// A light entity's extracted data: its light, transform and [`CastsShadows`].
+type LightItem<'a> = (
+    Entity,
+    &'a Transform,
+    AnyOf<(&'a PointLight, &'a SpotLight, &'a DirectionalLight)>,
+    Option<&'a CastsShadows>,
+);
+
 /// Brings the light table up to date: removes entities that stopped being lights and
-/// rewrites only those whose [`Transform`] or light component changed to a different value.
+/// rewrites only those whose [`Transform`], light component or [`CastsShadows`] changed
+/// to a different value.
 #[allow(clippy::type_complexity)]
 pub fn extract_lights(
     changed: Query<
-        (
-            Entity,
-            &Transform,
-            AnyOf<(&PointLight, &SpotLight, &DirectionalLight)>,
-        ),
+        LightItem,
         Or<(
             Changed<Transform>,
             Changed<PointLight>,
             Changed<SpotLight>,
             Changed<DirectionalLight>,
+            Changed<CastsShadows>,
         )>,
     >,
+    lights: Query<LightItem>,
+    mut unshadowed: RemovedComponents<CastsShadows>,
     members: Query<
         (),
         (
@@ -242,12 +250,16 @@ pub fn extract_lights(
         }
     }
     let mut updated = 0;
-    for (entity, transform, (point, spot, directional)) in &changed {
+    let lost_shadows: Vec<Entity> = unshadowed.read().collect();
+    let again = lost_shadows.iter().filter_map(|&e| lights.get(e).ok());
+    for (entity, transform, (point, spot, directional), shadows) in changed.iter().chain(again) {
         // AnyOf guarantees one of the three.
         let Some(kind) = light_kind(point, spot, directional) else {
             continue;
         };
-        updated += table.upsert(entity, LightData::new(&kind, &transform.to_matrix())) as usize;
+        let mut light = LightData::new(&kind, &transform.to_matrix());
+        light.shadows = shadows.map(|s| s.0).unwrap_or_default();
+        updated += table.upsert(entity, light) as usize;
     }
     stats.lights_updated = updated;
 }

@@ -1,7 +1,10 @@
 //! [`SceneApp`]: a `World` and `Schedule` with lamplight installed and a scene spawned.
 //! The CLI and the demo drive lamplight through it, exactly as a game would.
 
-use super::components::{Camera, ExtractedFrame, PointLight, RenderSize, Transform};
+use super::components::{
+    Camera, CastsShadows, DirectionalLight, ExtractedFrame, PointLight, RenderSize, SpotLight,
+    Transform,
+};
 use super::plugin::{LamplightPlugin, spawn_scene};
 use super::render::{LastFrameStats, RenderOutput};
 use super::{EcsStats, LamplightSet};
@@ -69,6 +72,25 @@ impl SceneApp {
             .collect();
         for (index, (e, base)) in lights.into_iter().enumerate() {
             self.world.entity_mut(e).insert(MovingLight { base, index });
+        }
+    }
+
+    /// Gives every light [`CastsShadows`] with `settings`, or takes it away (`None`).
+    pub fn set_shadows(&mut self, settings: Option<crate::frame::ShadowSettings>) {
+        let lights: Vec<Entity> = self
+            .world
+            .query_filtered::<Entity, Or<(With<PointLight>, With<SpotLight>, With<DirectionalLight>)>>()
+            .iter(&self.world)
+            .collect();
+        for e in lights {
+            match settings {
+                Some(s) => {
+                    self.world.entity_mut(e).insert(CastsShadows(s));
+                }
+                None => {
+                    self.world.entity_mut(e).remove::<CastsShadows>();
+                }
+            }
         }
     }
 

@@ -514,7 +514,6 @@ pub struct ShadowPass {
     /// Per layer: the key of the map it holds.
     held: Vec<Option<u64>>,
     pub linear: wgpu::Sampler,
-    pub nearest: wgpu::Sampler,
     pub maps: GrowableBuffer,
     pub light_shadows: GrowableBuffer,
     /// Bumped when the array or a buffer the lighting passes bind is recreated.
@@ -608,7 +607,6 @@ impl ShadowPass {
             layer_size: 1,
             held: vec![None],
             linear: sampler("shadow pcf", wgpu::FilterMode::Linear),
-            nearest: sampler("shadow hard", wgpu::FilterMode::Nearest),
             maps: GrowableBuffer::new(device, "shadow maps", storage),
             light_shadows: GrowableBuffer::new(device, "light shadows", storage),
             max_layer_size: limits.max_texture_dimension_2d,
@@ -762,7 +760,9 @@ impl ShadowPass {
                             .into(),
                     ),
                 )
-            } else if self.held[m.layer as usize] == Some(m.key) {
+            } else if frame.view.settings.shadows.cache
+                && self.held[m.layer as usize] == Some(m.key)
+            {
                 (
                     ShadowMapState::Reused,
                     Some("the light and the casters in its volume are unchanged".into()),
