@@ -169,10 +169,10 @@ fn reference_key_follows_scene_size_and_settings() {
 fn an_unknown_knob_is_rejected_with_its_name() {
     let text = tiny_spec("").replace(
         "knobs = { ambient = [0.0, 0.0, 0.0] }",
-        "knobs = { shadow_resolution = 1024 }",
+        "knobs = { ssao_radius = 0.5 }",
     );
     let err = BenchSpec::parse(&text, &scenes_dir(), "x").unwrap_err();
-    assert!(err.contains("unknown field `shadow_resolution`"), "{err}");
+    assert!(err.contains("unknown field `ssao_radius`"), "{err}");
     assert!(err.contains("exposure"), "lists the knobs there are: {err}");
 
     let dir = out_dir("bench-bad-spec");

@@ -77,6 +77,7 @@ fn render_writes_a_lit_image_and_stats() {
     assert_eq!(
         names,
         [
+            "shadows",
             "gbuffer",
             "forward",
             "lighting",
@@ -104,6 +105,8 @@ fn render_writes_a_lit_image_and_stats() {
             .unwrap()
             .contains("deferred-clustered")
     );
+    // The arena's lights cast no shadows unless asked.
+    assert_eq!(pass("shadows")["reason"], "no light casts shadows");
     let debug = pass("debug_view");
     assert_eq!(debug["ran"], false);
     assert!(

@@ -770,3 +770,91 @@ fn the_visibility_comparator_fails_on_wrong_visibility() {
         })
     ));
 }
+
+/// The ECS path: `CastsShadows` on light entities turns the maps on and off.
+#[test]
+fn casts_shadows_on_light_entities_drives_the_maps() {
+    use lamplight::ecs::{RenderOutput, SceneApp};
+    let ctx = gpu();
+    let (kind, world) = spot(0.0);
+    let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+    let mut app = SceneApp::new(&scene, W, H);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    app.update();
+    let off = app.last_frame().stats.clone().unwrap();
+    assert_eq!(
+        off.pass("shadows").unwrap().reason.as_deref(),
+        Some("no light casts shadows")
+    );
+    app.set_shadows(Some(ShadowSettings::on(512)));
+    app.update();
+    let on = app.last_frame().stats.clone().unwrap();
+    assert_eq!(
+        on.shadow_maps_in(ShadowMapState::Rendered),
+        1,
+        "{:?}",
+        on.shadow_maps
+    );
+    app.update();
+    let again = app.last_frame().stats.clone().unwrap();
+    assert_eq!(
+        again.shadow_maps_in(ShadowMapState::Reused),
+        1,
+        "{:?}",
+        again.shadow_maps
+    );
+    app.set_shadows(None);
+    app.update();
+    let removed = app.last_frame().stats.clone().unwrap();
+    assert!(removed.shadow_maps.is_empty(), "{:?}", removed.shadow_maps);
+}
+
+/// Cascades do not shimmer: turning the camera in place keeps every cascade's texel
+/// size, and moving it shifts each map by whole texels of one world-fixed grid.
+#[test]
+fn cascades_are_texel_snapped_and_rotation_invariant() {
+    use lamplight::render::passes::shadows::plan;
+    let (kind, world) = sun(35.0);
+    let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+    let base = frame(&scene, view(ShadowFilter::Auto), ShadowSettings::on(1024));
+    let cascades = |f: &FrameData| plan(f, 8192, 256).maps;
+    let a = cascades(&base);
+    assert_eq!(a.len(), 4);
+    let with_camera = |m: Mat4| {
+        let mut f = base.clone();
+        f.view =
+            lamplight::frame::ViewData::new(m, f.view.yfov, f.view.near, W, H, f.view.settings);
+        f
+    };
+    let cam = base.view.world_from_view;
+    let turned = cascades(&with_camera(Mat4::from_rotation_y(0.3) * cam));
+    let moved = cascades(&with_camera(
+        Mat4::from_translation(Vec3::new(0.37, 0.0, -0.21)) * cam,
+    ));
+    let probe = glam::DVec3::new(0.3, 0.0, -0.4);
+    let mut compared = 0;
+    for k in 0..4 {
+        // Same far plane when turning in place: the same split spheres.
+        let (ta, tt) = (a[k].gpu.params[2], turned[k].gpu.params[2]);
+        assert!(
+            (ta - tt).abs() <= 1e-6 * ta,
+            "cascade {k}: texel {ta} vs {tt} after turning"
+        );
+        let ndc = |m: &lamplight::render::passes::shadows::PlannedMap| {
+            let c = m.clip_from_world * probe.extend(1.0);
+            glam::DVec2::new(c.x, c.y) * 0.5 * m.resolution as f64
+        };
+        if a[k].gpu.params[2] == moved[k].gpu.params[2] {
+            let shift = ndc(&a[k]) - ndc(&moved[k]);
+            let frac = (shift - shift.round()).abs();
+            assert!(
+                frac.max_element() < 1e-3,
+                "cascade {k}: moved by {shift} texels"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 2, "the move changed most cascades' size");
+}

@@ -409,19 +409,32 @@ struct Cascade {
     key: [f64; 6],
 }
 
-/// Cascades along the view's visible depth range: practical splits, each fitted to the
+/// Cascades from the nearest to the farthest scene bounds: practical splits, each fitted to the
 /// bounding sphere of its frustum slice (radius rounded up to a 1/16 octave step) and
 /// snapped to whole texels in the light's basis.
 fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade> {
     let v = &frame.view;
-    let (vis_near, vis_far) = frame.visible_depth_range();
-    let n = (v.near as f64).max(vis_near as f64 * 0.5).max(1e-4);
-    // Round the far end up to a quarter octave so it does not move every frame.
-    let far_raw = (vis_far as f64).max(n * 2.0);
-    let f = 2f64.powf((far_raw.log2() * 4.0).ceil() / 4.0);
+    // The depth span from distances to the scene's bounds, which turning the camera does
+    // not change (the visible depth range would, and with it every split and texel).
+    let eye = v.position();
+    let (mut near_d, mut far_d) = (f32::INFINITY, 0.0f32);
+    for i in frame.instances.iter().filter(|i| !i.bounds.is_empty()) {
+        let b = &i.bounds;
+        near_d = near_d.min(eye.clamp(b.min, b.max).distance(eye));
+        let far_corner = Vec3::select(eye.cmplt(b.center()), b.max, b.min);
+        far_d = far_d.max(far_corner.distance(eye));
+    }
     let tan_y = (v.yfov as f64 * 0.5).tan();
     let aspect = v.width.max(1) as f64 / v.height.max(1) as f64;
     let k2 = tan_y * tan_y * (1.0 + aspect * aspect);
+    // A point at distance d in the view has depth at least d times the cosine of the
+    // half diagonal, so nothing visible is nearer than this.
+    let n = (v.near as f64)
+        .max(near_d as f64 * 0.99 / (1.0 + k2).sqrt())
+        .max(1e-4);
+    // Round the far end up to a quarter octave so it does not move every frame.
+    let far_raw = (far_d as f64).max(n * 2.0);
+    let f = 2f64.powf((far_raw.log2() * 4.0).ceil() / 4.0);
     let cam = v.position().as_dvec3();
     let view_fwd = v
         .world_from_view
@@ -431,7 +444,6 @@ fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade>
     let (right, up) = basis(fwd);
     // Depth extent along the light: every caster's bounds.
     let mut zmin = f64::INFINITY;
-    let mut zmax = f64::NEG_INFINITY;
     for i in frame.instances.iter() {
         let b = &i.bounds;
         if b.is_empty() {
@@ -445,7 +457,6 @@ fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade>
             );
             let z = p.dot(fwd);
             zmin = zmin.min(z);
-            zmax = zmax.max(z);
         }
     }
     let lambda = 0.8;
@@ -483,7 +494,6 @@ fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade>
                 ),
                 DVec4::new(0.0, 0.0, 0.0, 1.0),
             );
-            let _ = zmax;
             Cascade {
                 clip_from_world: m,
                 texel,
