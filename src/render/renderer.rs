@@ -519,15 +519,16 @@ impl Renderer {
                 ms: slot.and_then(|s| times.get(s as usize).copied()),
             })
             .collect();
-        if shadows_run && !shadows_drawn {
-            if let Some(p) = stats.passes.iter_mut().find(|p| p.name == "shadows") {
-                p.ran = false;
-                p.reason = Some(
-                    "every shadow map was reused from an earlier frame or needs no drawing \
-                     (see shadow_maps)"
-                        .into(),
-                );
-            }
+        if shadows_run
+            && !shadows_drawn
+            && let Some(p) = stats.passes.iter_mut().find(|p| p.name == "shadows")
+        {
+            p.ran = false;
+            p.reason = Some(
+                "every shadow map was reused from an earlier frame or needs no drawing \
+                 (see shadow_maps)"
+                    .into(),
+            );
         }
         stats.draws = self.scene.draws.len() as u32;
         stats.instances_drawn = self.scene.draws.iter().map(|d| d.instance_count).sum();

@@ -52,7 +52,8 @@ pub struct PlannedMap {
     pub name: String,
     pub resolution: u32,
     pub layer: u32,
-    /// What `clip_from_camera` becomes when `camera` moves: world to clip, f64.
+    /// The map's world-to-clip matrix in f64 (`gpu.clip_from_camera` is it for
+    /// camera-relative positions).
     pub clip_from_world: DMat4,
     /// The map as the shader reads it (viewport filled in once the layer size is known).
     pub gpu: GpuShadowMap,
@@ -190,8 +191,8 @@ fn importance(frame: &FrameData, light: &LightData) -> f32 {
     }
 }
 
-/// Decides every shadow map of the frame (see the module docs). `previous`: the keys
-/// of last frame's maps by layer, to mark maps reused.
+/// Decides every shadow map of the frame (see the module docs); whether a planned map
+/// is reused is [`ShadowPass::run`]'s call, by the keys its layers hold.
 pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPlan {
     let cfg = frame.view.settings.shadows;
     let mut out = ShadowPlan {
