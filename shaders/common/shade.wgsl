@@ -7,6 +7,9 @@
 #include "common/brdf.wgsl"
 #include "common/lights.wgsl"
 #include "common/counters.wgsl"
+#if SHADOWS
+#include "common/shadows.wgsl"
+#endif
 
 struct Shading {
     s: Surface,
@@ -15,6 +18,8 @@ struct Shading {
     color: vec3<f32>,
     evaluated: u32,
     useful: u32,
+    // pixel position (per-pixel rotation of shadow filter taps)
+    frag: vec2<f32>,
 }
 
 // The surface at pixel `frag_xy` with reverse-Z `depth` (> 0), `packed` as the G-buffer
@@ -23,12 +28,13 @@ fn shading_from_surface(albedo: vec3<f32>, packed: u32, frag_xy: vec2<f32>, dept
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
     let s = make_surface(albedo, mat.params.x, mat.emissive_roughness.a, unpack_normal(packed), normalize(-p));
-    return Shading(s, p, mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb, 0u, 0u);
+    return Shading(s, p, mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb, 0u, 0u, frag_xy);
 }
 
 // Evaluates light `i`, loading only what it needs: the position when the pixel is out
 // of range, then the radiance, and the direction and cone only for spot and directional
-// lights. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`.
+// lights. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`. Under
+// SHADOWS its shadow map's visibility multiplies in, so every method gets shadows.
 fn add_light(sh: ptr<function, Shading>, i: u32) {
     (*sh).evaluated += 1u;
     let pr = lights[i].position_range;
@@ -61,6 +67,13 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     }
     // Inside the light's volume: this evaluation can contribute.
     (*sh).useful += 1u;
+#if SHADOWS
+    // Facing away, the light adds nothing: no shadow lookup.
+    if dot((*sh).s.n, l) <= 0.0 {
+        return;
+    }
+    irradiance *= shadow_visibility(*sh, lights[i], i, l);
+#endif
     (*sh).color += brdf_cos((*sh).s, l) * irradiance;
 }
 

@@ -28,6 +28,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
     "common/forward.wgsl",
+    "common/shadows.wgsl",
+    "shadows/depth.wgsl",
     "gbuffer/gbuffer.wgsl",
     "forward/forward.wgsl",
     "forward/forward_lists.wgsl",
@@ -84,6 +86,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
         ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
+        ShaderVariant::new("shadows/depth.wgsl", &[]),
     ];
     for path in LIGHTING_SHADERS {
         for flags in super::passes::LIGHTING_FLAGS {

@@ -35,12 +35,16 @@ macro_rules! with_lighting_flags {
             &["COUNT", $v],
             &["HEATMAP", $v],
             &["COUNT", "HEATMAP", $v],
+            &["SHADOWS", $v],
+            &["COUNT", "SHADOWS", $v],
+            &["HEATMAP", "SHADOWS", $v],
+            &["COUNT", "HEATMAP", "SHADOWS", $v],
         ]
     };
 }
 
 /// Shader flags by list variant, then by lighting flags in [`LIGHTING_FLAGS`] order.
-pub const LIST_FLAGS: [[&[&str]; 4]; VARIANTS] = [
+pub const LIST_FLAGS: [[&[&str]; LIGHTING_FLAGS.len()]; VARIANTS] = [
     with_lighting_flags!("LIST_4"),
     with_lighting_flags!("LIST_8"),
     with_lighting_flags!("LIST_16"),
