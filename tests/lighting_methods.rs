@@ -5,9 +5,9 @@ mod common;
 
 use common::*;
 use glam::{Mat4, Vec3};
-use lamplight::frame::{DebugView, FrameData, LightingMethod, ViewSettings};
-use lamplight::render::HeadlessRenderer;
+use lamplight::frame::{DebugView, FrameData, LightingMethod, ShadowSettings, ViewSettings};
 use lamplight::render::renderer::implemented;
+use lamplight::render::{HeadlessRenderer, ShadowMapState};
 use lamplight::scene::{LightKind, Material, Scene, SceneLight, load_gltf};
 use std::path::Path;
 
@@ -39,7 +39,19 @@ fn render(
     w: u32,
     h: u32,
 ) -> (image::RgbaImage, lamplight::render::FrameStats) {
-    let frame = FrameData::from_scene(
+    render_shadowed(r, scene, method, w, h, 0)
+}
+
+/// `shadow_resolution` > 0: every light casts shadows with maps that size.
+fn render_shadowed(
+    r: &mut HeadlessRenderer,
+    scene: &Scene,
+    method: LightingMethod,
+    w: u32,
+    h: u32,
+    shadow_resolution: u32,
+) -> (image::RgbaImage, lamplight::render::FrameStats) {
+    let mut frame = FrameData::from_scene(
         scene,
         w,
         h,
@@ -49,6 +61,13 @@ fn render(
             ..Default::default()
         },
     );
+    if shadow_resolution > 0 {
+        let mut lights = (*frame.lights).clone();
+        for l in &mut lights {
+            l.shadows = ShadowSettings::on(shadow_resolution);
+        }
+        frame.lights = std::sync::Arc::new(lights);
+    }
     let stats = r.render(&frame);
     assert_eq!(stats.method, method.name(), "{}", stats.method_reason);
     (r.read_image().unwrap(), stats)
@@ -92,9 +111,20 @@ fn same_image(reference: &image::RgbaImage, img: &image::RgbaImage) -> Result<()
 }
 
 fn assert_all_methods_match(name: &str, scene: &Scene, w: u32, h: u32) {
+    assert_all_methods_match_shadowed(name, scene, w, h, 0)
+}
+
+fn assert_all_methods_match_shadowed(name: &str, scene: &Scene, w: u32, h: u32, shadows: u32) {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    let render = |r: &mut HeadlessRenderer, scene: &Scene, m: LightingMethod, w: u32, h: u32| {
+        render_shadowed(r, scene, m, w, h, shadows)
+    };
     let (reference, ref_stats) = render(&mut r, scene, LightingMethod::DeferredNaive, w, h);
+    if shadows > 0 {
+        let maps = ref_stats.shadow_maps.len() - ref_stats.shadow_maps_in(ShadowMapState::Skipped);
+        assert!(maps > 0, "{name}: no shadow map was used");
+    }
     eprintln!(
         "{name}: deferred-naive {} evaluations, {} useful",
         ref_stats.light_evaluations.unwrap(),
@@ -193,6 +223,14 @@ fn the_comparison_rejects_a_frame_missing_one_light() {
     eprintln!("one light dropped: max diff {d}/255 over {n} px, FLIP {flip:.5}");
     assert!(same_image(&reference, &img).is_err());
     assert!(same_image(&reference, &reference).is_ok());
+}
+
+#[test]
+fn shadowed_lights_match_naive() {
+    let scene =
+        load_gltf(&Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/shadows_spot.gltf"))
+            .unwrap();
+    assert_all_methods_match_shadowed("shadows_spot", &scene, W, H, 512);
 }
 
 #[test]
