@@ -81,6 +81,7 @@ fn arena(ground: f32, seed: u64) -> Arena {
             cos_inner: -1.0,
             cos_outer: -1.0,
             radius: 0.0,
+            baked: false,
         })
         .collect();
     Arena { objects, lights }

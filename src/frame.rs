@@ -236,6 +236,9 @@ pub struct InstanceData {
     pub material: MaterialId,
     /// World-space bounds.
     pub bounds: Aabb,
+    /// Entry of [`FrameData::lightmaps`] this (static) instance takes its baked light
+    /// from; `None`: lit only by the lights.
+    pub lightmap: Option<u32>,
 }
 
 impl InstanceData {
@@ -246,6 +249,7 @@ impl InstanceData {
             mesh,
             material,
             bounds,
+            lightmap: None,
         }
     }
 }
@@ -274,6 +278,9 @@ pub struct LightData {
     pub cos_outer: f32,
     /// Emitter radius (0 = punctual).
     pub radius: f32,
+    /// Its light is in the frame's lightmaps: lightmapped instances do not get it again
+    /// (the others still do).
+    pub baked: bool,
 }
 
 impl LightData {
@@ -298,6 +305,7 @@ impl LightData {
                 cos_inner: -1.0,
                 cos_outer: -1.0,
                 radius,
+                baked: false,
             },
             LightKind::Spot {
                 color,
@@ -318,6 +326,7 @@ impl LightData {
                     cos_inner: inner.cos(),
                     cos_outer: outer.cos(),
                     radius,
+                    baked: false,
                 }
             }
             LightKind::Directional { color, illuminance } => LightData {
@@ -329,6 +338,7 @@ impl LightData {
                 cos_inner: -1.0,
                 cos_outer: -1.0,
                 radius: 0.0,
+                baked: false,
             },
         }
     }
@@ -398,6 +408,37 @@ pub struct FrameData {
     pub object_lights: Arc<ObjectLightLists>,
     /// Bumped whenever `object_lights` changes; equal generations mean equal lists.
     pub object_lights_generation: u64,
+    /// Baked light for the instances whose [`InstanceData::lightmap`] is set.
+    pub lightmaps: Option<Arc<FrameLightmaps>>,
+}
+
+/// One lightmap atlas: linear irradiance E (W/m², rgb; a unused), row-major from the
+/// top-left texel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightmapAtlas {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<[f32; 4]>,
+}
+
+/// Where one lightmapped mesh finds its irradiance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightmapEntry {
+    /// Index into [`FrameLightmaps::atlases`].
+    pub atlas: u32,
+    /// Atlas UV (0,0 = top-left corner of the atlas) of every triangle corner, three per
+    /// triangle in index order; its length is the mesh's index count.
+    pub corner_uvs: Vec<[f32; 2]>,
+}
+
+/// Lightmaps as the renderer takes them: atlases and per-instance entries. Built from a
+/// bake directory by [`crate::bake::load_frame_lightmaps`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameLightmaps {
+    pub atlases: Vec<LightmapAtlas>,
+    pub entries: Vec<LightmapEntry>,
+    /// Distinguishes lightmap sets; the renderer re-uploads when it changes.
+    pub generation: u64,
 }
 
 impl FrameData {
@@ -431,6 +472,45 @@ impl FrameData {
             lights_generation: next_generation(),
             object_lights: builder.shared(),
             object_lights_generation: next_generation(),
+            lightmaps: None,
         }
+    }
+
+    /// This frame lit by `lightmaps`: `instances[i]` takes entry `entry_of_instance[i]`
+    /// (`None`: not lightmapped) and the lights whose index is in `baked_lights` are
+    /// flagged baked. Indices out of range are ignored.
+    pub fn with_lightmaps(
+        mut self,
+        lightmaps: Arc<FrameLightmaps>,
+        entry_of_instance: &[Option<u32>],
+        baked_lights: &[usize],
+    ) -> FrameData {
+        let mut instances = (*self.instances).clone();
+        for (i, inst) in instances.iter_mut().enumerate() {
+            inst.lightmap = entry_of_instance
+                .get(i)
+                .copied()
+                .flatten()
+                .filter(|&e| (e as usize) < lightmaps.entries.len());
+        }
+        let mut lights = (*self.lights).clone();
+        for (i, l) in lights.iter_mut().enumerate() {
+            l.baked = baked_lights.contains(&i);
+        }
+        self.instances = Arc::new(instances);
+        self.instances_generation = next_generation();
+        self.lights = Arc::new(lights);
+        self.lights_generation = next_generation();
+        self.lightmaps = Some(lightmaps);
+        self
+    }
+
+    /// Whether any visible instance is lightmapped (and the lightmaps are present).
+    pub fn has_lightmapped(&self) -> bool {
+        self.lightmaps.is_some()
+            && self
+                .visible
+                .iter()
+                .any(|&i| self.instances[i as usize].lightmap.is_some())
     }
 }

@@ -78,6 +78,7 @@ fn render_writes_a_lit_image_and_stats() {
         names,
         [
             "gbuffer",
+            "gbuffer_baked",
             "forward",
             "forward_lists",
             "depth_prepass",

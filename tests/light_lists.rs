@@ -113,6 +113,7 @@ fn light(ty: LightType, position: Vec3, direction: Vec3, range: f32, outer_deg: 
             -1.0
         },
         radius: 0.0,
+        baked: false,
     }
 }
 

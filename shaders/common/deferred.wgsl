@@ -7,10 +7,18 @@
 @group(1) @binding(2) var depth_texture: texture_depth_2d;
 @group(1) @binding(3) var<storage, read> materials: array<Material>;
 @group(1) @binding(4) var<storage, read> lights: array<Light>;
+#if LIGHTMAPS
+// The G-buffer's baked target: rgb lightmap irradiance, a 1 where lightmapped.
+@group(1) @binding(8) var baked_texture: texture_2d<f32>;
+#endif
 
 // The G-buffer sample at `px` (depth > 0), with emissive and ambient light already added.
 fn begin_shading(px: vec2<i32>, frag_xy: vec2<f32>, depth: f32) -> Shading {
     let albedo = decode_albedo(textureLoad(albedo_texture, px, 0).rgb);
     let packed = textureLoad(normal_material_texture, px, 0).r;
-    return shading_from_surface(albedo, packed, frag_xy, depth);
+    var sh = shading_from_surface(albedo, packed, frag_xy, depth);
+#if LIGHTMAPS
+    apply_baked(&sh, textureLoad(baked_texture, px, 0), packed);
+#endif
+    return sh;
 }

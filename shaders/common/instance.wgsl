@@ -17,6 +17,10 @@ struct VertexIn {
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
+#if LIGHTMAPPED
+    // atlas UV of this triangle corner (lightmapped instances are drawn de-indexed)
+    @location(3) lightmap_uv: vec2<f32>,
+#endif
     @builtin(instance_index) instance: u32,
 }
 
@@ -30,6 +34,9 @@ struct VertexOut {
     // the instance's `ids.yz`: a light list (first, count) or a light index, for the
     // forward passes that use them
     @location(3) @interpolate(flat) list: vec2<u32>,
+#if LIGHTMAPPED
+    @location(4) lightmap_uv: vec2<f32>,
+#endif
 }
 
 @vertex
@@ -42,6 +49,9 @@ fn vs(v: VertexIn) -> VertexOut {
     out.uv = v.uv;
     out.material = inst.ids.x;
     out.list = inst.ids.yz;
+#if LIGHTMAPPED
+    out.lightmap_uv = v.lightmap_uv;
+#endif
     return out;
 }
 

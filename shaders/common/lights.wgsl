@@ -10,7 +10,7 @@ struct Light {
     radiance_type: vec4<f32>,
     // xyz direction the light travels, w cos(outer angle)
     direction_cos_outer: vec4<f32>,
-    // x cos(inner angle)
+    // x cos(inner angle), y 1 if the light is baked into the lightmaps
     params: vec4<f32>,
     // bounding sphere of the light's volume: xyz centre relative to the camera, w radius
     cull_sphere: vec4<f32>,

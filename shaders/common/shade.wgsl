@@ -30,6 +30,11 @@ fn shading_from_surface(albedo: vec3<f32>, packed: u32, frag_xy: vec2<f32>, dept
 // of range, then the radiance, and the direction and cone only for spot and directional
 // lights. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`.
 fn add_light(sh: ptr<function, Shading>, i: u32) {
+#if LIGHTMAPS
+    if light_is_baked_here(i) {
+        return;
+    }
+#endif
     (*sh).evaluated += 1u;
     let pr = lights[i].position_range;
     let d = pr.xyz - (*sh).p;
@@ -63,6 +68,29 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     (*sh).useful += 1u;
     (*sh).color += brdf_cos((*sh).s, l) * irradiance;
 }
+
+#if LIGHTMAPS
+// Lightmaps. Set by `apply_baked` for a pixel whose light came from a lightmap:
+// `add_light` then skips the lights baked into it. A private (per-invocation) variable
+// rather than a `Shading` field, so the struct stays as other features extend it.
+var<private> shading_lightmapped: bool = false;
+
+fn light_is_baked_here(i: u32) -> bool {
+    return shading_lightmapped && lights[i].params.y > 0.5;
+}
+
+// `baked` as the G-buffer's baked target holds it: rgb irradiance E, a 1 where the
+// pixel is lightmapped. There the baked (direct + indirect) diffuse light
+// diffuse_color / pi * E replaces the ambient stand-in; emission stays.
+fn apply_baked(sh: ptr<function, Shading>, baked: vec4<f32>, packed: u32) {
+    if baked.a < 0.5 {
+        return;
+    }
+    shading_lightmapped = true;
+    let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
+    (*sh).color = mat.emissive_roughness.rgb + (*sh).s.diffuse_color * baked.rgb / PI;
+}
+#endif
 
 // The value a lighting pass writes: radiance, or the heat map of evaluated lights.
 fn finish_shading(sh: Shading) -> vec4<f32> {

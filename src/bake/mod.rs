@@ -23,6 +23,7 @@ pub mod lookup;
 pub mod manifest;
 mod post;
 mod raster;
+pub mod runtime;
 mod transport;
 mod uv;
 
@@ -45,6 +46,7 @@ use transport::{Emitter, Transport};
 use uv::{InstanceGeometry, Layout};
 
 pub use lookup::{Lightmaps, render_lightmapped};
+pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
 pub use uv::MAX_TEXELS;
 
 /// Which instances or lights take part.

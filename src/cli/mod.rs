@@ -59,6 +59,8 @@ pub enum CliError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Lightmaps(#[from] lamplight::bake::LightmapError),
     #[error("{0}")]
     Invalid(String),
     #[error("window: {0}")]

@@ -33,6 +33,10 @@ pub struct RenderArgs {
     /// Write frame statistics as JSON.
     #[arg(long)]
     pub stats: Option<PathBuf>,
+    /// A bake directory of this scene (`lamplight bake`): its static instances take their
+    /// baked light from the lightmaps and are not lit again by the baked lights.
+    #[arg(long)]
+    pub lightmaps: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -59,6 +63,11 @@ struct RenderReport {
     width: u32,
     height: u32,
     view: &'static str,
+    /// The bake directory the frame was lit with.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lightmaps: Option<String>,
+    /// Instances lit by a lightmap.
+    lightmapped_instances: usize,
     gbuffer_bytes_per_pixel: u32,
     gbuffer_layout: Vec<LayoutEntry>,
     max_materials: usize,
@@ -95,6 +104,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
+    let lightmaps = match &a.lightmaps {
+        Some(dir) => Some(lamplight::bake::load_frame_lightmaps(&scene, dir)?),
+        None => None,
+    };
     let ctx = GpuContext::headless()?;
     let max = ctx.device.limits().max_texture_dimension_2d;
     if a.size.0 > max || a.size.1 > max {
@@ -110,6 +123,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         lighting: a.method,
         ..app.view_settings()
     });
+    app.set_lightmaps(lightmaps.as_ref());
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -139,6 +153,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         .expect("a scene always has a camera");
     app.set_view_settings(settings);
     let instances_total = app.frame().map_or(0, |f| f.instances.len());
+    let lightmapped_instances = app.frame().map_or(0, |f| {
+        f.instances.iter().filter(|i| i.lightmap.is_some()).count()
+    });
     let image = match app.output_mut().as_deref() {
         Some(RenderOutput::Headless(r)) => r.read_image()?,
         _ => unreachable!("a headless output was installed above"),
@@ -173,9 +190,16 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         width: a.size.0,
         height: a.size.1,
         view: a.view.name(),
-        gbuffer_bytes_per_pixel: lamplight::render::gbuffer::BYTES_PER_PIXEL,
+        lightmaps: a.lightmaps.as_ref().map(|d| d.display().to_string()),
+        lightmapped_instances,
+        gbuffer_bytes_per_pixel: last.gbuffer_bytes_per_pixel,
         gbuffer_layout: lamplight::render::gbuffer::LAYOUT
             .iter()
+            .chain(
+                lamplight::render::gbuffer::LAYOUT_LIGHTMAPS
+                    .iter()
+                    .filter(|_| lightmaps.is_some()),
+            )
             .map(|&(target, format, bytes)| LayoutEntry {
                 target,
                 format,

@@ -5,7 +5,7 @@
 //! [`LightVolume`]) are inserted automatically as required components and kept up to date
 //! by the systems in [`LamplightSet::Bounds`](super::LamplightSet::Bounds).
 
-use crate::frame::{FrameData, ViewSettings};
+use crate::frame::{FrameData, FrameLightmaps, ViewSettings};
 use crate::math::Aabb;
 use crate::scene::{Assets, LightKind, MaterialId, MeshId};
 use bevy_ecs::prelude::*;
@@ -221,6 +221,21 @@ pub struct LightVolume {
     pub center: Vec3,
     pub radius: f32,
 }
+
+/// A static instance lit by a lightmap: entry `.0` of [`LoadedLightmaps`]. It takes its
+/// baked light from the lightmap and is not lit again by [`BakedLight`]s; other lights
+/// still add theirs. Ignored while [`LoadedLightmaps`] is empty or lacks the entry.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Lightmapped(pub u32);
+
+/// A light whose light is in the lightmaps: [`Lightmapped`] instances skip it.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct BakedLight;
+
+/// The lightmaps every extracted frame carries (see `bake::load_frame_lightmaps` and
+/// `SceneApp::set_lightmaps`); `None`: no lightmaps, nothing is lightmapped.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct LoadedLightmaps(pub Option<Arc<FrameLightmaps>>);
 
 /// The shared, append-only meshes, materials and textures that [`MeshHandle`] and [`MaterialHandle`] index.
 #[derive(Resource, Clone, Debug, Default)]

@@ -156,12 +156,14 @@ pub fn extract_instances(
             &MeshHandle,
             &MaterialHandle,
             &WorldBounds,
+            Option<&Lightmapped>,
         ),
         Or<(
             Changed<Transform>,
             Changed<MeshHandle>,
             Changed<MaterialHandle>,
             Changed<WorldBounds>,
+            Changed<Lightmapped>,
         )>,
     >,
     members: Query<(), InstanceFilter>,
@@ -169,6 +171,7 @@ pub fn extract_instances(
         RemovedComponents<Transform>,
         RemovedComponents<MeshHandle>,
         RemovedComponents<MaterialHandle>,
+        RemovedComponents<Lightmapped>,
     ),
     mut table: ResMut<SlotTable<InstanceData>>,
     mut stats: ResMut<EcsStats>,
@@ -185,12 +188,26 @@ pub fn extract_instances(
         }
     }
     let mut updated = 0;
-    for (entity, transform, mesh, material, bounds) in &changed {
+    // Members that lost their lightmap.
+    let unmapped: Vec<Entity> = removed.3.read().collect();
+    for entity in unmapped {
+        if let Some(&inst) = table.get(entity) {
+            updated += table.upsert(
+                entity,
+                InstanceData {
+                    lightmap: None,
+                    ..inst
+                },
+            ) as usize;
+        }
+    }
+    for (entity, transform, mesh, material, bounds, lightmap) in &changed {
         let instance = InstanceData {
             world: transform.to_matrix(),
             mesh: mesh.0,
             material: material.0,
             bounds: bounds.0,
+            lightmap: lightmap.map(|l| l.0),
         };
         updated += table.upsert(entity, instance) as usize;
     }
@@ -206,12 +223,14 @@ pub fn extract_lights(
             Entity,
             &Transform,
             AnyOf<(&PointLight, &SpotLight, &DirectionalLight)>,
+            Has<BakedLight>,
         ),
         Or<(
             Changed<Transform>,
             Changed<PointLight>,
             Changed<SpotLight>,
             Changed<DirectionalLight>,
+            Changed<BakedLight>,
         )>,
     >,
     members: Query<
@@ -226,6 +245,7 @@ pub fn extract_lights(
         RemovedComponents<PointLight>,
         RemovedComponents<SpotLight>,
         RemovedComponents<DirectionalLight>,
+        RemovedComponents<BakedLight>,
     ),
     mut table: ResMut<SlotTable<LightData>>,
     mut stats: ResMut<EcsStats>,
@@ -242,12 +262,28 @@ pub fn extract_lights(
         }
     }
     let mut updated = 0;
-    for (entity, transform, (point, spot, directional)) in &changed {
+    let unbaked: Vec<Entity> = removed.4.read().collect();
+    for entity in unbaked {
+        if let Some(&light) = table.get(entity) {
+            updated += table.upsert(
+                entity,
+                LightData {
+                    baked: false,
+                    ..light
+                },
+            ) as usize;
+        }
+    }
+    for (entity, transform, (point, spot, directional), baked) in &changed {
         // AnyOf guarantees one of the three.
         let Some(kind) = light_kind(point, spot, directional) else {
             continue;
         };
-        updated += table.upsert(entity, LightData::new(&kind, &transform.to_matrix())) as usize;
+        let light = LightData {
+            baked,
+            ..LightData::new(&kind, &transform.to_matrix())
+        };
+        updated += table.upsert(entity, light) as usize;
     }
     stats.lights_updated = updated;
 }
@@ -273,6 +309,7 @@ pub fn build_frame(
     mut instances: ResMut<SlotTable<InstanceData>>,
     mut lights: ResMut<SlotTable<LightData>>,
     light_lists: Res<LightListState>,
+    lightmaps: Res<LoadedLightmaps>,
     mut frame: ResMut<ExtractedFrame>,
     mut stats: ResMut<EcsStats>,
     mut slots: Local<VisibleSlots>,
@@ -302,6 +339,7 @@ pub fn build_frame(
                 lights_generation: lights.generation(),
                 object_lights: light_lists.builder().shared(),
                 object_lights_generation: light_lists.builder().generation(),
+                lightmaps: lightmaps.0.clone(),
             }
         });
 }

@@ -20,8 +20,9 @@ use bevy_ecs::schedule::SystemSet;
 
 pub use bounds::{light_volume, update_light_volumes, update_world_bounds};
 pub use components::{
-    AssetStore, Camera, DirectionalLight, EcsStats, ExtractedFrame, LightVolume, MaterialHandle,
-    MeshHandle, PointLight, RenderSize, SpotLight, Transform, WorldBounds,
+    AssetStore, BakedLight, Camera, DirectionalLight, EcsStats, ExtractedFrame, LightVolume,
+    Lightmapped, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderSize, SpotLight,
+    Transform, WorldBounds,
 };
 pub use extract::{
     SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
@@ -53,9 +54,9 @@ pub enum LamplightSet {
 /// Everything a lamplight user needs: `use lamplight::ecs::prelude::*;`.
 pub mod prelude {
     pub use super::{
-        AssetStore, Camera, DirectionalLight, EcsStats, ExtractedFrame, LamplightPlugin,
-        LamplightSet, LastFrameStats, LightVolume, MaterialHandle, MeshHandle, PointLight,
-        RenderOutput, RenderSize, SceneApp, SpotLight, Transform, VisibleEntities, WorldBounds,
-        spawn_scene,
+        AssetStore, BakedLight, Camera, DirectionalLight, EcsStats, ExtractedFrame,
+        LamplightPlugin, LamplightSet, LastFrameStats, LightVolume, Lightmapped, LoadedLightmaps,
+        MaterialHandle, MeshHandle, PointLight, RenderOutput, RenderSize, SceneApp, SpotLight,
+        Transform, VisibleEntities, WorldBounds, spawn_scene,
     };
 }

@@ -79,6 +79,7 @@ impl LamplightPlugin {
         world.init_resource::<SlotTable<LightData>>();
         world.init_resource::<LightListState>();
         world.init_resource::<LastFrameStats>();
+        world.init_resource::<LoadedLightmaps>();
     }
 
     /// Orders `Bounds → Visibility → Extract → Render`, with `LightLists` inside `Extract`

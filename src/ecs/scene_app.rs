@@ -1,10 +1,14 @@
 //! [`SceneApp`]: a `World` and `Schedule` with lamplight installed and a scene spawned.
 //! The CLI and the demo drive lamplight through it, exactly as a game would.
 
-use super::components::{Camera, ExtractedFrame, PointLight, RenderSize, Transform};
+use super::components::{
+    BakedLight, Camera, ExtractedFrame, Lightmapped, LoadedLightmaps, PointLight, RenderSize,
+    Transform,
+};
 use super::plugin::{LamplightPlugin, spawn_scene};
 use super::render::{LastFrameStats, RenderOutput};
 use super::{EcsStats, LamplightSet};
+use crate::bake::SceneLightmaps;
 use crate::frame::{DebugView, FrameData, ViewSettings};
 use crate::scene::{Scene, arena_light_position};
 use bevy_ecs::prelude::*;
@@ -35,6 +39,9 @@ pub struct SceneApp {
     pub world: World,
     pub schedule: Schedule,
     camera: Entity,
+    /// The scene's instances and lights, in scene order.
+    instances: Vec<Entity>,
+    lights: Vec<Entity>,
 }
 
 impl SceneApp {
@@ -46,7 +53,10 @@ impl SceneApp {
         world.insert_resource(RenderSize { width, height });
         world.init_resource::<AnimationTime>();
         schedule.add_systems(animate_lights.before(LamplightSet::Bounds));
-        spawn_scene(&mut world, scene);
+        let spawned = spawn_scene(&mut world, scene);
+        let instances = spawned[..scene.instances.len()].to_vec();
+        let lights =
+            spawned[scene.instances.len()..scene.instances.len() + scene.lights.len()].to_vec();
         let camera = world
             .query_filtered::<Entity, With<Camera>>()
             .iter(&world)
@@ -56,7 +66,34 @@ impl SceneApp {
             world,
             schedule,
             camera,
+            instances,
+            lights,
         }
+    }
+
+    /// Lights the scene with a bake of it (see `bake::load_frame_lightmaps`): marks its
+    /// lightmapped instances [`Lightmapped`] and its baked lights [`BakedLight`], and
+    /// makes the lightmaps the [`LoadedLightmaps`]. `None` removes them again.
+    pub fn set_lightmaps(&mut self, lightmaps: Option<&SceneLightmaps>) {
+        for (i, &e) in self.instances.iter().enumerate() {
+            match lightmaps.and_then(|l| l.entry_of_instance.get(i).copied().flatten()) {
+                Some(k) => {
+                    self.world.entity_mut(e).insert(Lightmapped(k));
+                }
+                None => {
+                    self.world.entity_mut(e).remove::<Lightmapped>();
+                }
+            }
+        }
+        for (i, &e) in self.lights.iter().enumerate() {
+            if lightmaps.is_some_and(|l| l.baked_lights.contains(&i)) {
+                self.world.entity_mut(e).insert(BakedLight);
+            } else {
+                self.world.entity_mut(e).remove::<BakedLight>();
+            }
+        }
+        self.world
+            .insert_resource(LoadedLightmaps(lightmaps.map(|l| l.lightmaps.clone())));
     }
 
     /// Makes every point light move on its own orbit as time advances.

@@ -7,7 +7,9 @@
 //! | `normal_material` | `R32Uint` | 4 | octahedral normal 11+11 bits, material ID 10 bits |
 //! | depth | `Depth32Float` | 4 | reverse-Z depth (1 = near, 0 = infinity) |
 //!
-//! Total 12 bytes per pixel including depth; 1024 material IDs. Roughness, metallic,
+//! | `baked` (frames with lightmaps only) | `Rgba16Float` | 8 | lightmap irradiance RGB, A = 1 where lightmapped |
+//!
+//! Total 12 bytes per pixel including depth (20 in frames with lightmaps); 1024 material IDs. Roughness, metallic,
 //! specular and emissive live in the material table indexed by the ID.
 
 use glam::{Vec2, Vec3};
@@ -26,6 +28,12 @@ pub const MAX_MATERIALS: usize = 1 << MATERIAL_BITS;
 /// Bytes per pixel of the whole G-buffer, depth included.
 pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 4;
 
+/// The extra target of frames with lightmaps: rgb lightmap irradiance E, a 1 where the
+/// pixel is lightmapped (0 elsewhere).
+pub const BAKED_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// Bytes per pixel of the G-buffer in a frame with lightmaps.
+pub const BYTES_PER_PIXEL_LIGHTMAPS: u32 = BYTES_PER_PIXEL + 8;
+
 /// A human-readable description of each target, for stats and docs.
 pub const LAYOUT: &[(&str, &str, u32)] = &[
     (
@@ -40,6 +48,13 @@ pub const LAYOUT: &[(&str, &str, u32)] = &[
     ),
     ("depth", "Depth32Float: reverse-Z", 4),
 ];
+
+/// The extra target of frames with lightmaps.
+pub const LAYOUT_LIGHTMAPS: &[(&str, &str, u32)] = &[(
+    "baked",
+    "Rgba16Float: lightmap irradiance RGB, A = 1 where lightmapped",
+    8,
+)];
 
 fn sign_not_zero(v: Vec2) -> Vec2 {
     Vec2::new(
@@ -145,5 +160,8 @@ mod tests {
                 + 4
         );
         assert!(BYTES_PER_PIXEL <= 12 && MAX_MATERIALS >= 256);
+        let baked: u32 = LAYOUT_LIGHTMAPS.iter().map(|l| l.2).sum();
+        assert_eq!(BYTES_PER_PIXEL + baked, BYTES_PER_PIXEL_LIGHTMAPS);
+        assert_eq!(baked, BAKED_FORMAT.block_copy_size(None).unwrap());
     }
 }

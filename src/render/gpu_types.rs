@@ -93,7 +93,8 @@ impl GpuLight {
             position_range: (l.position - camera).extend(range).to_array(),
             radiance_type: l.radiance.extend(f32::from_bits(l.ty as u32)).to_array(),
             direction_cos_outer: l.direction.extend(l.cos_outer).to_array(),
-            params: [l.cos_inner, 0.0, 0.0, 0.0],
+            // y: 1 when the light is baked (skipped on lightmapped pixels)
+            params: [l.cos_inner, if l.baked { 1.0 } else { 0.0 }, 0.0, 0.0],
             cull_sphere: match l.bounding_sphere() {
                 Some((c, r)) => (c - camera).extend(r).to_array(),
                 None => [0.0, 0.0, 0.0, UNBOUNDED_RADIUS],

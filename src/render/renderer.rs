@@ -8,7 +8,7 @@ use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
     debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
     gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
-    tonemap::TonemapPass, uniform_entry, volumes::VolumesPass,
+    tonemap::TonemapPass, uniform_entry, volumes::VolumesPass, with_lightmaps,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -42,8 +42,11 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 16] = [
+const PASSES: [&str; 17] = [
     "gbuffer",
+    // The G-buffer's baked target and lightmapped-instance pipeline (part of the
+    // `gbuffer` pass and its time), run only in frames with lightmaps.
+    "gbuffer_baked",
     "forward",
     "forward_lists",
     "depth_prepass",
@@ -88,6 +91,31 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
             ),
         )
     }
+}
+
+/// The method that runs for a frame with lightmaps when `method` is a forward one: the
+/// forward shaders do not read lightmaps, so the deferred method `auto` would pick.
+pub fn lightmap_fallback(
+    frame: &FrameData,
+    method: LightingMethod,
+) -> Option<(LightingMethod, String)> {
+    if frame.lightmaps.is_none() || method.is_deferred() {
+        return None;
+    }
+    let local = frame.lights.iter().any(|l| l.ty != LightType::Directional);
+    let to = if local {
+        LightingMethod::DeferredClustered
+    } else {
+        LightingMethod::DeferredNaive
+    };
+    Some((
+        to,
+        format!(
+            "{} does not read lightmaps and the frame has them; {} shades instead",
+            method.name(),
+            to.name()
+        ),
+    ))
 }
 
 /// Methods this renderer implements; the others fall back to `deferred-naive`, saying so.
@@ -219,6 +247,10 @@ impl Renderer {
                         method.name()
                     )),
                     "gbuffer" => None,
+                    "gbuffer_baked" if frame.lightmaps.is_none() => Some(
+                        "the frame has no lightmaps: the G-buffer has no baked target".to_string(),
+                    ),
+                    "gbuffer_baked" => None,
                     "tonemap" => lit_skip.clone(),
                     "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
                     other => method_pass(other),
@@ -240,10 +272,19 @@ impl Renderer {
             );
             method = LightingMethod::DeferredNaive;
         }
+        if let Some((m, reason)) = lightmap_fallback(frame, method) {
+            method = m;
+            method_reason = reason;
+        }
+        let has_lightmaps = frame.lightmaps.is_some();
         let mut stats = FrameStats {
             width: w,
             height: h,
-            gbuffer_bytes_per_pixel: super::gbuffer::BYTES_PER_PIXEL,
+            gbuffer_bytes_per_pixel: if has_lightmaps {
+                super::gbuffer::BYTES_PER_PIXEL_LIGHTMAPS
+            } else {
+                super::gbuffer::BYTES_PER_PIXEL
+            },
             lights: frame.lights.len() as u32,
             method: method.name(),
             method_reason,
@@ -275,6 +316,11 @@ impl Renderer {
             self.targets = Some(FrameTargets::new(device, w, h));
             self.targets_version += 1;
         }
+        if let Some(t) = self.targets.as_mut() {
+            if t.set_baked(device, has_lightmaps) {
+                self.targets_version += 1;
+            }
+        }
         stats.upload_bytes = self.scene.sync(device, &self.ctx.queue, frame);
         let uniform = ViewUniform::new(
             &frame.view,
@@ -290,7 +336,10 @@ impl Renderer {
 
         let settings = &frame.view.settings;
         let count = settings.count_light_evaluations;
-        let flags = lighting_flags(count, settings.debug_view == DebugView::LightHeatmap);
+        let mut flags = lighting_flags(count, settings.debug_view == DebugView::LightHeatmap);
+        if has_lightmaps && method.is_deferred() {
+            flags = with_lightmaps(flags);
+        }
         let targets = self.targets.as_ref().expect("created above");
         let (tv, view_group, scene, counters) = (
             self.targets_version,
@@ -422,6 +471,8 @@ impl Renderer {
                 }
                 "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve"
                 | "multipass_lights" | "multipass_resolve" => slots[i],
+                // Drawn inside the `gbuffer` pass.
+                "gbuffer_baked" => None,
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
                     // Volumes sum evaluated-light counts under the heat map; the
@@ -475,8 +526,15 @@ impl Renderer {
                 ms: slot.and_then(|s| times.get(s as usize).copied()),
             })
             .collect();
-        stats.draws = self.scene.draws.len() as u32;
-        stats.instances_drawn = self.scene.draws.iter().map(|d| d.instance_count).sum();
+        let lm_draws = &self.scene.lightmap_draws;
+        stats.draws = (self.scene.draws.len() + lm_draws.len()) as u32;
+        stats.instances_drawn = self
+            .scene
+            .draws
+            .iter()
+            .map(|d| d.instance_count)
+            .sum::<u32>()
+            + lm_draws.len() as u32;
         stats.triangles = self
             .scene
             .draws
@@ -484,7 +542,11 @@ impl Renderer {
             .map(|d| {
                 d.instance_count as u64 * self.scene.meshes[d.mesh as usize].index_count as u64 / 3
             })
-            .sum();
+            .sum::<u64>()
+            + lm_draws
+                .iter()
+                .map(|d| d.vertex_count as u64 / 3)
+                .sum::<u64>();
         stats
     }
 }

@@ -27,6 +27,50 @@ pub struct Draw {
     pub instance_count: u32,
 }
 
+/// Vertex layout of lightmapped instances, drawn de-indexed: position, normal, uv, atlas
+/// uv of the triangle corner (40 bytes).
+pub const LIGHTMAPPED_VERTEX_STRIDE: u64 = 40;
+
+/// One lightmapped instance: a non-instanced draw of its own corners in
+/// [`SceneGpu::lightmap_vertices`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightmapDraw {
+    pub mirrored: bool,
+    pub material: u32,
+    /// Slot in the instance buffer.
+    pub instance: u32,
+    pub first_vertex: u32,
+    pub vertex_count: u32,
+    /// Index into [`SceneGpu::lightmap_atlases`].
+    pub atlas: u32,
+}
+
+/// IEEE half-precision bits of `x`, rounded to nearest even (the lightmap atlases are
+/// uploaded as `Rgba16Float`, which filters on every adapter).
+pub fn f16_bits(x: f32) -> u16 {
+    let sign = ((x.to_bits() >> 16) & 0x8000) as u16;
+    let a = x.abs();
+    if a.is_nan() {
+        return sign | 0x7e00;
+    }
+    if a >= 65520.0 {
+        return sign | 0x7c00;
+    }
+    if a < 6.103_515_6e-5 {
+        // Subnormal: multiples of 2^-24.
+        return sign | (a * 16_777_216.0).round() as u16;
+    }
+    let b = a.to_bits();
+    let exp = ((b >> 23) as i32 - 127 + 15) as u32;
+    let mant = b & 0x7f_ffff;
+    let mut h = (exp << 10) | (mant >> 13);
+    let rest = mant & 0x1fff;
+    if rest > 0x1000 || (rest == 0x1000 && h & 1 == 1) {
+        h += 1;
+    }
+    sign | h as u16
+}
+
 /// A storage buffer that grows by doubling and is rewritten only when asked.
 #[derive(Debug)]
 pub struct GrowableBuffer {
@@ -82,11 +126,21 @@ pub struct SceneGpu {
     pub instances: GrowableBuffer,
     pub lights: GrowableBuffer,
     pub light_count: u32,
+    /// Draws of the instances that are not lightmapped (all of them without lightmaps).
     pub draws: Vec<Draw>,
+    /// Draws of the lightmapped visible instances; empty without lightmaps.
+    pub lightmap_draws: Vec<LightmapDraw>,
+    /// De-indexed corners of every lightmapped instance ([`LIGHTMAPPED_VERTEX_STRIDE`]).
+    pub lightmap_vertices: Option<wgpu::Buffer>,
+    /// The frame's lightmap atlases (`Rgba16Float` irradiance).
+    pub lightmap_atlases: Vec<wgpu::TextureView>,
+    /// Bumped when `lightmap_atlases` change.
+    pub lightmaps_version: u64,
+    lightmap_generation: Option<u64>,
     /// Bumped whenever a buffer is reallocated or materials/textures change.
     pub bindings_version: u64,
     assets: Option<Arc<Assets>>,
-    instance_key: Option<(u64, usize, usize)>,
+    instance_key: Option<(u64, usize, usize, Option<u64>)>,
     light_key: Option<(u64, [u32; 3])>,
 }
 
@@ -125,6 +179,11 @@ impl SceneGpu {
             lights: GrowableBuffer::new(device, "lights", storage),
             light_count: 0,
             draws: Vec::new(),
+            lightmap_draws: Vec::new(),
+            lightmap_vertices: None,
+            lightmap_atlases: Vec::new(),
+            lightmaps_version: 0,
+            lightmap_generation: None,
             bindings_version: 0,
             assets: None,
             instance_key: None,
@@ -221,12 +280,59 @@ impl SceneGpu {
             self.bindings_version += 1;
         }
 
+        let lm_generation = frame.lightmaps.as_ref().map(|l| l.generation);
+        if self.lightmap_generation != lm_generation {
+            bytes += self.upload_atlases(device, queue, frame);
+            self.lightmap_generation = lm_generation;
+        }
         let instance_key = (
             frame.instances_generation,
             Arc::as_ptr(&frame.visible) as usize,
             frame.visible.len(),
+            lm_generation,
         );
         if self.instance_key != Some(instance_key) || !same_store {
+            // Lightmapped instances: their corners de-indexed with the atlas UVs.
+            let mut ranges: Vec<Option<(u32, u32, u32)>> = vec![None; frame.instances.len()];
+            let mut lv: Vec<f32> = Vec::new();
+            if let Some(lm) = &frame.lightmaps {
+                for (i, inst) in frame.instances.iter().enumerate() {
+                    let Some(entry) = inst.lightmap.and_then(|e| lm.entries.get(e as usize)) else {
+                        continue;
+                    };
+                    let Some(mesh) = frame.assets.meshes.get(inst.mesh.0 as usize) else {
+                        continue;
+                    };
+                    if entry.corner_uvs.len() != mesh.indices.len()
+                        || mesh.indices.is_empty()
+                        || entry.atlas as usize >= self.lightmap_atlases.len()
+                        || mesh
+                            .indices
+                            .iter()
+                            .any(|&k| k as usize >= mesh.positions.len())
+                    {
+                        // Not a usable entry for this mesh: drawn (and lit) as unbaked.
+                        continue;
+                    }
+                    let first = (lv.len() / 10) as u32;
+                    for (k, &v) in mesh.indices.iter().enumerate() {
+                        let v = v as usize;
+                        lv.extend_from_slice(&mesh.positions[v]);
+                        lv.extend_from_slice(&mesh.normals[v]);
+                        lv.extend_from_slice(&mesh.uvs[v]);
+                        lv.extend_from_slice(&entry.corner_uvs[k]);
+                    }
+                    ranges[i] = Some((first, mesh.indices.len() as u32, entry.atlas));
+                }
+            }
+            self.lightmap_vertices = (!lv.is_empty()).then(|| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("lightmapped vertices"),
+                    contents: bytemuck::cast_slice(&lv),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
+            });
+            bytes += (lv.len() * 4) as u64;
             let mut order: Vec<u32> = frame
                 .visible
                 .iter()
@@ -235,15 +341,33 @@ impl SceneGpu {
                 .collect();
             order.sort_by_key(|&i| {
                 let inst = &frame.instances[i as usize];
-                (inst.world.determinant() < 0.0, inst.material, inst.mesh, i)
+                (
+                    ranges[i as usize].is_some(),
+                    inst.world.determinant() < 0.0,
+                    inst.material,
+                    inst.mesh,
+                    i,
+                )
             });
             self.draws.clear();
+            self.lightmap_draws.clear();
             let mut gpu = Vec::with_capacity(order.len().max(1));
             for (slot, &i) in order.iter().enumerate() {
                 let inst = &frame.instances[i as usize];
                 let material = inst.material.0.min(self.material_count.saturating_sub(1));
                 let mirrored = inst.world.determinant() < 0.0;
                 gpu.push(GpuInstance::new(&inst.world, material));
+                if let Some((first_vertex, vertex_count, atlas)) = ranges[i as usize] {
+                    self.lightmap_draws.push(LightmapDraw {
+                        mirrored,
+                        material,
+                        instance: slot as u32,
+                        first_vertex,
+                        vertex_count,
+                        atlas,
+                    });
+                    continue;
+                }
                 match self.draws.last_mut() {
                     Some(d)
                         if d.mesh == inst.mesh.0
@@ -292,5 +416,65 @@ impl SceneGpu {
             self.light_key = Some(light_key);
         }
         bytes
+    }
+
+    /// Uploads the frame's atlases (or drops them); returns the bytes written.
+    fn upload_atlases(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        frame: &FrameData,
+    ) -> u64 {
+        let mut bytes = 0;
+        self.lightmap_atlases.clear();
+        for a in frame.lightmaps.iter().flat_map(|l| l.atlases.iter()) {
+            let (w, h) = (a.width.max(1), a.height.max(1));
+            let mut data: Vec<u16> = Vec::with_capacity((w * h * 4) as usize);
+            for k in 0..(w * h) as usize {
+                let t = a.texels.get(k).copied().unwrap_or([0.0; 4]);
+                data.extend([t[0], t[1], t[2], 1.0].map(f16_bits));
+            }
+            let t = device.create_texture_with_data(
+                queue,
+                &wgpu::TextureDescriptor {
+                    label: Some("lightmap atlas"),
+                    size: wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba16Float,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                bytemuck::cast_slice(&data),
+            );
+            bytes += (data.len() * 2) as u64;
+            self.lightmap_atlases
+                .push(t.create_view(&Default::default()));
+        }
+        self.lightmaps_version += 1;
+        bytes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::f16_bits;
+
+    #[test]
+    fn half_conversion_matches_known_values() {
+        assert_eq!(f16_bits(0.0), 0);
+        assert_eq!(f16_bits(1.0), 0x3c00);
+        assert_eq!(f16_bits(-2.0), 0xc000);
+        assert_eq!(f16_bits(65504.0), 0x7bff);
+        assert_eq!(f16_bits(1e6), 0x7c00);
+        assert_eq!(f16_bits(0.333_333_34), 0x3555);
+        assert_eq!(f16_bits(5.960_464_5e-8), 0x0001);
+        assert_ne!(f16_bits(1.0), f16_bits(1.001));
     }
 }

@@ -78,6 +78,8 @@ pub const LIGHTING_SHADERS: &[&str] = &[
 pub fn all_variants() -> Vec<ShaderVariant> {
     let mut v = vec![
         ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
+        super::passes::gbuffer::VARIANT_LIGHTMAPS,
+        super::passes::gbuffer::VARIANT_LIGHTMAPPED,
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
@@ -88,6 +90,14 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     for path in LIGHTING_SHADERS {
         for flags in super::passes::LIGHTING_FLAGS {
             v.push(ShaderVariant::new(path, flags));
+        }
+    }
+    for path in super::passes::LIGHTMAP_SHADERS {
+        for flags in super::passes::LIGHTING_FLAGS {
+            v.push(ShaderVariant::new(
+                path,
+                super::passes::with_lightmaps(flags),
+            ));
         }
     }
     for flags in super::passes::forward_lists::LIST_FLAGS.iter().flatten() {

@@ -48,6 +48,12 @@ pub struct FrameTargets {
     pub normal_material: Target,
     pub depth: Target,
     pub hdr: Target,
+    /// The G-buffer's baked target (`gbuffer::BAKED_FORMAT`), only while frames have
+    /// lightmaps: rgb lightmap irradiance, a 1 where lightmapped.
+    pub baked: Option<Target>,
+    /// 1×1 stand-in bound where a lighting layout names the baked target but the frame
+    /// has none (the shader variant without `LIGHTMAPS` never reads it).
+    baked_placeholder: Target,
 }
 
 impl FrameTargets {
@@ -83,6 +89,41 @@ impl FrameTargets {
                 height,
                 usage | wgpu::TextureUsages::STORAGE_BINDING,
             ),
+            baked: None,
+            baked_placeholder: Target::new(
+                device,
+                "gbuffer.baked (placeholder)",
+                super::gbuffer::BAKED_FORMAT,
+                1,
+                1,
+                wgpu::TextureUsages::TEXTURE_BINDING,
+            ),
         }
+    }
+
+    /// Creates or drops the baked target; true when it changed (bind groups that name
+    /// it must be rebuilt).
+    pub fn set_baked(&mut self, device: &wgpu::Device, on: bool) -> bool {
+        if on == self.baked.is_some() {
+            return false;
+        }
+        self.baked = on.then(|| {
+            Target::new(
+                device,
+                "gbuffer.baked",
+                super::gbuffer::BAKED_FORMAT,
+                self.width,
+                self.height,
+                wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC,
+            )
+        });
+        true
+    }
+
+    /// The baked target, or the placeholder when the frame has none.
+    pub fn baked_view(&self) -> &wgpu::TextureView {
+        &self.baked.as_ref().unwrap_or(&self.baked_placeholder).view
     }
 }

@@ -2,12 +2,18 @@
 //! material bind groups and draw loop here are shared with the forward passes.
 
 use super::{storage_entry, texture_entry};
-use crate::render::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
-use crate::render::scene_gpu::{Draw, SceneGpu, VERTEX_STRIDE};
+use crate::render::gbuffer::{ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
+use crate::render::scene_gpu::{Draw, LIGHTMAPPED_VERTEX_STRIDE, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]);
+/// Unlit-by-lightmap instances in a frame with lightmaps: also write baked = 0.
+pub const VARIANT_LIGHTMAPS: ShaderVariant =
+    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS"]);
+/// Lightmapped instances, de-indexed: sample the atlas into the baked target.
+pub const VARIANT_LIGHTMAPPED: ShaderVariant =
+    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS", "LIGHTMAPPED"]);
 
 /// Group 2 of every instance pipeline: the material's base colour texture and sampler.
 pub(crate) fn material_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -77,6 +83,29 @@ pub(crate) fn instance_pipelines(
     fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
     depth: wgpu::DepthStencilState,
 ) -> [wgpu::RenderPipeline; 2] {
+    instance_pipelines_with(
+        device,
+        variant,
+        layouts,
+        fragment,
+        depth,
+        wgpu::VertexBufferLayout {
+            array_stride: VERTEX_STRIDE,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
+        },
+    )
+}
+
+/// [`instance_pipelines`] with another vertex buffer layout.
+fn instance_pipelines_with(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
+    depth: wgpu::DepthStencilState,
+    vertex_layout: wgpu::VertexBufferLayout<'_>,
+) -> [wgpu::RenderPipeline; 2] {
     let module = create_module(device, variant);
     let layout = super::pipeline_layout(device, variant.path, layouts);
     let pipeline = |front_face| {
@@ -87,11 +116,7 @@ pub(crate) fn instance_pipelines(
                 module: &module,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: VERTEX_STRIDE,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
-                })],
+                buffers: &[Some(vertex_layout.clone())],
             },
             primitive: wgpu::PrimitiveState {
                 cull_mode: Some(wgpu::Face::Back),
@@ -163,6 +188,21 @@ pub struct GBufferPass {
     scene_group: Option<(u64, wgpu::BindGroup)>,
     /// Per material: the bind group holding its base colour texture.
     material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
+    /// Frames with lightmaps: the pipelines and bind groups of the baked target.
+    lightmaps: Option<LightmapPipelines>,
+    view_layout: wgpu::BindGroupLayout,
+}
+
+#[derive(Debug)]
+struct LightmapPipelines {
+    /// Instances without a lightmap (they write baked = 0).
+    unbaked: [wgpu::RenderPipeline; 2],
+    /// Lightmapped instances, drawn de-indexed from `SceneGpu::lightmap_vertices`.
+    baked: [wgpu::RenderPipeline; 2],
+    atlas_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    /// Per atlas, keyed by `SceneGpu::lightmaps_version`.
+    atlas_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
 }
 
 impl GBufferPass {
@@ -193,6 +233,92 @@ impl GBufferPass {
             sampler: base_color_sampler(device),
             scene_group: None,
             material_groups: None,
+            lightmaps: None,
+            view_layout: view_layout.clone(),
+        }
+    }
+
+    fn prepare_lightmaps(&mut self, device: &wgpu::Device, scene: &SceneGpu) {
+        let lm = self.lightmaps.get_or_insert_with(|| {
+            let atlas_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("gbuffer.lightmap"),
+                entries: &[
+                    texture_entry(0, wgpu::TextureSampleType::Float { filterable: true }),
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 1,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
+                ],
+            });
+            let targets = [
+                Some(ALBEDO_FORMAT.into()),
+                Some(NORMAL_MATERIAL_FORMAT.into()),
+                Some(BAKED_FORMAT.into()),
+            ];
+            let depth = depth_state(wgpu::CompareFunction::Greater, true);
+            let unbaked = instance_pipelines(
+                device,
+                &VARIANT_LIGHTMAPS,
+                &[&self.view_layout, &self.scene_layout, &self.material_layout],
+                Some(("fs", &targets)),
+                depth.clone(),
+            );
+            let baked = instance_pipelines_with(
+                device,
+                &VARIANT_LIGHTMAPPED,
+                &[
+                    &self.view_layout,
+                    &self.scene_layout,
+                    &self.material_layout,
+                    &atlas_layout,
+                ],
+                Some(("fs", &targets)),
+                depth,
+                wgpu::VertexBufferLayout {
+                    array_stride: LIGHTMAPPED_VERTEX_STRIDE,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2],
+                },
+            );
+            // Bilinear between texel centres, clamped at the border: `bake::bilinear`.
+            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("lightmap"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            });
+            LightmapPipelines {
+                unbaked,
+                baked,
+                atlas_layout,
+                sampler,
+                atlas_groups: None,
+            }
+        });
+        if lm.atlas_groups.as_ref().map(|g| g.0) != Some(scene.lightmaps_version) {
+            let groups = scene
+                .lightmap_atlases
+                .iter()
+                .map(|view| {
+                    device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("gbuffer.lightmap"),
+                        layout: &lm.atlas_layout,
+                        entries: &[
+                            wgpu::BindGroupEntry {
+                                binding: 0,
+                                resource: wgpu::BindingResource::TextureView(view),
+                            },
+                            wgpu::BindGroupEntry {
+                                binding: 1,
+                                resource: wgpu::BindingResource::Sampler(&lm.sampler),
+                            },
+                        ],
+                    })
+                })
+                .collect();
+            lm.atlas_groups = Some((scene.lightmaps_version, groups));
         }
     }
 
@@ -231,6 +357,10 @@ impl GBufferPass {
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
         self.prepare(device, scene);
+        let baked_target = targets.baked.as_ref();
+        if baked_target.is_some() {
+            self.prepare_lightmaps(device, scene);
+        }
         let clear = |view| {
             Some(wgpu::RenderPassColorAttachment {
                 view,
@@ -242,12 +372,16 @@ impl GBufferPass {
                 },
             })
         };
+        let mut attachments = vec![
+            clear(&targets.albedo.view),
+            clear(&targets.normal_material.view),
+        ];
+        if let Some(t) = baked_target {
+            attachments.push(clear(&t.view));
+        }
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("gbuffer"),
-            color_attachments: &[
-                clear(&targets.albedo.view),
-                clear(&targets.normal_material.view),
-            ],
+            color_attachments: &attachments,
             depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
             timestamp_writes: timestamps,
             occlusion_query_set: None,
@@ -256,6 +390,28 @@ impl GBufferPass {
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         let groups = &self.material_groups.as_ref().expect("prepared").1;
-        draw_instances(&mut pass, scene, &scene.draws, &self.pipelines, groups);
+        let Some(lm) = baked_target.and(self.lightmaps.as_ref()) else {
+            draw_instances(&mut pass, scene, &scene.draws, &self.pipelines, groups);
+            return;
+        };
+        draw_instances(&mut pass, scene, &scene.draws, &lm.unbaked, groups);
+        let (Some(vertices), Some((_, atlas_groups))) =
+            (&scene.lightmap_vertices, &lm.atlas_groups)
+        else {
+            return;
+        };
+        pass.set_vertex_buffer(0, vertices.slice(..));
+        for d in &scene.lightmap_draws {
+            let Some(atlas) = atlas_groups.get(d.atlas as usize) else {
+                continue;
+            };
+            pass.set_pipeline(&lm.baked[d.mirrored as usize]);
+            pass.set_bind_group(2, &groups[d.material as usize], &[]);
+            pass.set_bind_group(3, atlas, &[]);
+            pass.draw(
+                d.first_vertex..d.first_vertex + d.vertex_count,
+                d.instance..d.instance + 1,
+            );
+        }
     }
 }

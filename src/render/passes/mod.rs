@@ -31,6 +31,26 @@ pub fn lighting_flags(count: bool, heatmap: bool) -> &'static [&'static str] {
 /// Every flag combination a lighting shader is built with.
 pub const LIGHTING_FLAGS: [&[&str]; 4] = [&[], &["COUNT"], &["HEATMAP"], &["COUNT", "HEATMAP"]];
 
+/// The deferred lighting shaders that also come with `LIGHTMAPS` (every
+/// [`LIGHTING_FLAGS`] combination plus it): they read the G-buffer's baked target.
+pub const LIGHTMAP_SHADERS: [&str; 4] = [
+    "lighting/deferred.wgsl",
+    "lighting/tiled_shade.wgsl",
+    "lighting/clustered.wgsl",
+    "lighting/volumes.wgsl",
+];
+
+/// `flags` (one of [`LIGHTING_FLAGS`]) with `LIGHTMAPS` added.
+pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str] {
+    match flags {
+        [] => &["LIGHTMAPS"],
+        ["COUNT"] => &["COUNT", "LIGHTMAPS"],
+        ["HEATMAP"] => &["HEATMAP", "LIGHTMAPS"],
+        ["COUNT", "HEATMAP"] => &["COUNT", "HEATMAP", "LIGHTMAPS"],
+        other => other,
+    }
+}
+
 /// Pipelines built on first use, one per flag combination.
 #[derive(Debug)]
 pub struct Variants<P> {
@@ -55,8 +75,9 @@ impl<P> Variants<P> {
     }
 }
 
-/// Layout entries 0..=5 shared by every deferred lighting method: the G-buffer, the
-/// material table, the lights and the counters.
+/// Layout entries 0..=5 and 8 shared by every deferred lighting method: the G-buffer, the
+/// material table, the lights, the counters, and (8) the G-buffer's baked target, which
+/// only `LIGHTMAPS` variants read (a 1×1 placeholder is bound otherwise).
 pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::BindGroupLayoutEntry> {
     let mut e: Vec<wgpu::BindGroupLayoutEntry> = gbuffer_read_entries().into();
     for t in &mut e {
@@ -65,6 +86,9 @@ pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::Bind
     e.push(storage_entry(3, visibility));
     e.push(storage_entry(4, visibility));
     e.push(storage_rw_entry(5, visibility));
+    let mut baked = texture_entry(8, wgpu::TextureSampleType::Float { filterable: false });
+    baked.visibility = visibility;
+    e.push(baked);
     e
 }
 
@@ -98,6 +122,10 @@ pub(crate) fn deferred_bindings<'a>(
         wgpu::BindGroupEntry {
             binding: 5,
             resource: counters.buffer.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 8,
+            resource: tv(targets.baked_view()),
         },
     ]
 }
