@@ -316,10 +316,12 @@ impl Renderer {
             self.targets = Some(FrameTargets::new(device, w, h));
             self.targets_version += 1;
         }
-        if let Some(t) = self.targets.as_mut() {
-            if t.set_baked(device, has_lightmaps) {
-                self.targets_version += 1;
-            }
+        if self
+            .targets
+            .as_mut()
+            .is_some_and(|t| t.set_baked(device, has_lightmaps))
+        {
+            self.targets_version += 1;
         }
         stats.upload_bytes = self.scene.sync(device, &self.ctx.queue, frame);
         let uniform = ViewUniform::new(

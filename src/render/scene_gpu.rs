@@ -137,6 +137,13 @@ pub struct SceneGpu {
     /// Bumped when `lightmap_atlases` change.
     pub lightmaps_version: u64,
     lightmap_generation: Option<u64>,
+    /// Which instances `lightmap_vertices` holds (instance, mesh, entry) under which
+    /// lightmaps and asset store, and each one's (first vertex, count, atlas).
+    #[allow(clippy::type_complexity)]
+    lightmap_layout: Option<(
+        (Option<u64>, usize, Vec<(usize, u32, u32)>),
+        Vec<(usize, (u32, u32, u32))>,
+    )>,
     /// Bumped whenever a buffer is reallocated or materials/textures change.
     pub bindings_version: u64,
     assets: Option<Arc<Assets>>,
@@ -184,6 +191,7 @@ impl SceneGpu {
             lightmap_atlases: Vec::new(),
             lightmaps_version: 0,
             lightmap_generation: None,
+            lightmap_layout: None,
             bindings_version: 0,
             assets: None,
             instance_key: None,
@@ -292,47 +300,65 @@ impl SceneGpu {
             lm_generation,
         );
         if self.instance_key != Some(instance_key) || !same_store {
-            // Lightmapped instances: their corners de-indexed with the atlas UVs.
-            let mut ranges: Vec<Option<(u32, u32, u32)>> = vec![None; frame.instances.len()];
-            let mut lv: Vec<f32> = Vec::new();
+            // Lightmapped instances: their corners de-indexed with the atlas UVs, rebuilt
+            // only when which instances are lightmapped (or with what) changed, not when
+            // some other instance moved.
+            let mut layout: Vec<(usize, u32, u32)> = Vec::new();
             if let Some(lm) = &frame.lightmaps {
                 for (i, inst) in frame.instances.iter().enumerate() {
-                    let Some(entry) = inst.lightmap.and_then(|e| lm.entries.get(e as usize)) else {
+                    let Some(e) = inst.lightmap else { continue };
+                    let (Some(entry), Some(mesh)) = (
+                        lm.entries.get(e as usize),
+                        frame.assets.meshes.get(inst.mesh.0 as usize),
+                    ) else {
                         continue;
                     };
-                    let Some(mesh) = frame.assets.meshes.get(inst.mesh.0 as usize) else {
-                        continue;
-                    };
-                    if entry.corner_uvs.len() != mesh.indices.len()
-                        || mesh.indices.is_empty()
-                        || entry.atlas as usize >= self.lightmap_atlases.len()
-                        || mesh
+                    // An entry that does not fit the mesh: drawn (and lit) as unbaked.
+                    if entry.corner_uvs.len() == mesh.indices.len()
+                        && !mesh.indices.is_empty()
+                        && (entry.atlas as usize) < self.lightmap_atlases.len()
+                        && mesh
                             .indices
                             .iter()
-                            .any(|&k| k as usize >= mesh.positions.len())
+                            .all(|&k| (k as usize) < mesh.positions.len())
                     {
-                        // Not a usable entry for this mesh: drawn (and lit) as unbaked.
-                        continue;
+                        layout.push((i, inst.mesh.0, e));
                     }
-                    let first = (lv.len() / 10) as u32;
-                    for (k, &v) in mesh.indices.iter().enumerate() {
-                        let v = v as usize;
-                        lv.extend_from_slice(&mesh.positions[v]);
-                        lv.extend_from_slice(&mesh.normals[v]);
-                        lv.extend_from_slice(&mesh.uvs[v]);
-                        lv.extend_from_slice(&entry.corner_uvs[k]);
-                    }
-                    ranges[i] = Some((first, mesh.indices.len() as u32, entry.atlas));
                 }
             }
-            self.lightmap_vertices = (!lv.is_empty()).then(|| {
-                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("lightmapped vertices"),
-                    contents: bytemuck::cast_slice(&lv),
-                    usage: wgpu::BufferUsages::VERTEX,
-                })
-            });
-            bytes += (lv.len() * 4) as u64;
+            let layout_key = (lm_generation, Arc::as_ptr(&frame.assets) as usize, layout);
+            if self.lightmap_layout.as_ref().map(|l| &l.0) != Some(&layout_key) {
+                let mut lv: Vec<f32> = Vec::new();
+                let mut ranges = Vec::with_capacity(layout_key.2.len());
+                if let Some(lm) = &frame.lightmaps {
+                    for &(i, mesh, e) in &layout_key.2 {
+                        let mesh = &frame.assets.meshes[mesh as usize];
+                        let entry = &lm.entries[e as usize];
+                        let first = (lv.len() / 10) as u32;
+                        for (k, &v) in mesh.indices.iter().enumerate() {
+                            let v = v as usize;
+                            lv.extend_from_slice(&mesh.positions[v]);
+                            lv.extend_from_slice(&mesh.normals[v]);
+                            lv.extend_from_slice(&mesh.uvs[v]);
+                            lv.extend_from_slice(&entry.corner_uvs[k]);
+                        }
+                        ranges.push((i, (first, mesh.indices.len() as u32, entry.atlas)));
+                    }
+                }
+                self.lightmap_vertices = (!lv.is_empty()).then(|| {
+                    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("lightmapped vertices"),
+                        contents: bytemuck::cast_slice(&lv),
+                        usage: wgpu::BufferUsages::VERTEX,
+                    })
+                });
+                bytes += (lv.len() * 4) as u64;
+                self.lightmap_layout = Some((layout_key, ranges));
+            }
+            let mut ranges: Vec<Option<(u32, u32, u32)>> = vec![None; frame.instances.len()];
+            for &(i, r) in self.lightmap_layout.as_ref().map_or(&[][..], |l| &l.1[..]) {
+                ranges[i] = Some(r);
+            }
             let mut order: Vec<u32> = frame
                 .visible
                 .iter()
