@@ -170,3 +170,40 @@ fn grid_constants_agree_between_rust_and_wgsl() {
         CLUSTER_CAPACITY
     );
 }
+
+#[test]
+fn lightmap_variants_are_validated_and_read_the_baked_target() {
+    use lamplight::render::passes::{LIGHTING_FLAGS, LIGHTMAP_SHADERS, gbuffer, with_lightmaps};
+    let all = all_variants();
+    let listed =
+        |path: &str, flags: &[&str]| all.iter().any(|v| v.path == path && v.flags == flags);
+    assert!(listed(
+        gbuffer::VARIANT_LIGHTMAPS.path,
+        gbuffer::VARIANT_LIGHTMAPS.flags
+    ));
+    assert!(listed(
+        gbuffer::VARIANT_LIGHTMAPPED.path,
+        gbuffer::VARIANT_LIGHTMAPPED.flags
+    ));
+    for path in LIGHTMAP_SHADERS {
+        for flags in LIGHTING_FLAGS {
+            let f = with_lightmaps(flags);
+            assert!(f.contains(&"LIGHTMAPS") && f.len() == flags.len() + 1);
+            assert!(listed(path, f), "{path} {f:?} is never validated");
+            // The LIGHTMAPS variant declares binding 8, the plain one does not.
+            let src = assemble(&ShaderVariant::new(path, f)).unwrap();
+            assert!(
+                src.contains("@binding(8) var baked_texture"),
+                "{path} {f:?}"
+            );
+            let plain = assemble(&ShaderVariant::new(path, flags)).unwrap();
+            assert!(!plain.contains("baked_texture"), "{path} {flags:?}");
+        }
+    }
+    // The lightmapped G-buffer variant takes the corner's atlas UV at location 3, which
+    // the pipeline's 40-byte vertex layout feeds.
+    let src = assemble(&gbuffer::VARIANT_LIGHTMAPPED).unwrap();
+    assert!(src.contains("@location(3) lightmap_uv"));
+    assert!(!assemble(&gbuffer::VARIANT).unwrap().contains("lightmap_uv"));
+    assert_eq!(lamplight::render::scene_gpu::LIGHTMAPPED_VERTEX_STRIDE, 40);
+}
