@@ -431,12 +431,24 @@ pub struct LightmapEntry {
     pub corner_uvs: Vec<[f32; 2]>,
 }
 
+/// How the renderer filters lightmap atlases.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum LightmapFilter {
+    /// Between the four nearest texel centres (as `bake::bilinear`).
+    #[default]
+    Bilinear,
+    /// Cubic B-spline over the 4 × 4 nearest texels (as `bake::bicubic`): smoother, it
+    /// hides the texel grid of coarse lightmaps, at 4 bilinear taps.
+    Bicubic,
+}
+
 /// Lightmaps as the renderer takes them: atlases and per-instance entries. Built from a
 /// bake directory by [`crate::bake::load_frame_lightmaps`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameLightmaps {
     pub atlases: Vec<LightmapAtlas>,
     pub entries: Vec<LightmapEntry>,
+    pub filter: LightmapFilter,
     /// Distinguishes lightmap sets; the renderer re-uploads when it changes.
     pub generation: u64,
 }

@@ -8,11 +8,11 @@ mod common;
 use common::{camera_looking_at, gpu, plane, save_image};
 use glam::{Mat4, Vec3};
 use lamplight::bake::{
-    BakeSettings, LightmapError, SceneLightmaps, Selection, bake_to_dir, load_frame_lightmaps,
-    render_lightmapped,
+    BakeSettings, LightmapError, SceneLightmaps, Selection, bake_to_dir, bicubic, bilinear,
+    load_frame_lightmaps, render_lightmapped, render_lightmapped_with,
 };
 use lamplight::ecs::{RenderOutput, SceneApp};
-use lamplight::frame::{FrameData, LightingMethod, ViewSettings};
+use lamplight::frame::{FrameData, LightingMethod, LightmapFilter, ViewSettings};
 use lamplight::hdr::HdrImage;
 use lamplight::render::{FrameStats, HeadlessRenderer};
 use lamplight::scene::{LightKind, Material, Scene, SceneInstance, SceneLight};
@@ -340,6 +340,45 @@ fn ecs_lightmapped_component_renders_as_the_frame_path() {
     let f = app.frame().unwrap();
     assert!(f.lightmaps.is_none() && f.instances[0].lightmap.is_none() && !f.lights[0].baked);
     assert_eq!(image(&mut app), expected_live);
+}
+
+#[test]
+fn bicubic_filter_matches_the_cpu_bicubic_and_differs_from_bilinear() {
+    let ctx = gpu();
+    let mut scene = plane_scene();
+    // Coarse texels (1/3 unit) under a near light: the filters visibly differ.
+    scene.lights[0].world = Mat4::from_translation(Vec3::new(0.3, 0.4, -0.2));
+    scene.baked_lights = vec![0];
+    let dir = tmp("bicubic");
+    let settings = BakeSettings {
+        texels_per_unit: 3.0,
+        samples: 16,
+        bounces: 0,
+        statics: Selection::All,
+        ..Default::default()
+    };
+    bake_to_dir(&scene, &settings, &dir, None, false).unwrap();
+    let bilinear_lm = load_frame_lightmaps(&scene, &dir).unwrap();
+    let bicubic_lm = bilinear_lm.clone().with_filter(LightmapFilter::Bicubic);
+    let frame = FrameData::from_scene(&scene, W, H, view(LightingMethod::DeferredNaive));
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (gpu_cubic, _) = render(&mut r, &bicubic_lm.apply(frame.clone()));
+    let (gpu_linear, _) = render(&mut r, &bilinear_lm.apply(frame.clone()));
+    save_image("lightmaps_bicubic", &gpu_cubic.to_display(1.0));
+    save_image("lightmaps_bilinear", &gpu_linear.to_display(1.0));
+    let maps = lamplight::bake::Lightmaps::load(&dir).unwrap();
+    let lm_frame = bicubic_lm.apply(frame);
+    let cpu_cubic = render_lightmapped_with(&scene, &lm_frame, &maps, bicubic);
+    let cpu_linear = render_lightmapped_with(&scene, &lm_frame, &maps, bilinear);
+    let (bad, worst) = agreement(&gpu_cubic, &cpu_cubic, 0.01, 1e-3);
+    eprintln!("bicubic GPU vs CPU: {bad:.4} outside 1%, worst {worst:.4}");
+    assert_eq!(bad, 0.0, "worst {worst}");
+    let (bad_lin, worst_lin) = agreement(&gpu_linear, &cpu_linear, 0.01, 1e-3);
+    assert_eq!(bad_lin, 0.0, "worst {worst_lin}");
+    // The comparator tells the filters apart.
+    let (bad_mixed, _) = agreement(&gpu_linear, &cpu_cubic, 0.01, 1e-3);
+    eprintln!("bilinear GPU vs bicubic CPU: {bad_mixed:.4} outside 1%");
+    assert!(bad_mixed > 0.2, "{bad_mixed}");
 }
 
 fn cornell() -> Scene {

@@ -185,6 +185,8 @@ fn lightmap_variants_are_validated_and_read_the_baked_target() {
         gbuffer::VARIANT_LIGHTMAPPED.path,
         gbuffer::VARIANT_LIGHTMAPPED.flags
     ));
+    let bicubic = gbuffer::VARIANT_LIGHTMAPPED_BICUBIC;
+    assert!(listed(bicubic.path, bicubic.flags));
     for path in LIGHTMAP_SHADERS {
         for flags in LIGHTING_FLAGS {
             let f = with_lightmaps(flags);

@@ -120,6 +120,35 @@ impl Lightmaps {
     }
 }
 
+/// Cubic B-spline filtering over the 4 × 4 texels around `uv`, clamped at the borders
+/// (what the GPU's `LightmapFilter::Bicubic` computes with four bilinear taps).
+pub fn bicubic(img: &HdrImage, uv: Vec2) -> Vec3 {
+    let (w, h) = (img.width as i64, img.height as i64);
+    let q = uv * Vec2::new(w as f32, h as f32) - Vec2::splat(0.5);
+    let (x0, y0) = (q.x.floor(), q.y.floor());
+    let (fx, fy) = (q.x - x0, q.y - y0);
+    let weights = |t: f32| {
+        let (t2, t3) = (t * t, t * t * t);
+        [
+            (1.0 - t).powi(3) / 6.0,
+            (4.0 - 6.0 * t2 + 3.0 * t3) / 6.0,
+            (1.0 + 3.0 * t + 3.0 * t2 - 3.0 * t3) / 6.0,
+            t3 / 6.0,
+        ]
+    };
+    let (wx, wy) = (weights(fx), weights(fy));
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let mut sum = Vec3::ZERO;
+    for (j, wy) in wy.iter().enumerate() {
+        for (i, wx) in wx.iter().enumerate() {
+            let x = (x0 - 1 + i as i64).clamp(0, w - 1) as u32;
+            let y = (y0 - 1 + j as i64).clamp(0, h - 1) as u32;
+            sum += img.get(x, y) * (wx * wy);
+        }
+    }
+    sum
+}
+
 /// Bilinear filtering between texel centres, clamped at the borders.
 pub fn bilinear(img: &HdrImage, uv: Vec2) -> Vec3 {
     let (w, h) = (img.width as i64, img.height as i64);
@@ -138,6 +167,16 @@ pub fn bilinear(img: &HdrImage, uv: Vec2) -> Vec3 {
 /// others); misses show the background. Compare with the reference rendered with
 /// `diffuse_only`, the same bounces and `ambient` zero.
 pub fn render_lightmapped(scene: &Scene, frame: &FrameData, lightmaps: &Lightmaps) -> HdrImage {
+    render_lightmapped_with(scene, frame, lightmaps, bilinear)
+}
+
+/// [`render_lightmapped`] with another atlas filter (e.g. [`bicubic`]).
+pub fn render_lightmapped_with(
+    scene: &Scene,
+    frame: &FrameData,
+    lightmaps: &Lightmaps,
+    filter: fn(&HdrImage, Vec2) -> Vec3,
+) -> HdrImage {
     let trace = TraceScene::build(frame);
     let materials = MaterialTable::new(&frame.assets);
     let (w, h) = (frame.view.width, frame.view.height);
@@ -155,13 +194,16 @@ pub fn render_lightmapped(scene: &Scene, frame: &FrameData, lightmaps: &Lightmap
                 let sh = trace.surface(&ray, &hit);
                 let m = materials.get(sh.material);
                 let mut c = m.emissive;
-                if let Some(e) = lightmaps.irradiance(
-                    scene,
-                    sh.instance as usize,
-                    sh.primitive,
-                    hit.b1 as f32,
-                    hit.b2 as f32,
-                ) {
+                let e = lightmaps
+                    .atlas_uv(
+                        scene,
+                        sh.instance as usize,
+                        sh.primitive,
+                        hit.b1 as f32,
+                        hit.b2 as f32,
+                    )
+                    .and_then(|(a, uv)| Some(filter(lightmaps.atlases.get(a as usize)?, uv)));
+                if let Some(e) = e {
                     let albedo = materials.base_color(m, sh.uv) * (1.0 - m.metallic);
                     c += albedo * e / std::f32::consts::PI;
                 }

@@ -45,7 +45,7 @@ use std::time::Instant;
 use transport::{Emitter, Transport};
 use uv::{InstanceGeometry, Layout};
 
-pub use lookup::{Lightmaps, render_lightmapped};
+pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
 pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
 pub use uv::MAX_TEXELS;
 

@@ -4,7 +4,9 @@
 
 use super::manifest::{BAKER_VERSION, UvSource};
 use super::{BakeError, BakeSettings, Lightmaps, input_hash_of};
-use crate::frame::{FrameData, FrameLightmaps, LightmapAtlas, LightmapEntry, next_generation};
+use crate::frame::{
+    FrameData, FrameLightmaps, LightmapAtlas, LightmapEntry, LightmapFilter, next_generation,
+};
 use crate::scene::Scene;
 use glam::Vec2;
 use std::path::Path;
@@ -49,6 +51,12 @@ pub struct SceneLightmaps {
 }
 
 impl SceneLightmaps {
+    /// The same lightmaps, filtered by `filter`.
+    pub fn with_filter(mut self, filter: LightmapFilter) -> SceneLightmaps {
+        Arc::make_mut(&mut self.lightmaps).filter = filter;
+        self
+    }
+
     /// Lights `frame` (built from the same scene by [`FrameData::from_scene`], whose
     /// instances and lights are the scene's in order) with these lightmaps.
     pub fn apply(&self, frame: FrameData) -> FrameData {
@@ -157,6 +165,7 @@ pub fn frame_lightmaps(scene: &Scene, lm: &Lightmaps) -> Result<SceneLightmaps, 
         lightmaps: Arc::new(FrameLightmaps {
             atlases,
             entries,
+            filter: LightmapFilter::Bilinear,
             generation: next_generation(),
         }),
         entry_of_instance,

@@ -2,7 +2,7 @@
 
 use super::{CliError, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
-use lamplight::frame::{DebugView, LightingMethod, ViewSettings};
+use lamplight::frame::{DebugView, LightingMethod, LightmapFilter, ViewSettings};
 use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -37,6 +37,17 @@ pub struct RenderArgs {
     /// baked light from the lightmaps and are not lit again by the baked lights.
     #[arg(long)]
     pub lightmaps: Option<PathBuf>,
+    /// How lightmaps are filtered: bilinear | bicubic (cubic B-spline, smoother).
+    #[arg(long, default_value = "bilinear", value_parser = parse_lightmap_filter)]
+    pub lightmap_filter: LightmapFilter,
+}
+
+fn parse_lightmap_filter(s: &str) -> Result<LightmapFilter, String> {
+    match s {
+        "bilinear" => Ok(LightmapFilter::Bilinear),
+        "bicubic" => Ok(LightmapFilter::Bicubic),
+        _ => Err(format!("`{s}` is not bilinear or bicubic")),
+    }
 }
 
 #[derive(Serialize)]
@@ -105,7 +116,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         eprintln!("warning: {w}");
     }
     let lightmaps = match &a.lightmaps {
-        Some(dir) => Some(lamplight::bake::load_frame_lightmaps(&scene, dir)?),
+        Some(dir) => {
+            Some(lamplight::bake::load_frame_lightmaps(&scene, dir)?.with_filter(a.lightmap_filter))
+        }
         None => None,
     };
     let ctx = GpuContext::headless()?;

@@ -134,6 +134,8 @@ pub struct SceneGpu {
     pub lightmap_vertices: Option<wgpu::Buffer>,
     /// The frame's lightmap atlases (`Rgba16Float` irradiance).
     pub lightmap_atlases: Vec<wgpu::TextureView>,
+    /// How the G-buffer filters the atlases.
+    pub lightmap_filter: crate::frame::LightmapFilter,
     /// Bumped when `lightmap_atlases` change.
     pub lightmaps_version: u64,
     lightmap_generation: Option<u64>,
@@ -192,6 +194,7 @@ impl SceneGpu {
             lightmaps_version: 0,
             lightmap_generation: None,
             lightmap_layout: None,
+            lightmap_filter: Default::default(),
             bindings_version: 0,
             assets: None,
             instance_key: None,
@@ -289,6 +292,10 @@ impl SceneGpu {
         }
 
         let lm_generation = frame.lightmaps.as_ref().map(|l| l.generation);
+        self.lightmap_filter = frame
+            .lightmaps
+            .as_ref()
+            .map_or_else(Default::default, |l| l.filter);
         if self.lightmap_generation != lm_generation {
             bytes += self.upload_atlases(device, queue, frame);
             self.lightmap_generation = lm_generation;

@@ -80,6 +80,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
         super::passes::gbuffer::VARIANT_LIGHTMAPS,
         super::passes::gbuffer::VARIANT_LIGHTMAPPED,
+        super::passes::gbuffer::VARIANT_LIGHTMAPPED_BICUBIC,
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),

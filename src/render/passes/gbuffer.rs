@@ -2,6 +2,7 @@
 //! material bind groups and draw loop here are shared with the forward passes.
 
 use super::{storage_entry, texture_entry};
+use crate::frame::LightmapFilter;
 use crate::render::gbuffer::{ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
 use crate::render::scene_gpu::{Draw, LIGHTMAPPED_VERTEX_STRIDE, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
@@ -14,6 +15,11 @@ pub const VARIANT_LIGHTMAPS: ShaderVariant =
 /// Lightmapped instances, de-indexed: sample the atlas into the baked target.
 pub const VARIANT_LIGHTMAPPED: ShaderVariant =
     ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS", "LIGHTMAPPED"]);
+/// [`VARIANT_LIGHTMAPPED`] with the cubic B-spline filter (`LightmapFilter::Bicubic`).
+pub const VARIANT_LIGHTMAPPED_BICUBIC: ShaderVariant = ShaderVariant::new(
+    "gbuffer/gbuffer.wgsl",
+    &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"],
+);
 
 /// Group 2 of every instance pipeline: the material's base colour texture and sampler.
 pub(crate) fn material_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -193,12 +199,40 @@ pub struct GBufferPass {
     view_layout: wgpu::BindGroupLayout,
 }
 
+/// The lightmapped-instance pipelines of `variant`: three targets, the 40-byte
+/// de-indexed vertex layout, the atlas at group 3.
+fn lightmapped_pipelines(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: [&wgpu::BindGroupLayout; 4],
+) -> [wgpu::RenderPipeline; 2] {
+    let targets = [
+        Some(ALBEDO_FORMAT.into()),
+        Some(NORMAL_MATERIAL_FORMAT.into()),
+        Some(BAKED_FORMAT.into()),
+    ];
+    instance_pipelines_with(
+        device,
+        variant,
+        &layouts,
+        Some(("fs", &targets)),
+        depth_state(wgpu::CompareFunction::Greater, true),
+        wgpu::VertexBufferLayout {
+            array_stride: LIGHTMAPPED_VERTEX_STRIDE,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2],
+        },
+    )
+}
+
 #[derive(Debug)]
 struct LightmapPipelines {
     /// Instances without a lightmap (they write baked = 0).
     unbaked: [wgpu::RenderPipeline; 2],
-    /// Lightmapped instances, drawn de-indexed from `SceneGpu::lightmap_vertices`.
+    /// Lightmapped instances, drawn de-indexed from `SceneGpu::lightmap_vertices`:
+    /// bilinear, and (built on first use) bicubic.
     baked: [wgpu::RenderPipeline; 2],
+    baked_bicubic: Option<[wgpu::RenderPipeline; 2]>,
     atlas_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     /// Per atlas, keyed by `SceneGpu::lightmaps_version`.
@@ -263,24 +297,17 @@ impl GBufferPass {
                 &VARIANT_LIGHTMAPS,
                 &[&self.view_layout, &self.scene_layout, &self.material_layout],
                 Some(("fs", &targets)),
-                depth.clone(),
+                depth,
             );
-            let baked = instance_pipelines_with(
+            let baked = lightmapped_pipelines(
                 device,
                 &VARIANT_LIGHTMAPPED,
-                &[
+                [
                     &self.view_layout,
                     &self.scene_layout,
                     &self.material_layout,
                     &atlas_layout,
                 ],
-                Some(("fs", &targets)),
-                depth,
-                wgpu::VertexBufferLayout {
-                    array_stride: LIGHTMAPPED_VERTEX_STRIDE,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2],
-                },
             );
             // Bilinear between texel centres, clamped at the border: `bake::bilinear`.
             let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
@@ -292,11 +319,24 @@ impl GBufferPass {
             LightmapPipelines {
                 unbaked,
                 baked,
+                baked_bicubic: None,
                 atlas_layout,
                 sampler,
                 atlas_groups: None,
             }
         });
+        if scene.lightmap_filter == LightmapFilter::Bicubic && lm.baked_bicubic.is_none() {
+            lm.baked_bicubic = Some(lightmapped_pipelines(
+                device,
+                &VARIANT_LIGHTMAPPED_BICUBIC,
+                [
+                    &self.view_layout,
+                    &self.scene_layout,
+                    &self.material_layout,
+                    &lm.atlas_layout,
+                ],
+            ));
+        }
         if lm.atlas_groups.as_ref().map(|g| g.0) != Some(scene.lightmaps_version) {
             let groups = scene
                 .lightmap_atlases
@@ -401,11 +441,15 @@ impl GBufferPass {
             return;
         };
         pass.set_vertex_buffer(0, vertices.slice(..));
+        let baked = match (scene.lightmap_filter, &lm.baked_bicubic) {
+            (LightmapFilter::Bicubic, Some(p)) => p,
+            _ => &lm.baked,
+        };
         for d in &scene.lightmap_draws {
             let Some(atlas) = atlas_groups.get(d.atlas as usize) else {
                 continue;
             };
-            pass.set_pipeline(&lm.baked[d.mirrored as usize]);
+            pass.set_pipeline(&baked[d.mirrored as usize]);
             pass.set_bind_group(2, &groups[d.material as usize], &[]);
             pass.set_bind_group(3, atlas, &[]);
             pass.draw(
