@@ -40,13 +40,19 @@ pub const LIGHTMAP_SHADERS: [&str; 4] = [
     "lighting/volumes.wgsl",
 ];
 
-/// `flags` (one of [`LIGHTING_FLAGS`]) with `LIGHTMAPS` added.
+/// `flags` (one of [`LIGHTING_FLAGS`]) with `LIGHTMAPS` added. The `SHADOWS` arms
+/// are for the shadow-map branch's flag combinations; any combination not listed here
+/// comes back unchanged, which `tests/shaders.rs` catches for every [`LIGHTING_FLAGS`].
 pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str] {
     match flags {
         [] => &["LIGHTMAPS"],
         ["COUNT"] => &["COUNT", "LIGHTMAPS"],
         ["HEATMAP"] => &["HEATMAP", "LIGHTMAPS"],
         ["COUNT", "HEATMAP"] => &["COUNT", "HEATMAP", "LIGHTMAPS"],
+        ["SHADOWS"] => &["SHADOWS", "LIGHTMAPS"],
+        ["COUNT", "SHADOWS"] => &["COUNT", "SHADOWS", "LIGHTMAPS"],
+        ["HEATMAP", "SHADOWS"] => &["HEATMAP", "SHADOWS", "LIGHTMAPS"],
+        ["COUNT", "HEATMAP", "SHADOWS"] => &["COUNT", "HEATMAP", "SHADOWS", "LIGHTMAPS"],
         other => other,
     }
 }
