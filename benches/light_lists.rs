@@ -82,6 +82,7 @@ fn arena(ground: f32, seed: u64) -> Arena {
             cos_outer: -1.0,
             radius: 0.0,
             shadows: Default::default(),
+            baked: false,
         })
         .collect();
     Arena { objects, lights }

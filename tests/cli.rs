@@ -79,6 +79,7 @@ fn render_writes_a_lit_image_and_stats() {
         [
             "shadows",
             "gbuffer",
+            "gbuffer_baked",
             "forward",
             "forward_lists",
             "depth_prepass",

@@ -114,6 +114,7 @@ fn light(ty: LightType, position: Vec3, direction: Vec3, range: f32, outer_deg: 
         },
         radius: 0.0,
         shadows: Default::default(),
+        baked: false,
     }
 }
 

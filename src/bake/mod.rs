@@ -23,6 +23,7 @@ pub mod lookup;
 pub mod manifest;
 mod post;
 mod raster;
+pub mod runtime;
 mod transport;
 mod uv;
 
@@ -44,7 +45,8 @@ use std::time::Instant;
 use transport::{Emitter, Transport};
 use uv::{InstanceGeometry, Layout};
 
-pub use lookup::{Lightmaps, render_lightmapped};
+pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
+pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
 pub use uv::MAX_TEXELS;
 
 /// Which instances or lights take part.

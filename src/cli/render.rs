@@ -3,7 +3,8 @@
 use super::{CliError, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
 use lamplight::frame::{
-    DebugView, LightingMethod, ShadowConfig, ShadowFilter, ShadowSettings, ViewSettings,
+    DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter, ShadowSettings,
+    ViewSettings,
 };
 use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
 use serde::Serialize;
@@ -47,6 +48,13 @@ pub struct RenderArgs {
     /// Draw every shadow map every frame instead of reusing unchanged ones.
     #[arg(long)]
     pub no_shadow_cache: bool,
+    /// A bake directory of this scene (`lamplight bake`): its static instances take their
+    /// baked light from the lightmaps and are not lit again by the baked lights.
+    #[arg(long)]
+    pub lightmaps: Option<PathBuf>,
+    /// How lightmaps are filtered: bilinear | bicubic (cubic B-spline, smoother).
+    #[arg(long, default_value = "bilinear", value_parser = parse_lightmap_filter)]
+    pub lightmap_filter: LightmapFilter,
 }
 
 fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
@@ -56,6 +64,14 @@ fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
             ShadowFilter::ALL.map(|v| v.name()).join(", ")
         )
     })
+}
+
+fn parse_lightmap_filter(s: &str) -> Result<LightmapFilter, String> {
+    match s {
+        "bilinear" => Ok(LightmapFilter::Bilinear),
+        "bicubic" => Ok(LightmapFilter::Bicubic),
+        _ => Err(format!("`{s}` is not bilinear or bicubic")),
+    }
 }
 
 #[derive(Serialize)]
@@ -82,6 +98,11 @@ struct RenderReport {
     width: u32,
     height: u32,
     view: &'static str,
+    /// The bake directory the frame was lit with.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lightmaps: Option<String>,
+    /// Instances lit by a lightmap.
+    lightmapped_instances: usize,
     gbuffer_bytes_per_pixel: u32,
     gbuffer_layout: Vec<LayoutEntry>,
     max_materials: usize,
@@ -124,6 +145,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
+    let lightmaps = match &a.lightmaps {
+        Some(dir) => {
+            Some(lamplight::bake::load_frame_lightmaps(&scene, dir)?.with_filter(a.lightmap_filter))
+        }
+        None => None,
+    };
     let ctx = GpuContext::headless()?;
     let max = ctx.device.limits().max_texture_dimension_2d;
     if a.size.0 > max || a.size.1 > max {
@@ -148,6 +175,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.shadows > 0 {
         app.set_shadows(Some(ShadowSettings::on(a.shadows)));
     }
+    app.set_lightmaps(lightmaps.as_ref());
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -178,6 +206,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         .expect("a scene always has a camera");
     app.set_view_settings(settings);
     let instances_total = app.frame().map_or(0, |f| f.instances.len());
+    let lightmapped_instances = app.frame().map_or(0, |f| {
+        f.instances.iter().filter(|i| i.lightmap.is_some()).count()
+    });
     let image = match app.output_mut().as_deref() {
         Some(RenderOutput::Headless(r)) => r.read_image()?,
         _ => unreachable!("a headless output was installed above"),
@@ -212,9 +243,16 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         width: a.size.0,
         height: a.size.1,
         view: a.view.name(),
-        gbuffer_bytes_per_pixel: lamplight::render::gbuffer::BYTES_PER_PIXEL,
+        lightmaps: a.lightmaps.as_ref().map(|d| d.display().to_string()),
+        lightmapped_instances,
+        gbuffer_bytes_per_pixel: last.gbuffer_bytes_per_pixel,
         gbuffer_layout: lamplight::render::gbuffer::LAYOUT
             .iter()
+            .chain(
+                lamplight::render::gbuffer::LAYOUT_LIGHTMAPS
+                    .iter()
+                    .filter(|_| lightmaps.is_some()),
+            )
             .map(|&(target, format, bytes)| LayoutEntry {
                 target,
                 format,

@@ -156,12 +156,14 @@ pub fn extract_instances(
             &MeshHandle,
             &MaterialHandle,
             &WorldBounds,
+            Option<&Lightmapped>,
         ),
         Or<(
             Changed<Transform>,
             Changed<MeshHandle>,
             Changed<MaterialHandle>,
             Changed<WorldBounds>,
+            Changed<Lightmapped>,
         )>,
     >,
     members: Query<(), InstanceFilter>,
@@ -169,6 +171,7 @@ pub fn extract_instances(
         RemovedComponents<Transform>,
         RemovedComponents<MeshHandle>,
         RemovedComponents<MaterialHandle>,
+        RemovedComponents<Lightmapped>,
     ),
     mut table: ResMut<SlotTable<InstanceData>>,
     mut stats: ResMut<EcsStats>,
@@ -185,29 +188,44 @@ pub fn extract_instances(
         }
     }
     let mut updated = 0;
-    for (entity, transform, mesh, material, bounds) in &changed {
+    // Members that lost their lightmap.
+    let unmapped: Vec<Entity> = removed.3.read().collect();
+    for entity in unmapped {
+        if let Some(&inst) = table.get(entity) {
+            updated += table.upsert(
+                entity,
+                InstanceData {
+                    lightmap: None,
+                    ..inst
+                },
+            ) as usize;
+        }
+    }
+    for (entity, transform, mesh, material, bounds, lightmap) in &changed {
         let instance = InstanceData {
             world: transform.to_matrix(),
             mesh: mesh.0,
             material: material.0,
             bounds: bounds.0,
+            lightmap: lightmap.map(|l| l.0),
         };
         updated += table.upsert(entity, instance) as usize;
     }
     stats.instances_updated = updated;
 }
 
-/// A light entity's extracted data: its light, transform and [`CastsShadows`].
+/// A light entity's extracted data: its light, transform, [`CastsShadows`] and [`BakedLight`].
 type LightItem<'a> = (
     Entity,
     &'a Transform,
     AnyOf<(&'a PointLight, &'a SpotLight, &'a DirectionalLight)>,
     Option<&'a CastsShadows>,
+    Has<BakedLight>,
 );
 
 /// Brings the light table up to date: removes entities that stopped being lights and
-/// rewrites only those whose [`Transform`], light component or [`CastsShadows`] changed
-/// to a different value.
+/// rewrites only those whose [`Transform`], light component, [`CastsShadows`] or
+/// [`BakedLight`] changed to a different value (or lost one of the last two).
 #[allow(clippy::type_complexity)]
 pub fn extract_lights(
     changed: Query<
@@ -218,10 +236,14 @@ pub fn extract_lights(
             Changed<SpotLight>,
             Changed<DirectionalLight>,
             Changed<CastsShadows>,
+            Changed<BakedLight>,
         )>,
     >,
     lights: Query<LightItem>,
-    mut unshadowed: RemovedComponents<CastsShadows>,
+    mut lost: (
+        RemovedComponents<CastsShadows>,
+        RemovedComponents<BakedLight>,
+    ),
     members: Query<
         (),
         (
@@ -250,15 +272,18 @@ pub fn extract_lights(
         }
     }
     let mut updated = 0;
-    let lost_shadows: Vec<Entity> = unshadowed.read().collect();
-    let again = lost_shadows.iter().filter_map(|&e| lights.get(e).ok());
-    for (entity, transform, (point, spot, directional), shadows) in changed.iter().chain(again) {
+    let lost: Vec<Entity> = lost.0.read().chain(lost.1.read()).collect();
+    let again = lost.iter().filter_map(|&e| lights.get(e).ok());
+    for (entity, transform, (point, spot, directional), shadows, baked) in
+        changed.iter().chain(again)
+    {
         // AnyOf guarantees one of the three.
         let Some(kind) = light_kind(point, spot, directional) else {
             continue;
         };
         let mut light = LightData::new(&kind, &transform.to_matrix());
         light.shadows = shadows.map(|s| s.0).unwrap_or_default();
+        light.baked = baked;
         updated += table.upsert(entity, light) as usize;
     }
     stats.lights_updated = updated;
@@ -285,6 +310,7 @@ pub fn build_frame(
     mut instances: ResMut<SlotTable<InstanceData>>,
     mut lights: ResMut<SlotTable<LightData>>,
     light_lists: Res<LightListState>,
+    lightmaps: Res<LoadedLightmaps>,
     mut frame: ResMut<ExtractedFrame>,
     mut stats: ResMut<EcsStats>,
     mut slots: Local<VisibleSlots>,
@@ -314,6 +340,7 @@ pub fn build_frame(
                 lights_generation: lights.generation(),
                 object_lights: light_lists.builder().shared(),
                 object_lights_generation: light_lists.builder().generation(),
+                lightmaps: lightmaps.0.clone(),
             }
         });
 }

@@ -10,7 +10,7 @@ use super::passes::{
     debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
     gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
     shadows::ShadowPass, shadows::ShadowPlan, tonemap::TonemapPass, uniform_entry,
-    volumes::VolumesPass,
+    volumes::VolumesPass, with_lightmaps,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
@@ -47,9 +47,12 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 17] = [
+const PASSES: [&str; 18] = [
     "shadows",
     "gbuffer",
+    // The G-buffer's baked target and lightmapped-instance pipeline (part of the
+    // `gbuffer` pass and its time), run only in frames with lightmaps.
+    "gbuffer_baked",
     "forward",
     "forward_lists",
     "depth_prepass",
@@ -94,6 +97,31 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
             ),
         )
     }
+}
+
+/// The method that runs for a frame with lightmaps when `method` is a forward one: the
+/// forward shaders do not read lightmaps, so the deferred method `auto` would pick.
+pub fn lightmap_fallback(
+    frame: &FrameData,
+    method: LightingMethod,
+) -> Option<(LightingMethod, String)> {
+    if frame.lightmaps.is_none() || method.is_deferred() {
+        return None;
+    }
+    let local = frame.lights.iter().any(|l| l.ty != LightType::Directional);
+    let to = if local {
+        LightingMethod::DeferredClustered
+    } else {
+        LightingMethod::DeferredNaive
+    };
+    Some((
+        to,
+        format!(
+            "{} does not read lightmaps and the frame has them; {} shades instead",
+            method.name(),
+            to.name()
+        ),
+    ))
 }
 
 /// Methods this renderer implements; the others fall back to `deferred-naive`, saying so.
@@ -290,6 +318,10 @@ impl Renderer {
                             None
                         }
                     }),
+                    "gbuffer_baked" if frame.lightmaps.is_none() => Some(
+                        "the frame has no lightmaps: the G-buffer has no baked target".to_string(),
+                    ),
+                    "gbuffer_baked" => None,
                     "tonemap" => lit_skip.clone(),
                     "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
                     other => method_pass(other),
@@ -311,10 +343,19 @@ impl Renderer {
             );
             method = LightingMethod::DeferredNaive;
         }
+        if let Some((m, reason)) = lightmap_fallback(frame, method) {
+            method = m;
+            method_reason = reason;
+        }
+        let has_lightmaps = frame.lightmaps.is_some();
         let mut stats = FrameStats {
             width: w,
             height: h,
-            gbuffer_bytes_per_pixel: super::gbuffer::BYTES_PER_PIXEL,
+            gbuffer_bytes_per_pixel: if has_lightmaps {
+                super::gbuffer::BYTES_PER_PIXEL_LIGHTMAPS
+            } else {
+                super::gbuffer::BYTES_PER_PIXEL
+            },
             lights: frame.lights.len() as u32,
             method: method.name(),
             method_reason,
@@ -347,6 +388,13 @@ impl Renderer {
             self.targets = Some(FrameTargets::new(device, w, h));
             self.targets_version += 1;
         }
+        if self
+            .targets
+            .as_mut()
+            .is_some_and(|t| t.set_baked(device, has_lightmaps))
+        {
+            self.targets_version += 1;
+        }
         stats.upload_bytes = self.scene.sync(device, &self.ctx.queue, frame);
         let uniform = ViewUniform::new(
             &frame.view,
@@ -366,7 +414,10 @@ impl Renderer {
         let shadows_run = plan
             .iter()
             .any(|(n, skip)| *n == "shadows" && skip.is_none());
-        let flags = lighting_flags(count, heatmap, shadows_run && shadow_plan.samples());
+        let mut flags = lighting_flags(count, heatmap, shadows_run && shadow_plan.samples());
+        if has_lightmaps && method.is_deferred() {
+            flags = with_lightmaps(flags);
+        }
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("frame"),
         });
@@ -526,6 +577,8 @@ impl Renderer {
                 }
                 "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve"
                 | "multipass_lights" | "multipass_resolve" => slots[i],
+                // Drawn inside the `gbuffer` pass.
+                "gbuffer_baked" => None,
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
                     // Volumes sum evaluated-light counts under the heat map; the
@@ -591,14 +644,21 @@ impl Renderer {
             );
         }
         let ran = |name| stats.passes.iter().any(|p| p.name == name && p.ran);
+        let lm_draws = &self.scene.lightmap_draws;
         stats.draws = if ran("forward_lists") {
             self.forward_lists.draw_count()
         } else if ran("depth_prepass") {
             self.multipass.draw_count()
         } else {
-            self.scene.draws.len()
+            self.scene.draws.len() + lm_draws.len()
         } as u32;
-        stats.instances_drawn = self.scene.draws.iter().map(|d| d.instance_count).sum();
+        stats.instances_drawn = self
+            .scene
+            .draws
+            .iter()
+            .map(|d| d.instance_count)
+            .sum::<u32>()
+            + lm_draws.len() as u32;
         stats.triangles = self
             .scene
             .draws
@@ -606,7 +666,11 @@ impl Renderer {
             .map(|d| {
                 d.instance_count as u64 * self.scene.meshes[d.mesh as usize].index_count as u64 / 3
             })
-            .sum();
+            .sum::<u64>()
+            + lm_draws
+                .iter()
+                .map(|d| d.vertex_count as u64 / 3)
+                .sum::<u64>();
         stats
     }
 }

@@ -38,6 +38,32 @@ pub const LIGHTING_FLAGS: [&[&str]; 8] = [
     &["COUNT", "HEATMAP", "SHADOWS"],
 ];
 
+/// The deferred lighting shaders that also come with `LIGHTMAPS` (every
+/// [`LIGHTING_FLAGS`] combination plus it): they read the G-buffer's baked target.
+pub const LIGHTMAP_SHADERS: [&str; 4] = [
+    "lighting/deferred.wgsl",
+    "lighting/tiled_shade.wgsl",
+    "lighting/clustered.wgsl",
+    "lighting/volumes.wgsl",
+];
+
+/// `flags` (one of [`LIGHTING_FLAGS`]) with `LIGHTMAPS` added; a combination not
+/// listed here would come back unchanged, which `tests/shaders.rs` catches for every
+/// [`LIGHTING_FLAGS`].
+pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str] {
+    match flags {
+        [] => &["LIGHTMAPS"],
+        ["COUNT"] => &["COUNT", "LIGHTMAPS"],
+        ["HEATMAP"] => &["HEATMAP", "LIGHTMAPS"],
+        ["COUNT", "HEATMAP"] => &["COUNT", "HEATMAP", "LIGHTMAPS"],
+        ["SHADOWS"] => &["SHADOWS", "LIGHTMAPS"],
+        ["COUNT", "SHADOWS"] => &["COUNT", "SHADOWS", "LIGHTMAPS"],
+        ["HEATMAP", "SHADOWS"] => &["HEATMAP", "SHADOWS", "LIGHTMAPS"],
+        ["COUNT", "HEATMAP", "SHADOWS"] => &["COUNT", "HEATMAP", "SHADOWS", "LIGHTMAPS"],
+        other => other,
+    }
+}
+
 /// Pipelines built on first use, one per flag combination.
 #[derive(Debug)]
 pub struct Variants<P> {
@@ -62,8 +88,9 @@ impl<P> Variants<P> {
     }
 }
 
-/// Layout entries 0..=5 shared by every deferred lighting method: the G-buffer, the
-/// material table, the lights and the counters.
+/// Layout entries 0..=5 and 8 shared by every deferred lighting method: the G-buffer, the
+/// material table, the lights, the counters, and (8) the G-buffer's baked target, which
+/// only `LIGHTMAPS` variants read (a 1×1 placeholder is bound otherwise).
 pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::BindGroupLayoutEntry> {
     let mut e: Vec<wgpu::BindGroupLayoutEntry> = gbuffer_read_entries().into();
     for t in &mut e {
@@ -72,6 +99,9 @@ pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::Bind
     e.push(storage_entry(3, visibility));
     e.push(storage_entry(4, visibility));
     e.push(storage_rw_entry(5, visibility));
+    let mut baked = texture_entry(8, wgpu::TextureSampleType::Float { filterable: false });
+    baked.visibility = visibility;
+    e.push(baked);
     e
 }
 
@@ -105,6 +135,10 @@ pub(crate) fn deferred_bindings<'a>(
         wgpu::BindGroupEntry {
             binding: 5,
             resource: counters.buffer.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 8,
+            resource: tv(targets.baked_view()),
         },
     ]
 }
