@@ -586,11 +586,16 @@ impl FrameData {
         let visible = (0..instances.len() as u32)
             .filter(|&i| frustum.intersects_aabb(&instances[i as usize].bounds))
             .collect();
-        let lights: Vec<LightData> = scene
+        let mut lights: Vec<LightData> = scene
             .lights
             .iter()
             .map(|l| LightData::new(&l.kind, &l.world))
             .collect();
+        for &(i, resolution) in &scene.shadow_lights {
+            if let Some(l) = lights.get_mut(i) {
+                l.shadows = ShadowSettings::on(resolution);
+            }
+        }
         let bounds: Vec<Aabb> = instances.iter().map(|i| i.bounds).collect();
         let mut builder = LightListBuilder::new();
         builder.rebuild(&bounds, &lights);

@@ -1066,7 +1066,7 @@ fn shared_arena_scenes() {
 }
 
 #[test]
-fn lightmap_uvs_and_bake_flags_come_from_texcoord1_and_extras() {
+fn lightmap_uvs_bake_and_shadow_flags_come_from_texcoord1_and_extras() {
     let mut b = Builder::default();
     let pos = b.vec3(&[
         [0.0, 0.0, 0.0],
@@ -1080,8 +1080,8 @@ fn lightmap_uvs_and_bake_flags_come_from_texcoord1_and_extras() {
     let mut doc = b.gltf(json!({
         "extensionsUsed": ["KHR_lights_punctual"],
         "extensions": {"KHR_lights_punctual": {"lights": [
-            {"type": "point", "intensity": 3.0, "extras": {"lamplight_baked": true}},
-            {"type": "point", "intensity": 3.0},
+            {"type": "point", "intensity": 3.0, "extras": {"lamplight_baked": true, "lamplight_shadows": 2048}},
+            {"type": "point", "intensity": 3.0, "extras": {"lamplight_shadows": "yes"}},
             {"type": "directional", "intensity": 1.0}
         ]}},
         "meshes": [{"primitives": [{"attributes": {"POSITION": pos, "TEXCOORD_1": uv1}, "indices": idx}]}],
@@ -1091,7 +1091,7 @@ fn lightmap_uvs_and_bake_flags_come_from_texcoord1_and_extras() {
             {"mesh": 0, "extras": {"lamplight_static": false}},
             {"extensions": {"KHR_lights_punctual": {"light": 0}}},
             {"extensions": {"KHR_lights_punctual": {"light": 1}}},
-            {"extensions": {"KHR_lights_punctual": {"light": 2}}, "extras": {"lamplight_baked": true}}
+            {"extensions": {"KHR_lights_punctual": {"light": 2}}, "extras": {"lamplight_baked": true, "lamplight_shadows": true}}
         ],
         "scenes": [{"nodes": [0, 1, 2, 3, 4, 5]}],
         "scene": 0
@@ -1103,6 +1103,18 @@ fn lightmap_uvs_and_bake_flags_come_from_texcoord1_and_extras() {
     );
     assert_eq!(scene.static_instances, vec![0]);
     assert_eq!(scene.baked_lights, vec![0, 2]);
+    assert_eq!(scene.shadow_lights, vec![(0, 2048), (2, 1024)]);
+    assert!(
+        scene
+            .warnings
+            .iter()
+            .any(|w| w.contains("lamplight_shadows")),
+        "{:?}",
+        scene.warnings
+    );
+    let frame = lamplight::frame::FrameData::from_scene(&scene, 8, 8, Default::default());
+    let on: Vec<bool> = frame.lights.iter().map(|l| l.shadows.enabled).collect();
+    assert_eq!(on, [true, false, true]);
     doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_1"] = json!(bad_uv1);
     let e = load_err(&doc);
     assert!(e.to_string().contains("TEXCOORD_1"), "{e}");

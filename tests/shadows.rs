@@ -811,6 +811,33 @@ fn casts_shadows_on_light_entities_drives_the_maps() {
     assert!(removed.shadow_maps.is_empty(), "{:?}", removed.shadow_maps);
 }
 
+/// A glTF light's extras `{"lamplight_shadows": RES}` spawn it with `CastsShadows`.
+#[test]
+fn shadow_flags_from_the_scene_file_reach_the_ecs_lights() {
+    use lamplight::ecs::{RenderOutput, SceneApp};
+    let ctx = gpu();
+    let (kind, world) = spot(0.0);
+    let mut scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
+    scene.shadow_lights = vec![(0, 512)];
+    let mut app = SceneApp::new(&scene, W, H);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    app.update();
+    let stats = app.last_frame().stats.clone().unwrap();
+    assert_eq!(
+        stats.shadow_maps_in(ShadowMapState::Rendered),
+        1,
+        "{:?}",
+        stats.shadow_maps
+    );
+    assert_eq!(
+        stats.shadow_maps[0].resolution, 512,
+        "{:?}",
+        stats.shadow_maps
+    );
+}
+
 /// Cascades do not shimmer: turning the camera in place keeps every cascade's texel
 /// size, and moving it shifts each map by whole texels of one world-fixed grid.
 #[test]

@@ -159,7 +159,7 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
                 .id(),
         );
     }
-    for light in &scene.lights {
+    for (i, light) in scene.lights.iter().enumerate() {
         let transform = Transform::from_matrix(light.world);
         let entity = match light.kind {
             LightKind::Point {
@@ -198,6 +198,10 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
                 world.spawn((transform, DirectionalLight { color, illuminance }))
             }
         };
+        let mut entity = entity;
+        if let Some(&(_, resolution)) = scene.shadow_lights.iter().find(|(l, _)| *l == i) {
+            entity.insert(CastsShadows(crate::frame::ShadowSettings::on(resolution)));
+        }
         spawned.push(entity.id());
     }
     let has_camera = world.query::<&Camera>().iter(world).next().is_some();

@@ -688,6 +688,24 @@ fn extras_flag(extras: Option<&serde_json::value::RawValue>, key: &str) -> bool 
         .unwrap_or(false)
 }
 
+/// `lamplight_shadows` in extras: `true` (the default resolution), a resolution, or
+/// `false`/absent (`None`); anything else is `Err` with the value, for a warning.
+fn shadow_extras(extras: Option<&serde_json::value::RawValue>) -> Option<Result<u32, String>> {
+    let v = extras
+        .and_then(|e| serde_json::from_str::<serde_json::Value>(e.get()).ok())?
+        .get("lamplight_shadows")?
+        .clone();
+    match &v {
+        serde_json::Value::Bool(false) => None,
+        serde_json::Value::Bool(true) => Some(Ok(crate::scene::DEFAULT_SHADOW_RESOLUTION)),
+        serde_json::Value::Number(n) => match n.as_u64() {
+            Some(r @ 16..=16384) => Some(Ok(r as u32)),
+            _ => Some(Err(v.to_string())),
+        },
+        _ => Some(Err(v.to_string())),
+    }
+}
+
 fn mode_name(mode: &Checked<json::mesh::Mode>) -> String {
     use json::mesh::Mode::*;
     match mode {
@@ -1111,6 +1129,20 @@ impl Importer<'_, '_> {
                 || extras_flag(node.extras.as_deref(), "lamplight_baked");
             if baked && kind.is_some() {
                 self.scene.baked_lights.push(self.scene.lights.len());
+            }
+            let shadows = shadow_extras(light.extras.as_deref())
+                .or_else(|| shadow_extras(node.extras.as_deref()));
+            match shadows {
+                Some(Ok(res)) if kind.is_some() => {
+                    self.scene
+                        .shadow_lights
+                        .push((self.scene.lights.len(), res));
+                }
+                Some(Err(v)) => self.scene.warnings.push(format!(
+                    "light {index} ({light_name}): `lamplight_shadows` is {v}, not true, \
+                     false or a resolution from 16 to 16384; no shadows"
+                )),
+                _ => {}
             }
             match kind {
                 Some(kind) => self.scene.lights.push(SceneLight {

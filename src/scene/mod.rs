@@ -247,7 +247,13 @@ pub struct Scene {
     /// Indices into `lights` marked as baked into lightmaps (light or node extras
     /// `{"lamplight_baked": true}`); see [`crate::bake`].
     pub baked_lights: Vec<usize>,
+    /// Lights that cast shadows, with their map resolution: light or node extras
+    /// `{"lamplight_shadows": 2048}` (or `true` for [`DEFAULT_SHADOW_RESOLUTION`]).
+    pub shadow_lights: Vec<(usize, u32)>,
 }
+
+/// Shadow-map resolution of a light whose extras say `"lamplight_shadows": true`.
+pub const DEFAULT_SHADOW_RESOLUTION: u32 = 1024;
 
 impl Scene {
     /// The first camera, or a default one looking at the origin.
