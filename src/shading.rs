@@ -61,6 +61,62 @@ pub fn range_window(dist2: f32, range: f32) -> f32 {
     w * w
 }
 
+/// A spherical area light (a light with `radius` > 0) as seen from a point: what the
+/// reference renderer and the lightmap baker both sample.
+#[derive(Clone, Copy, Debug)]
+pub struct SphereLightView {
+    /// From the point to the centre, its squared length, and the unit axis.
+    pub to_center: Vec3,
+    pub dist2: f32,
+    pub axis: Vec3,
+    /// Squared emitter radius.
+    pub r2: f32,
+    /// Radiance leaving the emitter towards the point (range window and spot cone
+    /// applied at the centre), so that its intensity is the point light's: I = L π r².
+    pub emitted: Vec3,
+}
+
+impl SphereLightView {
+    /// `None` when the range window or the spot cone leaves nothing at `p`.
+    pub fn new(light: &LightData, p: Vec3) -> Option<SphereLightView> {
+        let to_center = light.position - p;
+        let dist2 = to_center.length_squared();
+        let r2 = light.radius * light.radius;
+        let axis = to_center / dist2.sqrt();
+        let mut scale = range_window(dist2, light.range);
+        if light.ty == LightType::Spot {
+            let t = ((-axis).dot(light.direction) - light.cos_outer)
+                / (light.cos_inner - light.cos_outer).max(1e-4);
+            let t = t.clamp(0.0, 1.0);
+            scale *= t * t;
+        }
+        (scale != 0.0).then(|| SphereLightView {
+            to_center,
+            dist2,
+            axis,
+            r2,
+            emitted: light.radiance / (PI * r2) * scale,
+        })
+    }
+
+    /// Whether the point lies inside the emitter (it then fills the hemisphere).
+    pub fn inside(&self) -> bool {
+        self.dist2 <= self.r2
+    }
+
+    /// 1 − cos of the cone the sphere subtends (for `uniform_cone` and its solid angle).
+    pub fn one_minus_cos_max(&self) -> f32 {
+        let sin2 = self.r2 / self.dist2;
+        sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt())
+    }
+
+    /// Distance along unit direction `l` (inside the cone) to the sphere's near surface.
+    pub fn hit_distance(&self, l: Vec3) -> f32 {
+        let b = l.dot(self.to_center);
+        b - (self.r2 - (self.dist2 - b * b)).max(0.0).sqrt()
+    }
+}
+
 /// Unit vector towards the light and the irradiance on a surface facing it, at world point `p`.
 pub fn light_incidence(light: &LightData, p: Vec3) -> (Vec3, Vec3) {
     if light.ty == LightType::Directional {

@@ -13,7 +13,7 @@ use crate::frame::{LightData, LightType};
 use crate::reference::Rng;
 use crate::reference::material::MaterialTable;
 use crate::reference::sampling::{cosine_hemisphere, uniform_cone};
-use crate::shading::{light_incidence, range_window};
+use crate::shading::{SphereLightView, light_incidence};
 use crate::trace::{Ray, TraceScene, offset_ray_origin};
 use glam::{DVec3, Vec3};
 use std::f32::consts::PI;
@@ -233,42 +233,26 @@ impl<'a> Transport<'a> {
         u: (f32, f32),
         rays: &mut u64,
     ) -> Vec3 {
-        let to_center = light.position - p;
-        let dist2 = to_center.length_squared();
-        let r2 = light.radius * light.radius;
-        let dist = dist2.sqrt();
-        let axis = to_center / dist;
-        let mut scale = range_window(dist2, light.range);
-        if light.ty == LightType::Spot {
-            let t = ((-axis).dot(light.direction) - light.cos_outer)
-                / (light.cos_inner - light.cos_outer).max(1e-4);
-            let t = t.clamp(0.0, 1.0);
-            scale *= t * t;
-        }
-        if scale == 0.0 {
+        let Some(sl) = SphereLightView::new(light, p) else {
             return Vec3::ZERO;
+        };
+        if sl.inside() {
+            return sl.emitted * PI;
         }
-        let emitted = light.radiance / (PI * r2) * scale;
-        if dist2 <= r2 {
-            return emitted * PI;
-        }
-        let sin2 = r2 / dist2;
-        let one_minus_cos_max = sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt());
-        let l = uniform_cone(axis, one_minus_cos_max, u.0, u.1);
+        let one_minus_cos_max = sl.one_minus_cos_max();
+        let l = uniform_cone(sl.axis, one_minus_cos_max, u.0, u.1);
         let cos = n.dot(l);
         if cos <= 0.0 || ng.dot(l) <= 0.0 {
             return Vec3::ZERO;
         }
-        let b = l.dot(to_center);
-        let t_hit = b - (r2 - (dist2 - b * b)).max(0.0).sqrt();
         *rays += 1;
         if self
             .scene
-            .occluded(&Ray::new(o, l).with_t_max(t_hit.max(0.0)))
+            .occluded(&Ray::new(o, l).with_t_max(sl.hit_distance(l).max(0.0)))
         {
             return Vec3::ZERO;
         }
-        emitted * cos * (2.0 * PI * one_minus_cos_max)
+        sl.emitted * cos * (2.0 * PI * one_minus_cos_max)
     }
 
     #[allow(clippy::too_many_arguments)]

@@ -6,7 +6,7 @@ use super::material::MaterialTable;
 use super::sampling::{Rng, cosine_hemisphere, ggx_half_vector, uniform_cone};
 use super::{Effects, MAX_SPECULAR_BOUNCES, ReferenceSettings};
 use crate::frame::{FrameData, LightData, LightType};
-use crate::shading::{BACKGROUND, Surface, light_incidence, range_window};
+use crate::shading::{BACKGROUND, SphereLightView, Surface, light_incidence};
 use crate::trace::{Ray, SurfaceHit, TraceScene, offset_ray_origin};
 use glam::Vec3;
 use std::cmp::Ordering;
@@ -225,56 +225,36 @@ impl<'a> Integrator<'a> {
         rng: &mut Rng,
         c: &mut Counters,
     ) -> Vec3 {
-        let p = sh.position;
-        let to_center = light.position - p;
-        let dist2 = to_center.length_squared();
-        let r2 = light.radius * light.radius;
-        let dist = dist2.sqrt();
-        let axis = to_center / dist;
-        // Range window and spot cone at the centre, as for the punctual light.
-        let mut scale = range_window(dist2, light.range);
-        if light.ty == LightType::Spot {
-            let t = ((-axis).dot(light.direction) - light.cos_outer)
-                / (light.cos_inner - light.cos_outer).max(1e-4);
-            let t = t.clamp(0.0, 1.0);
-            scale *= t * t;
-        }
-        if scale == 0.0 {
+        let Some(sl) = SphereLightView::new(light, sh.position) else {
             return Vec3::ZERO;
-        }
-        // Radiance that gives the point light's intensity: I = L * pi r^2.
-        let emitted = light.radiance / (PI * r2) * scale;
+        };
         let (u1, u2) = (rng.next_f32(), rng.next_f32());
-        if dist2 <= r2 {
+        if sl.inside() {
             // Inside the emitter: it fills the hemisphere, nothing can occlude it.
             let l = cosine_hemisphere(sh.shading_normal, u1, u2);
             let cos = sh.shading_normal.dot(l);
             if cos <= 0.0 {
                 return Vec3::ZERO;
             }
-            return bsdf.eval(l) * emitted * (PI / cos);
+            return bsdf.eval(l) * sl.emitted * (PI / cos);
         }
-        let sin2 = r2 / dist2;
-        let one_minus_cos_max = sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt());
-        let l = uniform_cone(axis, one_minus_cos_max, u1, u2);
+        let one_minus_cos_max = sl.one_minus_cos_max();
+        let l = uniform_cone(sl.axis, one_minus_cos_max, u1, u2);
         let f = bsdf.eval(l);
         if f == Vec3::ZERO {
             return Vec3::ZERO;
         }
         if self.effects.shadows {
-            // Distance to the near side of the sphere along l.
-            let b = l.dot(to_center);
-            let t_hit = b - (r2 - (dist2 - b * b)).max(0.0).sqrt();
             let o = leave(sh, l);
             c.rays += 1;
             if self
                 .scene
-                .occluded(&Ray::new(o, l).with_t_max(t_hit.max(0.0)))
+                .occluded(&Ray::new(o, l).with_t_max(sl.hit_distance(l).max(0.0)))
             {
                 return Vec3::ZERO;
             }
         }
-        f * emitted * (2.0 * PI * one_minus_cos_max)
+        f * sl.emitted * (2.0 * PI * one_minus_cos_max)
     }
 
     /// One cosine-weighted ray: 1 when nothing is hit within `r`, else 0.
