@@ -45,24 +45,38 @@ pub fn register_font() -> Result<(), String> {
 
 /// The plot as PNG bytes.
 pub fn plot_png(report: &BenchReport) -> Result<Vec<u8>, String> {
+    render_png("plot", |rgb| draw(report, rgb))
+}
+
+/// Draws a WIDTH × HEIGHT chart with the bundled font and encodes it as PNG.
+fn render_png(
+    what: &str,
+    draw: impl FnOnce(&mut [u8]) -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<Vec<u8>, String> {
     register_font()?;
     let mut rgb = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
-    draw(report, &mut rgb).map_err(|e| format!("cannot draw the plot: {e}"))?;
+    draw(&mut rgb).map_err(|e| format!("cannot draw the {what}: {e}"))?;
     let img = image::RgbImage::from_raw(WIDTH, HEIGHT, rgb).expect("buffer fits");
     let mut png = Vec::new();
     img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| format!("cannot encode the plot: {e}"))?;
+        .map_err(|e| format!("cannot encode the {what}: {e}"))?;
     Ok(png)
 }
 
-fn scenes(rows: &[BenchRow]) -> Vec<&str> {
+/// The distinct values of a row field, in first-seen order.
+fn distinct<'a>(rows: &'a [BenchRow], field: impl Fn(&'a BenchRow) -> &'a str) -> Vec<&'a str> {
     let mut names: Vec<&str> = Vec::new();
     for r in rows {
-        if !names.contains(&r.scene.as_str()) {
-            names.push(&r.scene);
+        let v = field(r);
+        if !names.contains(&v) {
+            names.push(v);
         }
     }
     names
+}
+
+fn scenes(rows: &[BenchRow]) -> Vec<&str> {
+    distinct(rows, |r| &r.scene)
 }
 
 /// A pixel rectangle, for label placement.
@@ -242,27 +256,13 @@ pub fn scaling_png(report: &BenchReport) -> Option<Result<Vec<u8>, String>> {
     if counts.len() < 2 {
         return None;
     }
-    Some((|| {
-        register_font()?;
-        let mut rgb = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
-        draw_scaling(report, &counts, &mut rgb)
-            .map_err(|e| format!("cannot draw the scaling plot: {e}"))?;
-        let img = image::RgbImage::from_raw(WIDTH, HEIGHT, rgb).expect("buffer fits");
-        let mut png = Vec::new();
-        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| format!("cannot encode the scaling plot: {e}"))?;
-        Ok(png)
-    })())
+    Some(render_png("scaling plot", |rgb| {
+        draw_scaling(report, &counts, rgb)
+    }))
 }
 
 fn configs(rows: &[BenchRow]) -> Vec<&str> {
-    let mut names: Vec<&str> = Vec::new();
-    for r in rows {
-        if !names.contains(&r.config.as_str()) {
-            names.push(&r.config);
-        }
-    }
-    names
+    distinct(rows, |r| &r.config)
 }
 
 fn draw_scaling(
