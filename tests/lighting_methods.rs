@@ -337,6 +337,69 @@ fn overflowing_tiles_and_clusters_fall_back_instead_of_dropping_lights() {
     assert_all_methods_match("overflow", &scene, 160, 90);
 }
 
+/// The frame-specialised lighting shaders (uniform light table, point lights only)
+/// against the general ones: the same arena plus lights that reach no visible surface
+/// (1,000 more, over the uniform table's capacity; one spot) must look the same.
+#[test]
+fn specialised_shaders_match_the_general_ones() {
+    let base = arena(256);
+    let mut over_capacity = base.clone();
+    for k in 0..1000 {
+        let p = Vec3::new((k % 40) as f32 - 20.0, -500.0, (k / 40) as f32 - 12.0);
+        over_capacity.lights.push(point(p, Vec3::ONE, 1.0, 1.0));
+    }
+    let mut with_spot = base.clone();
+    with_spot.lights.push(SceneLight {
+        name: "far spot".into(),
+        kind: LightKind::Spot {
+            color: Vec3::ONE,
+            intensity: 1.0,
+            range: 1.0,
+            radius: 0.0,
+            inner_angle: 0.2,
+            outer_angle: 0.4,
+        },
+        world: Mat4::from_translation(Vec3::new(0.0, -500.0, 0.0)),
+    });
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for m in [
+        LightingMethod::DeferredNaive,
+        LightingMethod::DeferredClustered,
+    ] {
+        let (reference, stats) = render(&mut r, &base, m, W, H);
+        let has = |stats: &lamplight::render::FrameStats, s: &str| {
+            stats
+                .shader_specialisations
+                .iter()
+                .any(|x| x.starts_with(s))
+        };
+        assert!(
+            has(&stats, "LIGHT_UBO") && has(&stats, "POINT_LIGHTS_ONLY"),
+            "{stats:?}"
+        );
+        let (mean, _) = luma(&reference);
+        assert!(mean > 5.0, "{}: black reference", m.name());
+        for (name, scene, ubo, points) in [
+            ("over capacity", &over_capacity, false, true),
+            ("with a spot", &with_spot, true, false),
+        ] {
+            let (img, stats) = render(&mut r, scene, m, W, H);
+            assert_eq!(
+                has(&stats, "LIGHT_UBO"),
+                ubo,
+                "{name}: {:?}",
+                stats.shader_specialisations
+            );
+            assert_eq!(has(&stats, "POINT_LIGHTS_ONLY"), points, "{name}");
+            if let Err(e) = same_image(&reference, &img) {
+                save_image(&format!("specialised_{}_{name}", m.name()), &img);
+                panic!("{} {name}: {e}", m.name());
+            }
+        }
+    }
+}
+
 #[test]
 fn sixty_five_thousand_lights_render() {
     let mut scene = arena(0);

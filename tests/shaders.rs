@@ -198,7 +198,9 @@ fn grid_constants_agree_between_rust_and_wgsl() {
 
 #[test]
 fn lightmap_variants_are_validated_and_read_the_baked_target() {
-    use lamplight::render::passes::{LIGHTING_FLAGS, LIGHTMAP_SHADERS, gbuffer, with_lightmaps};
+    use lamplight::render::passes::{
+        LIGHTMAP_SHADERS, gbuffer, lighting_flag_sets, with_lightmaps,
+    };
     let all = all_variants();
     let listed =
         |path: &str, flags: &[&str]| all.iter().any(|v| v.path == path && v.flags == flags);
@@ -213,7 +215,7 @@ fn lightmap_variants_are_validated_and_read_the_baked_target() {
     let bicubic = gbuffer::VARIANT_LIGHTMAPPED_BICUBIC;
     assert!(listed(bicubic.path, bicubic.flags));
     for path in LIGHTMAP_SHADERS {
-        for flags in LIGHTING_FLAGS {
+        for flags in lighting_flag_sets(None) {
             let f = with_lightmaps(flags);
             assert!(f.contains(&"LIGHTMAPS") && f.len() == flags.len() + 1);
             assert!(listed(path, f), "{path} {f:?} is never validated");

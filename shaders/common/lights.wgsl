@@ -16,6 +16,22 @@ struct Light {
     cull_sphere: vec4<f32>,
 }
 
+// What shading reads of a light: `Light` without its culling sphere. The uniform light
+// table (LIGHT_UBO variants) holds these for the first LIGHT_UBO_CAPACITY lights.
+struct ShadeLight {
+    position_range: vec4<f32>,
+    radiance_type: vec4<f32>,
+    direction_cos_outer: vec4<f32>,
+    params: vec4<f32>,
+}
+
+// 64 KiB: the uniform binding size every device guarantees.
+const LIGHT_UBO_CAPACITY: u32 = 1024u;
+
+struct LightTable {
+    lights: array<ShadeLight, LIGHT_UBO_CAPACITY>,
+}
+
 // Smooth window reaching exactly zero at the range: (1 - (d/r)^4)^2, clamped.
 fn range_window(dist2: f32, range: f32) -> f32 {
     let x = dist2 / (range * range);

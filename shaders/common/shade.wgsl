@@ -11,6 +11,39 @@
 #include "common/shadows.wgsl"
 #endif
 
+// Light `i`'s shading fields, one at a time so that drivers with real branches load
+// only what a light needs. Frames with at most LIGHT_UBO_CAPACITY lights read the
+// uniform copy: SIMD drivers gather uniform-buffer elements far faster than storage.
+#if LIGHT_UBO
+@group(0) @binding(3) var<uniform> light_table: LightTable;
+
+fn light_position_range(i: u32) -> vec4<f32> {
+    return light_table.lights[i].position_range;
+}
+fn light_radiance_type(i: u32) -> vec4<f32> {
+    return light_table.lights[i].radiance_type;
+}
+fn light_direction_cos_outer(i: u32) -> vec4<f32> {
+    return light_table.lights[i].direction_cos_outer;
+}
+fn light_params(i: u32) -> vec4<f32> {
+    return light_table.lights[i].params;
+}
+#else
+fn light_position_range(i: u32) -> vec4<f32> {
+    return lights[i].position_range;
+}
+fn light_radiance_type(i: u32) -> vec4<f32> {
+    return lights[i].radiance_type;
+}
+fn light_direction_cos_outer(i: u32) -> vec4<f32> {
+    return lights[i].direction_cos_outer;
+}
+fn light_params(i: u32) -> vec4<f32> {
+    return lights[i].params;
+}
+#endif
+
 struct Shading {
     s: Surface,
     // camera-relative position
@@ -33,8 +66,9 @@ fn shading_from_surface(albedo: vec3<f32>, packed: u32, frag_xy: vec2<f32>, dept
 
 // Evaluates light `i`, loading only what it needs: the position when the pixel is out
 // of range, then the radiance, and the direction and cone only for spot and directional
-// lights. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`. Under
-// SHADOWS its shadow map's visibility multiplies in, so every method gets shadows.
+// lights (none of that code under POINT_LIGHTS_ONLY). The arithmetic is
+// `light_incidence`'s (lights.wgsl), reusing `d`. Under SHADOWS its shadow map's
+// visibility multiplies in, so every method gets shadows.
 fn add_light(sh: ptr<function, Shading>, i: u32) {
 #if LIGHTMAPS
     if light_is_baked_here(i) {
@@ -42,34 +76,44 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     }
 #endif
     (*sh).evaluated += 1u;
-    let pr = lights[i].position_range;
+    let pr = light_position_range(i);
     let d = pr.xyz - (*sh).p;
     let d2 = dot(d, d);
     if d2 >= pr.w * pr.w {
         return;
     }
-    let rt = lights[i].radiance_type;
+    add_light_in_range(sh, i, pr, d, d2);
+}
+
+fn add_light_in_range(sh: ptr<function, Shading>, i: u32, pr: vec4<f32>, d: vec3<f32>, d2: f32) {
+    let rt = light_radiance_type(i);
     let ty = bitcast<u32>(rt.w);
+#if POINT_LIGHTS_ONLY
+    let dist2 = max(d2, 1e-8);
+    let l = d * inverseSqrt(dist2);
+    var irradiance = rt.rgb * (range_window(dist2, pr.w) / max(dist2, 1e-4));
+#else
     var l: vec3<f32>;
     var irradiance = rt.rgb;
     if ty == LIGHT_DIRECTIONAL {
-        l = -lights[i].direction_cos_outer.xyz;
+        l = -light_direction_cos_outer(i).xyz;
     } else {
         let dist2 = max(d2, 1e-8);
         l = d * inverseSqrt(dist2);
         var atten = range_window(dist2, pr.w) / max(dist2, 1e-4);
         if ty == LIGHT_SPOT {
-            let dc = lights[i].direction_cos_outer;
+            let dc = light_direction_cos_outer(i);
             let cos_axis = dot(-l, dc.xyz);
             if cos_axis <= dc.w {
                 return;
             }
-            let cos_inner = lights[i].params.x;
+            let cos_inner = light_params(i).x;
             let t = clamp((cos_axis - dc.w) / max(cos_inner - dc.w, 1e-4), 0.0, 1.0);
             atten *= t * t;
         }
         irradiance *= atten;
     }
+#endif
     // Inside the light's volume: this evaluation can contribute.
     (*sh).useful += 1u;
 #if SHADOWS
@@ -77,7 +121,7 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     if dot((*sh).s.n, l) <= 0.0 {
         return;
     }
-    irradiance *= shadow_visibility(*sh, lights[i], i, l);
+    irradiance *= shadow_visibility(*sh, pr.xyz, ty, i, l);
 #endif
     (*sh).color += brdf_cos((*sh).s, l) * irradiance;
 }
@@ -89,7 +133,7 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
 var<private> shading_lightmapped: bool = false;
 
 fn light_is_baked_here(i: u32) -> bool {
-    return shading_lightmapped && lights[i].params.y > 0.5;
+    return shading_lightmapped && light_params(i).y > 0.5;
 }
 
 // `baked` as the G-buffer's baked target holds it: rgb irradiance E, a 1 where the

@@ -112,13 +112,12 @@ fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
 // Written for software rasterisers too, which run a branch's code for every pixel of a
 // SIMD group and skip only loops no pixel enters: one projection path, one blocker loop
 // and one filter loop, whatever the filter.
-fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
+fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l: vec3<f32>) -> f32 {
     let ls = light_shadows[i];
     if ls.y == 0u || ls.z == SHADOW_NONE {
         return 1.0;
     }
-    let ty = bitcast<u32>(light.radiance_type.w);
-    let index = shadow_map_index(ls, ty, light.position_range.xyz, sh.p);
+    let index = shadow_map_index(ls, ty, light_position, sh.p);
     if index < 0 {
         return 1.0;
     }
@@ -131,7 +130,7 @@ fn shadow_visibility(sh: Shading, light: Light, i: u32, l: vec3<f32>) -> f32 {
     let n = sh.s.n;
     // World size of a texel at the receiver (perspective: at its distance from the
     // light, which bounds its depth).
-    let z_dist = select(length(light.position_range.xyz - sh.p), 1.0, ortho);
+    let z_dist = select(length(light_position - sh.p), 1.0, ortho);
     let texel_world = m.params.z * z_dist;
     let cos_t = clamp(dot(n, l), 0.0, 1.0);
     let sin_t = sqrt(1.0 - cos_t * cos_t);

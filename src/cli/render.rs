@@ -120,6 +120,7 @@ struct RenderReport {
     lights: u32,
     method: &'static str,
     method_reason: String,
+    shader_specialisations: Vec<String>,
     /// Pixel × light pairs the lighting evaluated (one extra, counted frame).
     light_evaluations: Option<u64>,
     /// Those inside the light's range.
@@ -273,6 +274,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         lights: last.lights,
         method: last.method,
         method_reason: last.method_reason.clone(),
+        shader_specialisations: last.shader_specialisations.clone(),
         light_evaluations: counted.light_evaluations,
         useful_light_evaluations: counted.useful_light_evaluations,
         upload_bytes_first_frame: first.upload_bytes,

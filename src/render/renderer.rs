@@ -99,6 +99,22 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
     }
 }
 
+/// What [`FrameStats::shader_specialisations`] says about a frame's lighting flags.
+fn shader_specialisations(lights: usize, light_ubo: bool, point_lights_only: bool) -> Vec<String> {
+    let cap = super::passes::LIGHT_UBO_CAPACITY;
+    let mut out = vec![if light_ubo {
+        format!("LIGHT_UBO: {lights} lights fit the uniform light table ({cap}); shading reads it")
+    } else {
+        format!("storage lights: {lights} lights exceed the uniform light table ({cap})")
+    }];
+    if point_lights_only && lights > 0 {
+        out.push(
+            "POINT_LIGHTS_ONLY: no spot or directional light; their code is compiled out".into(),
+        );
+    }
+    out
+}
+
 /// The method that runs for a frame with lightmaps when `method` is a forward one: the
 /// forward shaders do not read lightmaps, so the deferred method `auto` would pick.
 pub fn lightmap_fallback(
@@ -164,6 +180,16 @@ impl Renderer {
                     ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
                     count: None,
                 },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: fragment,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
                 super::passes::storage_entry(4, fragment),
                 super::passes::storage_entry(5, fragment),
             ],
@@ -175,9 +201,10 @@ impl Renderer {
             mapped_at_creation: false,
         });
         let shadows = ShadowPass::new(device);
+        let scene = SceneGpu::new(device, &ctx.queue);
         let view_group = (
             shadows.version,
-            Self::view_group(device, &view_layout, &view_buffer, &shadows),
+            Self::view_group(device, &view_layout, &view_buffer, &shadows, &scene),
         );
         Renderer {
             gbuffer: GBufferPass::new(device, &view_layout),
@@ -191,7 +218,7 @@ impl Renderer {
             tonemap: TonemapPass::new(device, &view_layout, output_format),
             debug_view: DebugViewPass::new(device, &view_layout, output_format),
             counters: LightCounters::new(device),
-            scene: SceneGpu::new(device, &ctx.queue),
+            scene,
             targets: None,
             targets_version: 0,
             timer: GpuTimer::new(ctx),
@@ -209,6 +236,7 @@ impl Renderer {
         layout: &wgpu::BindGroupLayout,
         view_buffer: &wgpu::Buffer,
         shadows: &ShadowPass,
+        scene: &SceneGpu,
     ) -> wgpu::BindGroup {
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("view"),
@@ -225,6 +253,10 @@ impl Renderer {
                 wgpu::BindGroupEntry {
                     binding: 2,
                     resource: wgpu::BindingResource::Sampler(&shadows.linear),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: scene.light_ubo.as_entire_binding(),
                 },
                 wgpu::BindGroupEntry {
                     binding: 4,
@@ -414,7 +446,20 @@ impl Renderer {
         let shadows_run = plan
             .iter()
             .any(|(n, skip)| *n == "shadows" && skip.is_none());
-        let mut flags = lighting_flags(count, heatmap, shadows_run && shadow_plan.samples());
+        let light_ubo = frame.lights.len() <= super::passes::LIGHT_UBO_CAPACITY;
+        let point_lights_only = frame
+            .lights
+            .iter()
+            .all(|l| l.ty == crate::frame::LightType::Point);
+        let mut flags = lighting_flags(
+            count,
+            heatmap,
+            shadows_run && shadow_plan.samples(),
+            light_ubo,
+            point_lights_only,
+        );
+        stats.shader_specialisations =
+            shader_specialisations(frame.lights.len(), light_ubo, point_lights_only);
         if has_lightmaps && method.is_deferred() {
             flags = with_lightmaps(flags);
         }
@@ -446,7 +491,13 @@ impl Renderer {
         if self.view_group.0 != self.shadows.version {
             self.view_group = (
                 self.shadows.version,
-                Self::view_group(device, &self.view_layout, &self.view_buffer, &self.shadows),
+                Self::view_group(
+                    device,
+                    &self.view_layout,
+                    &self.view_buffer,
+                    &self.shadows,
+                    &self.scene,
+                ),
             );
         }
         let targets = self.targets.as_ref().expect("created above");

@@ -125,6 +125,10 @@ pub struct SceneGpu {
     pub material_textures: Vec<Option<usize>>,
     pub instances: GrowableBuffer,
     pub lights: GrowableBuffer,
+    /// The shading fields (the first 64 bytes) of the first
+    /// [`LIGHT_UBO_CAPACITY`](super::passes::LIGHT_UBO_CAPACITY) lights, as a uniform
+    /// buffer: what `LIGHT_UBO` shader variants read.
+    pub light_ubo: wgpu::Buffer,
     pub light_count: u32,
     /// Draws of the instances that are not lightmapped (all of them without lightmaps).
     pub draws: Vec<Draw>,
@@ -152,6 +156,9 @@ pub struct SceneGpu {
     instance_key: Option<(u64, usize, usize, Option<u64>)>,
     light_key: Option<(u64, [u32; 3])>,
 }
+
+/// Bytes per light in [`SceneGpu::light_ubo`]: `ShadeLight` in `common/lights.wgsl`.
+pub const LIGHT_UBO_STRIDE: usize = 64;
 
 impl SceneGpu {
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> SceneGpu {
@@ -186,6 +193,12 @@ impl SceneGpu {
             material_textures: Vec::new(),
             instances: GrowableBuffer::new(device, "instances", storage),
             lights: GrowableBuffer::new(device, "lights", storage),
+            light_ubo: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("light table (uniform)"),
+                size: (super::passes::LIGHT_UBO_CAPACITY * LIGHT_UBO_STRIDE) as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
             light_count: 0,
             draws: Vec::new(),
             lightmap_draws: Vec::new(),
@@ -445,6 +458,22 @@ impl SceneGpu {
                 self.bindings_version += 1;
             }
             bytes += (table.len() * size_of::<super::gpu_types::GpuLight>()) as u64;
+            let shading: Vec<[[f32; 4]; 4]> = table
+                .iter()
+                .take(super::passes::LIGHT_UBO_CAPACITY)
+                .map(|l| {
+                    [
+                        l.position_range,
+                        l.radiance_type,
+                        l.direction_cos_outer,
+                        l.params,
+                    ]
+                })
+                .collect();
+            if !shading.is_empty() {
+                queue.write_buffer(&self.light_ubo, 0, bytemuck::cast_slice(&shading));
+                bytes += (shading.len() * LIGHT_UBO_STRIDE) as u64;
+            }
             self.light_count = frame.lights.len() as u32;
             self.light_key = Some(light_key);
         }

@@ -66,7 +66,7 @@ impl ShaderVariant {
     }
 }
 
-/// Lighting shaders built with every flag combination of `passes::LIGHTING_FLAGS`.
+/// Lighting shaders built with every flag combination of `passes::lighting_flag_sets`.
 pub const LIGHTING_SHADERS: &[&str] = &[
     "forward/forward.wgsl",
     "forward/multipass.wgsl",
@@ -92,23 +92,25 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/depth.wgsl", &[]),
     ];
     for path in LIGHTING_SHADERS {
-        for flags in super::passes::LIGHTING_FLAGS {
+        for flags in super::passes::lighting_flag_sets(None) {
             v.push(ShaderVariant::new(path, flags));
         }
     }
     for path in super::passes::LIGHTMAP_SHADERS {
-        for flags in super::passes::LIGHTING_FLAGS {
+        for flags in super::passes::lighting_flag_sets(None) {
             v.push(ShaderVariant::new(
                 path,
                 super::passes::with_lightmaps(flags),
             ));
         }
     }
-    for flags in super::passes::forward_lists::LIST_FLAGS.iter().flatten() {
-        v.push(ShaderVariant::new(
-            super::passes::forward_lists::PATH,
-            flags,
-        ));
+    for variant in 0..super::passes::forward_lists::VARIANTS {
+        for lighting in 0..super::passes::lighting_flag_sets(None).len() {
+            v.push(ShaderVariant::new(
+                super::passes::forward_lists::PATH,
+                super::passes::forward_lists::list_flags(variant, lighting),
+            ));
+        }
     }
     v
 }
@@ -126,12 +128,20 @@ pub enum ShaderError {
     },
 }
 
-fn lookup(path: &str) -> Result<&'static str, ShaderError> {
-    SOURCES
+fn lookup(path: &str) -> Result<std::borrow::Cow<'static, str>, ShaderError> {
+    let embedded = SOURCES
         .iter()
         .find(|(p, _)| *p == path)
         .map(|(_, s)| *s)
-        .ok_or_else(|| ShaderError::UnknownFile(path.into()))
+        .ok_or_else(|| ShaderError::UnknownFile(path.into()))?;
+    // Shader development without rebuilding: LAMPLIGHT_SHADER_DIR=shaders reads the
+    // files from disk (falling back to the embedded copy when one cannot be read).
+    if let Some(dir) = std::env::var_os("LAMPLIGHT_SHADER_DIR") {
+        if let Ok(s) = std::fs::read_to_string(std::path::Path::new(&dir).join(path)) {
+            return Ok(s.into());
+        }
+    }
+    Ok(embedded.into())
 }
 
 /// The variant's full WGSL after includes and conditionals.
@@ -223,7 +233,7 @@ mod tests {
     #[test]
     fn unknown_include_is_an_error() {
         assert_eq!(
-            lookup("nope.wgsl"),
+            lookup("nope.wgsl").map(|s| s.into_owned()),
             Err(ShaderError::UnknownFile("nope.wgsl".into()))
         );
     }

@@ -55,6 +55,9 @@ pub struct FrameStats {
     /// The lighting method that ran, and why it was chosen.
     pub method: &'static str,
     pub method_reason: String,
+    /// The lighting shader's specialisations for this frame, each with why: code the
+    /// frame does not need compiled out, or a faster source for the light data.
+    pub shader_specialisations: Vec<String>,
     /// Light evaluations this frame (pixel × light pairs tested), when counting was on.
     pub light_evaluations: Option<u64>,
     /// Those of them inside the light's range (the useful work).

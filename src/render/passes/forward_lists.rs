@@ -9,7 +9,7 @@
 
 use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
-use super::{LIGHTING_FLAGS, Variants};
+use super::{Variants, lighting_flag_sets};
 use crate::frame::FrameData;
 use crate::lights::{LightListBuilder, ObjectLightLists};
 use crate::math::Aabb;
@@ -28,29 +28,15 @@ pub const LIST_CAPACITIES: [usize; 4] = [4, 8, 16, 32];
 /// Number of variants: the capacities, then unbounded.
 pub const VARIANTS: usize = LIST_CAPACITIES.len() + 1;
 
-macro_rules! with_lighting_flags {
-    ($v:literal) => {
-        [
-            &[$v],
-            &["COUNT", $v],
-            &["HEATMAP", $v],
-            &["COUNT", "HEATMAP", $v],
-            &["SHADOWS", $v],
-            &["COUNT", "SHADOWS", $v],
-            &["HEATMAP", "SHADOWS", $v],
-            &["COUNT", "HEATMAP", "SHADOWS", $v],
-        ]
-    };
-}
+/// Names of the list variants' shader flags, by variant.
+pub const LIST_VARIANT_FLAGS: [&str; VARIANTS] =
+    ["LIST_4", "LIST_8", "LIST_16", "LIST_32", "LIST_ANY"];
 
-/// Shader flags by list variant, then by lighting flags in [`LIGHTING_FLAGS`] order.
-pub const LIST_FLAGS: [[&[&str]; LIGHTING_FLAGS.len()]; VARIANTS] = [
-    with_lighting_flags!("LIST_4"),
-    with_lighting_flags!("LIST_8"),
-    with_lighting_flags!("LIST_16"),
-    with_lighting_flags!("LIST_32"),
-    with_lighting_flags!("LIST_ANY"),
-];
+/// Shader flags of list variant `v` with the lighting flags at index `lighting` of
+/// [`lighting_flag_sets`].
+pub fn list_flags(v: usize, lighting: usize) -> &'static [&'static str] {
+    lighting_flag_sets(Some(LIST_VARIANT_FLAGS[v]))[lighting]
+}
 
 /// The variant that shades a list of `len` lights.
 pub fn variant_for(len: usize) -> usize {
@@ -297,7 +283,7 @@ impl ForwardListsPass {
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> u64 {
         let bytes = self.prepare(device, queue, frame, scene, counters);
-        let lighting = LIGHTING_FLAGS
+        let lighting = lighting_flag_sets(None)
             .iter()
             .position(|f| *f == flags)
             .expect("flags come from lighting_flags()");
@@ -317,7 +303,7 @@ impl ForwardListsPass {
             if range.is_empty() {
                 continue;
             }
-            let pipelines = self.pipelines.get(LIST_FLAGS[v][lighting], |f| {
+            let pipelines = self.pipelines.get(list_flags(v, lighting), |f| {
                 instance_pipelines(
                     device,
                     &ShaderVariant::new(PATH, f),
@@ -398,10 +384,11 @@ mod tests {
 
     #[test]
     fn lighting_flag_order_matches() {
-        for (li, flags) in LIGHTING_FLAGS.iter().enumerate() {
-            for per_variant in &LIST_FLAGS {
-                let f = per_variant[li];
+        for (li, flags) in lighting_flag_sets(None).iter().enumerate() {
+            for v in 0..VARIANTS {
+                let f = list_flags(v, li);
                 assert_eq!(&f[..f.len() - 1], *flags);
+                assert_eq!(f[f.len() - 1], LIST_VARIANT_FLAGS[v]);
             }
         }
     }

@@ -19,27 +19,73 @@ use super::shader_lib::{ShaderVariant, create_module};
 use super::targets::FrameTargets;
 use std::collections::HashMap;
 
-/// Shader flags of a lighting variant: light counters, the heat-map output and/or
-/// shadow-map lookups.
-pub fn lighting_flags(count: bool, heatmap: bool, shadows: bool) -> &'static [&'static str] {
-    LIGHTING_FLAGS[count as usize | (heatmap as usize) << 1 | (shadows as usize) << 2]
-}
-
-/// Every flag combination a lighting shader is built with, indexed by
-/// `count | heatmap << 1 | shadows << 2`.
-pub const LIGHTING_FLAGS: [&[&str]; 8] = [
-    &[],
-    &["COUNT"],
-    &["HEATMAP"],
-    &["COUNT", "HEATMAP"],
-    &["SHADOWS"],
-    &["COUNT", "SHADOWS"],
-    &["HEATMAP", "SHADOWS"],
-    &["COUNT", "HEATMAP", "SHADOWS"],
+/// The lighting shader flags, one bit each in this order:
+/// - `COUNT`: light-evaluation counters; `HEATMAP`: the heat-map output;
+/// - `SHADOWS`: shadow-map lookups;
+/// - `LIGHT_UBO`: per-light shading data from the uniform light table (frames with at
+///   most [`LIGHT_UBO_CAPACITY`] lights) instead of the storage buffer. SIMD drivers
+///   gather uniform-buffer elements about twice as fast: storage-buffer loads go lane
+///   by lane with a bounds check each;
+/// - `POINT_LIGHTS_ONLY`: no spot or directional code, for frames without such lights.
+///   Drivers that run both sides of a branch (lavapipe) otherwise pay for the cone
+///   test and its loads on every light.
+pub const LIGHTING_FLAG_BITS: [&str; 5] = [
+    "COUNT",
+    "HEATMAP",
+    "SHADOWS",
+    "LIGHT_UBO",
+    "POINT_LIGHTS_ONLY",
 ];
 
+/// The flags of a lighting variant.
+pub fn lighting_flags(
+    count: bool,
+    heatmap: bool,
+    shadows: bool,
+    light_ubo: bool,
+    point_lights_only: bool,
+) -> &'static [&'static str] {
+    let bits = count as usize
+        | (heatmap as usize) << 1
+        | (shadows as usize) << 2
+        | (light_ubo as usize) << 3
+        | (point_lights_only as usize) << 4;
+    lighting_flag_sets(None)[bits]
+}
+
+/// Lights the uniform light table holds: 64 bytes each in a 64 KiB buffer (the
+/// guaranteed uniform binding size).
+pub const LIGHT_UBO_CAPACITY: usize = 1024;
+
+/// Every combination of [`LIGHTING_FLAG_BITS`], indexed by its bits, each followed by
+/// `extra` (`LIGHTMAPS`, a forward-lists variant) when given. Built once per `extra`.
+pub fn lighting_flag_sets(extra: Option<&'static str>) -> &'static [&'static [&'static str]] {
+    use std::sync::{Mutex, OnceLock};
+    type Table = &'static [&'static [&'static str]];
+    static TABLES: OnceLock<Mutex<HashMap<Option<&'static str>, Table>>> = OnceLock::new();
+    let mut tables = TABLES
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    tables.entry(extra).or_insert_with(|| {
+        let sets: Vec<&'static [&'static str]> = (0..1usize << LIGHTING_FLAG_BITS.len())
+            .map(|bits| {
+                let mut v: Vec<&'static str> = LIGHTING_FLAG_BITS
+                    .iter()
+                    .enumerate()
+                    .filter(|(b, _)| bits >> b & 1 == 1)
+                    .map(|(_, name)| *name)
+                    .collect();
+                v.extend(extra);
+                &*Box::leak(v.into_boxed_slice())
+            })
+            .collect();
+        Box::leak(sets.into_boxed_slice())
+    })
+}
+
 /// The deferred lighting shaders that also come with `LIGHTMAPS` (every
-/// [`LIGHTING_FLAGS`] combination plus it): they read the G-buffer's baked target.
+/// [`lighting_flag_sets`] combination plus it): they read the G-buffer's baked target.
 pub const LIGHTMAP_SHADERS: [&str; 4] = [
     "lighting/deferred.wgsl",
     "lighting/tiled_shade.wgsl",
@@ -47,21 +93,13 @@ pub const LIGHTMAP_SHADERS: [&str; 4] = [
     "lighting/volumes.wgsl",
 ];
 
-/// `flags` (one of [`LIGHTING_FLAGS`]) with `LIGHTMAPS` added; a combination not
-/// listed here would come back unchanged, which `tests/shaders.rs` catches for every
-/// [`LIGHTING_FLAGS`].
+/// `flags` (from [`lighting_flags`]) with `LIGHTMAPS` added; anything else comes back
+/// unchanged, which `tests/shaders.rs` would catch.
 pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str] {
-    match flags {
-        [] => &["LIGHTMAPS"],
-        ["COUNT"] => &["COUNT", "LIGHTMAPS"],
-        ["HEATMAP"] => &["HEATMAP", "LIGHTMAPS"],
-        ["COUNT", "HEATMAP"] => &["COUNT", "HEATMAP", "LIGHTMAPS"],
-        ["SHADOWS"] => &["SHADOWS", "LIGHTMAPS"],
-        ["COUNT", "SHADOWS"] => &["COUNT", "SHADOWS", "LIGHTMAPS"],
-        ["HEATMAP", "SHADOWS"] => &["HEATMAP", "SHADOWS", "LIGHTMAPS"],
-        ["COUNT", "HEATMAP", "SHADOWS"] => &["COUNT", "HEATMAP", "SHADOWS", "LIGHTMAPS"],
-        other => other,
-    }
+    lighting_flag_sets(None)
+        .iter()
+        .position(|f| *f == flags)
+        .map_or(flags, |i| lighting_flag_sets(Some("LIGHTMAPS"))[i])
 }
 
 /// Pipelines built on first use, one per flag combination.
