@@ -119,6 +119,24 @@ fn rust_mirrors_match_wgsl_layouts() {
             cull_sphere
         ]
     );
+    // The uniform light table: the first four members of `Light`, 64 bytes apart.
+    let ubo = module(&ShaderVariant::new(
+        "lighting/deferred.wgsl",
+        &["LIGHT_UBO"],
+    ));
+    let (size, members) = wgsl_layout(&ubo, "ShadeLight");
+    assert_eq!(
+        size as usize,
+        lamplight::render::scene_gpu::LIGHT_UBO_STRIDE
+    );
+    let light = wgsl_layout(&lighting, "Light").1;
+    assert_eq!(members[..], light[..4]);
+    let (table, _) = wgsl_layout(&ubo, "LightTable");
+    assert_eq!(
+        table as usize,
+        lamplight::render::passes::LIGHT_UBO_CAPACITY
+            * lamplight::render::scene_gpu::LIGHT_UBO_STRIDE
+    );
     assert_layout!(
         lighting,
         "Material",
