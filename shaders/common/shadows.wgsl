@@ -87,11 +87,17 @@ fn shadow_noise(frag: vec2<f32>) -> f32 {
     return fract(52.9829189 * fract(dot(floor(frag), vec2<f32>(0.06711056, 0.00583715))));
 }
 
-// Tap `k` of `n` on a unit Vogel disk rotated by `angle` (evenly spread, Poisson-like).
-fn disk_tap(k: u32, n: u32, angle: f32) -> vec2<f32> {
-    let r = sqrt((f32(k) + 0.5) / f32(n));
-    let t = f32(k) * GOLDEN_ANGLE + angle;
-    return r * vec2<f32>(cos(t), sin(t));
+// Vogel disk taps (evenly spread, Poisson-like) without trigonometry per tap: tap `k`
+// of `n` is sqrt((k + 0.5) / n) * dir, where dir starts at the per-pixel rotation and
+// turns by the golden angle from one tap to the next (`next_disk_dir`).
+fn disk_radius(k: u32, n: u32) -> f32 {
+    return sqrt((f32(k) + 0.5) / f32(n));
+}
+
+fn next_disk_dir(dir: vec2<f32>) -> vec2<f32> {
+    let c = cos(GOLDEN_ANGLE);
+    let s = sin(GOLDEN_ANGLE);
+    return vec2<f32>(dir.x * c - dir.y * s, dir.x * s + dir.y * c);
 }
 
 // One bilinear comparison at map uv `uv` (0..1 within the map) against `ref_depth`.
@@ -184,8 +190,12 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let search = min(radius_world * (z_recv - z_min) / z_min * uv_per_world, SHADOW_MAX_SEARCH_UV);
     var blockers = 0.0;
     var blocker_sum = 0.0;
+    // The disk's rotation for this pixel; trigonometry once, not per tap.
+    let start = vec2<f32>(cos(angle), sin(angle));
+    var dir = start;
     for (var k = 0u; k < search_taps; k++) {
-        let o = disk_tap(k, SHADOW_BLOCKER_TAPS, angle) * search;
+        let o = disk_radius(k, SHADOW_BLOCKER_TAPS) * dir * search;
+        dir = next_disk_dir(dir);
         let d = shadow_depth_at(m, c.uv + o);
         if d > c.depth + dot(grad, o) + bias {
             blockers += 1.0;
@@ -206,13 +216,17 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let rim_taps = select(0u, 4u, taps > 4u);
     var sum = 0.0;
     var rim = 0.0;
+    // Rim taps a quarter turn apart, then the disk, both from this pixel's rotation.
+    var rim_dir = start;
+    dir = start;
     for (var k = 0u; k < rim_taps + taps; k++) {
         var o: vec2<f32>;
         if k < rim_taps {
-            let t = angle + 1.5707963 * f32(k);
-            o = vec2<f32>(cos(t), sin(t)) * radius;
+            o = rim_dir * radius;
+            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
         } else {
-            o = disk_tap(k - rim_taps, taps, angle) * radius;
+            o = disk_radius(k - rim_taps, taps) * dir * radius;
+            dir = next_disk_dir(dir);
         }
         let v = shadow_compare(m, c.uv + o, c.depth + dot(grad, o) + bias);
         if k < rim_taps {
