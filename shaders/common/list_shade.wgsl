@@ -1,6 +1,8 @@
 // Full-screen shading from per-tile or per-cluster light lists. The including file
 // defines `LIST_CAPACITY` and `fn list_of(px, depth) -> u32`. A count above the
-// capacity marks an overflowing list: its pixels loop over every light.
+// capacity marks an overflowing list: its pixels loop over every light. The list loop
+// and that one together stay far below lavapipe's 65,535 loop iterations per shader
+// invocation (see `add_every_light`).
 @group(1) @binding(6) var<storage, read> list_counts: array<u32>;
 @group(1) @binding(7) var<storage, read> list_lights: array<u32>;
 
@@ -19,9 +21,7 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
             add_light(&sh, list_lights[list * LIST_CAPACITY + k]);
         }
     } else {
-        for (var i = 0u; i < view.light_count; i++) {
-            add_light(&sh, i);
-        }
+        add_every_light(&sh);
     }
     return finish_shading(sh);
 }

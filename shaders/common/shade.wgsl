@@ -126,6 +126,25 @@ fn add_light_in_range(sh: ptr<function, Shading>, i: u32, pr: vec4<f32>, d: vec3
     (*sh).color += brdf_cos((*sh).s, l) * irradiance;
 }
 
+// Every light of the frame, four per iteration: lavapipe (Mesa's llvmpipe) ends all
+// loops of a shader invocation after 65,535 iterations in total, silently, so one
+// light per iteration would drop every light past that count.
+fn add_every_light(sh: ptr<function, Shading>) {
+    let n = view.light_count;
+    for (var i = 0u; i < n; i += 4u) {
+        add_light(sh, i);
+        if i + 1u < n {
+            add_light(sh, i + 1u);
+        }
+        if i + 2u < n {
+            add_light(sh, i + 2u);
+        }
+        if i + 3u < n {
+            add_light(sh, i + 3u);
+        }
+    }
+}
+
 #if LIGHTMAPS
 // Lightmaps. Set by `apply_baked` for a pixel whose light came from a lightmap:
 // `add_light` then skips the lights baked into it. A private (per-invocation) variable

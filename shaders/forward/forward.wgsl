@@ -4,8 +4,6 @@
 @fragment @early_depth_test(force)
 fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     var sh = forward_shading(in, front);
-    for (var i = 0u; i < view.light_count; i++) {
-        add_light(&sh, i);
-    }
+    add_every_light(&sh);
     return finish_shading(sh);
 }

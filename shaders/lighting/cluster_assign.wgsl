@@ -1,6 +1,7 @@
 // Clustered culling, light-centric: each light finds the clusters its bounding sphere
-// may touch (screen rectangle × slice range), tests each, and appends itself. Counts go
-// past the capacity on overflow so the shading pass can fall back for that cluster.
+// may touch (its screen rectangle, then in each tile the slices of that tile's depth
+// range it spans), tests each, and appends itself. Counts go past the capacity on
+// overflow so the shading pass can fall back for that cluster.
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"
@@ -11,6 +12,7 @@
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
 @group(1) @binding(2) var<storage, read_write> cluster_counts: array<atomic<u32>>;
 @group(1) @binding(3) var<storage, read_write> cluster_lights: array<u32>;
+@group(1) @binding(4) var<storage, read_write> tile_bounds: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
 fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -29,65 +31,81 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let dims = cluster_dims(view);
-    var t0 = vec2<u32>(0u);
-    var t1 = dims.xy - vec2<u32>(1u);
-    if -c.z - r > near {
-        // In front of the near plane: bound its projection by the box's corners at the nearest depth.
-        let zn = -(-c.z - r);
-        var lo = vec2<f32>(1e30);
-        var hi = vec2<f32>(-1e30);
-        for (var k = 0u; k < 4u; k++) {
-            let xy = c.xy + r * vec2<f32>(select(-1.0, 1.0, (k & 1u) != 0u), select(-1.0, 1.0, (k & 2u) != 0u));
-            for (var z = 0u; z < 2u; z++) {
-                let zz = select(zn, c.z - r, z == 1u);
-                let ndc = xy * view.projection.xy / -zz;
-                lo = min(lo, ndc);
-                hi = max(hi, ndc);
-            }
+    // The screen rectangle of the sphere's box clipped to the near plane (the part that
+    // can be seen), from its corners. A light reaching behind the camera gets a bounded
+    // rectangle too rather than the whole screen: lavapipe ends every loop of a shader
+    // invocation after 65,535 iterations in all, which whole-screen walks at high
+    // resolutions would exceed.
+    let zn = min(c.z + r, -near);
+    var lo = vec2<f32>(1e30);
+    var hi = vec2<f32>(-1e30);
+    for (var k = 0u; k < 4u; k++) {
+        let xy = c.xy + r * vec2<f32>(select(-1.0, 1.0, (k & 1u) != 0u), select(-1.0, 1.0, (k & 2u) != 0u));
+        for (var z = 0u; z < 2u; z++) {
+            let zz = select(zn, c.z - r, z == 1u);
+            let ndc = xy * view.projection.xy / -zz;
+            lo = min(lo, ndc);
+            hi = max(hi, ndc);
         }
-        let px_lo = vec2<f32>((lo.x + 1.0) * 0.5, (1.0 - hi.y) * 0.5) * view.size.xy;
-        let px_hi = vec2<f32>((hi.x + 1.0) * 0.5, (1.0 - lo.y) * 0.5) * view.size.xy;
-        if px_hi.x < 0.0 || px_hi.y < 0.0 || px_lo.x >= view.size.x || px_lo.y >= view.size.y {
-            return;
-        }
-        t0 = vec2<u32>(max(px_lo, vec2<f32>(0.0))) / CLUSTER_TILE;
-        t1 = min(vec2<u32>(max(px_hi, vec2<f32>(0.0))) / CLUSTER_TILE, dims.xy - vec2<u32>(1u));
     }
-    let k0 = slice_of(view, d0);
-    let k1 = slice_of(view, d1);
+    let px_lo = vec2<f32>((lo.x + 1.0) * 0.5, (1.0 - hi.y) * 0.5) * view.size.xy;
+    let px_hi = vec2<f32>((hi.x + 1.0) * 0.5, (1.0 - lo.y) * 0.5) * view.size.xy;
+    if px_hi.x < 0.0 || px_hi.y < 0.0 || px_lo.x >= view.size.x || px_lo.y >= view.size.y {
+        return;
+    }
+    // Clamped before the conversion, which is undefined out of range.
+    let t0 = vec2<u32>(clamp(px_lo, vec2<f32>(0.0), view.size.xy - 1.0)) / CLUSTER_TILE;
+    let t1 = vec2<u32>(clamp(px_hi, vec2<f32>(0.0), view.size.xy - 1.0)) / CLUSTER_TILE;
     // The cluster test of `sphere_meets_sub_frustum`, separated: a tile column's side
     // planes depend on its x edges only, a row's on its y edges, and the box test is a
-    // sum of per-axis squared distances, so each factor is computed once per loop level.
+    // sum of per-axis squared distances. Rows and tiles too far from the centre over the
+    // sphere's whole depth interval are skipped before their slices are looked at.
+    // Slice boxes are widened by a quarter slice on each side (`cluster_margin`) so that
+    // the shading pass's approximate slice lookup never leaves a pixel outside its box.
     let r2 = r * r;
-    for (var k = k0; k <= k1; k++) {
-        let z_near = -slice_start(view, k);
-        let z_far = -slice_start(view, k + 1u);
-        let dz = clamp(c.z, z_far, z_near) - c.z;
-        let left_z = r2 - dz * dz;
-        if left_z < 0.0 {
+    for (var ty = t0.y; ty <= t1.y; ty++) {
+        let y0 = ray_y(f32(ty * CLUSTER_TILE));
+        let y1 = ray_y(f32((ty + 1u) * CLUSTER_TILE));
+        let ym = ray_y((f32(ty) + 0.5) * f32(CLUSTER_TILE));
+        if !inside_edge(vec3<f32>(0.0, 1.0, y0), vec3<f32>(0.0, ym, -1.0), c, r) || !inside_edge(vec3<f32>(0.0, 1.0, y1), vec3<f32>(0.0, ym, -1.0), c, r) {
             continue;
         }
-        for (var ty = t0.y; ty <= t1.y; ty++) {
-            let y0 = ray_y(f32(ty * CLUSTER_TILE));
-            let y1 = ray_y(f32((ty + 1u) * CLUSTER_TILE));
-            let ym = ray_y((f32(ty) + 0.5) * f32(CLUSTER_TILE));
-            if !inside_edge(vec3<f32>(0.0, 1.0, y0), vec3<f32>(0.0, ym, -1.0), c, r) || !inside_edge(vec3<f32>(0.0, 1.0, y1), vec3<f32>(0.0, ym, -1.0), c, r) {
+        let row_dy = axis_distance(c.y, y0, y1, -d0, -d1);
+        if row_dy * row_dy > r2 {
+            continue;
+        }
+        for (var tx = t0.x; tx <= t1.x; tx++) {
+            let x0 = ray_x(f32(tx * CLUSTER_TILE));
+            let x1 = ray_x(f32((tx + 1u) * CLUSTER_TILE));
+            let xm = ray_x((f32(tx) + 0.5) * f32(CLUSTER_TILE));
+            if !inside_edge(vec3<f32>(1.0, 0.0, x0), vec3<f32>(xm, 0.0, -1.0), c, r) || !inside_edge(vec3<f32>(1.0, 0.0, x1), vec3<f32>(xm, 0.0, -1.0), c, r) {
                 continue;
             }
-            let dy = axis_distance(c.y, y0, y1, z_near, z_far);
-            let left_yz = left_z - dy * dy;
-            if left_yz < 0.0 {
+            let col_dx = axis_distance(c.x, x0, x1, -d0, -d1);
+            if col_dx * col_dx + row_dy * row_dy > r2 {
                 continue;
             }
-            for (var tx = t0.x; tx <= t1.x; tx++) {
-                let x0 = ray_x(f32(tx * CLUSTER_TILE));
-                let x1 = ray_x(f32((tx + 1u) * CLUSTER_TILE));
-                let xm = ray_x((f32(tx) + 0.5) * f32(CLUSTER_TILE));
-                if !inside_edge(vec3<f32>(1.0, 0.0, x0), vec3<f32>(xm, 0.0, -1.0), c, r) || !inside_edge(vec3<f32>(1.0, 0.0, x1), vec3<f32>(xm, 0.0, -1.0), c, r) {
-                    continue;
-                }
+            let b = tile_bounds[ty * dims.x + tx];
+            let margin = cluster_margin(b);
+            // The sphere's depth interval within the tile's geometry.
+            let z0 = max(d0, b.x / margin);
+            let z1 = min(d1, b.y * margin);
+            if b.y <= 0.0 || z1 < z0 {
+                continue;
+            }
+            let k1 = tile_slice_of(b, z1);
+            var k = tile_slice_of(b, z0);
+            var start = tile_slice_start(b, k);
+            for (; k <= k1; k++) {
+                // The next slice starts a constant ratio further (the far bound exactly at the end).
+                let next = select(start * b.w, b.y, k + 1u == CLUSTER_SLICES);
+                let z_near = -start / margin;
+                let z_far = -next * margin;
+                start = next;
+                let dz = clamp(c.z, z_far, z_near) - c.z;
+                let dy = axis_distance(c.y, y0, y1, z_near, z_far);
                 let dx = axis_distance(c.x, x0, x1, z_near, z_far);
-                if dx * dx <= left_yz {
+                if dx * dx + dy * dy + dz * dz <= r2 {
                     let ci = cluster_index(dims, vec3<u32>(tx, ty, k));
                     let slot = atomicAdd(&cluster_counts[ci], 1u);
                     if slot < CLUSTER_CAPACITY {

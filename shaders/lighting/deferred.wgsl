@@ -10,8 +10,6 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
         return background();
     }
     var sh = begin_shading(px, frag.xy, depth);
-    for (var i = 0u; i < view.light_count; i++) {
-        add_light(&sh, i);
-    }
+    add_every_light(&sh);
     return finish_shading(sh);
 }

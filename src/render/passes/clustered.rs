@@ -3,8 +3,8 @@
 //! list. A list that overflows its capacity makes its pixels loop over every light.
 //!
 //! Tiles are 16×16 pixels with the tile's depth bounds; clusters are 16×16-pixel tiles
-//! × 16 exponential depth slices up to the farthest visible geometry, assigned
-//! light-by-light.
+//! × 4 exponential depth slices of each tile's own depth range (its nearest to its
+//! farthest pixel, found by a first dispatch), assigned light-by-light.
 
 use super::{
     Variants, compute_pipeline, deferred_bindings, deferred_entries, fullscreen_pipeline,
@@ -20,7 +20,7 @@ pub const TILE: u32 = 16;
 /// Lights a tile lists before it falls back to every light.
 pub const TILE_CAPACITY: u32 = 1024;
 pub const CLUSTER_TILE: u32 = 16;
-pub const CLUSTER_SLICES: u32 = 16;
+pub const CLUSTER_SLICES: u32 = 4;
 /// Lights a cluster lists before it falls back to every light.
 pub const CLUSTER_CAPACITY: u32 = 256;
 
@@ -69,12 +69,16 @@ impl Grid {
 struct ListBuffers {
     counts: wgpu::Buffer,
     lights: wgpu::Buffer,
+    /// Per tile: (nearest, farthest) view distance of its geometry (clusters only).
+    tile_bounds: wgpu::Buffer,
 }
 
 #[derive(Debug)]
 pub struct LightListPass {
     grid: Grid,
     cull: wgpu::ComputePipeline,
+    /// Clusters: the per-tile depth bounds the slices span, before the assignment.
+    bounds: Option<wgpu::ComputePipeline>,
     cull_layout: wgpu::BindGroupLayout,
     shade_layout: wgpu::BindGroupLayout,
     view_layout: wgpu::BindGroupLayout,
@@ -97,12 +101,14 @@ impl LightListPass {
                 storage_entry(1, cs),
                 storage_rw_entry(2, cs),
                 storage_rw_entry(3, cs),
+                storage_rw_entry(4, cs),
             ],
         });
         let fs = wgpu::ShaderStages::FRAGMENT;
         let mut entries = deferred_entries(fs);
         entries.push(storage_entry(6, fs));
         entries.push(storage_entry(7, fs));
+        entries.push(storage_entry(9, fs));
         let shade_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("light list shade"),
             entries: &entries,
@@ -110,6 +116,13 @@ impl LightListPass {
         LightListPass {
             grid,
             cull: compute_pipeline(device, &grid.cull_shader(), &[view_layout, &cull_layout]),
+            bounds: (grid == Grid::Clusters).then(|| {
+                compute_pipeline(
+                    device,
+                    &ShaderVariant::new("lighting/cluster_bounds.wgsl", &[]),
+                    &[view_layout, &cull_layout],
+                )
+            }),
             cull_layout,
             shade_layout,
             view_layout: view_layout.clone(),
@@ -148,7 +161,22 @@ impl LightListPass {
                 usage,
                 mapped_at_creation: false,
             });
-            self.buffers = Some((targets_version, ListBuffers { counts, lights }));
+            let tiles =
+                targets.width.div_ceil(CLUSTER_TILE) * targets.height.div_ceil(CLUSTER_TILE);
+            let tile_bounds = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("cluster tile bounds"),
+                size: tiles as u64 * 16,
+                usage,
+                mapped_at_creation: false,
+            });
+            self.buffers = Some((
+                targets_version,
+                ListBuffers {
+                    counts,
+                    lights,
+                    tile_bounds,
+                },
+            ));
             self.groups = None;
         }
         let buffers = &self.buffers.as_ref().expect("just built").1;
@@ -174,6 +202,10 @@ impl LightListPass {
                         binding: 3,
                         resource: buffers.lights.as_entire_binding(),
                     },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: buffers.tile_bounds.as_entire_binding(),
+                    },
                 ],
             });
             let mut entries = deferred_bindings(targets, scene, counters);
@@ -184,6 +216,10 @@ impl LightListPass {
             entries.push(wgpu::BindGroupEntry {
                 binding: 7,
                 resource: buffers.lights.as_entire_binding(),
+            });
+            entries.push(wgpu::BindGroupEntry {
+                binding: 9,
+                resource: buffers.tile_bounds.as_entire_binding(),
             });
             let shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("light list shade"),
@@ -200,9 +236,15 @@ impl LightListPass {
                 label: Some("light list cull"),
                 timestamp_writes: ts,
             });
-            pass.set_pipeline(&self.cull);
             pass.set_bind_group(0, view_group, &[]);
             pass.set_bind_group(1, cull_group, &[]);
+            if let Some(bounds) = &self.bounds {
+                pass.set_pipeline(bounds);
+                let tiles =
+                    targets.width.div_ceil(CLUSTER_TILE) * targets.height.div_ceil(CLUSTER_TILE);
+                pass.dispatch_workgroups(tiles.div_ceil(64), 1, 1);
+            }
+            pass.set_pipeline(&self.cull);
             let (x, y) = self
                 .grid
                 .dispatch(targets.width, targets.height, scene.light_count);
