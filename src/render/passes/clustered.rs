@@ -24,6 +24,11 @@ pub const CLUSTER_SLICES: u32 = 4;
 /// Lights a cluster lists before it falls back to every light.
 pub const CLUSTER_CAPACITY: u32 = 256;
 
+/// Cluster tiles (16×16 pixels) covering a `width` × `height` target.
+fn cluster_tiles(width: u32, height: u32) -> u32 {
+    width.div_ceil(CLUSTER_TILE) * height.div_ceil(CLUSTER_TILE)
+}
+
 /// Which list structure a [`LightListPass`] builds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Grid {
@@ -51,7 +56,7 @@ impl Grid {
         match self {
             Grid::Tiles => (width.div_ceil(TILE) * height.div_ceil(TILE), TILE_CAPACITY),
             Grid::Clusters => (
-                width.div_ceil(CLUSTER_TILE) * height.div_ceil(CLUSTER_TILE) * CLUSTER_SLICES,
+                cluster_tiles(width, height) * CLUSTER_SLICES,
                 CLUSTER_CAPACITY,
             ),
         }
@@ -161,11 +166,9 @@ impl LightListPass {
                 usage,
                 mapped_at_creation: false,
             });
-            let tiles =
-                targets.width.div_ceil(CLUSTER_TILE) * targets.height.div_ceil(CLUSTER_TILE);
             let tile_bounds = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("cluster tile bounds"),
-                size: tiles as u64 * 16,
+                size: cluster_tiles(targets.width, targets.height) as u64 * 16,
                 usage,
                 mapped_at_creation: false,
             });
@@ -240,8 +243,7 @@ impl LightListPass {
             pass.set_bind_group(1, cull_group, &[]);
             if let Some(bounds) = &self.bounds {
                 pass.set_pipeline(bounds);
-                let tiles =
-                    targets.width.div_ceil(CLUSTER_TILE) * targets.height.div_ceil(CLUSTER_TILE);
+                let tiles = cluster_tiles(targets.width, targets.height);
                 pass.dispatch_workgroups(tiles.div_ceil(64), 1, 1);
             }
             pass.set_pipeline(&self.cull);
