@@ -1,9 +1,8 @@
 // G-buffer pass: albedo, packed normal + material ID, reverse-Z depth. Under LIGHTMAPS
 // (a frame with lightmaps) also the baked target: rgb lightmap irradiance and a = 1 for
 // lightmapped instances (LIGHTMAPPED, drawn de-indexed with per-corner atlas UVs), zero
-// for the others.
+// for the others. UNTEXTURED: draws of a material without a base colour texture.
 #include "common/instance.wgsl"
-#include "common/gbuffer.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
 @group(1) @binding(0) var<storage, read> instances: array<Instance>;
@@ -54,10 +53,19 @@ struct GBufferOut {
 }
 
 @fragment
-fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> GBufferOut {
+fn fs(in: VertexOut) -> GBufferOut {
     var out: GBufferOut;
+#if UNTEXTURED
+    // Draws of untextured materials: the vertex stage encoded the albedo once.
+    out.albedo = vec4<f32>(in.albedo, 1.0);
+#else
     out.albedo = vec4<f32>(encode_albedo(instance_base_color(in)), 1.0);
-    out.normal_material = pack_normal_material(instance_normal(in, front), in.material);
+#endif
+    // Neither normalised nor flipped for back faces: the octahedral encoding divides by
+    // the normal's own length, and instance pipelines cull back faces (mirrored
+    // instances draw with the opposite winding), so every fragment here faces the
+    // camera. Both cost lavapipe more than the rest of this shader.
+    out.normal_material = pack_normal_material(in.normal, in.material);
 #if LIGHTMAPPED
     out.baked = vec4<f32>(sample_lightmap(in.lightmap_uv), 1.0);
 #else

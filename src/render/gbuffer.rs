@@ -135,6 +135,22 @@ mod tests {
         );
     }
 
+    /// The G-buffer shader packs the interpolated normal without normalising it.
+    #[test]
+    fn packing_ignores_the_normal_length() {
+        let mut worst = 0.0f32;
+        for n in fibonacci_sphere(20_000) {
+            for scale in [0.05, 0.6, 0.97, 1.4, 30.0] {
+                let (m, _) = unpack_normal_material(pack_normal_material(n * scale, 3));
+                worst = worst.max(n.dot(m).clamp(-1.0, 1.0).acos().to_degrees());
+            }
+        }
+        assert!(
+            worst <= NORMAL_MAX_ERROR_DEGREES,
+            "worst error {worst}° for unnormalised normals"
+        );
+    }
+
     #[test]
     fn material_ids_round_trip_for_every_id() {
         for id in 0..MAX_MATERIALS as u32 {

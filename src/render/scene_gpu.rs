@@ -191,7 +191,11 @@ impl SceneGpu {
             textures: Vec::new(),
             white,
             material_textures: Vec::new(),
-            instances: GrowableBuffer::new(device, "instances", storage),
+            instances: GrowableBuffer::new(
+                device,
+                "instances",
+                storage | wgpu::BufferUsages::VERTEX,
+            ),
             lights: GrowableBuffer::new(device, "lights", storage),
             light_ubo: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("light table (uniform)"),

@@ -81,7 +81,9 @@ pub const LIGHTING_SHADERS: &[&str] = &[
 pub fn all_variants() -> Vec<ShaderVariant> {
     let mut v = vec![
         ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
+        super::passes::gbuffer::VARIANT_UNTEXTURED,
         super::passes::gbuffer::VARIANT_LIGHTMAPS,
+        super::passes::gbuffer::VARIANT_LIGHTMAPS_UNTEXTURED,
         super::passes::gbuffer::VARIANT_LIGHTMAPPED,
         super::passes::gbuffer::VARIANT_LIGHTMAPPED_BICUBIC,
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),

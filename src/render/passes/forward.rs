@@ -3,8 +3,8 @@
 //! data as the G-buffer pass; the shading is `common/shade.wgsl`, shared with deferred.
 
 use super::gbuffer::{
-    base_color_sampler, depth_state, draw_instances, instance_pipelines, material_groups,
-    material_layout,
+    INSTANCE_VERTEX_BUFFER, base_color_sampler, depth_state, draw_instances, instance_pipelines,
+    material_groups, material_layout,
 };
 use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
 use crate::render::counters::LightCounters;
@@ -41,6 +41,8 @@ pub(crate) struct ForwardBindings {
     sampler: wgpu::Sampler,
     group: Option<((u64, u64), wgpu::BindGroup)>,
     material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
+    /// The instance table, also vertex buffer 1 (per-instance attributes).
+    instances: Option<wgpu::Buffer>,
 }
 
 impl ForwardBindings {
@@ -64,6 +66,7 @@ impl ForwardBindings {
             sampler: base_color_sampler(device),
             group: None,
             material_groups: None,
+            instances: None,
         }
     }
 
@@ -103,6 +106,7 @@ impl ForwardBindings {
                 entries: &entries,
             });
             self.group = Some((key, group));
+            self.instances = Some(instances.clone());
         }
         let v = scene.bindings_version;
         if self.material_groups.as_ref().map(|g| g.0) != Some(v) {
@@ -111,7 +115,8 @@ impl ForwardBindings {
         }
     }
 
-    /// Sets groups 0 (the view) and 1; returns the per-material groups for group 2.
+    /// Sets groups 0 (the view) and 1 and the instance vertex buffer; returns the
+    /// per-material groups for group 2.
     pub fn bind(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
@@ -119,6 +124,8 @@ impl ForwardBindings {
     ) -> &[wgpu::BindGroup] {
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.group.as_ref().expect("prepared").1, &[]);
+        let instances = self.instances.as_ref().expect("prepared");
+        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, instances.slice(..));
         &self.material_groups.as_ref().expect("prepared").1
     }
 }

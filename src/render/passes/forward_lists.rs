@@ -207,7 +207,11 @@ impl ForwardListsPass {
             view_layout: view_layout.clone(),
             bindings: ForwardBindings::new(device, "forward_lists.scene", 1),
             pipelines: Variants::default(),
-            instances: GrowableBuffer::new(device, "forward_lists.instances", storage),
+            instances: GrowableBuffer::new(
+                device,
+                "forward_lists.instances",
+                storage | wgpu::BufferUsages::VERTEX,
+            ),
             light_indices: GrowableBuffer::new(device, "forward_lists.light_indices", storage),
             key: None,
             draws: Vec::new(),

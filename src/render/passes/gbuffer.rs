@@ -9,9 +9,15 @@ use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]);
+/// Draws of untextured materials: the albedo comes encoded from the vertex stage.
+pub const VARIANT_UNTEXTURED: ShaderVariant =
+    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["UNTEXTURED"]);
 /// Unlit-by-lightmap instances in a frame with lightmaps: also write baked = 0.
 pub const VARIANT_LIGHTMAPS: ShaderVariant =
     ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS"]);
+/// [`VARIANT_LIGHTMAPS`] for draws of untextured materials.
+pub const VARIANT_LIGHTMAPS_UNTEXTURED: ShaderVariant =
+    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS", "UNTEXTURED"]);
 /// Lightmapped instances, de-indexed: sample the atlas into the baked target.
 pub const VARIANT_LIGHTMAPPED: ShaderVariant =
     ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS", "LIGHTMAPPED"]);
@@ -20,6 +26,18 @@ pub const VARIANT_LIGHTMAPPED_BICUBIC: ShaderVariant = ShaderVariant::new(
     "gbuffer/gbuffer.wgsl",
     &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"],
 );
+
+/// The vertex buffer slot of the instance table: per-instance attributes (locations
+/// 8..=15, `VertexIn` in `common/instance.wgsl`) rather than storage-buffer loads, which
+/// SIMD drivers such as lavapipe make lane by lane for every vertex.
+pub(crate) const INSTANCE_VERTEX_BUFFER: u32 = 1;
+
+/// [`GpuInstance`](crate::render::gpu_types::GpuInstance) as instance-rate attributes:
+/// the four columns of `world_from_object`, the three of `normal_from_object`, `ids`.
+const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 8] = wgpu::vertex_attr_array![
+    8 => Float32x4, 9 => Float32x4, 10 => Float32x4, 11 => Float32x4,
+    12 => Float32x4, 13 => Float32x4, 14 => Float32x4, 15 => Uint32x4,
+];
 
 /// Group 2 of every instance pipeline: the material's base colour texture and sampler.
 pub(crate) fn material_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
@@ -122,7 +140,14 @@ fn instance_pipelines_with(
                 module: &module,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[Some(vertex_layout.clone())],
+                buffers: &[
+                    Some(vertex_layout.clone()),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: size_of::<crate::render::gpu_types::GpuInstance>() as u64,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &INSTANCE_ATTRIBUTES,
+                    }),
+                ],
             },
             primitive: wgpu::PrimitiveState {
                 cull_mode: Some(wgpu::Face::Back),
@@ -167,12 +192,28 @@ pub(crate) fn draw_instances(
     pipelines: &[wgpu::RenderPipeline; 2],
     groups: &[wgpu::BindGroup],
 ) {
+    draw_instances_by_texture(pass, scene, draws, [pipelines, pipelines], groups);
+}
+
+/// [`draw_instances`] with `pipelines[0]` for draws of textured materials and
+/// `pipelines[1]` for the others.
+fn draw_instances_by_texture(
+    pass: &mut wgpu::RenderPass<'_>,
+    scene: &SceneGpu,
+    draws: &[Draw],
+    pipelines: [&[wgpu::RenderPipeline; 2]; 2],
+    groups: &[wgpu::BindGroup],
+) {
     for d in draws {
         let mesh = &scene.meshes[d.mesh as usize];
         if mesh.index_count == 0 {
             continue;
         }
-        pass.set_pipeline(&pipelines[d.mirrored as usize]);
+        let untextured = scene
+            .material_textures
+            .get(d.material as usize)
+            .is_none_or(Option::is_none);
+        pass.set_pipeline(&pipelines[untextured as usize][d.mirrored as usize]);
         pass.set_bind_group(2, &groups[d.material as usize], &[]);
         pass.set_vertex_buffer(0, mesh.vertices.slice(..));
         pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -188,6 +229,8 @@ pub(crate) fn draw_instances(
 pub struct GBufferPass {
     /// Counter-clockwise front faces, and clockwise for mirrored instances.
     pipelines: [wgpu::RenderPipeline; 2],
+    /// The same for draws of untextured materials.
+    untextured: [wgpu::RenderPipeline; 2],
     scene_layout: wgpu::BindGroupLayout,
     material_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -227,8 +270,9 @@ fn lightmapped_pipelines(
 
 #[derive(Debug)]
 struct LightmapPipelines {
-    /// Instances without a lightmap (they write baked = 0).
+    /// Instances without a lightmap (they write baked = 0), textured and untextured.
     unbaked: [wgpu::RenderPipeline; 2],
+    unbaked_untextured: [wgpu::RenderPipeline; 2],
     /// Lightmapped instances, drawn de-indexed from `SceneGpu::lightmap_vertices`:
     /// bilinear, and (built on first use) bicubic.
     baked: [wgpu::RenderPipeline; 2],
@@ -247,21 +291,26 @@ impl GBufferPass {
             entries: &[storage_entry(0, vf), storage_entry(1, vf)],
         });
         let material_layout = material_layout(device);
-        let pipelines = instance_pipelines(
-            device,
-            &VARIANT,
-            &[view_layout, &scene_layout, &material_layout],
-            Some((
-                "fs",
-                &[
-                    Some(ALBEDO_FORMAT.into()),
-                    Some(NORMAL_MATERIAL_FORMAT.into()),
-                ],
-            )),
-            depth_state(wgpu::CompareFunction::Greater, true),
-        );
+        let build = |variant| {
+            instance_pipelines(
+                device,
+                variant,
+                &[view_layout, &scene_layout, &material_layout],
+                Some((
+                    "fs",
+                    &[
+                        Some(ALBEDO_FORMAT.into()),
+                        Some(NORMAL_MATERIAL_FORMAT.into()),
+                    ],
+                )),
+                depth_state(wgpu::CompareFunction::Greater, true),
+            )
+        };
+        let pipelines = build(&VARIANT);
+        let untextured = build(&VARIANT_UNTEXTURED);
         GBufferPass {
             pipelines,
+            untextured,
             scene_layout,
             material_layout,
             sampler: base_color_sampler(device),
@@ -292,13 +341,17 @@ impl GBufferPass {
                 Some(BAKED_FORMAT.into()),
             ];
             let depth = depth_state(wgpu::CompareFunction::Greater, true);
-            let unbaked = instance_pipelines(
-                device,
-                &VARIANT_LIGHTMAPS,
-                &[&self.view_layout, &self.scene_layout, &self.material_layout],
-                Some(("fs", &targets)),
-                depth,
-            );
+            let unbaked_with = |variant| {
+                instance_pipelines(
+                    device,
+                    variant,
+                    &[&self.view_layout, &self.scene_layout, &self.material_layout],
+                    Some(("fs", &targets)),
+                    depth.clone(),
+                )
+            };
+            let unbaked = unbaked_with(&VARIANT_LIGHTMAPS);
+            let unbaked_untextured = unbaked_with(&VARIANT_LIGHTMAPS_UNTEXTURED);
             let baked = lightmapped_pipelines(
                 device,
                 &VARIANT_LIGHTMAPPED,
@@ -318,6 +371,7 @@ impl GBufferPass {
             });
             LightmapPipelines {
                 unbaked,
+                unbaked_untextured,
                 baked,
                 baked_bicubic: None,
                 atlas_layout,
@@ -429,12 +483,15 @@ impl GBufferPass {
         });
         pass.set_bind_group(0, view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
+        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, scene.instances.buffer.slice(..));
         let groups = &self.material_groups.as_ref().expect("prepared").1;
         let Some(lm) = baked_target.and(self.lightmaps.as_ref()) else {
-            draw_instances(&mut pass, scene, &scene.draws, &self.pipelines, groups);
+            let pipelines = [&self.pipelines, &self.untextured];
+            draw_instances_by_texture(&mut pass, scene, &scene.draws, pipelines, groups);
             return;
         };
-        draw_instances(&mut pass, scene, &scene.draws, &lm.unbaked, groups);
+        let pipelines = [&lm.unbaked, &lm.unbaked_untextured];
+        draw_instances_by_texture(&mut pass, scene, &scene.draws, pipelines, groups);
         let (Some(vertices), Some((_, atlas_groups))) =
             (&scene.lightmap_vertices, &lm.atlas_groups)
         else {

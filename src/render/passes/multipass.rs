@@ -129,7 +129,7 @@ impl MultipassPass {
             instances: GrowableBuffer::new(
                 device,
                 "multipass.instances",
-                wgpu::BufferUsages::STORAGE,
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::VERTEX,
             ),
             key: None,
             base: Vec::new(),
