@@ -40,6 +40,7 @@ fn tiny_spec(reference: &str) -> String {
 /// The GPU's own image at default settings: the ground truth of the "baseline" config.
 fn gpu_reference(ctx: &GpuContext, frame: &FrameData) -> HdrImage {
     let mut r = HeadlessRenderer::new(ctx);
+    r.keep_hdr(true);
     r.render(frame);
     r.read_hdr().unwrap()
 }

@@ -91,6 +91,7 @@ fn view(method: LightingMethod) -> ViewSettings {
 }
 
 fn render(r: &mut HeadlessRenderer, frame: &FrameData) -> (HdrImage, FrameStats) {
+    r.keep_hdr(true);
     let stats = r.render(frame);
     (r.read_hdr().unwrap(), stats)
 }

@@ -736,6 +736,7 @@ fn gpu_matches_the_reference_without_shadows() {
     let frame = FrameData::from_scene(&scene, 256, 144, ViewSettings::default());
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     r.render(&frame);
     let gpu_hdr = r.read_hdr().unwrap();
     let gpu_display = r.read_image().unwrap();

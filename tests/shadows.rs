@@ -300,6 +300,7 @@ fn assert_matches(name: &str, rep: &VisibilityReport) {
 fn hard_shadows_match_shadow_rays_for_every_light_type() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     for (name, (kind, world)) in [
         ("spot", spot(0.0)),
         ("point", point(0.0)),
@@ -344,6 +345,7 @@ fn check_against(
 fn sweep_light_elevation() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     for e in [1.0, 5.0, 15.0, 30.0, 60.0, 89.0] {
         let (kind, world) = sun(e);
         let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
@@ -364,6 +366,7 @@ fn sweep_light_elevation() {
 fn sweep_distance_from_origin() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     for d in [0.0, 1.0e3, 1.0e4, 1.0e5] {
         for (name, (kind, world)) in [
             ("spot", spot(0.0)),
@@ -388,6 +391,7 @@ fn sweep_distance_from_origin() {
 fn sweep_scene_scale_and_near_plane() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     for scale in [1.0e-3, 1.0e-1, 1.0, 1.0e2, 1.0e4] {
         // near / distance to the scene from 1e-5 to 1e-1.
         for near in [1.0e-5, 1.0e-3, 1.0e-1] {
@@ -416,6 +420,7 @@ fn flip_mean(test: &HdrImage, reference: &HdrImage) -> f64 {
 fn pcss_approaches_the_area_light_reference() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     for (name, (kind, world)) in [("spot", spot(0.3)), ("point", point(0.3))] {
         let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
         let area = Effects {
@@ -459,6 +464,7 @@ fn states(stats: &lamplight::render::FrameStats) -> Vec<(String, ShadowMapState)
 fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     let (kind, world) = point(0.0);
     let mut scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
     // Far outside the point light's range (30 m): not a caster of it.
@@ -543,6 +549,7 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
 fn maps_are_skipped_with_their_reason() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     let (kind, world) = spot(0.0);
     let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
 
@@ -635,6 +642,7 @@ fn maps_are_skipped_with_their_reason() {
 fn over_capacity_the_lights_that_matter_most_on_screen_keep_their_shadows() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     let (kind, world) = point(0.0);
     let mut scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
     let LightKind::Point {
@@ -697,6 +705,7 @@ fn over_capacity_the_lights_that_matter_most_on_screen_keep_their_shadows() {
 fn the_visibility_comparator_fails_on_wrong_visibility() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
+    r.keep_hdr(true);
     let (kind, world) = spot(0.0);
     let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
     let settings = view(ShadowFilter::Pcf);

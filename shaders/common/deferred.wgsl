@@ -2,6 +2,7 @@
 #include "common/shade.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
+#include "common/display.wgsl"
 @group(1) @binding(0) var albedo_texture: texture_2d<f32>;
 @group(1) @binding(1) var normal_material_texture: texture_2d<u32>;
 @group(1) @binding(2) var depth_texture: texture_depth_2d;

@@ -1,10 +1,10 @@
 // HDR radiance to display: exposure, ACES fit, sRGB (by the target format or here).
 #include "common/view.wgsl"
-#include "common/color.wgsl"
 #include "common/fullscreen.wgsl"
 #include "common/counters.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
+#include "common/display.wgsl"
 @group(1) @binding(0) var hdr_texture: texture_2d<f32>;
 
 @fragment
@@ -19,8 +19,5 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     if view.debug_view != DEBUG_LIGHT_HEATMAP {
         c = tonemap_aces(hdr * view.ambient_exposure.a);
     }
-    if view.encode_srgb != 0u {
-        c = linear_to_srgb(c);
-    }
-    return vec4<f32>(c, 1.0);
+    return vec4<f32>(encode_output(c), 1.0);
 }

@@ -223,16 +223,33 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Renders `frame` `warmup + frames` times and summarises the timed frames.
-fn time_frames(
-    renderer: &mut HeadlessRenderer,
-    frame: &FrameData,
+/// Median, min and max frame time, and per-pass medians.
+type Timing = (f64, f64, f64, Vec<PassTime>);
+
+/// Times every `(renderer, frame)` pair interleaved: after each one's warm-up, round
+/// after round renders one frame of each in turn, so that a shared machine whose speed
+/// drifts during the bench slows every configuration alike and their ratios hold.
+fn time_interleaved(
+    renderers: &mut [HeadlessRenderer],
+    frames: &[FrameData],
     warmup: u32,
-    frames: u32,
-) -> (f64, f64, f64, Vec<PassTime>) {
-    for _ in 0..warmup {
-        renderer.render(frame);
+    rounds: u32,
+) -> Vec<Timing> {
+    for (r, f) in renderers.iter_mut().zip(frames) {
+        for _ in 0..warmup {
+            r.render(f);
+        }
     }
-    let timed: Vec<FrameStats> = (0..frames).map(|_| renderer.render(frame)).collect();
+    let mut timed: Vec<Vec<FrameStats>> = vec![Vec::new(); frames.len()];
+    for _ in 0..rounds {
+        for ((r, f), t) in renderers.iter_mut().zip(frames).zip(&mut timed) {
+            t.push(r.render(f));
+        }
+    }
+    timed.iter().map(|t| summarise(t)).collect()
+}
+
+fn summarise(timed: &[FrameStats]) -> Timing {
     let wall: Vec<f64> = timed.iter().map(|s| s.wall_ms).collect();
     let last = timed.last().expect("frames >= 1");
     let passes = last
@@ -260,7 +277,8 @@ fn time_frames(
 ///
 /// Each configuration gets a fresh renderer; its frame is the scene's at
 /// [`ViewSettings::default`] with the configuration's knobs applied. Times are wall times from
-/// encoding to GPU completion (median over `frames` after `warmup`), per-pass GPU times come
+/// encoding to GPU completion (median over `frames` after `warmup`; a scene's configurations
+/// take their frames in turn, see [`time_interleaved`]), per-pass GPU times come
 /// from timestamp queries where the adapter has them. Errors are against the scene's
 /// reference, at the configuration's exposure.
 pub fn run(
@@ -292,16 +310,40 @@ pub fn run(
         let base = FrameData::from_scene(&scene, spec.width, spec.height, ViewSettings::default());
         let (truth, source) = reference_for(spec, scene_spec, &base, out_dir, reference, progress)?;
         references.push((scene_spec.name.clone(), source));
-        for config in &spec.configs {
-            let mut frame = base.clone();
-            config.knobs.apply(&mut frame);
-            let mut renderer = HeadlessRenderer::new(ctx);
-            let (frame_ms, frame_ms_min, frame_ms_max, passes) =
-                time_frames(&mut renderer, &frame, spec.warmup, spec.frames);
-            let hdr = renderer.read_hdr()?;
+        let frames: Vec<FrameData> = spec
+            .configs
+            .iter()
+            .map(|config| {
+                let mut frame = base.clone();
+                config.knobs.apply(&mut frame);
+                frame
+            })
+            .collect();
+        let mut renderers: Vec<HeadlessRenderer> =
+            frames.iter().map(|_| HeadlessRenderer::new(ctx)).collect();
+        progress(&format!(
+            "{}: timing {} config(s) in turn, {} warm-up + {} timed frames each",
+            scene_spec.name,
+            frames.len(),
+            spec.warmup,
+            spec.frames
+        ));
+        let timings = time_interleaved(&mut renderers, &frames, spec.warmup, spec.frames);
+        for (((config, frame), renderer), timing) in spec
+            .configs
+            .iter()
+            .zip(frames)
+            .zip(&mut renderers)
+            .zip(timings)
+        {
+            let (frame_ms, frame_ms_min, frame_ms_max, passes) = timing;
+            // One more frame, with the light counters on and the HDR radiance kept for
+            // the error metrics (timed frames go without either).
             let mut counted = frame.clone();
             counted.view.settings.count_light_evaluations = true;
+            renderer.keep_hdr(true);
             let counts = renderer.render(&counted);
+            let hdr = renderer.read_hdr()?;
             let exposure = frame.view.settings.exposure;
             let m = metrics::all(&hdr, &truth, exposure).map_err(|source| BenchError::Metric {
                 scene: scene_spec.name.clone(),

@@ -36,6 +36,12 @@ impl HeadlessRenderer {
         self.renderer.render(frame, &output.view)
     }
 
+    /// Whether later frames keep their HDR radiance for [`Self::read_hdr`]
+    /// ([`Renderer::set_keep_hdr`]); off by default, which saves a full-screen pass.
+    pub fn keep_hdr(&mut self, keep: bool) {
+        self.renderer.set_keep_hdr(keep);
+    }
+
     /// The last rendered frame as sRGB RGBA8.
     pub fn read_image(&self) -> Result<image::RgbaImage, GpuError> {
         let output = self
@@ -45,12 +51,20 @@ impl HeadlessRenderer {
         read_rgba8(self.renderer.context(), &output.texture)
     }
 
-    /// The last frame's HDR radiance before exposure and tonemapping (final view only).
+    /// The last frame's HDR radiance before exposure and tonemapping (lit views only,
+    /// rendered after [`HeadlessRenderer::keep_hdr`]`(true)`).
     pub fn read_hdr(&self) -> Result<HdrImage, GpuError> {
         let t = self
             .renderer
             .targets()
             .ok_or_else(|| GpuError::Readback("nothing rendered yet".into()))?;
+        if !self.renderer.hdr_kept() {
+            return Err(GpuError::Readback(
+                "the last frame kept no HDR radiance: render it after keep_hdr(true) \
+                 (otherwise deferred lighting tonemaps straight into the output)"
+                    .into(),
+            ));
+        }
         Ok(HdrImage::from_rgba(
             t.width,
             t.height,

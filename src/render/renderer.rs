@@ -7,7 +7,7 @@ use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
+    ShadeTarget, debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
     gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
     shadows::ShadowPass, shadows::ShadowPlan, tonemap::TonemapPass, uniform_entry,
     volumes::VolumesPass, with_lightmaps,
@@ -44,6 +44,10 @@ pub struct Renderer {
     targets: Option<FrameTargets>,
     targets_version: u64,
     timer: GpuTimer,
+    /// Write the HDR target every frame (see [`Renderer::set_keep_hdr`]).
+    keep_hdr: bool,
+    /// Whether the last frame left its radiance in the HDR target.
+    hdr_kept: bool,
 }
 
 /// Passes in frame order.
@@ -222,6 +226,8 @@ impl Renderer {
             targets: None,
             targets_version: 0,
             timer: GpuTimer::new(ctx),
+            keep_hdr: false,
+            hdr_kept: false,
             view_buffer,
             view_layout,
             view_group,
@@ -283,13 +289,40 @@ impl Renderer {
         self.targets.as_ref()
     }
 
+    /// Keep the lit radiance in the HDR target for reading back. Off by default: then
+    /// the full-screen deferred methods tonemap in their lighting shader and write the
+    /// output directly, and the tonemap pass is skipped.
+    pub fn set_keep_hdr(&mut self, keep: bool) {
+        self.keep_hdr = keep;
+    }
+
+    /// Whether the last frame's radiance is in the HDR target (lit views only).
+    pub fn hdr_kept(&self) -> bool {
+        self.hdr_kept
+    }
+
+    /// Whether the frame's lighting pass tonemaps into the output itself: a lit final
+    /// view by a full-screen deferred method, with nothing to read the HDR target.
+    fn fuses_tonemap(&self, frame: &FrameData, method: LightingMethod) -> bool {
+        !self.keep_hdr
+            && frame.view.settings.debug_view == DebugView::Final
+            && matches!(
+                method,
+                LightingMethod::DeferredNaive
+                    | LightingMethod::DeferredTiled
+                    | LightingMethod::DeferredClustered
+            )
+    }
+
     /// Why each pass does not run this frame (`None`: it runs).
     /// `resolves`: the additive methods accumulate in f32 and resolve into HDR.
+    /// `fused`: the lighting pass tonemaps into the output ([`Self::fuses_tonemap`]).
     fn plan(
         frame: &FrameData,
         method: LightingMethod,
         resolves: bool,
         shadows: &ShadowPlan,
+        fused: bool,
     ) -> Vec<(&'static str, Option<String>)> {
         let no_resolve = || {
             (!resolves).then(|| {
@@ -354,7 +387,13 @@ impl Renderer {
                         "the frame has no lightmaps: the G-buffer has no baked target".to_string(),
                     ),
                     "gbuffer_baked" => None,
-                    "tonemap" => lit_skip.clone(),
+                    "tonemap" => lit_skip.clone().or_else(|| {
+                        fused.then(|| {
+                            "the lighting pass tonemaps into the output: nothing reads \
+                             the HDR target (Renderer::set_keep_hdr)"
+                                .to_string()
+                        })
+                    }),
                     "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
                     other => method_pass(other),
                 };
@@ -398,7 +437,13 @@ impl Renderer {
             _ => self.volumes.resolves(),
         };
         let shadow_plan = self.shadows.plan(frame);
-        let plan = Self::plan(frame, method, resolves, &shadow_plan);
+        let fused = self.fuses_tonemap(frame, method);
+        let plan = Self::plan(frame, method, resolves, &shadow_plan, fused);
+        let lit = matches!(
+            frame.view.settings.debug_view,
+            DebugView::Final | DebugView::LightHeatmap
+        );
+        self.hdr_kept = lit && !fused;
         if w == 0 || h == 0 {
             stats.passes = plan
                 .iter()
@@ -507,6 +552,11 @@ impl Renderer {
             &self.scene,
             &self.counters,
         );
+        let shade_target = if fused {
+            ShadeTarget::Display(output, self.output_format)
+        } else {
+            ShadeTarget::Hdr
+        };
         if count {
             counters.clear(&mut encoder);
         }
@@ -583,6 +633,7 @@ impl Renderer {
                         tv,
                         counters,
                         flags,
+                        shade_target,
                         ts,
                     );
                     slot
@@ -602,6 +653,7 @@ impl Renderer {
                         tv,
                         counters,
                         flags,
+                        shade_target,
                         &mut self.timer,
                     );
                     slots[i + 1] = shade;

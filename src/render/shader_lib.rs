@@ -20,6 +20,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/lights.wgsl",
     "common/color.wgsl",
     "common/counters.wgsl",
+    "common/display.wgsl",
     "common/shade.wgsl",
     "common/deferred.wgsl",
     "common/instance.wgsl",

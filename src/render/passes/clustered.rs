@@ -7,13 +7,13 @@
 //! farthest pixel, found by a first dispatch), assigned light-by-light.
 
 use super::{
-    Variants, compute_pipeline, deferred_bindings, deferred_entries, fullscreen_pipeline,
+    ShadePipelines, ShadeTarget, compute_pipeline, deferred_bindings, deferred_entries,
     storage_entry, storage_rw_entry, texture_entry,
 };
 use crate::render::counters::LightCounters;
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use crate::render::targets::FrameTargets;
 use crate::render::timing::GpuTimer;
 
 pub const TILE: u32 = 16;
@@ -87,7 +87,7 @@ pub struct LightListPass {
     cull_layout: wgpu::BindGroupLayout,
     shade_layout: wgpu::BindGroupLayout,
     view_layout: wgpu::BindGroupLayout,
-    shade: Variants<wgpu::RenderPipeline>,
+    shade: ShadePipelines,
     buffers: Option<(u64, ListBuffers)>,
     groups: Option<((u64, u64), wgpu::BindGroup, wgpu::BindGroup)>,
 }
@@ -131,13 +131,13 @@ impl LightListPass {
             cull_layout,
             shade_layout,
             view_layout: view_layout.clone(),
-            shade: Variants::default(),
+            shade: ShadePipelines::default(),
             buffers: None,
             groups: None,
         }
     }
 
-    /// Culls, then shades into the HDR target; returns the timestamp slots of both passes.
+    /// Culls, then shades into `target`; returns the timestamp slots of both passes.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -149,6 +149,7 @@ impl LightListPass {
         targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
+        target: ShadeTarget<'_>,
         timer: &mut GpuTimer,
     ) -> [Option<u32>; 2] {
         if self.buffers.as_ref().map(|b| b.0) != Some(targets_version) {
@@ -257,14 +258,9 @@ impl LightListPass {
             &self.shade_layout,
             &self.view_layout,
         );
-        let pipeline = self.shade.get(flags, |f| {
-            fullscreen_pipeline(
-                device,
-                &ShaderVariant::new(path, f),
-                &[view_layout, layout],
-                HDR_FORMAT,
-            )
-        });
+        let pipeline = self
+            .shade
+            .get(device, path, flags, &[view_layout, layout], target);
         let (ts, shade_slot) = timer.pass_writes();
         super::draw_fullscreen(
             encoder,
@@ -272,7 +268,7 @@ impl LightListPass {
             pipeline,
             view_group,
             shade_group,
-            &targets.hdr.view,
+            target.view(targets),
             ts,
         );
         [cull_slot, shade_slot]

@@ -1,10 +1,9 @@
 //! Deferred lighting, naive: every pixel loops over every light.
 
-use super::{Variants, deferred_bindings, deferred_entries, fullscreen_pipeline};
+use super::{ShadePipelines, ShadeTarget, deferred_bindings, deferred_entries};
 use crate::render::counters::LightCounters;
 use crate::render::scene_gpu::SceneGpu;
-use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use crate::render::targets::FrameTargets;
 
 pub const PATH: &str = "lighting/deferred.wgsl";
 
@@ -12,7 +11,7 @@ pub const PATH: &str = "lighting/deferred.wgsl";
 pub struct LightingPass {
     layout: wgpu::BindGroupLayout,
     view_layout: wgpu::BindGroupLayout,
-    pipelines: Variants<wgpu::RenderPipeline>,
+    pipelines: ShadePipelines,
     group: Option<((u64, u64), wgpu::BindGroup)>,
 }
 
@@ -25,7 +24,7 @@ impl LightingPass {
         LightingPass {
             layout,
             view_layout: view_layout.clone(),
-            pipelines: Variants::default(),
+            pipelines: ShadePipelines::default(),
             group: None,
         }
     }
@@ -42,6 +41,7 @@ impl LightingPass {
         targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
+        target: ShadeTarget<'_>,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
         let key = (scene.bindings_version, targets_version);
@@ -54,21 +54,16 @@ impl LightingPass {
             self.group = Some((key, group));
         }
         let (layout, view_layout) = (&self.layout, &self.view_layout);
-        let pipeline = self.pipelines.get(flags, |f| {
-            fullscreen_pipeline(
-                device,
-                &ShaderVariant::new(PATH, f),
-                &[view_layout, layout],
-                HDR_FORMAT,
-            )
-        });
+        let pipeline = self
+            .pipelines
+            .get(device, PATH, flags, &[view_layout, layout], target);
         super::draw_fullscreen(
             encoder,
             "lighting",
             pipeline,
             view_group,
             &self.group.as_ref().expect("just built").1,
-            &targets.hdr.view,
+            target.view(targets),
             timestamps,
         );
     }

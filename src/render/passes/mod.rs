@@ -16,7 +16,7 @@ pub mod volumes;
 use super::counters::LightCounters;
 use super::scene_gpu::SceneGpu;
 use super::shader_lib::{ShaderVariant, create_module};
-use super::targets::FrameTargets;
+use super::targets::{FrameTargets, HDR_FORMAT};
 use std::collections::HashMap;
 
 /// The lighting shader flags, one bit each in this order:
@@ -310,6 +310,17 @@ pub(crate) fn fullscreen_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
+    fullscreen_pipeline_entry(device, variant, layouts, format, "fs")
+}
+
+/// [`fullscreen_pipeline`] with fragment entry point `entry`.
+fn fullscreen_pipeline_entry(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    format: wgpu::TextureFormat,
+    entry: &str,
+) -> wgpu::RenderPipeline {
     let module = create_module(device, variant);
     let layout = pipeline_layout(device, variant.path, layouts);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -326,7 +337,7 @@ pub(crate) fn fullscreen_pipeline(
         multisample: wgpu::MultisampleState::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,
-            entry_point: Some("fs"),
+            entry_point: Some(entry),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
                 format,
@@ -337,6 +348,55 @@ pub(crate) fn fullscreen_pipeline(
         multiview_mask: None,
         cache: None,
     })
+}
+
+/// Where a full-screen lighting pass writes: the HDR target, which the tonemap pass
+/// then reads, or, when nothing else reads HDR, the output itself through the shader's
+/// `fs_display` entry point, which tonemaps as the tonemap pass does (one full-screen
+/// pass fewer).
+#[derive(Clone, Copy, Debug)]
+pub enum ShadeTarget<'a> {
+    Hdr,
+    Display(&'a wgpu::TextureView, wgpu::TextureFormat),
+}
+
+impl<'a> ShadeTarget<'a> {
+    /// The view to draw into.
+    pub fn view(self, targets: &'a FrameTargets) -> &'a wgpu::TextureView {
+        match self {
+            ShadeTarget::Hdr => &targets.hdr.view,
+            ShadeTarget::Display(view, _) => view,
+        }
+    }
+}
+
+/// A full-screen lighting shader's pipelines, built on first use per flag set and
+/// [`ShadeTarget`] (the display format is the renderer's one output format).
+#[derive(Debug, Default)]
+pub(crate) struct ShadePipelines {
+    hdr: Variants<wgpu::RenderPipeline>,
+    display: Variants<wgpu::RenderPipeline>,
+}
+
+impl ShadePipelines {
+    pub fn get(
+        &mut self,
+        device: &wgpu::Device,
+        path: &'static str,
+        flags: &'static [&'static str],
+        layouts: &[&wgpu::BindGroupLayout],
+        target: ShadeTarget<'_>,
+    ) -> &wgpu::RenderPipeline {
+        let variant = |f| ShaderVariant::new(path, f);
+        match target {
+            ShadeTarget::Hdr => self.hdr.get(flags, |f| {
+                fullscreen_pipeline(device, &variant(f), layouts, HDR_FORMAT)
+            }),
+            ShadeTarget::Display(_, format) => self.display.get(flags, |f| {
+                fullscreen_pipeline_entry(device, &variant(f), layouts, format, "fs_display")
+            }),
+        }
+    }
 }
 
 /// A render pass with one colour attachment that is overwritten.
