@@ -30,56 +30,44 @@ const SHADOW_NORMAL_OFFSET: f32 = 0.75;
 const SHADOW_SLOPE_BIAS: f32 = 1.5;
 // The largest blocker search and penumbra radius, as a share of the map.
 const SHADOW_MAX_SEARCH_UV: f32 = 0.06;
-const SHADOW_BLOCKER_TAPS: u32 = 12u;
+const SHADOW_BLOCKER_TAPS: u32 = 8u;
 const GOLDEN_ANGLE: f32 = 2.39996323;
 
 @group(0) @binding(1) var shadow_atlas: texture_depth_2d_array;
 @group(0) @binding(2) var shadow_cmp: sampler_comparison;
 @group(0) @binding(4) var<storage, read> shadow_maps: array<ShadowMap>;
-// Per light: first map, map count, filter, taps.
-@group(0) @binding(5) var<storage, read> light_shadows: array<vec4<u32>>;
 
-// Which of the light's maps covers `p` (camera-relative); `count` maps from `first`.
-fn shadow_map_index(ls: vec4<u32>, ty: u32, light_pos: vec3<f32>, p: vec3<f32>) -> i32 {
-    if ty == LIGHT_DIRECTIONAL {
-        let depth = -to_view_space(view, p).z;
-        for (var k = 0u; k < ls.y; k++) {
-            if depth <= shadow_maps[ls.x + k].split.w {
-                return i32(ls.x + k);
-            }
-        }
-        return -1;
-    }
-    if ls.y < 6u {
-        return i32(ls.x);
-    }
+// Mirrors `ShadowPlan::light_shadows`.
+struct LightShadow {
+    // first map, map count, filter, taps
+    map: vec4<u32>,
+    // a directional light's cascades: the view depth up to which each is used
+    splits: vec4<f32>,
+}
+@group(0) @binding(5) var<storage, read> light_shadows: array<LightShadow>;
+
+// Which of the light's maps covers `p` (camera-relative), -1 for none. Straight-line
+// code: lavapipe runs both sides of every branch and a loop's first iteration whatever
+// the condition, so a cascade loop would cost every shadowed light's every pixel.
+fn shadow_map_index(ls: LightShadow, ty: u32, light_pos: vec3<f32>, p: vec3<f32>) -> i32 {
+    // Cascades: the first whose split reaches the point's view depth.
+    let depth = -to_view_space(view, p).z;
+    let used = vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(ls.map.y);
+    let past = select(vec4<u32>(0u), vec4<u32>(1u), (vec4<f32>(depth) > ls.splits) & used);
+    let k = past.x + past.y + past.z + past.w;
+    let cascade = select(-1, i32(ls.map.x + k), k < ls.map.y);
     // Cube faces +X, -X, +Y, -Y, +Z, -Z.
     let d = p - light_pos;
     let a = abs(d);
-    var face = 0u;
-    if a.x >= a.y && a.x >= a.z {
-        face = select(1u, 0u, d.x > 0.0);
-    } else if a.y >= a.z {
-        face = select(3u, 2u, d.y > 0.0);
-    } else {
-        face = select(5u, 4u, d.z > 0.0);
-    }
-    return i32(ls.x + face);
-}
-
-struct MapPoint {
-    uv: vec2<f32>,
-    depth: f32,
-    ok: bool,
-}
-
-fn project_to_map(m: ShadowMap, p: vec3<f32>) -> MapPoint {
-    let c = m.clip_from_camera * vec4<f32>(p, 1.0);
-    if !(c.w > 0.0) {
-        return MapPoint(vec2<f32>(0.0), 0.0, false);
-    }
-    let ndc = c.xyz / c.w;
-    return MapPoint(vec2<f32>(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y), ndc.z, true);
+    let x_major = a.x >= a.y && a.x >= a.z;
+    let y_major = a.y >= a.z;
+    let face = select(
+        select(select(5u, 4u, d.z > 0.0), select(3u, 2u, d.y > 0.0), y_major),
+        select(1u, 0u, d.x > 0.0),
+        x_major,
+    );
+    let local = select(i32(ls.map.x), i32(ls.map.x + face), ls.map.y >= 6u);
+    return select(local, cascade, ty == LIGHT_DIRECTIONAL);
 }
 
 // Interleaved gradient noise: a per-pixel rotation of the tap disk.
@@ -115,23 +103,15 @@ fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
 
 // Visibility of light `i` at the shading point: 1 lit, 0 shadowed. `l` points to the light.
 //
-// Written for software rasterisers too, which run a branch's code for every pixel of a
-// SIMD group and skip only loops no pixel enters: one projection path, one blocker loop
-// and one filter loop, whatever the filter.
+// Written for software rasterisers, which run a branch's code for every pixel of a SIMD
+// group and skip only loop iterations past the first that no pixel needs: the set-up is
+// straight-line (a pixel without a map to sample just gets no taps), and there is one
+// blocker loop and one filter loop, whatever the filter.
 fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l: vec3<f32>) -> f32 {
     let ls = light_shadows[i];
-    if ls.y == 0u || ls.z == SHADOW_NONE {
-        return 1.0;
-    }
     let index = shadow_map_index(ls, ty, light_position, sh.p);
-    if index < 0 {
-        return 1.0;
-    }
-    let m = shadow_maps[u32(index)];
+    let m = shadow_maps[u32(max(index, 0))];
     let res = m.viewport.w;
-    if res <= 0.0 {
-        return 1.0;
-    }
     let ortho = m.params.x > 0.5;
     let n = sh.s.n;
     // World size of a texel at the receiver (perspective: at its distance from the
@@ -141,51 +121,48 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let cos_t = clamp(dot(n, l), 0.0, 1.0);
     let sin_t = sqrt(1.0 - cos_t * cos_t);
     let p = sh.p + n * (texel_world * SHADOW_NORMAL_OFFSET * (0.25 + sin_t));
-    let c = project_to_map(m, p);
-    if !c.ok || any(c.uv < vec2<f32>(0.0)) || any(c.uv > vec2<f32>(1.0)) || c.depth > 1.0 {
-        return 1.0;
-    }
-    // The receiver plane's depth gradient over the map, from two tangent points.
-    var t1 = cross(n, l);
-    if dot(t1, t1) < 1e-8 {
-        t1 = cross(n, select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(n.x) > 0.5));
-    }
-    t1 = normalize(t1);
+    let clip = m.clip_from_camera * vec4<f32>(p, 1.0);
+    let in_front = clip.w > 0.0;
+    let inv_w = 1.0 / select(1.0, clip.w, in_front);
+    let ndc = clip.xyz * inv_w;
+    let uv = vec2<f32>(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y);
+    // Lit unless the light has a map with a caster that covers the point.
+    let valid = ls.map.y != 0u && ls.map.z != SHADOW_NONE && index >= 0 && res > 0.0
+        && in_front && all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0)) && ndc.z <= 1.0;
+    // The receiver plane's depth gradient over the map: the projection's derivative
+    // along two tangents, d ndc = (d clip.xyz - ndc d clip.w) / clip.w. Any two tangents
+    // spanning the plane give the same gradient.
+    let tl = cross(n, l);
+    let axis = select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(n.x) > 0.5);
+    let t1 = select(tl, cross(n, axis), dot(tl, tl) < 1e-8);
     let t2 = cross(n, t1);
-    let a = project_to_map(m, p + t1 * texel_world);
-    let b = project_to_map(m, p + t2 * texel_world);
-    let du = mat2x2<f32>(a.uv - c.uv, b.uv - c.uv);
+    let e1 = m.clip_from_camera * vec4<f32>(t1, 0.0);
+    let e2 = m.clip_from_camera * vec4<f32>(t2, 0.0);
+    let n1 = (e1.xyz - ndc * e1.w) * inv_w;
+    let n2 = (e2.xyz - ndc * e2.w) * inv_w;
+    let du = mat2x2<f32>(vec2<f32>(0.5 * n1.x, -0.5 * n1.y), vec2<f32>(0.5 * n2.x, -0.5 * n2.y));
     let det = determinant(du);
-    var grad = vec2<f32>(0.0);
-    if abs(det) > 1e-20 {
-        // Solve du^T grad = (dd_a, dd_b).
-        let dd = vec2<f32>(a.depth - c.depth, b.depth - c.depth);
-        grad = vec2<f32>(dd.x * du[1].y - dd.y * du[0].y, du[0].x * dd.y - du[1].x * dd.x) / det;
-    }
-    if !(all(abs(grad) < vec2<f32>(1e30))) {
-        grad = vec2<f32>(0.0);
-    }
-    let texel_uv = 1.0 / res;
-    let bias = SHADOW_SLOPE_BIAS * texel_uv * length(grad) + 1e-6 * abs(c.depth);
-    let mode = ls.z;
+    // Solve du^T grad = (d depth along t1, t2).
+    let dd = vec2<f32>(n1.z, n2.z);
+    var grad = vec2<f32>(dd.x * du[1].y - dd.y * du[0].y, du[0].x * dd.y - du[1].x * dd.x)
+        / select(1.0, det, abs(det) > 1e-20);
+    grad = select(vec2<f32>(0.0), grad, abs(det) > 1e-20 && all(abs(grad) < vec2<f32>(1e30)));
+    let texel_uv = 1.0 / max(res, 1.0);
+    let bias = SHADOW_SLOPE_BIAS * texel_uv * length(grad) + 1e-6 * abs(ndc.z);
+    let mode = ls.map.z;
     let angle = 6.2831853 * shadow_noise(sh.frag);
-    var taps = max(ls.w, 1u);
-    var radius = max(1.0, 0.5 * sqrt(f32(taps))) * texel_uv;
-    if mode == SHADOW_HARD {
-        taps = 1u;
-        radius = 0.0;
-    }
+    let hard = mode == SHADOW_HARD;
+    let taps = select(max(ls.map.w, 1u), 1u, hard);
+    var radius = select(max(1.0, 0.5 * sqrt(f32(taps))) * texel_uv, 0.0, hard);
     // PCSS: blockers can hide part of a sphere of radius R from the receiver only inside
     // the cone towards it; search where that cone crosses the nearer depths, then filter
     // over the penumbra the mean blocker depth gives.
     let radius_world = m.params.w;
     let near = m.params.y;
-    let z_recv = select(near / max(c.depth, 1e-30), 1.0, ortho);
+    let z_recv = select(near / max(ndc.z, 1e-30), 1.0, ortho);
     let uv_per_world = 1.0 / (m.params.z * res * z_recv);
-    var search_taps = 0u;
-    if mode == SHADOW_PCSS && !ortho && radius_world > 0.0 {
-        search_taps = SHADOW_BLOCKER_TAPS;
-    }
+    let pcss = valid && mode == SHADOW_PCSS && !ortho && radius_world > 0.0;
+    let search_taps = select(0u, SHADOW_BLOCKER_TAPS, pcss);
     let z_min = max(near, 0.1 * z_recv);
     let search = min(radius_world * (z_recv - z_min) / z_min * uv_per_world, SHADOW_MAX_SEARCH_UV);
     var blockers = 0.0;
@@ -196,30 +173,29 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     for (var k = 0u; k < search_taps; k++) {
         let o = disk_radius(k, SHADOW_BLOCKER_TAPS) * dir * search;
         dir = next_disk_dir(dir);
-        let d = shadow_depth_at(m, c.uv + o);
-        if d > c.depth + dot(grad, o) + bias {
+        let d = shadow_depth_at(m, uv + o);
+        if d > ndc.z + dot(grad, o) + bias {
             blockers += 1.0;
             blocker_sum += near / max(d, 1e-30);
         }
     }
-    if search_taps > 0u {
-        if blockers == 0.0 {
-            return 1.0;
-        }
-        let z_block = blocker_sum / blockers;
-        let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
-        radius = clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV);
-    }
+    // No blocker in the search region: lit, no filtering.
+    let filtering = valid && !(pcss && blockers == 0.0);
+    let z_block = blocker_sum / max(blockers, 1.0);
+    let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
+    radius = select(radius, clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV), pcss);
     // Four taps on the rim first; when they agree (fully lit or fully shadowed, most
     // pixels) the filter stops there. One loop, so a software rasteriser has one
     // sampling site to run.
     let rim_taps = select(0u, 4u, taps > 4u);
+    let total = select(0u, rim_taps + taps, filtering);
     var sum = 0.0;
     var rim = 0.0;
+    var decided = -1.0;
     // Rim taps a quarter turn apart, then the disk, both from this pixel's rotation.
     var rim_dir = start;
     dir = start;
-    for (var k = 0u; k < rim_taps + taps; k++) {
+    for (var k = 0u; k < total; k++) {
         var o: vec2<f32>;
         if k < rim_taps {
             o = rim_dir * radius;
@@ -228,15 +204,17 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
             o = disk_radius(k - rim_taps, taps) * dir * radius;
             dir = next_disk_dir(dir);
         }
-        let v = shadow_compare(m, c.uv + o, c.depth + dot(grad, o) + bias);
+        let v = shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
         if k < rim_taps {
             rim += v;
             if k + 1u == rim_taps && (rim == 0.0 || rim == f32(rim_taps)) {
-                return rim / f32(rim_taps);
+                decided = rim / f32(rim_taps);
+                break;
             }
         } else {
             sum += v;
         }
     }
-    return sum / f32(taps);
+    let filtered = select(sum / f32(taps), decided, decided >= 0.0);
+    return select(1.0, filtered, filtering);
 }

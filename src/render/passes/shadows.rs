@@ -67,8 +67,10 @@ pub struct PlannedMap {
 #[derive(Clone, Debug, Default)]
 pub struct ShadowPlan {
     pub maps: Vec<PlannedMap>,
-    /// Per light: first map, map count, filter, taps (`light_shadows` in the shader).
-    pub light_shadows: Vec<[u32; 4]>,
+    /// Per light (`LightShadow` in the shader): first map, map count, filter, taps, then
+    /// for a directional light its cascades' view-depth splits as f32 bits (the
+    /// shader picks a cascade without a loop).
+    pub light_shadows: Vec<[u32; 8]>,
     /// Layer size: the largest resolution of a planned map.
     pub layer_size: u32,
     /// Lights and maps that get no map, with the reason.
@@ -196,7 +198,7 @@ fn importance(frame: &FrameData, light: &LightData) -> f32 {
 pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPlan {
     let cfg = frame.view.settings.shadows;
     let mut out = ShadowPlan {
-        light_shadows: vec![[0; 4]; frame.lights.len().max(1)],
+        light_shadows: vec![[0; 8]; frame.lights.len().max(1)],
         ..Default::default()
     };
     let frustum = frame.view.frustum();
@@ -282,7 +284,11 @@ pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPl
             m.layer = next_layer + k as u32;
             out.maps.push(m);
         }
-        out.light_shadows[li as usize] = [first, layers, filter, cfg.taps.clamp(1, 64)];
+        let mut entry = [first, layers, filter, cfg.taps.clamp(1, 64), 0, 0, 0, 0];
+        for (k, m) in out.maps[first as usize..].iter().take(4).enumerate() {
+            entry[4 + k] = m.gpu.split[3].to_bits();
+        }
+        out.light_shadows[li as usize] = entry;
         next_layer += layers;
         out.layer_size = out.layer_size.max(res);
     }
@@ -724,7 +730,7 @@ impl ShadowPass {
         if grew {
             self.version += 1;
         }
-        bytes += (gpu.len() * size_of::<GpuShadowMap>() + plan.light_shadows.len() * 16) as u64;
+        bytes += (gpu.len() * size_of::<GpuShadowMap>() + plan.light_shadows.len() * 32) as u64;
 
         // Casters: every instance, visible or not, grouped by mesh.
         let key = (
