@@ -49,8 +49,10 @@ struct VertexOut {
     // The material's base colour (one material per draw, so flat): rgb linear, a 1 when
     // a base colour texture multiplies it. Looked up per vertex rather than per fragment.
     @location(5) @interpolate(flat) base_color: vec4<f32>,
-    // `encode_albedo(base_color.rgb)`: what the G-buffer stores for untextured materials.
-    @location(6) @interpolate(flat) albedo: vec3<f32>,
+    // `encode_albedo(base_color.rgb)`, packed as the G-buffer's Rgba8Unorm stores it
+    // (exact: the encoding rounds to k / 255): what it stores for untextured materials.
+    // One varying rather than three.
+    @location(6) @interpolate(flat) albedo: u32,
 }
 
 @vertex
@@ -72,7 +74,7 @@ fn vs(v: VertexIn) -> VertexOut {
 #endif
     let mat = materials[v.ids.x];
     out.base_color = vec4<f32>(mat.base_color.rgb, mat.params.y);
-    out.albedo = encode_albedo(mat.base_color.rgb);
+    out.albedo = pack4x8unorm(vec4<f32>(encode_albedo(mat.base_color.rgb), 1.0));
     return out;
 }
 

@@ -57,7 +57,7 @@ fn fs(in: VertexOut) -> GBufferOut {
     var out: GBufferOut;
 #if UNTEXTURED
     // Draws of untextured materials: the vertex stage encoded the albedo once.
-    out.albedo = vec4<f32>(in.albedo, 1.0);
+    out.albedo = unpack4x8unorm(in.albedo);
 #else
     out.albedo = vec4<f32>(encode_albedo(instance_base_color(in)), 1.0);
 #endif
