@@ -4,8 +4,9 @@
 //! A [`BenchSpec`] (TOML; its format is documented in [`spec`], with a worked example in
 //! `assets/bench/core.toml`) names scenes, a size, frame counts, the reference renderer's
 //! settings and the configurations. [`run`] renders each scene's reference once (cached on disk
-//! under the output folder, keyed by [`reference_key`]), then times and renders every
-//! configuration and compares it with the reference. It writes, atomically:
+//! under the output folder, keyed by [`reference_key`]), then times every configuration,
+//! a scene's configurations one frame each in turn so that a shared machine's drift slows
+//! them alike, and compares each with the reference. It writes, atomically:
 //!
 //! - `results.csv`: one row per (scene, config): times, per-pass GPU times, ꟻLIP mean / p50 /
 //!   p95 / max, PSNR, relMSE, Pareto flag;
