@@ -439,12 +439,12 @@ impl Renderer {
         let shadow_plan = self.shadows.plan(frame);
         let fused = self.fuses_tonemap(frame, method);
         let plan = Self::plan(frame, method, resolves, &shadow_plan, fused);
-        let lit = matches!(
-            frame.view.settings.debug_view,
-            DebugView::Final | DebugView::LightHeatmap
-        );
-        self.hdr_kept = lit && !fused;
+        // The tonemap pass runs exactly when a lit frame leaves its radiance in HDR.
+        self.hdr_kept = plan
+            .iter()
+            .any(|(n, skip)| *n == "tonemap" && skip.is_none());
         if w == 0 || h == 0 {
+            self.hdr_kept = false;
             stats.passes = plan
                 .iter()
                 .map(|(name, _)| PassStats {
