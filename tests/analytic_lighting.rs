@@ -69,8 +69,18 @@ fn render(light: LightKind, light_world: Mat4) -> (FrameData, Vec<[f32; 3]>, ima
     let scene = plane_scene(material(), light, light_world);
     let frame = FrameData::from_scene(&scene, W, H, settings());
     let mut r = HeadlessRenderer::new(&ctx);
+    // The radiance from a frame that keeps HDR; the 8-bit image from a default frame,
+    // whose lighting pass tonemaps into the output itself.
+    r.keep_hdr(true);
     r.render(&frame);
+    assert!(r.renderer.hdr_kept());
     let hdr = read_rgba16f(&ctx, &r.renderer.targets().unwrap().hdr.texture).unwrap();
+    r.keep_hdr(false);
+    let stats = r.render(&frame);
+    assert!(
+        stats.pass("tonemap").is_some_and(|p| !p.ran),
+        "a default deferred frame tonemaps in its lighting pass"
+    );
     let img = r.read_image().unwrap();
     (frame, hdr.iter().map(|p| [p[0], p[1], p[2]]).collect(), img)
 }
