@@ -80,6 +80,7 @@ fn render_writes_a_lit_image_and_stats() {
             "shadows",
             "gbuffer",
             "gbuffer_baked",
+            "shadow_stencil",
             "forward",
             "forward_lists",
             "depth_prepass",

@@ -148,6 +148,23 @@ fn assert_all_methods_match_shadowed(name: &str, scene: &Scene, w: u32, h: u32, 
             save_image(&format!("{name}_deferred-naive"), &reference);
             panic!("{name}: {} against deferred-naive: {e}", m.name());
         }
+        // Shadowed frames of the light-list methods run the shadow code only on the
+        // tiles the shadow stencil marks: the image above is the proof that is exact.
+        if shadows > 0
+            && matches!(
+                m,
+                LightingMethod::DeferredTiled | LightingMethod::DeferredClustered
+            )
+        {
+            assert!(
+                stats
+                    .passes
+                    .iter()
+                    .any(|p| p.name == "shadow_stencil" && p.ran),
+                "{name}: {} did not split its shading by the shadow stencil",
+                m.name()
+            );
+        }
         // Culling may only skip work that contributes nothing.
         if overdraws(m) {
             // Every hidden fragment drawn before the visible one is shaded too: the

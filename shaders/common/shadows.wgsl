@@ -37,14 +37,7 @@ const GOLDEN_ANGLE: f32 = 2.39996323;
 @group(0) @binding(2) var shadow_cmp: sampler_comparison;
 @group(0) @binding(4) var<storage, read> shadow_maps: array<ShadowMap>;
 
-// Mirrors `ShadowPlan::light_shadows`.
-struct LightShadow {
-    // first map, map count, filter, taps
-    map: vec4<u32>,
-    // a directional light's cascades: the view depth up to which each is used
-    splits: vec4<f32>,
-}
-@group(0) @binding(5) var<storage, read> light_shadows: array<LightShadow>;
+#include "common/light_shadows.wgsl"
 
 // Which of the light's maps covers `p` (camera-relative), -1 for none. Straight-line
 // code: lavapipe runs both sides of every branch and a loop's first iteration whatever

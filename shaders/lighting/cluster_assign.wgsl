@@ -1,7 +1,10 @@
 // Clustered culling, light-centric: each light finds the clusters its bounding sphere
 // may touch (its screen rectangle, then in each tile the slices of that tile's depth
-// range it spans), tests each, and appends itself. Counts go past the capacity on
-// overflow so the shading pass can fall back for that cluster.
+// range it spans), tests each, and appends itself. Under SPOT_CONES a spot light also
+// tests each cluster against its cone, so a narrow spot lists only the clusters its
+// cone can reach, not every one its bounding sphere touches. Under SHADOW_TILES it flags
+// the tiles where a shadow-mapped light is listed. Counts go past the
+// capacity on overflow so the shading pass can fall back for that cluster.
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"
@@ -13,6 +16,11 @@
 @group(1) @binding(2) var<storage, read_write> cluster_counts: array<atomic<u32>>;
 @group(1) @binding(3) var<storage, read_write> cluster_lights: array<u32>;
 @group(1) @binding(4) var<storage, read_write> tile_bounds: array<vec4<f32>>;
+#if SHADOW_TILES
+#include "common/light_shadows.wgsl"
+// Per tile: 1 once a shadow-mapped light is listed in one of its clusters.
+@group(1) @binding(5) var<storage, read_write> tile_shadowed: array<atomic<u32>>;
+#endif
 
 @compute @workgroup_size(64)
 fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -31,6 +39,12 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let dims = cluster_dims(view);
+#if SPOT_CONES
+    let cone = spot_cone(i);
+#endif
+#if SHADOW_TILES
+    let shadowed = has_shadow_map(i);
+#endif
     // The screen rectangle of the sphere's box clipped to the near plane (the part that
     // can be seen), from its corners. A light reaching behind the camera gets a bounded
     // rectangle too rather than the whole screen: lavapipe ends every loop of a shader
@@ -102,10 +116,23 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let z_near = -start / margin;
                 let z_far = -next * margin;
                 start = next;
+                let ex = axis_extent(x0, x1, z_near, z_far);
+                let ey = axis_extent(y0, y1, z_near, z_far);
                 let dz = clamp(c.z, z_far, z_near) - c.z;
-                let dy = axis_distance(c.y, y0, y1, z_near, z_far);
-                let dx = axis_distance(c.x, x0, x1, z_near, z_far);
-                if dx * dx + dy * dy + dz * dz <= r2 {
+                let dy = clamp(c.y, ey.x, ey.y) - c.y;
+                let dx = clamp(c.x, ex.x, ex.y) - c.x;
+                var hit = dx * dx + dy * dy + dz * dz <= r2;
+#if SPOT_CONES
+                let box_lo = vec3<f32>(ex.x, ey.x, z_far);
+                let box_hi = vec3<f32>(ex.y, ey.y, z_near);
+                hit = hit && cone_meets_sphere(cone, 0.5 * (box_lo + box_hi), 0.5 * length(box_hi - box_lo));
+#endif
+                if hit {
+#if SHADOW_TILES
+                    if shadowed {
+                        atomicStore(&tile_shadowed[ty * dims.x + tx], 1u);
+                    }
+#endif
                     let ci = cluster_index(dims, vec3<u32>(tx, ty, k));
                     let slot = atomicAdd(&cluster_counts[ci], 1u);
                     if slot < CLUSTER_CAPACITY {
@@ -134,10 +161,52 @@ fn inside_edge(n_in: vec3<f32>, inside: vec3<f32>, c: vec3<f32>, r: f32) -> bool
     return dot(p, c) >= -r;
 }
 
-// Distance along one axis from the centre coordinate `c` to the cluster box's extent
-// between rays `a` and `b` over view depths z_near..z_far (negative).
-fn axis_distance(c: f32, a: f32, b: f32, z_near: f32, z_far: f32) -> f32 {
+// The extent (lo, hi) along one axis of the box between rays `a` and `b` over view
+// depths z_near..z_far (negative).
+fn axis_extent(a: f32, b: f32, z_near: f32, z_far: f32) -> vec2<f32> {
     let lo = min(min(a, b) * -z_near, min(a, b) * -z_far);
     let hi = max(max(a, b) * -z_near, max(a, b) * -z_far);
-    return clamp(c, lo, hi) - c;
+    return vec2<f32>(lo, hi);
 }
+
+// Distance along one axis from the centre coordinate `c` to that box's extent.
+fn axis_distance(c: f32, a: f32, b: f32, z_near: f32, z_far: f32) -> f32 {
+    let e = axis_extent(a, b, z_near, z_far);
+    return clamp(c, e.x, e.y) - c;
+}
+
+#if SPOT_CONES
+// A spot light's cone in view space; `is_cone` false for other lights and for cones of
+// 90° or more, which the sphere test alone bounds.
+struct Cone {
+    apex: vec3<f32>,
+    axis: vec3<f32>,
+    cos_a: f32,
+    sin_a: f32,
+    range: f32,
+    is_cone: bool,
+}
+
+fn spot_cone(i: u32) -> Cone {
+    let l = lights[i];
+    let cos_a = l.direction_cos_outer.w;
+    let is_cone = bitcast<u32>(l.radiance_type.w) == LIGHT_SPOT && cos_a > 0.0;
+    let axis = normalize(to_view_space(view, l.direction_cos_outer.xyz));
+    let sin_a = sqrt(max(1.0 - cos_a * cos_a, 0.0));
+    return Cone(to_view_space(view, l.position_range.xyz), axis, cos_a, sin_a, l.position_range.w, is_cone);
+}
+
+// Whether the sphere (centre `s`, radius `radius`) may meet the cone: false only when
+// it lies wholly outside. cos_a·|v⊥| − v·axis·sin_a is the distance from the centre to
+// the cone's surface where the nearest point is on the surface, and a lower bound on
+// it elsewhere; the radius is padded for rounding, relative to the scene's scale.
+fn cone_meets_sphere(cone: Cone, s: vec3<f32>, radius: f32) -> bool {
+    let v = s - cone.apex;
+    let along = dot(v, cone.axis);
+    let v2 = dot(v, v);
+    let rr = radius * 1.001 + 1e-4 * cone.range;
+    let perp = sqrt(max(v2 - along * along, 0.0));
+    let outside = cone.cos_a * perp - along * cone.sin_a > rr || along < -rr || v2 > (cone.range + rr) * (cone.range + rr);
+    return !(cone.is_cone && outside);
+}
+#endif

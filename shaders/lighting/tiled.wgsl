@@ -1,5 +1,6 @@
 // Tiled culling: one workgroup per 16×16 tile finds the tile's depth bounds and culls
-// every light against the tile's sub-frustum into the tile's list. A count above the
+// every light against the tile's sub-frustum into the tile's list (and under
+// SHADOW_TILES flags the tile when a shadow-mapped light is in it). A count above the
 // capacity marks an overflowing tile, which the shading pass lights with every light.
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
@@ -11,6 +12,11 @@
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
 @group(1) @binding(2) var<storage, read_write> tile_counts: array<u32>;
 @group(1) @binding(3) var<storage, read_write> tile_lights: array<u32>;
+#if SHADOW_TILES
+#include "common/light_shadows.wgsl"
+// Per tile: 1 once a shadow-mapped light is in its list.
+@group(1) @binding(5) var<storage, read_write> tile_shadowed: array<atomic<u32>>;
+#endif
 
 var<workgroup> depth_lo: atomic<u32>;
 var<workgroup> depth_hi: atomic<u32>;
@@ -53,6 +59,11 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
         for (var i = li; i < view.light_count; i += TILE * TILE) {
             let sphere = lights[i].cull_sphere;
             if sphere_meets_sub_frustum(f, to_view_space(view, sphere.xyz), sphere.w) {
+#if SHADOW_TILES
+                if has_shadow_map(i) {
+                    atomicStore(&tile_shadowed[tile], 1u);
+                }
+#endif
                 let k = atomicAdd(&tile_count, 1u);
                 if k < TILE_CAPACITY {
                     tile_lights[tile * TILE_CAPACITY + k] = i;

@@ -5,7 +5,7 @@
 use super::context::GpuContext;
 use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
-use super::passes::clustered::{Grid, LightListPass};
+use super::passes::clustered::{Grid, LightListPass, shadow_tiles_skip};
 use super::passes::{
     ShadeTarget, debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
     gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
@@ -51,12 +51,15 @@ pub struct Renderer {
 }
 
 /// Passes in frame order.
-const PASSES: [&str; 18] = [
+const PASSES: [&str; 19] = [
     "shadows",
     "gbuffer",
     // The G-buffer's baked target and lightmapped-instance pipeline (part of the
     // `gbuffer` pass and its time), run only in frames with lightmaps.
     "gbuffer_baked",
+    // Marks the tiles shadow-mapped lights reach, so the light-list shading runs its
+    // shadow code only there (drawn inside the `tile_cull` / `cluster_assign` pass).
+    "shadow_stencil",
     "forward",
     "forward_lists",
     "depth_prepass",
@@ -195,7 +198,9 @@ impl Renderer {
                     count: None,
                 },
                 super::passes::storage_entry(4, fragment),
-                super::passes::storage_entry(5, fragment),
+                // Also read by the light-list culling, which flags the tiles that
+                // shadow-mapped lights reach.
+                super::passes::storage_entry(5, fragment | wgpu::ShaderStages::COMPUTE),
             ],
         });
         let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
@@ -387,6 +392,21 @@ impl Renderer {
                         "the frame has no lightmaps: the G-buffer has no baked target".to_string(),
                     ),
                     "gbuffer_baked" => None,
+                    "shadow_stencil" => lit_skip.clone().or_else(|| {
+                        if !shadows.samples() {
+                            Some("no light samples a shadow map".into())
+                        } else if !matches!(
+                            method,
+                            LightingMethod::DeferredTiled | LightingMethod::DeferredClustered
+                        ) {
+                            Some(format!(
+                                "{} has no light lists to flag tiles from",
+                                method.name()
+                            ))
+                        } else {
+                            shadow_tiles_skip(frame, &shadows.light_shadows)
+                        }
+                    }),
                     "tonemap" => lit_skip.clone().or_else(|| {
                         fused.then(|| {
                             "the lighting pass tonemaps into the output: nothing reads \
@@ -507,6 +527,20 @@ impl Renderer {
             shader_specialisations(frame.lights.len(), light_ubo, point_lights_only);
         if has_lightmaps && method.is_deferred() {
             flags = with_lightmaps(flags);
+        }
+        // The shadow stencil: the SHADOWS variant only where a shadow-mapped light is
+        // listed.
+        let split = plan
+            .iter()
+            .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none());
+        if flags.contains(&"SHADOWS") {
+            stats.shader_specialisations.push(if split {
+                "SHADOWS on shadow-stencil tiles only: tiles whose light lists hold no \
+                 shadow-mapped light run the variant without shadow code"
+                    .into()
+            } else {
+                "SHADOWS on every pixel (see the shadow_stencil pass)".into()
+            });
         }
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("frame"),
@@ -644,7 +678,7 @@ impl Renderer {
                     } else {
                         &mut self.clustered
                     };
-                    let [cull, shade] = pass.run(
+                    let [cull, stencil, shade] = pass.run(
                         device,
                         &mut encoder,
                         view_group,
@@ -654,9 +688,13 @@ impl Renderer {
                         counters,
                         flags,
                         shade_target,
+                        split,
                         &mut self.timer,
                     );
                     slots[i + 1] = shade;
+                    if let Some(k) = plan.iter().position(|(n, _)| *n == "shadow_stencil") {
+                        slots[k] = stencil;
+                    }
                     cull
                 }
                 "volume_base" => {
@@ -682,6 +720,8 @@ impl Renderer {
                 | "multipass_lights" | "multipass_resolve" => slots[i],
                 // Drawn inside the `gbuffer` pass.
                 "gbuffer_baked" => None,
+                // Drawn inside the `tile_cull` / `cluster_assign` pass.
+                "shadow_stencil" => slots[i],
                 "tonemap" => {
                     let (ts, slot) = self.timer.pass_writes();
                     // Volumes sum evaluated-light counts under the heat map; the

@@ -28,9 +28,12 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/clusters.wgsl",
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
+    "common/shade_entries.wgsl",
     "common/forward.wgsl",
     "common/shadows.wgsl",
+    "common/light_shadows.wgsl",
     "shadows/depth.wgsl",
+    "shadows/stencil.wgsl",
     "gbuffer/gbuffer.wgsl",
     "forward/forward.wgsl",
     "forward/forward_lists.wgsl",
@@ -88,6 +91,13 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         super::passes::gbuffer::VARIANT_LIGHTMAPPED,
         super::passes::gbuffer::VARIANT_LIGHTMAPPED_BICUBIC,
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
+        ShaderVariant::new("lighting/cluster_assign.wgsl", &["SPOT_CONES"]),
+        ShaderVariant::new("lighting/cluster_assign.wgsl", &["SHADOW_TILES"]),
+        ShaderVariant::new(
+            "lighting/cluster_assign.wgsl",
+            &["SPOT_CONES", "SHADOW_TILES"],
+        ),
+        ShaderVariant::new("lighting/tiled.wgsl", &["SHADOW_TILES"]),
         ShaderVariant::new("lighting/cluster_bounds.wgsl", &[]),
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
@@ -95,6 +105,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
         ShaderVariant::new("shadows/depth.wgsl", &[]),
+        ShaderVariant::new("shadows/stencil.wgsl", &[]),
     ];
     for path in LIGHTING_SHADERS {
         for flags in super::passes::lighting_flag_sets(None) {

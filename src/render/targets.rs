@@ -54,6 +54,8 @@ pub struct FrameTargets {
     /// 1×1 stand-in bound where a lighting layout names the baked target but the frame
     /// has none (the shader variant without `LIGHTMAPS` never reads it).
     baked_placeholder: Target,
+    /// The tiles shadow-mapped lights reach (`passes::shadow_stencil`).
+    pub shadow_stencil: Target,
 }
 
 impl FrameTargets {
@@ -97,6 +99,14 @@ impl FrameTargets {
                 1,
                 1,
                 wgpu::TextureUsages::TEXTURE_BINDING,
+            ),
+            shadow_stencil: Target::new(
+                device,
+                "shadow stencil",
+                super::passes::shadow_stencil::STENCIL_FORMAT,
+                width,
+                height,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
             ),
         }
     }

@@ -6,10 +6,12 @@
 //! × 4 exponential depth slices of each tile's own depth range (its nearest to its
 //! farthest pixel, found by a first dispatch), assigned light-by-light.
 
+use super::shadow_stencil::TileStencil;
 use super::{
-    ShadePipelines, ShadeTarget, compute_pipeline, deferred_bindings, deferred_entries,
+    ShadePipelines, ShadeTarget, Variants, compute_pipeline, deferred_bindings, deferred_entries,
     storage_entry, storage_rw_entry, texture_entry,
 };
+use crate::frame::{FrameData, LightType};
 use crate::render::counters::LightCounters;
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
@@ -24,6 +26,25 @@ pub const CLUSTER_SLICES: u32 = 4;
 /// Lights a cluster lists before it falls back to every light.
 pub const CLUSTER_CAPACITY: u32 = 256;
 
+/// Why a frame's light-list shading runs its SHADOWS variant on every tile, or None
+/// when it runs it only on the tiles the culling flags as reached by a shadow-mapped
+/// light (`light_shadows` per light as `ShadowPlan` has it: [first map, map count, ..]).
+pub fn shadow_tiles_skip(frame: &FrameData, light_shadows: &[[u32; 8]]) -> Option<String> {
+    let shadowed = frame
+        .lights
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| light_shadows.get(*i).is_some_and(|e| e[1] > 0));
+    let mut any = false;
+    for (_, l) in shadowed {
+        if l.ty == LightType::Directional {
+            return Some("a directional light casts shadows and reaches every tile".into());
+        }
+        any = true;
+    }
+    (!any).then(|| "no light samples a shadow map".into())
+}
+
 /// Cluster tiles (16×16 pixels) covering a `width` × `height` target.
 fn cluster_tiles(width: u32, height: u32) -> u32 {
     width.div_ceil(CLUSTER_TILE) * height.div_ceil(CLUSTER_TILE)
@@ -37,10 +58,22 @@ pub enum Grid {
 }
 
 impl Grid {
-    fn cull_shader(self) -> ShaderVariant {
+    /// The culling shader's flags: `cones`, clusters also test spot lights' cones
+    /// (frames with spot lights); `shadow_tiles`, flag the tiles shadow-mapped lights
+    /// reach (frames split by the shadow stencil).
+    fn cull_flags(self, cones: bool, shadow_tiles: bool) -> &'static [&'static str] {
+        match (self == Grid::Clusters && cones, shadow_tiles) {
+            (false, false) => &[],
+            (true, false) => &["SPOT_CONES"],
+            (false, true) => &["SHADOW_TILES"],
+            (true, true) => &["SPOT_CONES", "SHADOW_TILES"],
+        }
+    }
+
+    fn cull_path(self) -> &'static str {
         match self {
-            Grid::Tiles => ShaderVariant::new("lighting/tiled.wgsl", &[]),
-            Grid::Clusters => ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
+            Grid::Tiles => "lighting/tiled.wgsl",
+            Grid::Clusters => "lighting/cluster_assign.wgsl",
         }
     }
 
@@ -76,12 +109,16 @@ struct ListBuffers {
     lights: wgpu::Buffer,
     /// Per tile: (nearest, farthest) view distance of its geometry (clusters only).
     tile_bounds: wgpu::Buffer,
+    /// Per 16×16 tile: 1 when a shadow-mapped light is listed there (split frames).
+    tile_shadowed: wgpu::Buffer,
 }
 
 #[derive(Debug)]
 pub struct LightListPass {
     grid: Grid,
-    cull: wgpu::ComputePipeline,
+    /// Per [`Grid::cull_flags`], built on first use.
+    cull: Variants<wgpu::ComputePipeline>,
+    stencil: TileStencil,
     /// Clusters: the per-tile depth bounds the slices span, before the assignment.
     bounds: Option<wgpu::ComputePipeline>,
     cull_layout: wgpu::BindGroupLayout,
@@ -89,7 +126,8 @@ pub struct LightListPass {
     view_layout: wgpu::BindGroupLayout,
     shade: ShadePipelines,
     buffers: Option<(u64, ListBuffers)>,
-    groups: Option<((u64, u64), wgpu::BindGroup, wgpu::BindGroup)>,
+    /// Cull, shade and shadow-stencil bind groups.
+    groups: Option<((u64, u64), [wgpu::BindGroup; 3])>,
 }
 
 impl LightListPass {
@@ -107,6 +145,7 @@ impl LightListPass {
                 storage_rw_entry(2, cs),
                 storage_rw_entry(3, cs),
                 storage_rw_entry(4, cs),
+                storage_rw_entry(5, cs),
             ],
         });
         let fs = wgpu::ShaderStages::FRAGMENT;
@@ -120,7 +159,8 @@ impl LightListPass {
         });
         LightListPass {
             grid,
-            cull: compute_pipeline(device, &grid.cull_shader(), &[view_layout, &cull_layout]),
+            cull: Variants::default(),
+            stencil: TileStencil::new(device, view_layout),
             bounds: (grid == Grid::Clusters).then(|| {
                 compute_pipeline(
                     device,
@@ -137,7 +177,10 @@ impl LightListPass {
         }
     }
 
-    /// Culls, then shades into `target`; returns the timestamp slots of both passes.
+    /// Culls, then shades into `target`; with `split`, the culling flags the tiles that
+    /// shadow-mapped lights reach, the shadow stencil marks them, and only those run the
+    /// SHADOWS variant. Returns the timestamp slots of the culling, the stencil and the
+    /// shading.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -150,8 +193,9 @@ impl LightListPass {
         counters: &LightCounters,
         flags: &'static [&'static str],
         target: ShadeTarget<'_>,
+        split: bool,
         timer: &mut GpuTimer,
-    ) -> [Option<u32>; 2] {
+    ) -> [Option<u32>; 3] {
         if self.buffers.as_ref().map(|b| b.0) != Some(targets_version) {
             let (n, cap) = self.grid.lists(targets.width, targets.height);
             let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -173,12 +217,19 @@ impl LightListPass {
                 usage,
                 mapped_at_creation: false,
             });
+            let tile_shadowed = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("shadowed tiles"),
+                size: cluster_tiles(targets.width, targets.height) as u64 * 4,
+                usage,
+                mapped_at_creation: false,
+            });
             self.buffers = Some((
                 targets_version,
                 ListBuffers {
                     counts,
                     lights,
                     tile_bounds,
+                    tile_shadowed,
                 },
             ));
             self.groups = None;
@@ -210,6 +261,10 @@ impl LightListPass {
                         binding: 4,
                         resource: buffers.tile_bounds.as_entire_binding(),
                     },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: buffers.tile_shadowed.as_entire_binding(),
+                    },
                 ],
             });
             let mut entries = deferred_bindings(targets, scene, counters);
@@ -230,10 +285,30 @@ impl LightListPass {
                 layout: &self.shade_layout,
                 entries: &entries,
             });
-            self.groups = Some((key, cull, shade));
+            let stencil = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("shadow stencil"),
+                layout: &self.stencil.layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffers.tile_shadowed.as_entire_binding(),
+                }],
+            });
+            self.groups = Some((key, [cull, shade, stencil]));
         }
-        let (_, cull_group, shade_group) = self.groups.as_ref().expect("just built");
+        let cones = !flags.contains(&"POINT_LIGHTS_ONLY");
+        let (path, layouts) = (
+            self.grid.cull_path(),
+            [&self.view_layout, &self.cull_layout],
+        );
+        let cull = self.cull.get(self.grid.cull_flags(cones, split), |f| {
+            compute_pipeline(device, &ShaderVariant::new(path, f), &layouts)
+        });
+        let (_, [cull_group, shade_group, stencil_group]) =
+            self.groups.as_ref().expect("just built");
         encoder.clear_buffer(&buffers.counts, 0, None);
+        if split {
+            encoder.clear_buffer(&buffers.tile_shadowed, 0, None);
+        }
         let (ts, cull_slot) = timer.compute_pass_writes();
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -247,30 +322,34 @@ impl LightListPass {
                 let tiles = cluster_tiles(targets.width, targets.height);
                 pass.dispatch_workgroups(tiles.div_ceil(64), 1, 1);
             }
-            pass.set_pipeline(&self.cull);
+            pass.set_pipeline(cull);
             let (x, y) = self
                 .grid
                 .dispatch(targets.width, targets.height, scene.light_count);
             pass.dispatch_workgroups(x, y, 1);
         }
-        let (path, layout, view_layout) = (
-            self.grid.shade_path(),
-            &self.shade_layout,
-            &self.view_layout,
-        );
-        let pipeline = self
-            .shade
-            .get(device, path, flags, &[view_layout, layout], target);
+        let mut stencil_slot = None;
+        if split {
+            let (ts, slot) = timer.pass_writes();
+            let tiles = cluster_tiles(targets.width, targets.height);
+            self.stencil
+                .draw(encoder, view_group, stencil_group, targets, tiles, ts);
+            stencil_slot = slot;
+        }
         let (ts, shade_slot) = timer.pass_writes();
-        super::draw_fullscreen(
+        self.shade.draw(
+            device,
             encoder,
             "light list shade",
-            pipeline,
-            view_group,
-            shade_group,
-            target.view(targets),
+            self.grid.shade_path(),
+            flags,
+            &[&self.view_layout, &self.shade_layout],
+            [view_group, shade_group],
+            targets,
+            target,
+            split,
             ts,
         );
-        [cull_slot, shade_slot]
+        [cull_slot, stencil_slot, shade_slot]
     }
 }

@@ -53,17 +53,17 @@ impl LightingPass {
             });
             self.group = Some((key, group));
         }
-        let (layout, view_layout) = (&self.layout, &self.view_layout);
-        let pipeline = self
-            .pipelines
-            .get(device, PATH, flags, &[view_layout, layout], target);
-        super::draw_fullscreen(
+        self.pipelines.draw(
+            device,
             encoder,
             "lighting",
-            pipeline,
-            view_group,
-            &self.group.as_ref().expect("just built").1,
-            target.view(targets),
+            PATH,
+            flags,
+            &[&self.view_layout, &self.layout],
+            [view_group, &self.group.as_ref().expect("just built").1],
+            targets,
+            target,
+            false,
             timestamps,
         );
     }

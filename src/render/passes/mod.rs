@@ -9,6 +9,7 @@ pub mod forward_lists;
 pub mod gbuffer;
 pub mod lighting;
 pub mod multipass;
+pub mod shadow_stencil;
 pub mod shadows;
 pub mod tonemap;
 pub mod volumes;
@@ -100,6 +101,17 @@ pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str]
         .iter()
         .position(|f| *f == flags)
         .map_or(flags, |i| lighting_flag_sets(Some("LIGHTMAPS"))[i])
+}
+
+/// `flags` without `SHADOWS`: the variant for pixels no shadow-mapped light reaches.
+pub fn without_shadows(flags: &'static [&'static str]) -> &'static [&'static str] {
+    let rest: Vec<&str> = flags.iter().copied().filter(|f| *f != "SHADOWS").collect();
+    [None, Some("LIGHTMAPS")]
+        .into_iter()
+        .flat_map(lighting_flag_sets)
+        .find(|set| ***set == *rest)
+        .copied()
+        .unwrap_or(flags)
 }
 
 /// Pipelines built on first use, one per flag combination.
@@ -310,16 +322,18 @@ pub(crate) fn fullscreen_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_entry(device, variant, layouts, format, "fs")
+    fullscreen_pipeline_entry(device, variant, layouts, format, "fs", false)
 }
 
-/// [`fullscreen_pipeline`] with fragment entry point `entry`.
+/// [`fullscreen_pipeline`] with fragment entry point `entry`, and the stencil test of
+/// a pass split by the shadow stencil when `stencil` is set.
 fn fullscreen_pipeline_entry(
     device: &wgpu::Device,
     variant: &ShaderVariant,
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
     entry: &str,
+    stencil: bool,
 ) -> wgpu::RenderPipeline {
     let module = create_module(device, variant);
     let layout = pipeline_layout(device, variant.path, layouts);
@@ -333,7 +347,7 @@ fn fullscreen_pipeline_entry(
             buffers: &[],
         },
         primitive: wgpu::PrimitiveState::default(),
-        depth_stencil: None,
+        depth_stencil: stencil.then(shadow_stencil::stencil_equal),
         multisample: wgpu::MultisampleState::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,
@@ -370,12 +384,13 @@ impl<'a> ShadeTarget<'a> {
     }
 }
 
-/// A full-screen lighting shader's pipelines, built on first use per flag set and
-/// [`ShadeTarget`] (the display format is the renderer's one output format).
+/// A full-screen lighting shader's pipelines, built on first use per flag set,
+/// [`ShadeTarget`] (the display format is the renderer's one output format) and whether
+/// the pass is split by the shadow stencil. `[plain, stencil-tested]`.
 #[derive(Debug, Default)]
 pub(crate) struct ShadePipelines {
-    hdr: Variants<wgpu::RenderPipeline>,
-    display: Variants<wgpu::RenderPipeline>,
+    hdr: [Variants<wgpu::RenderPipeline>; 2],
+    display: [Variants<wgpu::RenderPipeline>; 2],
 }
 
 impl ShadePipelines {
@@ -386,16 +401,48 @@ impl ShadePipelines {
         flags: &'static [&'static str],
         layouts: &[&wgpu::BindGroupLayout],
         target: ShadeTarget<'_>,
+        stencil: bool,
     ) -> &wgpu::RenderPipeline {
         let variant = |f| ShaderVariant::new(path, f);
-        match target {
-            ShadeTarget::Hdr => self.hdr.get(flags, |f| {
-                fullscreen_pipeline(device, &variant(f), layouts, HDR_FORMAT)
-            }),
-            ShadeTarget::Display(_, format) => self.display.get(flags, |f| {
-                fullscreen_pipeline_entry(device, &variant(f), layouts, format, "fs_display")
-            }),
+        let (set, format, entry) = match target {
+            ShadeTarget::Hdr => (&mut self.hdr, HDR_FORMAT, "fs"),
+            ShadeTarget::Display(_, format) => (&mut self.display, format, "fs_display"),
+        };
+        set[stencil as usize].get(flags, |f| {
+            fullscreen_pipeline_entry(device, &variant(f), layouts, format, entry, stencil)
+        })
+    }
+
+    /// Draws a full-screen lighting pass: with `split` (the shadow stencil was marked
+    /// this frame), `flags` on the marked pixels and the same without SHADOWS on the
+    /// others, each behind the early stencil test; otherwise `flags` everywhere.
+    #[allow(clippy::too_many_arguments)]
+    pub fn draw(
+        &mut self,
+        device: &wgpu::Device,
+        encoder: &mut wgpu::CommandEncoder,
+        label: &str,
+        path: &'static str,
+        flags: &'static [&'static str],
+        layouts: &[&wgpu::BindGroupLayout],
+        groups: [&wgpu::BindGroup; 2],
+        targets: &FrameTargets,
+        target: ShadeTarget<'_>,
+        split: bool,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) {
+        let split = split && flags.contains(&"SHADOWS");
+        let stencil = split.then_some(&targets.shadow_stencil.view);
+        let mut pass = begin_overwrite(encoder, label, target.view(targets), stencil, timestamps);
+        if !split {
+            let pipeline = self.get(device, path, flags, layouts, target, false);
+            draw_fullscreen_with(&mut pass, pipeline, groups, None);
+            return;
         }
+        let shadowed = self.get(device, path, flags, layouts, target, true);
+        draw_fullscreen_with(&mut pass, shadowed, groups, Some(shadow_stencil::MARKED));
+        let plain = self.get(device, path, without_shadows(flags), layouts, target, true);
+        draw_fullscreen_with(&mut pass, plain, groups, Some(0));
     }
 }
 
@@ -404,6 +451,7 @@ pub(crate) fn begin_overwrite<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
     label: &str,
     target: &wgpu::TextureView,
+    stencil: Option<&wgpu::TextureView>,
     timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
 ) -> wgpu::RenderPass<'e> {
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -417,11 +465,32 @@ pub(crate) fn begin_overwrite<'e>(
                 store: wgpu::StoreOp::Store,
             },
         })],
-        depth_stencil_attachment: None,
+        // Read-only: the marks of the shadow stencil.
+        depth_stencil_attachment: stencil.map(|view| wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: None,
+            stencil_ops: None,
+        }),
         timestamp_writes: timestamps,
         occlusion_query_set: None,
         multiview_mask: None,
     })
+}
+
+/// A full-screen triangle in `pass`, groups 0 and 1, with a stencil reference.
+fn draw_fullscreen_with(
+    pass: &mut wgpu::RenderPass<'_>,
+    pipeline: &wgpu::RenderPipeline,
+    groups: [&wgpu::BindGroup; 2],
+    stencil_reference: Option<u32>,
+) {
+    pass.set_pipeline(pipeline);
+    if let Some(r) = stencil_reference {
+        pass.set_stencil_reference(r);
+    }
+    pass.set_bind_group(0, groups[0], &[]);
+    pass.set_bind_group(1, groups[1], &[]);
+    pass.draw(0..3, 0..1);
 }
 
 /// Draws a full-screen triangle with the view group at 0 and `group` at 1.
@@ -434,9 +503,6 @@ pub(crate) fn draw_fullscreen(
     target: &wgpu::TextureView,
     timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
 ) {
-    let mut pass = begin_overwrite(encoder, label, target, timestamps);
-    pass.set_pipeline(pipeline);
-    pass.set_bind_group(0, view_group, &[]);
-    pass.set_bind_group(1, group, &[]);
-    pass.draw(0..3, 0..1);
+    let mut pass = begin_overwrite(encoder, label, target, None, timestamps);
+    draw_fullscreen_with(&mut pass, pipeline, [view_group, group], None);
 }

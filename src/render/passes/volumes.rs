@@ -341,7 +341,7 @@ impl VolumesPass {
         let group = &self.group.as_ref().expect("just built").1;
         let (ts, base_slot) = timer.pass_writes();
         {
-            let mut pass = begin_overwrite(encoder, "volume_base", accumulation, ts);
+            let mut pass = begin_overwrite(encoder, "volume_base", accumulation, None, ts);
             pass.set_pipeline(&p.base);
             pass.set_bind_group(0, view_group, &[]);
             pass.set_bind_group(1, group, &[]);

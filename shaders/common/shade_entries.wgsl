@@ -1,0 +1,15 @@
+// The fragment entry points of a full-screen lighting pass; the includer defines
+// `fn shade_pixel(frag) -> vec4<f32>`. Early tests, forced: where the shadow stencil
+// splits the pass, a pixel the stencil rejects must not run the shader at all (nor add
+// to the light counters).
+
+@fragment @early_depth_test(force)
+fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return shade_pixel(frag);
+}
+
+// Straight to the output, tonemapped: for frames whose HDR target nothing reads.
+@fragment @early_depth_test(force)
+fn fs_display(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(display_color(as_hdr_stores(shade_pixel(frag).rgb)), 1.0);
+}
