@@ -6,6 +6,7 @@ use super::context::GpuContext;
 use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass, shadow_tiles_skip};
+use super::passes::shadow_stencil::shadow_scissor;
 use super::passes::{
     ShadeTarget, debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
     gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
@@ -532,9 +533,10 @@ impl Renderer {
         // listed.
         let split = plan
             .iter()
-            .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none());
+            .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none())
+            .then(|| shadow_scissor(&frame.view, &frame.lights, &shadow_plan.light_shadows));
         if flags.contains(&"SHADOWS") {
-            stats.shader_specialisations.push(if split {
+            stats.shader_specialisations.push(if split.is_some() {
                 "SHADOWS on shadow-stencil tiles only: tiles whose light lists hold no \
                  shadow-mapped light run the variant without shadow code"
                     .into()
