@@ -15,6 +15,9 @@ fn shade_pixel(frag: vec4<f32>) -> vec4<f32> {
         return background();
     }
     var sh = begin_shading(px, frag.xy, depth);
+#if NO_LIGHTS
+    // No loop: lavapipe would run its first iteration anyway.
+#else
     let list = list_of(px, depth);
     let count = list_counts[list];
 #if LIGHT_UBO
@@ -38,6 +41,7 @@ fn shade_pixel(frag: vec4<f32>) -> vec4<f32> {
     } else {
         add_every_light(&sh);
     }
+#endif
 #endif
     return finish_shading(sh);
 }

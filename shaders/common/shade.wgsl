@@ -130,6 +130,9 @@ fn add_light_in_range(sh: ptr<function, Shading>, i: u32, pr: vec4<f32>, d: vec3
 // loops of a shader invocation after 65,535 iterations in total, silently, so one
 // light per iteration would drop every light past that count.
 fn add_every_light(sh: ptr<function, Shading>) {
+#if NO_LIGHTS
+    // No loop: lavapipe would run the first iteration's four evaluations anyway.
+#else
     let n = view.light_count;
     for (var i = 0u; i < n; i += 4u) {
         add_light(sh, i);
@@ -143,6 +146,7 @@ fn add_every_light(sh: ptr<function, Shading>) {
             add_light(sh, i + 3u);
         }
     }
+#endif
 }
 
 #if LIGHTMAPS

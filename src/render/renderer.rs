@@ -120,6 +120,9 @@ fn shader_specialisations(lights: usize, light_ubo: bool, point_lights_only: boo
             "POINT_LIGHTS_ONLY: no spot or directional light; their code is compiled out".into(),
         );
     }
+    if lights == 0 {
+        out.push("NO_LIGHTS: the frame has no lights; the light loops are compiled out".into());
+    }
     out
 }
 
@@ -523,6 +526,7 @@ impl Renderer {
             shadows_run && shadow_plan.samples(),
             light_ubo,
             point_lights_only,
+            frame.lights.is_empty(),
         );
         stats.shader_specialisations =
             shader_specialisations(frame.lights.len(), light_ubo, point_lights_only);

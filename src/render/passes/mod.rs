@@ -29,13 +29,17 @@ use std::collections::HashMap;
 ///   by lane with a bounds check each;
 /// - `POINT_LIGHTS_ONLY`: no spot or directional code, for frames without such lights.
 ///   Drivers that run both sides of a branch (lavapipe) otherwise pay for the cone
-///   test and its loads on every light.
-pub const LIGHTING_FLAG_BITS: [&str; 5] = [
+///   test and its loads on every light;
+/// - `NO_LIGHTS`: no light loop at all, for frames without lights. lavapipe runs a
+///   loop's first iteration even when no pixel enters it, which for the every-light
+///   loop is four masked light evaluations per pixel.
+pub const LIGHTING_FLAG_BITS: [&str; 6] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
     "LIGHT_UBO",
     "POINT_LIGHTS_ONLY",
+    "NO_LIGHTS",
 ];
 
 /// The flags of a lighting variant.
@@ -45,12 +49,14 @@ pub fn lighting_flags(
     shadows: bool,
     light_ubo: bool,
     point_lights_only: bool,
+    no_lights: bool,
 ) -> &'static [&'static str] {
     let bits = count as usize
         | (heatmap as usize) << 1
         | (shadows as usize) << 2
         | (light_ubo as usize) << 3
-        | (point_lights_only as usize) << 4;
+        | (point_lights_only as usize) << 4
+        | (no_lights as usize) << 5;
     lighting_flag_sets(None)[bits]
 }
 
