@@ -6,7 +6,6 @@ use super::context::GpuContext;
 use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
 use super::passes::clustered::{Grid, LightListPass, shadow_tiles_skip};
-use super::passes::shadow_stencil::shadow_scissor;
 use super::passes::{
     ShadeTarget, debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
     gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
@@ -537,10 +536,9 @@ impl Renderer {
         // listed.
         let split = plan
             .iter()
-            .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none())
-            .then(|| shadow_scissor(&frame.view, &frame.lights, &shadow_plan.light_shadows));
+            .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none());
         if flags.contains(&"SHADOWS") {
-            stats.shader_specialisations.push(if split.is_some() {
+            stats.shader_specialisations.push(if split {
                 "SHADOWS on shadow-stencil tiles only: tiles whose light lists hold no \
                  shadow-mapped light run the variant without shadow code"
                     .into()

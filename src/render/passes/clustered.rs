@@ -6,7 +6,7 @@
 //! × 4 exponential depth slices of each tile's own depth range (its nearest to its
 //! farthest pixel, found by a first dispatch), assigned light-by-light.
 
-use super::shadow_stencil::{Scissor, TileStencil};
+use super::shadow_stencil::TileStencil;
 use super::{
     ShadePipelines, ShadeTarget, Variants, compute_pipeline, deferred_bindings, deferred_entries,
     storage_entry, storage_rw_entry, texture_entry,
@@ -178,8 +178,8 @@ impl LightListPass {
     }
 
     /// Culls, then shades into `target`; with `split`, the culling flags the tiles that
-    /// shadow-mapped lights reach, the shadow stencil marks them inside the scissor, and
-    /// only those run the SHADOWS variant. Returns the timestamp slots of the culling, the stencil and the
+    /// shadow-mapped lights reach, the shadow stencil marks them, and only those run the
+    /// SHADOWS variant. Returns the timestamp slots of the culling, the stencil and the
     /// shading.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
@@ -193,7 +193,7 @@ impl LightListPass {
         counters: &LightCounters,
         flags: &'static [&'static str],
         target: ShadeTarget<'_>,
-        split: Option<Scissor>,
+        split: bool,
         timer: &mut GpuTimer,
     ) -> [Option<u32>; 3] {
         if self.buffers.as_ref().map(|b| b.0) != Some(targets_version) {
@@ -300,15 +300,13 @@ impl LightListPass {
             self.grid.cull_path(),
             [&self.view_layout, &self.cull_layout],
         );
-        let cull = self
-            .cull
-            .get(self.grid.cull_flags(cones, split.is_some()), |f| {
-                compute_pipeline(device, &ShaderVariant::new(path, f), &layouts)
-            });
+        let cull = self.cull.get(self.grid.cull_flags(cones, split), |f| {
+            compute_pipeline(device, &ShaderVariant::new(path, f), &layouts)
+        });
         let (_, [cull_group, shade_group, stencil_group]) =
             self.groups.as_ref().expect("just built");
         encoder.clear_buffer(&buffers.counts, 0, None);
-        if split.is_some() {
+        if split {
             encoder.clear_buffer(&buffers.tile_shadowed, 0, None);
         }
         let (ts, cull_slot) = timer.compute_pass_writes();
@@ -331,18 +329,11 @@ impl LightListPass {
             pass.dispatch_workgroups(x, y, 1);
         }
         let mut stencil_slot = None;
-        if let Some(scissor) = split {
+        if split {
             let (ts, slot) = timer.pass_writes();
             let tiles = cluster_tiles(targets.width, targets.height);
-            self.stencil.draw(
-                encoder,
-                view_group,
-                stencil_group,
-                targets,
-                tiles,
-                scissor,
-                ts,
-            );
+            self.stencil
+                .draw(encoder, view_group, stencil_group, targets, tiles, ts);
             stencil_slot = slot;
         }
         let (ts, shade_slot) = timer.pass_writes();

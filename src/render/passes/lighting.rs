@@ -63,7 +63,7 @@ impl LightingPass {
             [view_group, &self.group.as_ref().expect("just built").1],
             targets,
             target,
-            None,
+            false,
             timestamps,
         );
     }

@@ -420,9 +420,8 @@ impl ShadePipelines {
     }
 
     /// Draws a full-screen lighting pass: with `split` (the shadow stencil was marked
-    /// this frame, inside this scissor), `flags` on the marked pixels and the same
-    /// without SHADOWS on the others, each behind the early stencil test; otherwise
-    /// `flags` everywhere.
+    /// this frame), `flags` on the marked pixels and the same without SHADOWS on the
+    /// others, each behind the early stencil test; otherwise `flags` everywhere.
     #[allow(clippy::too_many_arguments)]
     pub fn draw(
         &mut self,
@@ -435,23 +434,19 @@ impl ShadePipelines {
         groups: [&wgpu::BindGroup; 2],
         targets: &FrameTargets,
         target: ShadeTarget<'_>,
-        split: Option<shadow_stencil::Scissor>,
+        split: bool,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
-        let split = split.filter(|_| flags.contains(&"SHADOWS"));
-        let stencil = split.map(|_| &targets.shadow_stencil.view);
+        let split = split && flags.contains(&"SHADOWS");
+        let stencil = split.then_some(&targets.shadow_stencil.view);
         let mut pass = begin_overwrite(encoder, label, target.view(targets), stencil, timestamps);
-        let Some(scissor) = split else {
+        if !split {
             let pipeline = self.get(device, path, flags, layouts, target, false);
             draw_fullscreen_with(&mut pass, pipeline, groups, None);
             return;
-        };
-        if scissor[2] > 0 && scissor[3] > 0 {
-            let shadowed = self.get(device, path, flags, layouts, target, true);
-            pass.set_scissor_rect(scissor[0], scissor[1], scissor[2], scissor[3]);
-            draw_fullscreen_with(&mut pass, shadowed, groups, Some(shadow_stencil::MARKED));
-            pass.set_scissor_rect(0, 0, targets.width, targets.height);
         }
+        let shadowed = self.get(device, path, flags, layouts, target, true);
+        draw_fullscreen_with(&mut pass, shadowed, groups, Some(shadow_stencil::MARKED));
         let plain = self.get(device, path, without_shadows(flags), layouts, target, true);
         draw_fullscreen_with(&mut pass, plain, groups, Some(0));
     }
