@@ -172,11 +172,8 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
             blocker_sum += near / max(d, 1e-30);
         }
     }
-    // No blocker in the search region: lit; every tap a blocker: the search region,
-    // which holds the filter's (a penumbra is never wider than the search), is in the
-    // umbra. Neither filters.
-    let umbra = pcss && blockers == f32(SHADOW_BLOCKER_TAPS);
-    let filtering = valid && !(pcss && blockers == 0.0) && !umbra;
+    // No blocker in the search region: lit, no filtering.
+    let filtering = valid && !(pcss && blockers == 0.0);
     let z_block = blocker_sum / max(blockers, 1.0);
     let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
     radius = select(radius, clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV), pcss);
@@ -212,5 +209,5 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
         }
     }
     let filtered = select(sum / f32(taps), decided, decided >= 0.0);
-    return select(select(1.0, filtered, filtering), 0.0, valid && umbra);
+    return select(1.0, filtered, filtering);
 }
