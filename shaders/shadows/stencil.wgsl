@@ -5,6 +5,7 @@
 // pixel a shader invocation covers, whatever its branches say, but skips pixels the
 // early stencil test rejects. No fragment shader: the marks are fixed-function.
 #include "common/view.wgsl"
+#include "common/tiles.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
 // Per 16×16 tile: 1 when a shadow-mapped light is in one of its lists.
@@ -19,9 +20,9 @@ fn vs(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
         return vec4<f32>(0.0, 0.0, 0.0, 1.0);
     }
     let size = vec2<u32>(view.size.xy);
-    let tiles_x = (size.x + 15u) / 16u;
+    let tiles_x = (size.x + TILE - 1u) / TILE;
     // Two triangles: (0,0) (0,1) (1,0), (1,0) (0,1) (1,1).
     let corners = array<vec2<u32>, 6>(vec2<u32>(0u, 0u), vec2<u32>(0u, 1u), vec2<u32>(1u, 0u), vec2<u32>(1u, 0u), vec2<u32>(0u, 1u), vec2<u32>(1u, 1u));
-    let px = vec2<f32>(min((vec2<u32>(tile % tiles_x, tile / tiles_x) + corners[index % 6u]) * 16u, size));
+    let px = vec2<f32>(min((vec2<u32>(tile % tiles_x, tile / tiles_x) + corners[index % 6u]) * TILE, size));
     return vec4<f32>(px.x * view.size.z * 2.0 - 1.0, 1.0 - px.y * view.size.w * 2.0, 0.0, 1.0);
 }

@@ -26,23 +26,17 @@ pub const CLUSTER_SLICES: u32 = 4;
 /// Lights a cluster lists before it falls back to every light.
 pub const CLUSTER_CAPACITY: u32 = 256;
 
-/// Why a frame's light-list shading runs its SHADOWS variant on every tile, or None
-/// when it runs it only on the tiles the culling flags as reached by a shadow-mapped
-/// light (`light_shadows` per light as `ShadowPlan` has it: [first map, map count, ..]).
+/// Why a frame with shadow maps runs its light-list shading's SHADOWS variant on every
+/// tile, or None when it runs it only on the tiles the culling flags as reached by a
+/// shadow-mapped light (`light_shadows` per light as `ShadowPlan` has it: [first map,
+/// map count, ..]).
 pub fn shadow_tiles_skip(frame: &FrameData, light_shadows: &[[u32; 8]]) -> Option<String> {
-    let shadowed = frame
+    frame
         .lights
         .iter()
-        .enumerate()
-        .filter(|(i, _)| light_shadows.get(*i).is_some_and(|e| e[1] > 0));
-    let mut any = false;
-    for (_, l) in shadowed {
-        if l.ty == LightType::Directional {
-            return Some("a directional light casts shadows and reaches every tile".into());
-        }
-        any = true;
-    }
-    (!any).then(|| "no light samples a shadow map".into())
+        .zip(light_shadows)
+        .any(|(l, e)| e[1] > 0 && l.ty == LightType::Directional)
+        .then(|| "a directional light casts shadows and reaches every tile".into())
 }
 
 /// Cluster tiles (16×16 pixels) covering a `width` × `height` target.
