@@ -200,8 +200,9 @@ impl ShadowFilter {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadowConfig {
     pub filter: ShadowFilter,
-    /// Filter taps for PCF and for PCSS's penumbra filter (1..=64).
-    pub taps: u32,
+    /// Filter taps for PCF and for PCSS's penumbra filter (1..=64); `None`: each
+    /// filter's own default, [`ShadowConfig::PCF_TAPS`] or [`ShadowConfig::PCSS_TAPS`].
+    pub taps: Option<u32>,
     /// Layers of the shadow texture array: a spot light takes 1, a point light 6, a
     /// directional light one per cascade. Lights beyond it, least important on screen
     /// first, lose their shadows (the stats list them).
@@ -216,10 +217,18 @@ pub struct ShadowConfig {
 }
 
 impl ShadowConfig {
-    /// The defaults: auto filter, 16 taps, 24 layers, 4 cascades, at most 4096², cached.
+    /// PCF's default taps.
+    pub const PCF_TAPS: u32 = 16;
+    /// PCSS's default penumbra taps: fewer than PCF's, since its four rim taps decide
+    /// most pixels and its blocker search already costs eight; the soft-shadow bench
+    /// measures 8 as accurate as 16 and faster (BENCHMARKS.md).
+    pub const PCSS_TAPS: u32 = 8;
+
+    /// The defaults: auto filter, each filter's default taps, 24 layers, 4 cascades, at
+    /// most 4096², cached.
     pub const DEFAULT: ShadowConfig = ShadowConfig {
         filter: ShadowFilter::Auto,
-        taps: 16,
+        taps: None,
         capacity: 24,
         cascades: 4,
         max_resolution: 4096,

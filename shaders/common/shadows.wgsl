@@ -16,6 +16,7 @@ struct ShadowMap {
     // x: 1 orthographic, 0 perspective; y: near plane (perspective); z: world size of a
     // texel (orthographic) or of a texel per unit of distance (perspective); w: emitter radius
     params: vec4<f32>,
+    // x: perspective, the least depth of any caster (no blocker is nearer the light);
     // w: for a cascade, the view depth up to which it is used
     split: vec4<f32>,
 }
@@ -156,15 +157,19 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let uv_per_world = 1.0 / (m.params.z * res * z_recv);
     let pcss = valid && mode == SHADOW_PCSS && !ortho && radius_world > 0.0;
     let search_taps = select(0u, SHADOW_BLOCKER_TAPS, pcss);
-    let z_min = max(near, 0.1 * z_recv);
-    let search = min(radius_world * (z_recv - z_min) / z_min * uv_per_world, SHADOW_MAX_SEARCH_UV);
+    // Blockers lie between the nearest caster and the receiver (and, a bound on the
+    // search, no nearer the light than a tenth of the receiver's depth).
+    let z_min = max(max(near, m.split.x), 0.1 * z_recv);
+    let search = clamp(radius_world * (z_recv - z_min) / z_min * uv_per_world, texel_uv, SHADOW_MAX_SEARCH_UV);
     var blockers = 0.0;
     var blocker_sum = 0.0;
     // The disk's rotation for this pixel; trigonometry once, not per tap.
     let start = vec2<f32>(cos(angle), sin(angle));
     var dir = start;
     for (var k = 0u; k < search_taps; k++) {
-        let o = disk_radius(k, SHADOW_BLOCKER_TAPS) * dir * search;
+        // Tap 0 at the receiver itself: where the light's centre is hidden (umbra) a
+        // blocker is found however small it is in the search disk.
+        let o = sqrt(f32(k) / f32(SHADOW_BLOCKER_TAPS)) * dir * search;
         dir = next_disk_dir(dir);
         let d = shadow_depth_at(m, uv + o);
         if d > ndc.z + dot(grad, o) + bias {

@@ -119,10 +119,11 @@ knobs! {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.shadows.filter = v,
     }
-    /// Filter taps of PCF and of PCSS's penumbra filter (1..=64).
+    /// Filter taps of PCF and of PCSS's penumbra filter (1..=64; default 16 for PCF, 8
+    /// for PCSS).
     shadow_taps: u32 {
         check: |v| if (1..=64).contains(v) { Ok(()) } else { Err(format!("must be 1..=64, not {v}")) },
-        apply: |frame, v| frame.view.settings.shadows.taps = v,
+        apply: |frame, v| frame.view.settings.shadows.taps = Some(v),
     }
     /// Reuse unchanged shadow maps across frames (default true); false draws them every
     /// frame, which times their drawing.

@@ -42,9 +42,9 @@ pub struct RenderArgs {
     /// off | hard | pcf | pcss | auto (PCSS for lights with a radius, else PCF)
     #[arg(long, default_value = "auto", value_parser = parse_shadow_filter)]
     pub shadow_filter: ShadowFilter,
-    /// PCF taps (and PCSS's penumbra filter taps), 1..=64.
-    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub shadow_taps: u32,
+    /// PCF taps (and PCSS's penumbra filter taps), 1..=64 [default: 16 for PCF, 8 for PCSS]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub shadow_taps: Option<u32>,
     /// Draw every shadow map every frame instead of reusing unchanged ones.
     #[arg(long)]
     pub no_shadow_cache: bool,

@@ -12,7 +12,7 @@
 //! no caster in it, over capacity: the least important lights on screen go first),
 //! reused (its layer still holds the same light and casters), or rendered.
 
-use crate::frame::{FrameData, LightData, LightType, ShadowFilter};
+use crate::frame::{FrameData, LightData, LightType, ShadowConfig, ShadowFilter};
 use crate::math::Frustum;
 use crate::render::gpu_types::{GpuShadowMap, GpuShadowView};
 use crate::render::scene_gpu::{GrowableBuffer, SceneGpu, VERTEX_STRIDE};
@@ -284,7 +284,13 @@ pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPl
             m.layer = next_layer + k as u32;
             out.maps.push(m);
         }
-        let mut entry = [first, layers, filter, cfg.taps.clamp(1, 64), 0, 0, 0, 0];
+        let default_taps = if filter == FILTER_PCSS {
+            ShadowConfig::PCSS_TAPS
+        } else {
+            ShadowConfig::PCF_TAPS
+        };
+        let taps = cfg.taps.unwrap_or(default_taps).clamp(1, 64);
+        let mut entry = [first, layers, filter, taps, 0, 0, 0, 0];
         for (k, m) in out.maps[first as usize..].iter().take(4).enumerate() {
             entry[4 + k] = m.gpu.split[3].to_bits();
         }
@@ -341,28 +347,36 @@ fn light_maps(
         })
         .fold(f64::INFINITY, f64::min);
     let near = (0.5 * nearest).clamp(range * 1e-5, range * 1e-2).max(1e-30);
+    // No blocker is nearer the light than the nearest caster: in a frustum whose sides
+    // reach `tan_half`, its depth is at least its distance times the cosine of the
+    // half-diagonal. PCSS searches for blockers only from there on.
+    let nearest_depth = |tan_half: f64| {
+        let d = nearest / (1.0 + 2.0 * tan_half * tan_half).sqrt();
+        if d.is_finite() { d as f32 } else { 0.0 }
+    };
     let radius = light.radius.max(0.0);
     let mut maps = Vec::new();
-    let mut push = |name: String, clip_from_world: DMat4, params: [f32; 4], split: f32, key| {
-        let empty = !frustum_has_caster(frame, &clip_from_world);
-        maps.push(PlannedMap {
-            light: li,
-            name,
-            resolution: res,
-            layer: 0,
-            clip_from_world,
-            gpu: GpuShadowMap {
-                clip_from_camera: (clip_from_world * DMat4::from_translation(cam))
-                    .as_mat4()
-                    .to_cols_array_2d(),
-                viewport: [0.0; 4],
-                params,
-                split: [0.0, 0.0, 0.0, split],
-            },
-            key,
-            empty,
-        });
-    };
+    let mut push =
+        |name: String, clip_from_world: DMat4, params: [f32; 4], split: [f32; 4], key| {
+            let empty = !frustum_has_caster(frame, &clip_from_world);
+            maps.push(PlannedMap {
+                light: li,
+                name,
+                resolution: res,
+                layer: 0,
+                clip_from_world,
+                gpu: GpuShadowMap {
+                    clip_from_camera: (clip_from_world * DMat4::from_translation(cam))
+                        .as_mat4()
+                        .to_cols_array_2d(),
+                    viewport: [0.0; 4],
+                    params,
+                    split,
+                },
+                key,
+                empty,
+            });
+        };
     match (light.ty, layers) {
         (LightType::Spot, 1) => {
             let (_, up) = basis(fwd);
@@ -375,7 +389,8 @@ fn light_maps(
                 (2.0 * tan_half / res as f64) as f32,
                 radius,
             ];
-            push("spot".into(), m, params, 0.0, key_of(0, &[]));
+            let split = [nearest_depth(tan_half), 0.0, 0.0, 0.0];
+            push("spot".into(), m, params, split, key_of(0, &[]));
         }
         (LightType::Directional, _) => {
             for (k, c) in cascades(frame, fwd, res, layers).into_iter().enumerate() {
@@ -385,7 +400,7 @@ fn light_maps(
                     format!("cascade {k}"),
                     c.clip_from_world,
                     params,
-                    c.split,
+                    [0.0, 0.0, 0.0, c.split],
                     key,
                 );
             }
@@ -400,7 +415,8 @@ fn light_maps(
                     (2.0 * tan_half / res as f64) as f32,
                     radius,
                 ];
-                push((*name).into(), m, params, 0.0, key_of(k, &[]));
+                let split = [nearest_depth(tan_half), 0.0, 0.0, 0.0];
+                push((*name).into(), m, params, split, key_of(k, &[]));
             }
         }
     }
