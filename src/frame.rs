@@ -220,7 +220,7 @@ impl ShadowConfig {
     /// PCF's default taps.
     pub const PCF_TAPS: u32 = 16;
     /// PCSS's default penumbra taps: fewer than PCF's, since its four rim taps decide
-    /// most pixels and its blocker search already costs eight; the soft-shadow bench
+    /// most pixels and its blocker search already costs six; the soft-shadow bench
     /// measures 8 as accurate as 16 and faster (BENCHMARKS.md).
     pub const PCSS_TAPS: u32 = 8;
 

@@ -31,7 +31,7 @@ const SHADOW_NORMAL_OFFSET: f32 = 0.75;
 const SHADOW_SLOPE_BIAS: f32 = 1.5;
 // The largest blocker search and penumbra radius, as a share of the map.
 const SHADOW_MAX_SEARCH_UV: f32 = 0.06;
-const SHADOW_BLOCKER_TAPS: u32 = 8u;
+const SHADOW_BLOCKER_TAPS: u32 = 6u;
 const GOLDEN_ANGLE: f32 = 2.39996323;
 
 @group(0) @binding(1) var shadow_atlas: texture_depth_2d_array;
