@@ -220,8 +220,8 @@ impl ShadowConfig {
     /// PCF's default taps.
     pub const PCF_TAPS: u32 = 16;
     /// PCSS's default penumbra taps: fewer than PCF's, since its four rim taps decide
-    /// most pixels and its blocker search already costs six; the soft-shadow bench
-    /// measures 8 as accurate as 16 and faster (BENCHMARKS.md).
+    /// most pixels; against the area-light reference 8 are as accurate as 16
+    /// (BENCHMARKS.md).
     pub const PCSS_TAPS: u32 = 8;
 
     /// The defaults: auto filter, each filter's default taps, 24 layers, 4 cascades, at

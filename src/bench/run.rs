@@ -228,7 +228,10 @@ type Timing = (f64, f64, f64, Vec<PassTime>);
 
 /// Times every `(renderer, frame)` pair interleaved: after each one's warm-up, round
 /// after round renders one frame of each in turn, so that a shared machine whose speed
-/// drifts during the bench slows every configuration alike and their ratios hold.
+/// drifts during the bench slows every configuration alike and their ratios hold. Each
+/// round starts one configuration later than the one before, so every configuration
+/// takes every place in the order equally often: on lavapipe the frame right after
+/// another configuration's is measurably slower than the one after that.
 fn time_interleaved(
     renderers: &mut [HeadlessRenderer],
     frames: &[FrameData],
@@ -240,10 +243,12 @@ fn time_interleaved(
             r.render(f);
         }
     }
-    let mut timed: Vec<Vec<FrameStats>> = vec![Vec::new(); frames.len()];
-    for _ in 0..rounds {
-        for ((r, f), t) in renderers.iter_mut().zip(frames).zip(&mut timed) {
-            t.push(r.render(f));
+    let n = frames.len();
+    let mut timed: Vec<Vec<FrameStats>> = vec![Vec::new(); n];
+    for round in 0..rounds as usize {
+        for k in 0..n {
+            let c = (round + k) % n;
+            timed[c].push(renderers[c].render(&frames[c]));
         }
     }
     timed.iter().map(|t| summarise(t)).collect()
