@@ -188,6 +188,30 @@ fn lightmapped_plane_matches_live_lighting_and_the_cpu_preview() {
     unmapped.instances_generation = lamplight::frame::next_generation();
     let (unmapped_img, _) = render(&mut r, &unmapped);
     assert_eq!(unmapped_img.pixels, live.pixels);
+    assert_eq!(stats.lightmapped_instances, 1);
+    assert!(stats.lightmaps_ignored.is_empty());
+
+    // An entry the lightmaps do not hold: lit live too, and the stats say why.
+    let mut missing = lm_frame.clone();
+    let mut instances = (*missing.instances).clone();
+    instances[0].lightmap = Some(999);
+    missing.instances = std::sync::Arc::new(instances);
+    missing.instances_generation = lamplight::frame::next_generation();
+    let (missing_img, missing_stats) = render(&mut r, &missing);
+    assert_eq!(missing_img.pixels, live.pixels);
+    assert_eq!(missing_stats.lightmapped_instances, 0);
+    let ignored = &missing_stats.lightmaps_ignored;
+    assert_eq!(
+        (ignored.len(), ignored[0].instance, ignored[0].entry),
+        (1, 0, 999)
+    );
+    assert!(
+        ignored[0]
+            .reason
+            .contains("no lightmap entry 999: the lightmaps hold 1"),
+        "{}",
+        ignored[0].reason
+    );
 
     // The CPU preview of the same bake: same bilinear lookup, so only the f16 atlas and
     // the G-buffer's 8-bit albedo separate them (albedo 0.8 rounds to within 0.3%).

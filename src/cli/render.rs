@@ -102,7 +102,10 @@ struct RenderReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     lightmaps: Option<String>,
     /// Instances lit by a lightmap.
-    lightmapped_instances: usize,
+    lightmapped_instances: u32,
+    /// Instances whose lightmap entry could not be used (lit as unbaked), and why.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    lightmaps_ignored: Vec<lamplight::render::stats::IgnoredLightmap>,
     gbuffer_bytes_per_pixel: u32,
     gbuffer_layout: Vec<LayoutEntry>,
     max_materials: usize,
@@ -207,9 +210,6 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         .expect("a scene always has a camera");
     app.set_view_settings(settings);
     let instances_total = app.frame().map_or(0, |f| f.instances.len());
-    let lightmapped_instances = app.frame().map_or(0, |f| {
-        f.instances.iter().filter(|i| i.lightmap.is_some()).count()
-    });
     let image = match app.output_mut().as_deref() {
         Some(RenderOutput::Headless(r)) => r.read_image()?,
         _ => unreachable!("a headless output was installed above"),
@@ -221,6 +221,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
 
     let mut wall: Vec<f64> = timed.iter().map(|s| s.wall_ms).collect();
     let last = timed.last().expect("frames >= 1");
+    for ig in &last.lightmaps_ignored {
+        eprintln!(
+            "warning: instance {} is lit live, not from lightmap entry {}: {}",
+            ig.instance, ig.entry, ig.reason
+        );
+    }
     let passes = last
         .passes
         .iter()
@@ -245,7 +251,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         height: a.size.1,
         view: a.view.name(),
         lightmaps: a.lightmaps.as_ref().map(|d| d.display().to_string()),
-        lightmapped_instances,
+        lightmapped_instances: last.lightmapped_instances,
+        lightmaps_ignored: last.lightmaps_ignored.clone(),
         gbuffer_bytes_per_pixel: last.gbuffer_bytes_per_pixel,
         gbuffer_layout: lamplight::render::gbuffer::LAYOUT
             .iter()

@@ -228,7 +228,8 @@ pub struct LightVolume {
 
 /// A static instance lit by a lightmap: entry `.0` of [`LoadedLightmaps`]. It takes its
 /// baked light from the lightmap and is not lit again by [`BakedLight`]s; other lights
-/// still add theirs. Ignored while [`LoadedLightmaps`] is empty or lacks the entry.
+/// still add theirs. Ignored while [`LoadedLightmaps`] is empty or lacks the entry, or
+/// when the entry does not fit the mesh; the frame stats' `lightmaps_ignored` says why.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Lightmapped(pub u32);
 

@@ -496,6 +496,8 @@ impl Renderer {
             self.targets_version += 1;
         }
         stats.upload_bytes = self.scene.sync(device, &self.ctx.queue, frame);
+        stats.lightmapped_instances = self.scene.lightmapped_instances();
+        stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
         let uniform = ViewUniform::new(
             &frame.view,
             self.scene.light_count,

@@ -1,6 +1,7 @@
 //! GPU copies of a frame's assets, instances and lights, uploaded only when they change.
 
 use super::gpu_types::{GpuInstance, GpuMaterial, light_table};
+use super::stats::IgnoredLightmap;
 use crate::frame::FrameData;
 use crate::scene::Assets;
 use std::sync::Arc;
@@ -134,6 +135,8 @@ pub struct SceneGpu {
     pub draws: Vec<Draw>,
     /// Draws of the lightmapped visible instances; empty without lightmaps.
     pub lightmap_draws: Vec<LightmapDraw>,
+    /// Lightmap entries of this frame's instances that could not be used, and why.
+    pub lightmaps_ignored: Vec<IgnoredLightmap>,
     /// De-indexed corners of every lightmapped instance ([`LIGHTMAPPED_VERTEX_STRIDE`]).
     pub lightmap_vertices: Option<wgpu::Buffer>,
     /// The frame's lightmap atlases (`Rgba16Float` irradiance).
@@ -206,6 +209,7 @@ impl SceneGpu {
             light_count: 0,
             draws: Vec::new(),
             lightmap_draws: Vec::new(),
+            lightmaps_ignored: Vec::new(),
             lightmap_vertices: None,
             lightmap_atlases: Vec::new(),
             lightmaps_version: 0,
@@ -220,6 +224,13 @@ impl SceneGpu {
     }
 
     /// Uploads what changed since the last frame; returns the bytes written.
+    /// Instances drawn with their lightmap since the last [`SceneGpu::sync`].
+    pub fn lightmapped_instances(&self) -> u32 {
+        self.lightmap_layout
+            .as_ref()
+            .map_or(0, |l| l.1.len() as u32)
+    }
+
     pub fn sync(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, frame: &FrameData) -> u64 {
         let mut bytes = 0u64;
         let same_store = self
@@ -328,25 +339,54 @@ impl SceneGpu {
             // only when which instances are lightmapped (or with what) changed, not when
             // some other instance moved.
             let mut layout: Vec<(usize, u32, u32)> = Vec::new();
+            self.lightmaps_ignored.clear();
             if let Some(lm) = &frame.lightmaps {
                 for (i, inst) in frame.instances.iter().enumerate() {
                     let Some(e) = inst.lightmap else { continue };
-                    let (Some(entry), Some(mesh)) = (
-                        lm.entries.get(e as usize),
-                        frame.assets.meshes.get(inst.mesh.0 as usize),
-                    ) else {
+                    let Some(mesh) = frame.assets.meshes.get(inst.mesh.0 as usize) else {
                         continue;
                     };
-                    // An entry that does not fit the mesh: drawn (and lit) as unbaked.
-                    if entry.corner_uvs.len() == mesh.indices.len()
-                        && !mesh.indices.is_empty()
-                        && (entry.atlas as usize) < self.lightmap_atlases.len()
-                        && mesh
-                            .indices
-                            .iter()
-                            .all(|&k| (k as usize) < mesh.positions.len())
-                    {
-                        layout.push((i, inst.mesh.0, e));
+                    // An entry that does not fit the mesh: drawn (and lit) as unbaked,
+                    // and the stats say why.
+                    let reason = match lm.entries.get(e as usize) {
+                        None => Some(format!(
+                            "no lightmap entry {e}: the lightmaps hold {}",
+                            lm.entries.len()
+                        )),
+                        Some(entry) if entry.corner_uvs.len() != mesh.indices.len() => {
+                            Some(format!(
+                                "entry {e} has {} corners, the instance's mesh draws {}",
+                                entry.corner_uvs.len(),
+                                mesh.indices.len()
+                            ))
+                        }
+                        Some(_) if mesh.indices.is_empty() => {
+                            Some("the instance's mesh has no triangles".to_string())
+                        }
+                        Some(entry) if entry.atlas as usize >= self.lightmap_atlases.len() => {
+                            Some(format!(
+                                "entry {e} names atlas {}, the lightmaps have {}",
+                                entry.atlas,
+                                self.lightmap_atlases.len()
+                            ))
+                        }
+                        Some(_)
+                            if mesh
+                                .indices
+                                .iter()
+                                .any(|&k| (k as usize) >= mesh.positions.len()) =>
+                        {
+                            Some("the instance's mesh indexes past its vertices".to_string())
+                        }
+                        Some(_) => None,
+                    };
+                    match reason {
+                        None => layout.push((i, inst.mesh.0, e)),
+                        Some(reason) => self.lightmaps_ignored.push(IgnoredLightmap {
+                            instance: i as u32,
+                            entry: e,
+                            reason,
+                        }),
                     }
                 }
             }

@@ -41,6 +41,17 @@ pub struct ShadowMapStats {
     pub reason: Option<String>,
 }
 
+/// An instance's lightmap entry the renderer could not use: the instance is drawn and
+/// lit as if it had none.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct IgnoredLightmap {
+    /// Index of the instance in the frame's instances.
+    pub instance: u32,
+    /// The lightmap entry it names.
+    pub entry: u32,
+    pub reason: String,
+}
+
 /// Counters and timings of one rendered frame.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct FrameStats {
@@ -68,6 +79,10 @@ pub struct FrameStats {
     pub wall_ms: f64,
     /// Every shadow map of every shadow-casting light: rendered, reused or skipped.
     pub shadow_maps: Vec<ShadowMapStats>,
+    /// Instances lit by their lightmap entry.
+    pub lightmapped_instances: u32,
+    /// Instances whose lightmap entry was unusable, with the reason.
+    pub lightmaps_ignored: Vec<IgnoredLightmap>,
 }
 
 impl FrameStats {
