@@ -223,7 +223,6 @@ impl SceneGpu {
         }
     }
 
-    /// Uploads what changed since the last frame; returns the bytes written.
     /// Instances drawn with their lightmap since the last [`SceneGpu::sync`].
     pub fn lightmapped_instances(&self) -> u32 {
         self.lightmap_layout
@@ -231,6 +230,7 @@ impl SceneGpu {
             .map_or(0, |l| l.1.len() as u32)
     }
 
+    /// Uploads what changed since the last frame; returns the bytes written.
     pub fn sync(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, frame: &FrameData) -> u64 {
         let mut bytes = 0u64;
         let same_store = self
