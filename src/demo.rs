@@ -1,12 +1,14 @@
 //! The arena demo: many moving point lights in a window with a fly camera, debug
 //! views and lighting methods on keys. Without a display it renders headless to a PNG
-//! and says so. `lamplight` (no arguments) and `examples/many_lights.rs` run it.
+//! and says so. `lamplight` (no arguments) and `examples/many_lights.rs` run it. It can
+//! also show a glTF scene instead, lit from a bake of it (its baked lights stay put,
+//! the others move).
 
 use crate::ecs::{RenderOutput, SceneApp, Transform};
 use crate::frame::{LightingMethod, ViewSettings};
 use crate::render::surface::SurfaceOutput;
 use crate::render::{GpuContext, HeadlessRenderer};
-use crate::scene::{ArenaLayout, arena_scene};
+use crate::scene::{ArenaLayout, Scene, arena_scene};
 use glam::{EulerRot, Quat, Vec3};
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -32,6 +34,11 @@ pub struct DemoOptions {
     pub frames: u64,
     /// The lighting method to start with (M cycles it).
     pub method: LightingMethod,
+    /// Show this glTF scene, with its own lights, instead of the generated arena.
+    pub scene: Option<PathBuf>,
+    /// A bake directory of the scene (`lamplight bake`): its lightmaps light the
+    /// static instances.
+    pub lightmaps: Option<PathBuf>,
 }
 
 impl Default for DemoOptions {
@@ -43,6 +50,8 @@ impl Default for DemoOptions {
             size: (1280, 720),
             frames: 0,
             method: LightingMethod::Auto,
+            scene: None,
+            lightmaps: None,
         }
     }
 }
@@ -59,37 +68,55 @@ pub enum DemoError {
     },
     #[error("window: {0}")]
     Window(String),
+    #[error("cannot load scene {path}")]
+    Scene {
+        path: PathBuf,
+        source: crate::scene::SceneError,
+    },
+    #[error(transparent)]
+    Lightmaps(#[from] crate::bake::LightmapError),
 }
 
 const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, Space = pause lights, Esc = quit";
 
 /// Runs the demo until its window closes (or `frames` have been shown).
 pub fn run(a: DemoOptions) -> Result<(), DemoError> {
-    let scene = arena_scene(&ArenaLayout {
-        lights: a.lights,
-        seed: 1,
-    });
+    let scene = match &a.scene {
+        Some(path) => crate::scene::load_gltf(path).map_err(|source| DemoError::Scene {
+            path: path.clone(),
+            source,
+        })?,
+        None => arena_scene(&ArenaLayout {
+            lights: a.lights,
+            seed: 1,
+        }),
+    };
+    let lightmaps = match &a.lightmaps {
+        Some(dir) => Some(crate::bake::load_frame_lightmaps(&scene, dir)?),
+        None => None,
+    };
+    let scene = &DemoScene { scene, lightmaps };
     if a.headless {
-        return headless(&a, &scene, "--headless given");
+        return headless(&a, scene, "--headless given");
     }
     let has_display =
         std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
     if !has_display {
         return headless(
             &a,
-            &scene,
+            scene,
             "no display found (DISPLAY and WAYLAND_DISPLAY unset)",
         );
     }
     let event_loop = match EventLoop::new() {
         Ok(l) => l,
-        Err(e) => return headless(&a, &scene, &format!("cannot open the display ({e})")),
+        Err(e) => return headless(&a, scene, &format!("cannot open the display ({e})")),
     };
     event_loop.set_control_flow(ControlFlow::Poll);
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
         Box::new(event_loop.owned_display_handle()),
     ));
-    let app = new_app(&scene, (1, 1), a.method);
+    let app = new_app(scene, (1, 1), a.method);
     let mut demo = Demo::new(a, app, instance);
     event_loop
         .run_app(&mut demo)
@@ -97,9 +124,16 @@ pub fn run(a: DemoOptions) -> Result<(), DemoError> {
     demo.error.map_or(Ok(()), Err)
 }
 
-/// The arena with moving lights, viewed with `method`.
-fn new_app(scene: &crate::scene::Scene, (w, h): (u32, u32), method: LightingMethod) -> SceneApp {
-    let mut app = SceneApp::new(scene, w, h);
+/// The scene the demo shows, and the lightmaps of its bake.
+struct DemoScene {
+    scene: Scene,
+    lightmaps: Option<crate::bake::SceneLightmaps>,
+}
+
+/// The scene with moving lights (all but the baked ones), viewed with `method`.
+fn new_app(s: &DemoScene, (w, h): (u32, u32), method: LightingMethod) -> SceneApp {
+    let mut app = SceneApp::new(&s.scene, w, h);
+    app.set_lightmaps(s.lightmaps.as_ref());
     app.animate_point_lights();
     app.set_view_settings(ViewSettings {
         lighting: method,
@@ -108,7 +142,7 @@ fn new_app(scene: &crate::scene::Scene, (w, h): (u32, u32), method: LightingMeth
     app
 }
 
-fn headless(a: &DemoOptions, scene: &crate::scene::Scene, why: &str) -> Result<(), DemoError> {
+fn headless(a: &DemoOptions, scene: &DemoScene, why: &str) -> Result<(), DemoError> {
     let ctx = GpuContext::headless()?;
     let mut app = new_app(scene, a.size, a.method);
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
@@ -128,9 +162,22 @@ fn headless(a: &DemoOptions, scene: &crate::scene::Scene, why: &str) -> Result<(
         source,
     })?;
     let ms = app.last_frame().stats.as_ref().map_or(0.0, |s| s.wall_ms);
+    let what = match (&a.scene, &a.lightmaps) {
+        (None, _) => format!("the arena demo ({} lights", a.lights),
+        (Some(p), None) => format!(
+            "{} ({} punctual lights",
+            p.display(),
+            scene.scene.lights.len()
+        ),
+        (Some(p), Some(d)) => format!(
+            "{} with the lightmaps of {} ({} punctual lights",
+            p.display(),
+            d.display(),
+            scene.scene.lights.len()
+        ),
+    };
     println!(
-        "{why}: rendered the arena demo headless ({} lights, {} frame(s), last {ms:.1} ms on {}) to {}",
-        a.lights,
+        "{why}: rendered {what}, {} frame(s), last {ms:.1} ms on {}) headless to {}",
         frames,
         ctx.adapter_name(),
         a.out.display()

@@ -544,6 +544,50 @@ fn render_command_takes_lightmaps_and_reports_bad_ones() {
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
     assert_eq!(s["gbuffer_bytes_per_pixel"], 20);
     assert_eq!(s["lightmapped_instances"], 8);
+
+    // The demo shows the same scene from its bake.
+    let demo_png = dir.join("demo.png");
+    let demo = std::process::Command::new(bin)
+        .args([
+            "demo",
+            "--headless",
+            "--scene",
+            scene,
+            "--size",
+            "64x64",
+            "--frames",
+            "2",
+            "--lightmaps",
+        ])
+        .arg(&dir)
+        .arg("--out")
+        .arg(&demo_png)
+        .output()
+        .unwrap();
+    assert!(
+        demo.status.success(),
+        "{}",
+        String::from_utf8_lossy(&demo.stderr)
+    );
+    assert!(String::from_utf8_lossy(&demo.stdout).contains("with the lightmaps of"));
+    let img = image::open(&demo_png).unwrap().to_rgb8();
+    let mean = img
+        .pixels()
+        .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>())
+        .sum::<f64>()
+        / (3.0 * img.pixels().len() as f64);
+    assert!(
+        mean > 10.0,
+        "the demo's lightmapped frame is dark: mean {mean:.1}"
+    );
+    // Lightmaps need the scene they were baked from; the arena brings its own lights.
+    for args in [
+        &["demo", "--headless", "--lightmaps", "x"][..],
+        &["demo", "--headless", "--scene", scene, "--lights", "3"][..],
+    ] {
+        let o = std::process::Command::new(bin).args(args).output().unwrap();
+        assert!(!o.status.success(), "{args:?} should be refused");
+    }
     let bad = std::process::Command::new(bin)
         .args([
             "render",

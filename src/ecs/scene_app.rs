@@ -96,11 +96,13 @@ impl SceneApp {
             .insert_resource(LoadedLightmaps(lightmaps.map(|l| l.lightmaps.clone())));
     }
 
-    /// Makes every point light move on its own orbit as time advances.
+    /// Makes every point light move on its own orbit as time advances, except the
+    /// [`BakedLight`]s (set them first with [`SceneApp::set_lightmaps`]): the lightmaps
+    /// hold their light where the bake saw them.
     pub fn animate_point_lights(&mut self) {
         let lights: Vec<(Entity, Vec3)> = self
             .world
-            .query_filtered::<(Entity, &Transform), With<PointLight>>()
+            .query_filtered::<(Entity, &Transform), (With<PointLight>, Without<BakedLight>)>()
             .iter(&self.world)
             .map(|(e, t)| (e, t.translation))
             .collect();
