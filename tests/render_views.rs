@@ -200,3 +200,62 @@ fn mirrored_instances_are_not_culled() {
         "a mirrored symmetric plane must look the same (worst {worst})"
     );
 }
+
+/// An output format without sRGB encoding (a window surface may be one): the shaders
+/// encode instead (the `ENCODE_SRGB` pipeline constant), in the lighting pass that
+/// writes the output, the tonemap pass and the debug views alike. Without the encoding
+/// the image would come out linear, far darker.
+#[test]
+fn a_linear_output_format_gets_the_same_image() {
+    use lamplight::render::readback::read_rgba8;
+    use lamplight::render::targets::Target;
+    let ctx = gpu();
+    let scene = arena();
+    let mut srgb = HeadlessRenderer::new(&ctx);
+    let format = wgpu::TextureFormat::Rgba8Unorm;
+    let mut linear = lamplight::render::Renderer::new(&ctx, format);
+    let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+    let target = Target::new(&ctx.device, "linear output", format, W, H, usage);
+    for (view, keep_hdr) in [
+        (DebugView::Final, false),
+        (DebugView::Final, true),
+        (DebugView::Albedo, false),
+    ] {
+        let frame = FrameData::from_scene(
+            &scene,
+            W,
+            H,
+            ViewSettings {
+                debug_view: view,
+                lighting: LightingMethod::DeferredClustered,
+                ..Default::default()
+            },
+        );
+        srgb.keep_hdr(keep_hdr);
+        linear.set_keep_hdr(keep_hdr);
+        srgb.render(&frame);
+        let stats = linear.render(&frame, &target.view);
+        assert_eq!(
+            stats.pass("tonemap").unwrap().ran,
+            keep_hdr && view == DebugView::Final
+        );
+        let a = srgb.read_image().unwrap();
+        let b = read_rgba8(&ctx, &target.texture).unwrap();
+        let max = a
+            .as_raw()
+            .iter()
+            .zip(b.as_raw())
+            .map(|(x, y)| x.abs_diff(*y))
+            .max()
+            .unwrap();
+        // The driver's sRGB encoding and the shader's may round a value apart.
+        assert!(
+            max <= 1,
+            "{view:?} (keep HDR {keep_hdr}): channels differ by {max}/255"
+        );
+        let mean = |img: &image::RgbaImage| {
+            img.as_raw().iter().map(|&c| c as f64).sum::<f64>() / img.as_raw().len() as f64
+        };
+        assert!(mean(&b) > 20.0, "{view:?}: a dark image");
+    }
+}

@@ -102,7 +102,7 @@ fn rust_mirrors_match_wgsl_layouts() {
             projection,
             light_count,
             debug_view,
-            encode_srgb,
+            reserved,
             material_count,
             depth_bounds
         ]
@@ -190,6 +190,14 @@ fn wgsl_const(file: &str, name: &str) -> u32 {
         .trim_end_matches('u')
         .parse()
         .unwrap()
+}
+
+#[test]
+fn material_capacity_covers_every_gbuffer_id() {
+    assert_eq!(
+        wgsl_const("common/material.wgsl", "MATERIAL_CAPACITY") as usize,
+        lamplight::render::gbuffer::MAX_MATERIALS
+    );
 }
 
 #[test]

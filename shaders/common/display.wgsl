@@ -5,7 +5,7 @@
 #include "common/color.wgsl"
 
 fn encode_output(c: vec3<f32>) -> vec3<f32> {
-    if view.encode_srgb != 0u {
+    if ENCODE_SRGB {
         return linear_to_srgb(c);
     }
     return c;

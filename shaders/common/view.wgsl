@@ -15,11 +15,15 @@ struct View {
     projection: vec4<f32>,
     light_count: u32,
     debug_view: u32,
-    encode_srgb: u32,
+    reserved: u32,
     material_count: u32,
     // x: distance to the farthest visible geometry, y: to the nearest (cluster slicing)
     depth_bounds: vec4<f32>,
 }
+
+// Whether the shader encodes its display output to sRGB (the output's format does not).
+// A pipeline constant rather than a uniform: lavapipe runs both sides of a branch.
+override ENCODE_SRGB: bool = false;
 
 const DEBUG_FINAL: u32 = 0u;
 const DEBUG_ALBEDO: u32 = 1u;

@@ -7,7 +7,7 @@
 @group(0) @binding(0) var<uniform> view: View;
 @group(1) @binding(0) var albedo_texture: texture_2d<f32>;
 @group(1) @binding(1) var normal_material_texture: texture_2d<u32>;
-@group(1) @binding(2) var depth_texture: texture_depth_2d;
+@group(1) @binding(2) var depth_texture: texture_2d<f32>;
 
 fn hash_color(id: u32) -> vec3<f32> {
     var h = id * 0x9E3779B9u;
@@ -19,7 +19,7 @@ fn hash_color(id: u32) -> vec3<f32> {
 @fragment
 fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let px = vec2<i32>(frag.xy);
-    let depth = textureLoad(depth_texture, px, 0);
+    let depth = textureLoad(depth_texture, px, 0).r;
     // `display` is the value meant to reach the screen, already perceptual.
     var display = vec3<f32>(0.0);
     if depth > 0.0 {
@@ -41,7 +41,7 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
             }
         }
     }
-    if view.encode_srgb == 0u {
+    if !ENCODE_SRGB {
         display = srgb_to_linear(display);
     }
     return vec4<f32>(display, 1.0);

@@ -6,7 +6,7 @@
 #include "common/clusters.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
-@group(1) @binding(0) var depth_texture: texture_depth_2d;
+@group(1) @binding(0) var depth_texture: texture_2d<f32>;
 @group(1) @binding(4) var<storage, read_write> tile_bounds: array<vec4<f32>>;
 
 @compute @workgroup_size(64)
@@ -23,7 +23,7 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
     var hi = 0.0;
     for (var y = p0.y; y < p1.y; y++) {
         for (var x = p0.x; x < p1.x; x++) {
-            let depth = textureLoad(depth_texture, vec2<i32>(vec2<u32>(x, y)), 0);
+            let depth = textureLoad(depth_texture, vec2<i32>(vec2<u32>(x, y)), 0).r;
             if depth > 0.0 {
                 lo = min(lo, depth);
                 hi = max(hi, depth);

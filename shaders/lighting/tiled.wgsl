@@ -8,7 +8,7 @@
 #include "common/tiles.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
-@group(1) @binding(0) var depth_texture: texture_depth_2d;
+@group(1) @binding(0) var depth_texture: texture_2d<f32>;
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
 @group(1) @binding(2) var<storage, read_write> tile_counts: array<u32>;
 @group(1) @binding(3) var<storage, read_write> tile_lights: array<u32>;
@@ -34,7 +34,7 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
     workgroupBarrier();
     let size = vec2<u32>(view.size.xy);
     if gid.x < size.x && gid.y < size.y {
-        let depth = textureLoad(depth_texture, vec2<i32>(gid.xy), 0);
+        let depth = textureLoad(depth_texture, vec2<i32>(gid.xy), 0).r;
         if depth > 0.0 {
             // Positive floats order like their bit patterns.
             atomicMin(&depth_lo, bitcast<u32>(depth));

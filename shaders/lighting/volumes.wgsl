@@ -12,7 +12,7 @@
 @fragment
 fn base_fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let px = vec2<i32>(frag.xy);
-    let depth = textureLoad(depth_texture, px, 0);
+    let depth = textureLoad(depth_texture, px, 0).r;
     if depth <= 0.0 {
         return background();
     }
@@ -46,7 +46,7 @@ fn volume_vs(@location(0) position: vec3<f32>, @builtin(instance_index) instance
 @fragment
 fn volume_fs(in: VolumeOut) -> @location(0) vec4<f32> {
     let px = vec2<i32>(in.clip.xy);
-    let depth = textureLoad(depth_texture, px, 0);
+    let depth = textureLoad(depth_texture, px, 0).r;
     if depth <= 0.0 {
         // Background behind a front face: nothing to light, nothing counted.
         return vec4<f32>(0.0);

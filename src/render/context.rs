@@ -31,6 +31,32 @@ pub struct GpuContext {
     pub timestamps: bool,
     /// Additive blending into `Rgba32Float` (deferred-volumes accumulates in it).
     pub float32_blendable: bool,
+    /// Whether the process's allocator was told to keep freed memory mapped, as it is
+    /// for CPU adapters: see [`retain_freed_memory`].
+    pub retains_freed_memory: bool,
+}
+
+/// Tells glibc's allocator to keep freed memory instead of handing it back to the
+/// kernel (a trim threshold of 1 GiB; blocks up to 32 MiB from the heap rather than
+/// their own mappings). A software Vulkan driver (Mesa's lavapipe) allocates and
+/// frees its binned scene, tens of MiB, every frame; with glibc's defaults each free
+/// returns the pages and each frame faults them back in, zero-filled: about 21 MiB and
+/// 5,000 page faults per 720p arena frame, 15 % of its time (BENCHMARKS.md). Process-
+/// wide and harmless elsewhere, but only applied for CPU adapters. Returns whether it
+/// applied (glibc on Linux only).
+pub fn retain_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallopt only changes allocator parameters; it takes the arena lock.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20) == 1
+                && libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30) == 1
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        false
+    }
 }
 
 impl GpuContext {
@@ -76,6 +102,8 @@ impl GpuContext {
         {
             required_features |= wgpu::Features::SHADER_EARLY_DEPTH_TEST;
         }
+        let retains_freed_memory =
+            adapter.get_info().device_type == wgpu::DeviceType::Cpu && retain_freed_memory();
         let limits = wgpu::Limits::default().using_resolution(adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
@@ -96,6 +124,7 @@ impl GpuContext {
             queue,
             timestamps,
             float32_blendable,
+            retains_freed_memory,
         })
     }
 

@@ -20,7 +20,7 @@ pub struct ViewUniform {
     pub projection: [f32; 4],
     pub light_count: u32,
     pub debug_view: u32,
-    pub encode_srgb: u32,
+    pub reserved: u32,
     pub material_count: u32,
     pub depth_bounds: [f32; 4],
 }
@@ -32,7 +32,6 @@ impl ViewUniform {
         view: &ViewData,
         light_count: u32,
         material_count: u32,
-        encode_srgb: bool,
         (slice_near, far): (f32, f32),
     ) -> ViewUniform {
         let s = &view.settings;
@@ -61,7 +60,7 @@ impl ViewUniform {
             ],
             light_count,
             debug_view,
-            encode_srgb: encode_srgb as u32,
+            reserved: 0,
             material_count: material_count.max(1),
             depth_bounds: [far, slice_near, 0.0, 0.0],
         }

@@ -502,7 +502,6 @@ impl Renderer {
             &frame.view,
             self.scene.light_count,
             self.scene.material_count,
-            !self.output_format.is_srgb(),
             frame.visible_depth_range(),
         );
         self.ctx

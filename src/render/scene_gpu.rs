@@ -1,5 +1,6 @@
 //! GPU copies of a frame's assets, instances and lights, uploaded only when they change.
 
+use super::gbuffer::MAX_MATERIALS;
 use super::gpu_types::{GpuInstance, GpuMaterial, light_table};
 use super::stats::IgnoredLightmap;
 use crate::frame::FrameData;
@@ -164,6 +165,17 @@ pub struct SceneGpu {
 pub const LIGHT_UBO_STRIDE: usize = 64;
 
 impl SceneGpu {
+    /// The material table's first [`MAX_MATERIALS`] entries (`MATERIAL_CAPACITY` in
+    /// `common/material.wgsl`), as the deferred
+    /// passes bind them (a uniform array of that length).
+    pub fn material_uniform_binding(&self) -> wgpu::BindingResource<'_> {
+        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: &self.materials.buffer,
+            offset: 0,
+            size: wgpu::BufferSize::new((MAX_MATERIALS * size_of::<GpuMaterial>()) as u64),
+        })
+    }
+
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> SceneGpu {
         let white = device
             .create_texture_with_data(
@@ -189,7 +201,11 @@ impl SceneGpu {
         let storage = wgpu::BufferUsages::STORAGE;
         SceneGpu {
             meshes: Vec::new(),
-            materials: GrowableBuffer::new(device, "materials", storage),
+            materials: GrowableBuffer::new(
+                device,
+                "materials",
+                storage | wgpu::BufferUsages::UNIFORM,
+            ),
             material_count: 0,
             textures: Vec::new(),
             white,
@@ -300,11 +316,16 @@ impl SceneGpu {
                 bytes += tex.rgba8.len() as u64;
                 self.textures.push(t.create_view(&Default::default()));
             }
-            let table = GpuMaterial::table(&frame.assets);
+            let mut table = GpuMaterial::table(&frame.assets);
+            self.material_count = table.len() as u32;
+            // The deferred passes bind the first MAX_MATERIALS entries as a uniform
+            // array of that length: pad to it.
+            if table.len() < MAX_MATERIALS {
+                table.resize(MAX_MATERIALS, table[0]);
+            }
             self.materials
                 .write(device, queue, bytemuck::cast_slice(&table));
             bytes += (table.len() * size_of::<GpuMaterial>()) as u64;
-            self.material_count = table.len() as u32;
             self.material_textures = frame
                 .assets
                 .materials

@@ -134,7 +134,7 @@ impl LightListPass {
         let cull_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("light list cull"),
             entries: &[
-                texture_entry(0, wgpu::TextureSampleType::Depth),
+                texture_entry(0, wgpu::TextureSampleType::Float { filterable: false }),
                 storage_entry(1, cs),
                 storage_rw_entry(2, cs),
                 storage_rw_entry(3, cs),

@@ -1,6 +1,6 @@
 //! Shows a G-buffer channel (albedo, normal, depth, material ID) on the output.
 
-use super::{fullscreen_pipeline, gbuffer_read_entries};
+use super::{display_pipeline, gbuffer_read_entries};
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::FrameTargets;
 
@@ -23,7 +23,7 @@ impl DebugViewPass {
             label: Some("debug_view"),
             entries: &gbuffer_read_entries(),
         });
-        let pipeline = fullscreen_pipeline(device, &VARIANT, &[view_layout, &layout], output);
+        let pipeline = display_pipeline(device, &VARIANT, &[view_layout, &layout], output);
         DebugViewPass {
             pipeline,
             layout,

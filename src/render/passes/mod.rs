@@ -152,7 +152,9 @@ pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::Bind
     for t in &mut e {
         t.visibility = visibility;
     }
-    e.push(storage_entry(3, visibility));
+    let mut materials = uniform_entry(3);
+    materials.visibility = visibility;
+    e.push(materials);
     e.push(storage_entry(4, visibility));
     e.push(storage_rw_entry(5, visibility));
     let mut baked = texture_entry(8, wgpu::TextureSampleType::Float { filterable: false });
@@ -182,7 +184,7 @@ pub(crate) fn deferred_bindings<'a>(
         },
         wgpu::BindGroupEntry {
             binding: 3,
-            resource: scene.materials.buffer.as_entire_binding(),
+            resource: scene.material_uniform_binding(),
         },
         wgpu::BindGroupEntry {
             binding: 4,
@@ -317,7 +319,7 @@ pub(crate) fn gbuffer_read_entries() -> [wgpu::BindGroupLayoutEntry; 3] {
     [
         texture_entry(0, wgpu::TextureSampleType::Float { filterable: false }),
         texture_entry(1, wgpu::TextureSampleType::Uint),
-        texture_entry(2, wgpu::TextureSampleType::Depth),
+        texture_entry(2, wgpu::TextureSampleType::Float { filterable: false }),
     ]
 }
 
@@ -328,11 +330,23 @@ pub(crate) fn fullscreen_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_entry(device, variant, layouts, format, "fs", false)
+    fullscreen_pipeline_entry(device, variant, layouts, format, "fs", false, false)
 }
 
-/// [`fullscreen_pipeline`] with fragment entry point `entry`, and the stencil test of
-/// a pass split by the shadow stencil when `stencil` is set.
+/// [`fullscreen_pipeline`] for a pass writing the display output: its shader's
+/// `ENCODE_SRGB` (common/view.wgsl) is set when `format` does not encode sRGB itself.
+pub(crate) fn display_pipeline(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
+    fullscreen_pipeline_entry(device, variant, layouts, format, "fs", false, true)
+}
+
+/// [`fullscreen_pipeline`] with fragment entry point `entry`, the stencil test of a
+/// pass split by the shadow stencil when `stencil` is set, and [`display_pipeline`]'s
+/// constant when `display` is.
 fn fullscreen_pipeline_entry(
     device: &wgpu::Device,
     variant: &ShaderVariant,
@@ -340,7 +354,10 @@ fn fullscreen_pipeline_entry(
     format: wgpu::TextureFormat,
     entry: &str,
     stencil: bool,
+    display: bool,
 ) -> wgpu::RenderPipeline {
+    let encode_srgb = [("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 })];
+    let constants: &[(&str, f64)] = if display { &encode_srgb } else { &[] };
     let module = create_module(device, variant);
     let layout = pipeline_layout(device, variant.path, layouts);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -358,7 +375,10 @@ fn fullscreen_pipeline_entry(
         fragment: Some(wgpu::FragmentState {
             module: &module,
             entry_point: Some(entry),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                ..Default::default()
+            },
             targets: &[Some(wgpu::ColorTargetState {
                 format,
                 blend: None,
@@ -410,12 +430,20 @@ impl ShadePipelines {
         stencil: bool,
     ) -> &wgpu::RenderPipeline {
         let variant = |f| ShaderVariant::new(path, f);
-        let (set, format, entry) = match target {
-            ShadeTarget::Hdr => (&mut self.hdr, HDR_FORMAT, "fs"),
-            ShadeTarget::Display(_, format) => (&mut self.display, format, "fs_display"),
+        let (set, format, entry, display) = match target {
+            ShadeTarget::Hdr => (&mut self.hdr, HDR_FORMAT, "fs", false),
+            ShadeTarget::Display(_, format) => (&mut self.display, format, "fs_display", true),
         };
         set[stencil as usize].get(flags, |f| {
-            fullscreen_pipeline_entry(device, &variant(f), layouts, format, entry, stencil)
+            fullscreen_pipeline_entry(
+                device,
+                &variant(f),
+                layouts,
+                format,
+                entry,
+                stencil,
+                display,
+            )
         })
     }
 

@@ -1,6 +1,6 @@
 //! Exposure and filmic tonemapping from the HDR target to the output.
 
-use super::{fullscreen_pipeline, texture_entry};
+use super::{display_pipeline, texture_entry};
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::FrameTargets;
 
@@ -31,7 +31,7 @@ impl TonemapPass {
             )],
         });
         let pipelines = [&VARIANT, &COUNTS_VARIANT]
-            .map(|v| fullscreen_pipeline(device, v, &[view_layout, &layout], output));
+            .map(|v| display_pipeline(device, v, &[view_layout, &layout], output));
         TonemapPass {
             pipelines,
             layout,
