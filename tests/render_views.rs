@@ -259,3 +259,13 @@ fn a_linear_output_format_gets_the_same_image() {
         assert!(mean(&b) > 20.0, "{view:?}: a dark image");
     }
 }
+
+/// Software drivers free and re-fault their binned scene every frame unless glibc keeps
+/// freed memory (`render::context::retain_freed_memory`); GPU drivers leave it alone.
+#[test]
+fn cpu_adapters_keep_freed_memory() {
+    let ctx = gpu();
+    let cpu = ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
+    let glibc = cfg!(all(target_os = "linux", target_env = "gnu"));
+    assert_eq!(ctx.retains_freed_memory, cpu && glibc);
+}
