@@ -41,7 +41,7 @@ pub struct GpuContext {
 /// their own mappings). A software Vulkan driver (Mesa's lavapipe) allocates and
 /// frees its binned scene, tens of MiB, every frame; with glibc's defaults each free
 /// returns the pages and each frame faults them back in, zero-filled: about 21 MiB and
-/// 5,000 page faults per 720p arena frame, 15 % of its time (BENCHMARKS.md). Process-
+/// 5,000 page faults per 720p arena frame, a fifth of its time (BENCHMARKS.md). Process-
 /// wide and harmless elsewhere, but only applied for CPU adapters. Returns whether it
 /// applied (glibc on Linux only).
 pub fn retain_freed_memory() -> bool {
