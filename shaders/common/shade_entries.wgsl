@@ -13,3 +13,15 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
 fn fs_display(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     return vec4<f32>(display_color(as_hdr_stores(shade_pixel(frag).rgb)), 1.0);
 }
+
+// The sky: what `shade_pixel` returns where the G-buffer holds no geometry, drawn there
+// by its own early depth test so that the entry points above run on geometry only.
+@fragment @early_depth_test(force)
+fn fs_sky() -> @location(0) vec4<f32> {
+    return background();
+}
+
+@fragment @early_depth_test(force)
+fn fs_sky_display() -> @location(0) vec4<f32> {
+    return vec4<f32>(display_color(as_hdr_stores(background().rgb)), 1.0);
+}

@@ -330,7 +330,15 @@ pub(crate) fn fullscreen_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_entry(device, variant, layouts, format, "fs", false, false)
+    fullscreen_pipeline_entry(
+        device,
+        variant,
+        layouts,
+        format,
+        "fs",
+        PixelTest::Every,
+        false,
+    )
 }
 
 /// [`fullscreen_pipeline`] for a pass writing the display output: its shader's
@@ -341,19 +349,58 @@ pub(crate) fn display_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_entry(device, variant, layouts, format, "fs", false, true)
+    fullscreen_pipeline_entry(
+        device,
+        variant,
+        layouts,
+        format,
+        "fs",
+        PixelTest::Every,
+        true,
+    )
 }
 
-/// [`fullscreen_pipeline`] with fragment entry point `entry`, the stencil test of a
-/// pass split by the shadow stencil when `stencil` is set, and [`display_pipeline`]'s
-/// constant when `display` is.
+/// Which pixels a full-screen draw runs its fragment shader on, decided by a test
+/// before the shader (its entry points force early tests).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum PixelTest {
+    Every,
+    /// Where the shadow stencil equals the draw's reference.
+    Stencil,
+    /// Where the G-buffer holds geometry: the triangle, at depth 0, passes `Less`
+    /// wherever the depth is above its cleared 0 (reverse-Z).
+    Geometry,
+    /// Where it holds none: depth `Equal` to the cleared 0.
+    Sky,
+}
+
+impl PixelTest {
+    fn state(self) -> Option<wgpu::DepthStencilState> {
+        let depth = |compare| wgpu::DepthStencilState {
+            format: crate::render::gbuffer::DEPTH_FORMAT,
+            depth_write_enabled: Some(false),
+            depth_compare: Some(compare),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        };
+        match self {
+            PixelTest::Every => None,
+            PixelTest::Stencil => Some(shadow_stencil::stencil_equal()),
+            PixelTest::Geometry => Some(depth(wgpu::CompareFunction::Less)),
+            PixelTest::Sky => Some(depth(wgpu::CompareFunction::Equal)),
+        }
+    }
+}
+
+/// [`fullscreen_pipeline`] with fragment entry point `entry`, behind `test`, and
+/// [`display_pipeline`]'s constant when `display` is set.
 fn fullscreen_pipeline_entry(
     device: &wgpu::Device,
     variant: &ShaderVariant,
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
     entry: &str,
-    stencil: bool,
+    test: PixelTest,
     display: bool,
 ) -> wgpu::RenderPipeline {
     let encode_srgb = [("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 })];
@@ -370,7 +417,7 @@ fn fullscreen_pipeline_entry(
             buffers: &[],
         },
         primitive: wgpu::PrimitiveState::default(),
-        depth_stencil: stencil.then(shadow_stencil::stencil_equal),
+        depth_stencil: test.state(),
         multisample: wgpu::MultisampleState::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,
@@ -411,12 +458,12 @@ impl<'a> ShadeTarget<'a> {
 }
 
 /// A full-screen lighting shader's pipelines, built on first use per flag set,
-/// [`ShadeTarget`] (the display format is the renderer's one output format) and whether
-/// the pass is split by the shadow stencil. `[plain, stencil-tested]`.
+/// [`ShadeTarget`] (the display format is the renderer's one output format) and
+/// [`PixelTest`]; under `PixelTest::Sky` the shader's sky entry point.
 #[derive(Debug, Default)]
 pub(crate) struct ShadePipelines {
-    hdr: [Variants<wgpu::RenderPipeline>; 2],
-    display: [Variants<wgpu::RenderPipeline>; 2],
+    hdr: [Variants<wgpu::RenderPipeline>; 4],
+    display: [Variants<wgpu::RenderPipeline>; 4],
 }
 
 impl ShadePipelines {
@@ -427,29 +474,34 @@ impl ShadePipelines {
         flags: &'static [&'static str],
         layouts: &[&wgpu::BindGroupLayout],
         target: ShadeTarget<'_>,
-        stencil: bool,
+        test: PixelTest,
     ) -> &wgpu::RenderPipeline {
         let variant = |f| ShaderVariant::new(path, f);
+        let sky = test == PixelTest::Sky;
         let (set, format, entry, display) = match target {
-            ShadeTarget::Hdr => (&mut self.hdr, HDR_FORMAT, "fs", false),
-            ShadeTarget::Display(_, format) => (&mut self.display, format, "fs_display", true),
-        };
-        set[stencil as usize].get(flags, |f| {
-            fullscreen_pipeline_entry(
-                device,
-                &variant(f),
-                layouts,
+            ShadeTarget::Hdr => (
+                &mut self.hdr,
+                HDR_FORMAT,
+                if sky { "fs_sky" } else { "fs" },
+                false,
+            ),
+            ShadeTarget::Display(_, format) => (
+                &mut self.display,
                 format,
-                entry,
-                stencil,
-                display,
-            )
+                if sky { "fs_sky_display" } else { "fs_display" },
+                true,
+            ),
+        };
+        set[test as usize].get(flags, |f| {
+            fullscreen_pipeline_entry(device, &variant(f), layouts, format, entry, test, display)
         })
     }
 
     /// Draws a full-screen lighting pass: with `split` (the shadow stencil was marked
     /// this frame), `flags` on the marked pixels and the same without SHADOWS on the
-    /// others, each behind the early stencil test; otherwise `flags` everywhere.
+    /// others, each behind the early stencil test; otherwise the sky's colour where the
+    /// G-buffer holds no geometry and `flags` where it does, each behind an early depth
+    /// test, so that the shading code never runs for the sky.
     #[allow(clippy::too_many_arguments)]
     pub fn draw(
         &mut self,
@@ -466,16 +518,35 @@ impl ShadePipelines {
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
         let split = split && flags.contains(&"SHADOWS");
-        let stencil = split.then_some(&targets.shadow_stencil.view);
-        let mut pass = begin_overwrite(encoder, label, target.view(targets), stencil, timestamps);
+        let tests = if split {
+            &targets.shadow_stencil.view
+        } else {
+            &targets.depth.view
+        };
+        let mut pass = begin_overwrite(
+            encoder,
+            label,
+            target.view(targets),
+            Some(tests),
+            timestamps,
+        );
         if !split {
-            let pipeline = self.get(device, path, flags, layouts, target, false);
-            draw_fullscreen_with(&mut pass, pipeline, groups, None);
+            let sky = self.get(device, path, flags, layouts, target, PixelTest::Sky);
+            draw_fullscreen_with(&mut pass, sky, groups, None);
+            let lit = self.get(device, path, flags, layouts, target, PixelTest::Geometry);
+            draw_fullscreen_with(&mut pass, lit, groups, None);
             return;
         }
-        let shadowed = self.get(device, path, flags, layouts, target, true);
+        let shadowed = self.get(device, path, flags, layouts, target, PixelTest::Stencil);
         draw_fullscreen_with(&mut pass, shadowed, groups, Some(shadow_stencil::MARKED));
-        let plain = self.get(device, path, without_shadows(flags), layouts, target, true);
+        let plain = self.get(
+            device,
+            path,
+            without_shadows(flags),
+            layouts,
+            target,
+            PixelTest::Stencil,
+        );
         draw_fullscreen_with(&mut pass, plain, groups, Some(0));
     }
 }
@@ -499,7 +570,7 @@ pub(crate) fn begin_overwrite<'e>(
                 store: wgpu::StoreOp::Store,
             },
         })],
-        // Read-only: the marks of the shadow stencil.
+        // Read-only: the marks of the shadow stencil, or the G-buffer's depth.
         depth_stencil_attachment: stencil.map(|view| wgpu::RenderPassDepthStencilAttachment {
             view,
             depth_ops: None,
