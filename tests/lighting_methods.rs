@@ -461,6 +461,50 @@ fn sixty_five_thousand_lights_render() {
     }
 }
 
+/// Tile and cluster lists hold 16-bit light indices: a light past index 65,535 must
+/// still light its pixels (its lists overflow to every light), not vanish.
+#[test]
+fn lights_past_sixteen_bit_list_indices_still_light() {
+    let mut scene = arena(0);
+    // 65,536 lights out of sight under the floor, listed nowhere.
+    for k in 0..65536 {
+        let p = Vec3::new(
+            -32.0 + (k % 256) as f32 * 0.25,
+            -50.0,
+            -32.0 + (k / 256) as f32 * 0.25,
+        );
+        scene.lights.push(point(p, Vec3::ONE, 1.0, 0.5));
+    }
+    let dark = scene.clone();
+    // Index 65,536: the only light the camera sees.
+    scene.lights.push(point(
+        Vec3::new(0.0, 2.0, 0.0),
+        Vec3::new(1.0, 0.8, 0.6),
+        400.0,
+        30.0,
+    ));
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (unlit, _) = render(&mut r, &dark, LightingMethod::DeferredNaive, 64, 36);
+    let (reference, _) = render(&mut r, &scene, LightingMethod::DeferredNaive, 64, 36);
+    let gain = luma(&reference).0 - luma(&unlit).0;
+    assert!(
+        gain > 5.0,
+        "the light past index 65,535 adds only {gain:.1} to the mean"
+    );
+    for m in [
+        LightingMethod::DeferredTiled,
+        LightingMethod::DeferredClustered,
+    ] {
+        let (img, stats) = render(&mut r, &scene, m, 64, 36);
+        assert_eq!(stats.lights, 65537);
+        if let Err(e) = same_image(&reference, &img) {
+            save_image(&format!("lights65537_{}", m.name()), &img);
+            panic!("{}: {e}", m.name());
+        }
+    }
+}
+
 #[test]
 fn heatmap_shows_fewer_evaluations_with_culling() {
     let ctx = gpu();

@@ -17,9 +17,10 @@ fn cluster_index(dims: vec3<u32>, c: vec3<u32>) -> u32 {
     return (c.z * dims.y + c.y) * dims.x + c.x;
 }
 
-// A tile's bounds: x nearest and y farthest view distance of its geometry, z the slice
-// scale (slices per octave of distance), w the distance ratio from one slice to the
-// next. All zero for a tile without geometry.
+// A tile's bounds: x nearest view distance of its geometry, y the slice scale (slices
+// per octave of distance), z farthest view distance, w the distance ratio from one
+// slice to the next. All zero for a tile without geometry. The shading pass's slice
+// lookup reads x and y only, a two-component load.
 //
 // Slices are at least log2(1.01) / CLUSTER_SLICES octaves deep: the shading pass finds
 // a pixel's slice with log2 and the assignment builds slice boxes with exp2, and both
@@ -27,7 +28,7 @@ fn cluster_index(dims: vec3<u32>, c: vec3<u32>) -> u32 {
 // stay much wider than their error for the boxes' margin (`cluster_margin`) to cover it.
 fn tile_bounds_of(near: f32, far: f32) -> vec4<f32> {
     let scale = f32(CLUSTER_SLICES) / log2(max(far / near, 1.01));
-    return vec4<f32>(near, far, scale, exp2(1.0 / scale));
+    return vec4<f32>(near, scale, far, exp2(1.0 / scale));
 }
 
 // The factor a slice box is widened by on each side: a quarter of a slice.
@@ -37,7 +38,7 @@ fn cluster_margin(bounds: vec4<f32>) -> f32 {
 
 // The tile's slice of view distance `dist` (clamped to the tile's range).
 fn tile_slice_of(bounds: vec4<f32>, dist: f32) -> u32 {
-    let s = log2(max(dist / bounds.x, 1.0)) * bounds.z;
+    let s = log2(max(dist / bounds.x, 1.0)) * bounds.y;
     return min(u32(max(s, 0.0)), CLUSTER_SLICES - 1u);
 }
 
@@ -48,7 +49,7 @@ fn tile_slice_start(bounds: vec4<f32>, k: u32) -> f32 {
         return bounds.x;
     }
     if k >= CLUSTER_SLICES {
-        return bounds.y;
+        return bounds.z;
     }
-    return bounds.x * exp2(f32(k) / bounds.z);
+    return bounds.x * exp2(f32(k) / bounds.y);
 }

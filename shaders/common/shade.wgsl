@@ -79,10 +79,27 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     let pr = light_position_range(i);
     let d = pr.xyz - (*sh).p;
     let d2 = dot(d, d);
+#if POINT_LIGHTS_ONLY
+#if SHADOWS
     if d2 >= pr.w * pr.w {
         return;
     }
     add_light_in_range(sh, i, pr, d, d2);
+#else
+    // Without branches: a SIMD driver runs a branch's code for every lane anyway, and
+    // the range window and the clamped cosine are exactly zero where the early exits
+    // would have left the light out.
+    (*sh).useful += select(0u, 1u, d2 < pr.w * pr.w);
+    let dist2 = max(d2, 1e-8);
+    let irradiance = light_radiance_type(i).rgb * (range_window(dist2, pr.w) / max(dist2, 1e-4));
+    (*sh).color += brdf_cos_unbranched((*sh).s, d * inverseSqrt(dist2)) * irradiance;
+#endif
+#else
+    if d2 >= pr.w * pr.w {
+        return;
+    }
+    add_light_in_range(sh, i, pr, d, d2);
+#endif
 }
 
 fn add_light_in_range(sh: ptr<function, Shading>, i: u32, pr: vec4<f32>, d: vec3<f32>, d2: f32) {
@@ -134,7 +151,12 @@ fn add_every_light(sh: ptr<function, Shading>) {
     // No loop: lavapipe would run the first iteration's four evaluations anyway.
 #else
     let n = view.light_count;
-    for (var i = 0u; i < n; i += 4u) {
+    if n == 0u {
+        return;
+    }
+    // The exit test at the end: see `list_shade.wgsl`.
+    var i = 0u;
+    loop {
         add_light(sh, i);
         if i + 1u < n {
             add_light(sh, i + 1u);
@@ -144,6 +166,10 @@ fn add_every_light(sh: ptr<function, Shading>) {
         }
         if i + 3u < n {
             add_light(sh, i + 3u);
+        }
+        continuing {
+            i += 4u;
+            break if i >= n;
         }
     }
 #endif

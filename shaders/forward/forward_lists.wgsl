@@ -25,8 +25,16 @@ fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f3
     let first = in.list.x;
     let count = in.list.y;
 #if LIST_ANY
-    for (var k = 0u; k < count; k++) {
-        add_light(&sh, light_indices[first + k]);
+    // The exit test at the end: see `common/list_shade.wgsl`.
+    if count > 0u {
+        var k = 0u;
+        loop {
+            add_light(&sh, light_indices[first + k]);
+            continuing {
+                k++;
+                break if k >= count;
+            }
+        }
     }
 #else
     for (var k = 0u; k < LIST_CAP; k++) {

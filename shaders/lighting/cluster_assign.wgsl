@@ -4,7 +4,8 @@
 // tests each cluster against its cone, so a narrow spot lists only the clusters its
 // cone can reach, not every one its bounding sphere touches. Under SHADOW_TILES it flags
 // the tiles where a shadow-mapped light is listed. Counts go past the
-// capacity on overflow so the shading pass can fall back for that cluster.
+// capacity on overflow so the shading pass can fall back for that cluster. Lists hold
+// 16-bit indices (`common/packed_lists.wgsl`).
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"
@@ -14,7 +15,8 @@
 // Binding 0 (the depth texture) is part of the shared culling layout but unused here.
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
 @group(1) @binding(2) var<storage, read_write> cluster_counts: array<atomic<u32>>;
-@group(1) @binding(3) var<storage, read_write> cluster_lights: array<u32>;
+@group(1) @binding(3) var<storage, read_write> list_words: array<atomic<u32>>;
+#include "common/packed_lists.wgsl"
 @group(1) @binding(4) var<storage, read_write> tile_bounds: array<vec4<f32>>;
 #if SHADOW_TILES
 #include "common/light_shadows.wgsl"
@@ -103,8 +105,8 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
             let margin = cluster_margin(b);
             // The sphere's depth interval within the tile's geometry.
             let z0 = max(d0, b.x / margin);
-            let z1 = min(d1, b.y * margin);
-            if b.y <= 0.0 || z1 < z0 {
+            let z1 = min(d1, b.z * margin);
+            if b.z <= 0.0 || z1 < z0 {
                 continue;
             }
             let k1 = tile_slice_of(b, z1);
@@ -112,7 +114,7 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
             var start = tile_slice_start(b, k);
             for (; k <= k1; k++) {
                 // The next slice starts a constant ratio further (the far bound exactly at the end).
-                let next = select(start * b.w, b.y, k + 1u == CLUSTER_SLICES);
+                let next = select(start * b.w, b.z, k + 1u == CLUSTER_SLICES);
                 let z_near = -start / margin;
                 let z_far = -next * margin;
                 start = next;
@@ -134,9 +136,11 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
                     }
 #endif
                     let ci = cluster_index(dims, vec3<u32>(tx, ty, k));
-                    let slot = atomicAdd(&cluster_counts[ci], 1u);
-                    if slot < CLUSTER_CAPACITY {
-                        cluster_lights[ci * CLUSTER_CAPACITY + slot] = i;
+                    // An index the list cannot hold overflows it at once.
+                    let add = select(CLUSTER_CAPACITY + 1u, 1u, list_entry_fits(i));
+                    let slot = atomicAdd(&cluster_counts[ci], add);
+                    if slot < CLUSTER_CAPACITY && add == 1u {
+                        store_list_entry(ci * CLUSTER_CAPACITY + slot, i);
                     }
                 }
             }

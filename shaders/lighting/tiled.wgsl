@@ -2,6 +2,7 @@
 // every light against the tile's sub-frustum into the tile's list (and under
 // SHADOW_TILES flags the tile when a shadow-mapped light is in it). A count above the
 // capacity marks an overflowing tile, which the shading pass lights with every light.
+// Lists hold 16-bit indices (`common/packed_lists.wgsl`).
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"
@@ -11,7 +12,8 @@
 @group(1) @binding(0) var depth_texture: texture_2d<f32>;
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
 @group(1) @binding(2) var<storage, read_write> tile_counts: array<u32>;
-@group(1) @binding(3) var<storage, read_write> tile_lights: array<u32>;
+@group(1) @binding(3) var<storage, read_write> list_words: array<atomic<u32>>;
+#include "common/packed_lists.wgsl"
 #if SHADOW_TILES
 #include "common/light_shadows.wgsl"
 // Per tile: 1 once a shadow-mapped light is in its list.
@@ -64,9 +66,11 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
                     atomicStore(&tile_shadowed[tile], 1u);
                 }
 #endif
-                let k = atomicAdd(&tile_count, 1u);
-                if k < TILE_CAPACITY {
-                    tile_lights[tile * TILE_CAPACITY + k] = i;
+                // An index the list cannot hold overflows it at once.
+                let add = select(TILE_CAPACITY + 1u, 1u, list_entry_fits(i));
+                let k = atomicAdd(&tile_count, add);
+                if k < TILE_CAPACITY && add == 1u {
+                    store_list_entry(tile * TILE_CAPACITY + k, i);
                 }
             }
         }

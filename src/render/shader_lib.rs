@@ -28,6 +28,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/clusters.wgsl",
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
+    "common/packed_lists.wgsl",
     "common/shade_entries.wgsl",
     "common/forward.wgsl",
     "common/shadows.wgsl",

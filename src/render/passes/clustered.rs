@@ -1,6 +1,7 @@
 //! Light-list lighting, tiled and clustered: a compute pass culls lights into
 //! per-tile or per-cluster lists, then a full-screen pass shades each pixel from its
-//! list. A list that overflows its capacity makes its pixels loop over every light.
+//! list. A list that overflows its capacity, or would hold a light index above 65,535
+//! (entries are 16-bit), makes its pixels loop over every light.
 //!
 //! Tiles are 16×16 pixels with the tile's depth bounds; clusters are 16×16-pixel tiles
 //! × 4 exponential depth slices of each tile's own depth range (its nearest to its
@@ -199,9 +200,10 @@ impl LightListPass {
                 usage,
                 mapped_at_creation: false,
             });
+            // 16-bit entries, two to a word (shaders/common/packed_lists.wgsl).
             let lights = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("light lists"),
-                size: n as u64 * cap as u64 * 4,
+                size: n as u64 * cap as u64 * 2,
                 usage,
                 mapped_at_creation: false,
             });
@@ -300,6 +302,8 @@ impl LightListPass {
         let (_, [cull_group, shade_group, stencil_group]) =
             self.groups.as_ref().expect("just built");
         encoder.clear_buffer(&buffers.counts, 0, None);
+        // Entries are OR-ed into their word's half (shaders/common/packed_lists.wgsl).
+        encoder.clear_buffer(&buffers.lights, 0, None);
         if split {
             encoder.clear_buffer(&buffers.tile_shadowed, 0, None);
         }
