@@ -551,12 +551,13 @@ impl ShadePipelines {
     }
 }
 
-/// A render pass with one colour attachment that is overwritten.
+/// A render pass with one colour attachment that is overwritten, and `tested` (the
+/// shadow stencil or the G-buffer's depth) as a read-only depth-stencil attachment.
 pub(crate) fn begin_overwrite<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
     label: &str,
     target: &wgpu::TextureView,
-    stencil: Option<&wgpu::TextureView>,
+    tested: Option<&wgpu::TextureView>,
     timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
 ) -> wgpu::RenderPass<'e> {
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -570,8 +571,7 @@ pub(crate) fn begin_overwrite<'e>(
                 store: wgpu::StoreOp::Store,
             },
         })],
-        // Read-only: the marks of the shadow stencil, or the G-buffer's depth.
-        depth_stencil_attachment: stencil.map(|view| wgpu::RenderPassDepthStencilAttachment {
+        depth_stencil_attachment: tested.map(|view| wgpu::RenderPassDepthStencilAttachment {
             view,
             depth_ops: None,
             stencil_ops: None,
