@@ -35,26 +35,19 @@ fn brdf_cos(s: Surface, l: vec3<f32>) -> vec3<f32> {
     if n_dot_l <= 0.0 {
         return vec3<f32>(0.0);
     }
-    let h = normalize(l + s.v);
-    let n_dot_h = max(dot(s.n, h), 0.0);
-    let v_dot_h = max(dot(s.v, h), 0.0);
-    let dn = n_dot_h * n_dot_h * (s.a2 - 1.0) + 1.0;
-    let d = s.a2 / (PI * dn * dn);
-    let vis = 0.5 / (n_dot_l * s.lambda_v + s.n_dot_v * sqrt(n_dot_l * n_dot_l * (1.0 - s.a2) + s.a2));
-    let m = 1.0 - v_dot_h;
-    let m2 = m * m;
-    let f = s.f0 + (vec3<f32>(1.0) - s.f0) * (m2 * m2 * m);
-    let diffuse = (vec3<f32>(1.0) - f) * s.diffuse_over_pi;
-    return (diffuse + d * vis * f) * n_dot_l;
+    return brdf_cos_at(s, n_dot_l, normalize(l + s.v));
 }
 
 // `brdf_cos` without its branch, for SIMD drivers that run both sides of one: the
 // clamped cosine zeroes the result where it would return early, and the half vector is
 // normalised safely for l = -v.
 fn brdf_cos_unbranched(s: Surface, l: vec3<f32>) -> vec3<f32> {
-    let n_dot_l = max(dot(s.n, l), 0.0);
     let lv = l + s.v;
-    let h = lv * inverseSqrt(max(dot(lv, lv), 1e-12));
+    return brdf_cos_at(s, max(dot(s.n, l), 0.0), lv * inverseSqrt(max(dot(lv, lv), 1e-12)));
+}
+
+// The BRDF times the cosine `n_dot_l` (>= 0) for the unit half vector `h`.
+fn brdf_cos_at(s: Surface, n_dot_l: f32, h: vec3<f32>) -> vec3<f32> {
     let n_dot_h = max(dot(s.n, h), 0.0);
     let v_dot_h = max(dot(s.v, h), 0.0);
     let dn = n_dot_h * n_dot_h * (s.a2 - 1.0) + 1.0;
