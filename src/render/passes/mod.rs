@@ -330,15 +330,7 @@ pub(crate) fn fullscreen_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_entry(
-        device,
-        variant,
-        layouts,
-        format,
-        "fs",
-        PixelTest::Every,
-        false,
-    )
+    every_pixel_pipeline(device, variant, layouts, format, false)
 }
 
 /// [`fullscreen_pipeline`] for a pass writing the display output: its shader's
@@ -349,15 +341,19 @@ pub(crate) fn display_pipeline(
     layouts: &[&wgpu::BindGroupLayout],
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_entry(
-        device,
-        variant,
-        layouts,
-        format,
-        "fs",
-        PixelTest::Every,
-        true,
-    )
+    every_pixel_pipeline(device, variant, layouts, format, true)
+}
+
+/// Entry point `fs` on every pixel.
+fn every_pixel_pipeline(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    format: wgpu::TextureFormat,
+    display: bool,
+) -> wgpu::RenderPipeline {
+    let (entry, test) = ("fs", PixelTest::Every);
+    fullscreen_pipeline_entry(device, variant, layouts, format, entry, test, display)
 }
 
 /// Which pixels a full-screen draw runs its fragment shader on, decided by a test
