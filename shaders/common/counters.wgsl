@@ -1,5 +1,6 @@
 // Light-evaluation counters (flag COUNT) and the heat-map colour (flag HEATMAP).
 // `counters` holds two 64-bit sums as (lo, hi) pairs: evaluated, then useful.
+#flags COUNT
 #if COUNT
 @group(1) @binding(5) var<storage, read_write> counters: array<atomic<u32>, 4>;
 

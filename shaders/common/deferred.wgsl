@@ -1,4 +1,5 @@
 // Inputs every deferred lighting method reads; the shading itself is `common/shade.wgsl`.
+#flags LIGHTMAPS
 #include "common/shade.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;

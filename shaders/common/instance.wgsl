@@ -1,5 +1,6 @@
 // The instance vertex stage and base-colour lookup shared by the G-buffer and forward
 // passes. The includer declares `view`, `instances` and `materials`.
+#flags LIGHTMAPPED
 #include "common/view.wgsl"
 #include "common/material.wgsl"
 #include "common/gbuffer.wgsl"

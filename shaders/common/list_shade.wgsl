@@ -4,6 +4,7 @@
 // stays far below lavapipe's 65,535 loop iterations per shader invocation (see
 // `add_every_light`). Entries are 16-bit, two to a word (`common/packed_lists.wgsl`):
 // each iteration reads one word and evaluates its two lights.
+#flags LIGHT_UBO NO_LIGHTS
 @group(1) @binding(6) var<storage, read> list_counts: array<u32>;
 @group(1) @binding(7) var<storage, read> list_words: array<u32>;
 

@@ -1,6 +1,7 @@
 // Shading shared by every lighting method, forward and deferred: a `Shading` built from a
 // surface (albedo, packed normal + material ID, pixel position and depth), the per-light
 // step, and the value written out. The includer declares `view`, `materials` and `lights`.
+#flags HEATMAP LIGHTMAPS LIGHT_UBO NO_LIGHTS POINT_LIGHTS_ONLY SHADOWS
 #include "common/view.wgsl"
 #include "common/material.wgsl"
 #include "common/gbuffer.wgsl"

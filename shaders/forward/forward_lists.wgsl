@@ -2,6 +2,7 @@
 // whose volume touches its object's bounds (`list` = first, count in `light_indices`).
 // One variant per list capacity, with a loop of constant trip count the compiler can
 // unroll; objects are drawn grouped by variant. LIST_ANY loops to the list's length.
+#flags LIST_4 LIST_8 LIST_16 LIST_32 LIST_ANY
 #include "common/forward.wgsl"
 
 @group(1) @binding(6) var<storage, read> light_indices: array<u32>;

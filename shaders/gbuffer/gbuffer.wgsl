@@ -2,6 +2,7 @@
 // (a frame with lightmaps) also the baked target: rgb lightmap irradiance and a = 1 for
 // lightmapped instances (LIGHTMAPPED, drawn de-indexed with per-corner atlas UVs), zero
 // for the others. UNTEXTURED: draws of a material without a base colour texture.
+#flags BICUBIC LIGHTMAPPED LIGHTMAPS UNTEXTURED
 #include "common/instance.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;

@@ -6,6 +6,7 @@
 // the tiles where a shadow-mapped light is listed. Counts go past the
 // capacity on overflow so the shading pass can fall back for that cluster. Lists hold
 // 16-bit indices (`common/packed_lists.wgsl`).
+#flags SHADOW_TILES SPOT_CONES
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"

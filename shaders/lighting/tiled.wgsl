@@ -3,6 +3,7 @@
 // SHADOW_TILES flags the tile when a shadow-mapped light is in it). A count above the
 // capacity marks an overflowing tile, which the shading pass lights with every light.
 // Lists hold 16-bit indices (`common/packed_lists.wgsl`).
+#flags SHADOW_TILES
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"

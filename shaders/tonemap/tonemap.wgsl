@@ -1,4 +1,5 @@
 // HDR radiance to display: exposure, ACES fit, sRGB (by the target format or here).
+#flags HEAT_COUNTS
 #include "common/view.wgsl"
 #include "common/fullscreen.wgsl"
 #include "common/counters.wgsl"

@@ -1,6 +1,8 @@
 //! The one place shaders are loaded: WGSL sources are embedded at build time,
 //! `#include "file"` pulls in shared code once, and `#if FLAG` / `#else` / `#endif`
-//! select variants.
+//! select variants. A file names the flags it tests on a `#flags A B ...` line; an
+//! `#if` of a name it does not declare, or a variant flag no file of the shader
+//! declares, is an error (a misspelt flag is never silently false).
 
 use std::collections::BTreeSet;
 
@@ -133,12 +135,18 @@ pub fn all_variants() -> Vec<ShaderVariant> {
 }
 
 /// Why a shader source could not be assembled.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum ShaderError {
     #[error("shader file `{0}` is not in the shader library")]
     UnknownFile(String),
     #[error("{file}:{line}: {message}")]
     Preprocess {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("shaders/{file}:{line}: {message}")]
+    Compile {
         file: String,
         line: usize,
         message: String,
@@ -163,22 +171,88 @@ fn lookup(path: &str) -> Result<std::borrow::Cow<'static, str>, ShaderError> {
 
 /// The variant's full WGSL after includes and conditionals.
 pub fn assemble(variant: &ShaderVariant) -> Result<String, ShaderError> {
-    let mut out = String::new();
+    assemble_mapped(variant).map(|a| a.text)
+}
+
+/// An assembled shader and where each of its lines came from.
+#[derive(Debug, Default)]
+pub struct Assembly {
+    pub text: String,
+    /// Per line of `text`: its file and 1-based line there.
+    pub origin: Vec<(String, usize)>,
+}
+
+/// [`assemble`], keeping each line's origin so that a compiler error in the
+/// assembled text can name the file and line it came from.
+pub fn assemble_mapped(variant: &ShaderVariant) -> Result<Assembly, ShaderError> {
+    let mut out = Assembly::default();
     let mut included = BTreeSet::new();
-    expand(variant.path, variant.flags, &mut included, &mut out)?;
+    let mut declared = BTreeSet::new();
+    expand(
+        variant.path,
+        variant.flags,
+        &mut included,
+        &mut declared,
+        &mut out,
+    )?;
+    if let Some(flag) = variant.flags.iter().find(|f| !declared.contains(**f)) {
+        return Err(ShaderError::Preprocess {
+            file: variant.path.into(),
+            line: 1,
+            message: format!(
+                "variant flag `{flag}` is not declared by `#flags` in this shader or its includes"
+            ),
+        });
+    }
     Ok(out)
+}
+
+/// `source` (an assembled variant of `variant`) compiled by naga's WGSL front end; an
+/// error names the file and line under `shaders/` it came from.
+pub fn check_compiles(variant: &ShaderVariant, assembly: &Assembly) -> Result<(), ShaderError> {
+    let Err(e) = wgpu::naga::front::wgsl::parse_str(&assembly.text) else {
+        return Ok(());
+    };
+    let (file, line) = e
+        .location(&assembly.text)
+        .and_then(|l| assembly.origin.get(l.line_number as usize - 1).cloned())
+        .unwrap_or_else(|| (variant.path.to_string(), 1));
+    Err(ShaderError::Compile {
+        file,
+        line,
+        message: e.message().to_string(),
+    })
 }
 
 fn expand(
     path: &str,
     flags: &[&str],
     included: &mut BTreeSet<String>,
-    out: &mut String,
+    declared: &mut BTreeSet<String>,
+    out: &mut Assembly,
 ) -> Result<(), ShaderError> {
     if !included.insert(path.to_string()) {
         return Ok(());
     }
     let src = lookup(path)?;
+    expand_source(path, &src, flags, included, declared, out)
+}
+
+/// [`expand`] of `src`, the text of `path`.
+fn expand_source(
+    path: &str,
+    src: &str,
+    flags: &[&str],
+    included: &mut BTreeSet<String>,
+    declared: &mut BTreeSet<String>,
+    out: &mut Assembly,
+) -> Result<(), ShaderError> {
+    let own: BTreeSet<&str> = src
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("#flags "))
+        .flat_map(str::split_whitespace)
+        .collect();
+    declared.extend(own.iter().map(|f| f.to_string()));
     // Stack of (this branch active, any branch of this #if taken).
     let mut stack: Vec<(bool, bool)> = Vec::new();
     let err = |line: usize, message: &str| ShaderError::Preprocess {
@@ -189,8 +263,17 @@ fn expand(
     for (n, line) in src.lines().enumerate() {
         let t = line.trim();
         let active = stack.iter().all(|s| s.0);
-        if let Some(flag) = t.strip_prefix("#if ") {
-            let on = flags.contains(&flag.trim());
+        if t.starts_with("#flags ") {
+            continue;
+        } else if let Some(flag) = t.strip_prefix("#if ") {
+            let flag = flag.trim();
+            if !own.contains(flag) {
+                return Err(err(
+                    n,
+                    &format!("`#if {flag}`: `{flag}` is not declared by this file's `#flags` line"),
+                ));
+            }
+            let on = flags.contains(&flag);
             stack.push((on, on));
         } else if t == "#else" {
             let top = stack
@@ -202,13 +285,14 @@ fn expand(
         } else if let Some(rest) = t.strip_prefix("#include ") {
             if active {
                 let inc = rest.trim().trim_matches('"');
-                expand(inc, flags, included, out)?;
+                expand(inc, flags, included, declared, out)?;
             }
         } else if t.starts_with('#') {
             return Err(err(n, "unknown directive"));
         } else if active {
-            out.push_str(line);
-            out.push('\n');
+            out.text.push_str(line);
+            out.text.push('\n');
+            out.origin.push((path.to_string(), n + 1));
         }
     }
     if !stack.is_empty() {
@@ -217,13 +301,44 @@ fn expand(
     Ok(())
 }
 
-/// Creates a shader module for a variant. Panics only on a library bug, which the
-/// validation test rules out for every listed variant.
+/// Shader errors found while building modules, by device, until the renderer takes
+/// them ([`take_errors`]).
+static ERRORS: std::sync::Mutex<Vec<(wgpu::Device, ShaderError)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// The shader errors met building modules on `device` since the last call.
+pub fn take_errors(device: &wgpu::Device) -> Vec<ShaderError> {
+    let mut all = ERRORS.lock().unwrap_or_else(|e| e.into_inner());
+    let (mine, rest): (Vec<_>, Vec<_>) = all.drain(..).partition(|(d, _)| d == device);
+    *all = rest;
+    mine.into_iter().map(|(_, e)| e).collect()
+}
+
+/// Creates a shader module for a variant. The embedded library is validated for
+/// every listed variant by the tests; a source read from `LAMPLIGHT_SHADER_DIR` is
+/// also checked here, and an error in it (or a preprocessor error) is kept for
+/// [`take_errors`], naming file and line, and an empty module stands in (the pipeline
+/// built from it fails validation; the renderer reports the shader error).
 /// Where the device lacks `SHADER_EARLY_DEPTH_TEST`, `@early_depth_test(force)` is
 /// dropped: the image is the same, but shaders with side effects (the light counters)
 /// may then also run for fragments that fail the depth test.
 pub fn create_module(device: &wgpu::Device, variant: &ShaderVariant) -> wgpu::ShaderModule {
-    let mut source = assemble(variant).unwrap_or_else(|e| panic!("shader library: {e}"));
+    let checked = assemble_mapped(variant).and_then(|a| {
+        if std::env::var_os("LAMPLIGHT_SHADER_DIR").is_some() {
+            check_compiles(variant, &a)?;
+        }
+        Ok(a.text)
+    });
+    let mut source = match checked {
+        Ok(s) => s,
+        Err(e) => {
+            ERRORS
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((device.clone(), e));
+            String::new()
+        }
+    };
     if !device
         .features()
         .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
@@ -245,6 +360,31 @@ mod tests {
         let s = assemble(&ShaderVariant::new("lighting/deferred.wgsl", &[])).unwrap();
         assert_eq!(s.matches("struct View {").count(), 1);
         assert!(!s.contains("#include"));
+    }
+
+    #[test]
+    fn undeclared_and_misspelt_flags_are_errors() {
+        let mut included = BTreeSet::new();
+        let mut declared = BTreeSet::new();
+        let mut out = Assembly::default();
+        // A file testing a name it does not declare.
+        let src = "#flags A\n#if B\nx\n#endif\n";
+        let e = expand_source("t.wgsl", src, &[], &mut included, &mut declared, &mut out);
+        assert!(
+            matches!(&e, Err(ShaderError::Preprocess { line: 2, message, .. }) if message.contains("`B`")),
+            "{e:?}"
+        );
+        // A variant naming a flag no file declares.
+        let e = assemble(&ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNT"]));
+        assert!(
+            matches!(&e, Err(ShaderError::Preprocess { message, .. }) if message.contains("HEAT_COUNT")),
+            "{e:?}"
+        );
+        assemble(&ShaderVariant::new(
+            "tonemap/tonemap.wgsl",
+            &["HEAT_COUNTS"],
+        ))
+        .unwrap();
     }
 
     #[test]
