@@ -72,11 +72,11 @@ fn render(light: LightKind, light_world: Mat4) -> (FrameData, Vec<[f32; 3]>, ima
     // The radiance from a frame that keeps HDR; the 8-bit image from a default frame,
     // whose lighting pass tonemaps into the output itself.
     r.keep_hdr(true);
-    r.render(&frame);
+    r.render(&frame).unwrap();
     assert!(r.renderer.hdr_kept());
     let hdr = read_rgba16f(&ctx, &r.renderer.targets().unwrap().hdr.texture).unwrap();
     r.keep_hdr(false);
-    let stats = r.render(&frame);
+    let stats = r.render(&frame).unwrap();
     assert!(
         stats.pass("tonemap").is_some_and(|p| !p.ran),
         "a default deferred frame tonemaps in its lighting pass"

@@ -41,7 +41,7 @@ fn tiny_spec(reference: &str) -> String {
 fn gpu_reference(ctx: &GpuContext, frame: &FrameData) -> HdrImage {
     let mut r = HeadlessRenderer::new(ctx);
     r.keep_hdr(true);
-    r.render(frame);
+    r.render(frame).unwrap();
     r.read_hdr().unwrap()
 }
 

@@ -80,7 +80,6 @@ fn render_writes_a_lit_image_and_stats() {
             "shadows",
             "gbuffer",
             "gbuffer_baked",
-            "shadow_stencil",
             "forward",
             "forward_lists",
             "depth_prepass",
@@ -91,6 +90,7 @@ fn render_writes_a_lit_image_and_stats() {
             "volume_lights",
             "volume_resolve",
             "tile_cull",
+            "shadow_stencil",
             "tiled_lighting",
             "cluster_assign",
             "clustered_lighting",
@@ -261,5 +261,67 @@ fn demo_without_display_renders_headless() {
     assert!(
         mean > 15.0 && sd > 10.0,
         "demo frame looks empty: mean {mean:.1}, sd {sd:.1}"
+    );
+}
+
+#[test]
+fn a_broken_shader_override_is_an_error_naming_file_and_line() {
+    let dir = scratch("shader-override");
+    let file = dir.join("tonemap/tonemap.wgsl");
+    std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+    let src = include_str!("../shaders/tonemap/tonemap.wgsl");
+    // Line 3 of the override gets a syntax error.
+    let mut lines: Vec<&str> = src.lines().collect();
+    lines.insert(2, "fn broken( -> {");
+    std::fs::write(&file, lines.join("\n")).unwrap();
+    let out = dir.join("x.png");
+    let o = bin()
+        .env("LAMPLIGHT_SHADER_DIR", &dir)
+        .arg("render")
+        .arg(asset("scenes/arena_0.gltf"))
+        .args(["--size", "32x32", "--out"])
+        .arg(&out)
+        .args(["--method", "forward-naive"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("tonemap/tonemap.wgsl:3"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn the_frame_graph_is_written_as_dot() {
+    let dir = scratch("graph");
+    let dot = dir.join("frame.dot");
+    let o = bin()
+        .arg("render")
+        .arg(asset("scenes/arena_64.gltf"))
+        .args(["--size", "64x36", "--out"])
+        .arg(dir.join("a.png"))
+        .arg("--graph")
+        .arg(&dot)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&dot).unwrap();
+    assert!(text.starts_with("digraph frame {"), "{text}");
+    // Run passes joined by what they hand on; dropped ones with their reasons.
+    assert!(
+        text.contains(
+            "\"gbuffer\" -> \"clustered\" \
+             [label=\"gbuffer.albedo\\ngbuffer.normal_material\\ngbuffer.depth\"]"
+        ),
+        "{text}"
+    );
+    assert!(text.contains("\"clustered\" -> \"output\""), "{text}");
+    assert!(
+        text.contains("lighting method is deferred-clustered"),
+        "{text}"
+    );
+    assert!(
+        text.contains("the lighting pass tonemaps into the"),
+        "{text}"
     );
 }

@@ -68,7 +68,7 @@ fn render_shadowed(
         }
         frame.lights = std::sync::Arc::new(lights);
     }
-    let stats = r.render(&frame);
+    let stats = r.render(&frame).unwrap();
     assert_eq!(stats.method, method.name(), "{}", stats.method_reason);
     (r.read_image().unwrap(), stats)
 }
@@ -521,7 +521,7 @@ fn heatmap_shows_fewer_evaluations_with_culling() {
                 ..Default::default()
             },
         );
-        let stats = r.render(&frame);
+        let stats = r.render(&frame).unwrap();
         assert!(stats.pass("tonemap").unwrap().ran && !stats.pass("debug_view").unwrap().ran);
         let img = r.read_image().unwrap();
         save_image(&format!("heatmap_{}", m.name()), &img);
@@ -569,7 +569,7 @@ fn forward_methods_skip_the_gbuffer_unless_a_gbuffer_view_is_shown() {
             )
         };
         for view in [DebugView::Final, DebugView::LightHeatmap] {
-            let stats = r.render(&frame(view));
+            let stats = r.render(&frame(view)).unwrap();
             let gbuffer = stats.pass("gbuffer").unwrap();
             assert!(!gbuffer.ran, "{}: {:?}", m.name(), stats.passes);
             let reason = gbuffer.reason.as_deref().unwrap();
@@ -579,7 +579,7 @@ fn forward_methods_skip_the_gbuffer_unless_a_gbuffer_view_is_shown() {
             );
             assert!(stats.pass("tonemap").unwrap().ran);
         }
-        let stats = r.render(&frame(DebugView::Albedo));
+        let stats = r.render(&frame(DebugView::Albedo)).unwrap();
         assert!(stats.pass("gbuffer").unwrap().ran, "{:?}", stats.passes);
         let (mean, _) = luma(&r.read_image().unwrap());
         assert!(mean > 5.0, "{}: the albedo view is black", m.name());

@@ -92,7 +92,7 @@ fn view(method: LightingMethod) -> ViewSettings {
 
 fn render(r: &mut HeadlessRenderer, frame: &FrameData) -> (HdrImage, FrameStats) {
     r.keep_hdr(true);
-    let stats = r.render(frame);
+    let stats = r.render(frame).unwrap();
     (r.read_hdr().unwrap(), stats)
 }
 
@@ -339,9 +339,11 @@ fn ecs_lightmapped_component_renders_as_the_frame_path() {
     let lm = bake_scene(&mut scene, "ecs", &[0]);
     let mut r = HeadlessRenderer::new(&ctx);
     let settings = view(LightingMethod::DeferredNaive);
-    r.render(&lm.apply(FrameData::from_scene(&scene, W, H, settings)));
+    r.render(&lm.apply(FrameData::from_scene(&scene, W, H, settings)))
+        .unwrap();
     let expected = r.read_image().unwrap();
-    r.render(&FrameData::from_scene(&scene, W, H, settings));
+    r.render(&FrameData::from_scene(&scene, W, H, settings))
+        .unwrap();
     let expected_live = r.read_image().unwrap();
 
     let mut app = SceneApp::new(&scene, W, H);

@@ -737,7 +737,7 @@ fn gpu_matches_the_reference_without_shadows() {
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
     r.keep_hdr(true);
-    r.render(&frame);
+    r.render(&frame).unwrap();
     let gpu_hdr = r.read_hdr().unwrap();
     let gpu_display = r.read_image().unwrap();
     let reference = render_reference(&frame, &ReferenceSettings::default(), false).unwrap();

@@ -32,7 +32,7 @@ fn render_view(
             ..Default::default()
         },
     );
-    let stats = r.render(&frame);
+    let stats = r.render(&frame).unwrap();
     let lit = matches!(view, DebugView::Final | DebugView::LightHeatmap);
     let lighting = stats.pass("lighting").unwrap();
     assert_eq!(lighting.ran, lit, "{view:?}: {lighting:?}");
@@ -177,7 +177,8 @@ fn mirrored_instances_are_not_culled() {
     mirrored.instances[0].world = Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0));
     let mut r = HeadlessRenderer::new(&ctx);
     let mut image = |s: &lamplight::scene::Scene| {
-        r.render(&FrameData::from_scene(s, 64, 48, ViewSettings::default()));
+        r.render(&FrameData::from_scene(s, 64, 48, ViewSettings::default()))
+            .unwrap();
         r.read_image().unwrap()
     };
     let (a, b) = (image(&normal), image(&mirrored));
@@ -233,8 +234,8 @@ fn a_linear_output_format_gets_the_same_image() {
         );
         srgb.keep_hdr(keep_hdr);
         linear.set_keep_hdr(keep_hdr);
-        srgb.render(&frame);
-        let stats = linear.render(&frame, &target.view);
+        srgb.render(&frame).unwrap();
+        let stats = linear.render(&frame, &target.view).unwrap();
         assert_eq!(
             stats.pass("tonemap").unwrap().ran,
             keep_hdr && view == DebugView::Final

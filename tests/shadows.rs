@@ -192,7 +192,7 @@ struct Pair {
 
 fn gpu_pair(r: &mut HeadlessRenderer, scene: &Scene, settings: ViewSettings, res: u32) -> Pair {
     let on = frame(scene, settings, ShadowSettings::on(res));
-    let stats = r.render(&on);
+    let stats = r.render(&on).unwrap();
     assert!(
         stats
             .shadow_maps
@@ -202,7 +202,8 @@ fn gpu_pair(r: &mut HeadlessRenderer, scene: &Scene, settings: ViewSettings, res
         stats.shadow_maps
     );
     let shadowed = r.read_hdr().unwrap();
-    r.render(&frame(scene, settings, ShadowSettings::OFF));
+    r.render(&frame(scene, settings, ShadowSettings::OFF))
+        .unwrap();
     Pair {
         shadowed,
         unshadowed: r.read_hdr().unwrap(),
@@ -475,7 +476,7 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
         ..far_box
     });
     let mut f = frame(&scene, view(ShadowFilter::Auto), ShadowSettings::on(256));
-    let first = r.render(&f);
+    let first = r.render(&f).unwrap();
     assert!(first.pass("shadows").unwrap().ran);
     assert_eq!(first.shadow_maps.len(), 6, "{:?}", first.shadow_maps);
     assert!(
@@ -488,7 +489,7 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
     assert!(rendered >= 3, "{:?}", first.shadow_maps);
     let image = r.read_hdr().unwrap();
 
-    let second = r.render(&f);
+    let second = r.render(&f).unwrap();
     assert_eq!(
         second.shadow_maps_in(ShadowMapState::Reused),
         rendered,
@@ -512,7 +513,7 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
     Arc::make_mut(&mut f.instances)[n - 1].world =
         Mat4::from_translation(Vec3::new(90.0, 0.5, 0.0));
     f.instances_generation = generation();
-    let third = r.render(&f);
+    let third = r.render(&f).unwrap();
     assert_eq!(
         states(&third),
         states(&second),
@@ -526,7 +527,7 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
         .bounds
         .transformed(&Mat4::from_translation(Vec3::new(0.3, 0.0, 0.0)));
     f.instances_generation = generation();
-    let fourth = r.render(&f);
+    let fourth = r.render(&f).unwrap();
     assert_eq!(
         fourth.shadow_maps_in(ShadowMapState::Rendered),
         rendered,
@@ -537,7 +538,7 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
     // So does moving the light.
     Arc::make_mut(&mut f.lights)[0].position += Vec3::new(0.0, 0.2, 0.0);
     f.lights_generation = generation();
-    let fifth = r.render(&f);
+    let fifth = r.render(&f).unwrap();
     assert!(
         fifth.shadow_maps_in(ShadowMapState::Rendered) >= 3,
         "{:?}",
@@ -553,22 +554,26 @@ fn maps_are_skipped_with_their_reason() {
     let (kind, world) = spot(0.0);
     let scene = caster_scene(kind, world, 1.0, Vec3::ZERO);
 
-    let stats = r.render(&frame(
-        &scene,
-        view(ShadowFilter::Auto),
-        ShadowSettings::OFF,
-    ));
+    let stats = r
+        .render(&frame(
+            &scene,
+            view(ShadowFilter::Auto),
+            ShadowSettings::OFF,
+        ))
+        .unwrap();
     let pass = stats.pass("shadows").unwrap();
     assert!(
         !pass.ran && pass.reason.as_deref() == Some("no light casts shadows"),
         "{pass:?}"
     );
 
-    let stats = r.render(&frame(
-        &scene,
-        view(ShadowFilter::Off),
-        ShadowSettings::on(512),
-    ));
+    let stats = r
+        .render(&frame(
+            &scene,
+            view(ShadowFilter::Off),
+            ShadowSettings::on(512),
+        ))
+        .unwrap();
     assert_eq!(stats.shadow_maps.len(), 1);
     assert!(
         stats.shadow_maps[0]
@@ -582,11 +587,13 @@ fn maps_are_skipped_with_their_reason() {
     // The light behind the camera, its cone away from the view.
     let mut away = scene.clone();
     away.lights[0].world = looking(Vec3::new(0.0, 6.0, 40.0), Vec3::new(0.0, 6.0, 80.0));
-    let stats = r.render(&frame(
-        &away,
-        view(ShadowFilter::Auto),
-        ShadowSettings::on(512),
-    ));
+    let stats = r
+        .render(&frame(
+            &away,
+            view(ShadowFilter::Auto),
+            ShadowSettings::on(512),
+        ))
+        .unwrap();
     assert!(
         stats.shadow_maps[0]
             .reason
@@ -600,11 +607,13 @@ fn maps_are_skipped_with_their_reason() {
     // No caster in its range.
     let mut empty = scene.clone();
     empty.instances.truncate(0);
-    let stats = r.render(&frame(
-        &empty,
-        view(ShadowFilter::Auto),
-        ShadowSettings::on(512),
-    ));
+    let stats = r
+        .render(&frame(
+            &empty,
+            view(ShadowFilter::Auto),
+            ShadowSettings::on(512),
+        ))
+        .unwrap();
     assert!(
         stats.shadow_maps[0]
             .reason
@@ -618,7 +627,7 @@ fn maps_are_skipped_with_their_reason() {
     // Invalid lights are skipped and shade no NaN.
     let mut f = frame(&scene, view(ShadowFilter::Auto), ShadowSettings::on(0));
     Arc::make_mut(&mut f.lights)[0].direction = Vec3::NAN;
-    let stats = r.render(&f);
+    let stats = r.render(&f).unwrap();
     assert!(
         stats.shadow_maps[0]
             .reason
@@ -669,7 +678,9 @@ fn over_capacity_the_lights_that_matter_most_on_screen_keep_their_shadows() {
     });
     let mut settings = view(ShadowFilter::Auto);
     settings.shadows.capacity = 12;
-    let stats = r.render(&frame(&scene, settings, ShadowSettings::on(256)));
+    let stats = r
+        .render(&frame(&scene, settings, ShadowSettings::on(256)))
+        .unwrap();
     let skipped: Vec<_> = stats
         .shadow_maps
         .iter()

@@ -35,6 +35,8 @@ pub enum BenchError {
     },
     #[error(transparent)]
     Gpu(#[from] GpuError),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
     #[error("{0}")]
     Invalid(String),
     #[error("cannot write {}", path.display())]
@@ -237,10 +239,10 @@ fn time_interleaved(
     frames: &[FrameData],
     warmup: u32,
     rounds: u32,
-) -> Vec<Timing> {
+) -> Result<Vec<Timing>, BenchError> {
     for (r, f) in renderers.iter_mut().zip(frames) {
         for _ in 0..warmup {
-            r.render(f);
+            r.render(f)?;
         }
     }
     let n = frames.len();
@@ -248,10 +250,10 @@ fn time_interleaved(
     for round in 0..rounds as usize {
         for k in 0..n {
             let c = (round + k) % n;
-            timed[c].push(renderers[c].render(&frames[c]));
+            timed[c].push(renderers[c].render(&frames[c])?);
         }
     }
-    timed.iter().map(|t| summarise(t)).collect()
+    Ok(timed.iter().map(|t| summarise(t)).collect())
 }
 
 fn summarise(timed: &[FrameStats]) -> Timing {
@@ -333,7 +335,7 @@ pub fn run(
             spec.warmup,
             spec.frames
         ));
-        let timings = time_interleaved(&mut renderers, &frames, spec.warmup, spec.frames);
+        let timings = time_interleaved(&mut renderers, &frames, spec.warmup, spec.frames)?;
         for (((config, frame), renderer), timing) in spec
             .configs
             .iter()
@@ -347,7 +349,7 @@ pub fn run(
             let mut counted = frame.clone();
             counted.view.settings.count_light_evaluations = true;
             renderer.keep_hdr(true);
-            let counts = renderer.render(&counted);
+            let counts = renderer.render(&counted)?;
             let hdr = renderer.read_hdr()?;
             let exposure = frame.view.settings.exposure;
             let m = metrics::all(&hdr, &truth, exposure).map_err(|source| BenchError::Metric {

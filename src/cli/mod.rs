@@ -61,6 +61,8 @@ pub enum CliError {
     },
     #[error(transparent)]
     Lightmaps(#[from] lamplight::bake::LightmapError),
+    #[error(transparent)]
+    Render(#[from] lamplight::render::RenderError),
     #[error("{0}")]
     Invalid(String),
     #[error("window: {0}")]

@@ -55,6 +55,14 @@ pub struct RenderArgs {
     /// How lightmaps are filtered: bilinear | bicubic (cubic B-spline, smoother).
     #[arg(long, default_value = "bilinear", value_parser = parse_lightmap_filter)]
     pub lightmap_filter: LightmapFilter,
+    /// Do not compile the frame's pipelines before the first frame (to see what
+    /// compiling on first use costs it).
+    #[arg(long)]
+    pub no_warm_up: bool,
+    /// Write the last frame's graph (passes, resources, edges, dropped passes with
+    /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
+    #[arg(long)]
+    pub graph: Option<PathBuf>,
 }
 
 fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
@@ -130,7 +138,11 @@ struct RenderReport {
     useful_light_evaluations: Option<u64>,
     upload_bytes_first_frame: u64,
     upload_bytes_last_frame: u64,
-    /// Wall times of the first and second frame (the first also builds pipelines).
+    /// Wall time of the warm-up that compiled the pipelines before the first frame
+    /// (absent with `--no-warm-up`).
+    warm_up_ms: Option<f64>,
+    /// Wall times of the first and second frame (without a warm-up, the first also
+    /// builds pipelines).
     first_frame_ms: f64,
     second_frame_ms: f64,
     /// Every shadow map: rendered, reused or skipped with the reason (first and last frame).
@@ -156,13 +168,6 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         None => None,
     };
     let ctx = GpuContext::headless()?;
-    let max = ctx.device.limits().max_texture_dimension_2d;
-    if a.size.0 > max || a.size.1 > max {
-        return Err(CliError::Invalid(format!(
-            "size {}x{} exceeds this adapter's maximum texture dimension {max}",
-            a.size.0, a.size.1
-        )));
-    }
     // The same path a game takes: the plugin's systems extract the frame, its render system draws it.
     let mut app = SceneApp::new(&scene, a.size.0, a.size.1);
     app.set_view_settings(ViewSettings {
@@ -183,19 +188,34 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
-    let mut next_frame = || -> FrameStats {
-        app.update();
-        app.last_frame()
-            .stats
-            .clone()
-            .expect("a scene always has a camera")
+    let (warm_up_ms, warm_up_upload) = if a.no_warm_up {
+        (None, 0)
+    } else {
+        let t = std::time::Instant::now();
+        let bytes = match app.warm_up() {
+            Some(r) => r?.upload_bytes,
+            None => 0,
+        };
+        (Some(t.elapsed().as_secs_f64() * 1e3), bytes)
     };
-    let first = next_frame();
-    let second = next_frame();
+    let mut next_frame = || -> Result<FrameStats, CliError> {
+        app.update();
+        let last = app.last_frame();
+        if let Some(e) = &last.error {
+            return Err(e.clone().into());
+        }
+        last.stats
+            .clone()
+            .ok_or_else(|| CliError::Invalid("the scene rendered no frame".into()))
+    };
+    let first = next_frame()?;
+    let second = next_frame()?;
     for _ in 2..a.warmup {
-        next_frame();
+        next_frame()?;
     }
-    let timed: Vec<FrameStats> = (0..a.frames).map(|_| next_frame()).collect();
+    let timed: Vec<FrameStats> = (0..a.frames)
+        .map(|_| next_frame())
+        .collect::<Result<_, _>>()?;
     // One more frame with the light counters on (they cost time, so timed frames go without).
     let settings = app.view_settings();
     app.set_view_settings(ViewSettings {
@@ -203,17 +223,28 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         ..settings
     });
     app.update();
+    if let Some(e) = &app.last_frame().error {
+        return Err(e.clone().into());
+    }
     let counted = app
         .last_frame()
         .stats
         .clone()
-        .expect("a scene always has a camera");
+        .ok_or_else(|| CliError::Invalid("the scene rendered no frame".into()))?;
     app.set_view_settings(settings);
     let instances_total = app.frame().map_or(0, |f| f.instances.len());
-    let image = match app.output_mut().as_deref() {
-        Some(RenderOutput::Headless(r)) => r.read_image()?,
+    let (image, dot) = match app.output_mut().as_deref() {
+        Some(RenderOutput::Headless(r)) => {
+            (r.read_image()?, r.renderer.graph().map(|g| g.to_dot()))
+        }
         _ => unreachable!("a headless output was installed above"),
     };
+    if let (Some(path), Some(dot)) = (&a.graph, dot) {
+        lamplight::io::write_atomic(path, dot.as_bytes()).map_err(|source| CliError::Write {
+            path: path.clone(),
+            source,
+        })?;
+    }
     lamplight::io::write_png(&a.out, &image).map_err(|source| CliError::Write {
         path: a.out.clone(),
         source,
@@ -284,8 +315,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         shader_specialisations: last.shader_specialisations.clone(),
         light_evaluations: counted.light_evaluations,
         useful_light_evaluations: counted.useful_light_evaluations,
-        upload_bytes_first_frame: first.upload_bytes,
+        // The warm-up uploads the scene, on the first frame's behalf.
+        upload_bytes_first_frame: warm_up_upload + first.upload_bytes,
         upload_bytes_last_frame: last.upload_bytes,
+        warm_up_ms,
         first_frame_ms: first.wall_ms,
         second_frame_ms: second.wall_ms,
         shadow_maps_first_frame: first.shadow_maps.clone(),

@@ -2,7 +2,7 @@
 
 use super::components::ExtractedFrame;
 use crate::render::surface::{Presented, SurfaceOutput};
-use crate::render::{FrameStats, HeadlessRenderer};
+use crate::render::{FrameStats, HeadlessRenderer, RenderError};
 use bevy_ecs::prelude::*;
 
 /// Where frames go. Insert one to have the schedule render; without it the
@@ -18,6 +18,8 @@ pub enum RenderOutput {
 pub struct LastFrameStats {
     pub stats: Option<FrameStats>,
     pub skipped: Option<&'static str>,
+    /// Why the last frame failed, when it did.
+    pub error: Option<RenderError>,
 }
 
 pub fn render_frame(
@@ -31,16 +33,22 @@ pub fn render_frame(
         return;
     };
     match output.as_mut() {
-        RenderOutput::Headless(r) => {
-            last.stats = Some(r.render(frame));
-            last.skipped = None;
-        }
+        RenderOutput::Headless(r) => match r.render(frame) {
+            Ok(stats) => {
+                last.stats = Some(stats);
+                last.skipped = None;
+                last.error = None;
+            }
+            Err(e) => last.error = Some(e),
+        },
         RenderOutput::Window(s) => match s.present(frame) {
             Presented::Shown(stats) => {
                 last.stats = Some(stats);
                 last.skipped = None;
+                last.error = None;
             }
             Presented::Skipped(why) => last.skipped = Some(why),
+            Presented::Failed(e) => last.error = Some(e),
         },
     }
 }

@@ -158,6 +158,23 @@ impl SceneApp {
         self.world.clear_trackers();
     }
 
+    /// Compiles the pipelines the next frame needs without showing it: the systems
+    /// run with the output set aside, then its renderer draws the extracted frame
+    /// once into a scratch target ([`crate::render::Renderer::warm_up`]). `None`
+    /// without an output or a camera.
+    pub fn warm_up(
+        &mut self,
+    ) -> Option<Result<crate::render::FrameStats, crate::render::RenderError>> {
+        let mut output = self.world.remove_resource::<RenderOutput>()?;
+        self.update();
+        let result = self.frame().cloned().map(|frame| match &mut output {
+            RenderOutput::Headless(r) => r.renderer.warm_up(&frame),
+            RenderOutput::Window(s) => s.renderer.warm_up(&frame),
+        });
+        self.world.insert_resource(output);
+        result
+    }
+
     pub fn camera_transform(&self) -> Transform {
         *self
             .world

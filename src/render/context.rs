@@ -20,6 +20,29 @@ pub enum GpuError {
     Readback(String),
 }
 
+/// A GPU error that wgpu reported instead of returning it: validation, out of memory.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GpuFault {
+    pub out_of_memory: bool,
+    pub message: String,
+}
+
+/// Errors the device reported since they were last taken. wgpu's default handler
+/// panics; this one records, and the renderer turns what it finds into a
+/// [`crate::render::RenderError`].
+#[derive(Debug, Default)]
+pub struct ErrorSink(std::sync::Mutex<Vec<GpuFault>>);
+
+impl ErrorSink {
+    pub fn push(&self, fault: GpuFault) {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).push(fault);
+    }
+
+    pub fn take(&self) -> Vec<GpuFault> {
+        std::mem::take(&mut *self.0.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+}
+
 /// Shared GPU handles. Cheap to clone.
 #[derive(Clone, Debug)]
 pub struct GpuContext {
@@ -34,6 +57,8 @@ pub struct GpuContext {
     /// Whether the process's allocator was told to keep freed memory mapped, as it is
     /// for CPU adapters: see [`retain_freed_memory`].
     pub retains_freed_memory: bool,
+    /// What the device reported and nobody has taken yet.
+    pub errors: Arc<ErrorSink>,
 }
 
 /// Tells glibc's allocator to keep freed memory instead of handing it back to the
@@ -117,7 +142,16 @@ impl GpuContext {
                 adapter: adapter.get_info().name,
                 source,
             })?;
+        let errors = Arc::new(ErrorSink::default());
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            sink.push(GpuFault {
+                out_of_memory: matches!(e, wgpu::Error::OutOfMemory { .. }),
+                message: error_chain(&e),
+            })
+        }));
         Ok(GpuContext {
+            errors,
             instance,
             adapter,
             device,
@@ -126,6 +160,11 @@ impl GpuContext {
             float32_blendable,
             retains_freed_memory,
         })
+    }
+
+    /// Whether the adapter is a CPU (software) driver such as lavapipe.
+    pub fn is_cpu(&self) -> bool {
+        self.adapter.get_info().device_type == wgpu::DeviceType::Cpu
     }
 
     /// "name (backend, device type)" for stats.
@@ -142,3 +181,18 @@ impl GpuContext {
 
 /// A shared context handle for owners that outlive borrow scopes.
 pub type SharedGpu = Arc<GpuContext>;
+
+/// An error and its sources, one line.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut source = e.source();
+    while let Some(inner) = source {
+        let text = inner.to_string();
+        if !s.contains(&text) {
+            s.push_str(": ");
+            s.push_str(&text);
+        }
+        source = inner.source();
+    }
+    s.lines().map(str::trim).collect::<Vec<_>>().join(" ")
+}

@@ -3,7 +3,7 @@
 use super::context::{GpuContext, GpuError};
 use super::readback::{OFFSCREEN_FORMAT, offscreen_target, read_rgba8, read_rgba16f};
 use super::targets::Target;
-use super::{FrameStats, Renderer};
+use super::{FrameStats, RenderError, Renderer};
 use crate::frame::FrameData;
 use crate::hdr::HdrImage;
 
@@ -23,7 +23,7 @@ impl HeadlessRenderer {
     }
 
     /// Renders a frame; the result stays on the GPU until [`Self::read_image`].
-    pub fn render(&mut self, frame: &FrameData) -> FrameStats {
+    pub fn render(&mut self, frame: &FrameData) -> Result<FrameStats, RenderError> {
         let (w, h) = (frame.view.width.max(1), frame.view.height.max(1));
         if self
             .output

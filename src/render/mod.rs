@@ -4,6 +4,7 @@ pub mod context;
 pub mod counters;
 pub mod gbuffer;
 pub mod gpu_types;
+pub mod graph;
 pub mod headless;
 pub mod passes;
 pub mod readback;
@@ -17,5 +18,5 @@ pub mod timing;
 
 pub use context::{GpuContext, GpuError};
 pub use headless::HeadlessRenderer;
-pub use renderer::Renderer;
+pub use renderer::{RenderError, Renderer, ViewId};
 pub use stats::{FrameStats, PassStats, ShadowMapState, ShadowMapStats};

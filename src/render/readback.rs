@@ -33,9 +33,34 @@ pub fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture) -> Result<Vec<u8>
     let row = w * bpp;
     let padded =
         row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    // Bands of rows, each within the device's buffer size limit (a 16384² RGBA8
+    // image is 1 GiB, past the 256 MiB that wgpu guarantees).
+    let max = ctx.device.limits().max_buffer_size.min(256 << 20);
+    let band = (max / padded as u64).clamp(1, h as u64) as u32;
+    let mut out = Vec::with_capacity(row as usize * h as usize);
+    let mut y0 = 0;
+    while y0 < h {
+        let rows = band.min(h - y0);
+        read_band(ctx, texture, aspect, (w, y0, rows), row, padded, &mut out)?;
+        y0 += rows;
+    }
+    Ok(out)
+}
+
+/// Rows `y0..y0 + rows` of `texture`, appended to `out` without padding.
+fn read_band(
+    ctx: &GpuContext,
+    texture: &wgpu::Texture,
+    aspect: wgpu::TextureAspect,
+    (w, y0, rows): (u32, u32, u32),
+    row: u32,
+    padded: u32,
+    out: &mut Vec<u8>,
+) -> Result<(), GpuError> {
+    let h = rows;
     let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("readback"),
-        size: (padded * h) as u64,
+        size: padded as u64 * h as u64,
         usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
         mapped_at_creation: false,
     });
@@ -44,7 +69,7 @@ pub fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture) -> Result<Vec<u8>
         wgpu::TexelCopyTextureInfo {
             texture,
             mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
+            origin: wgpu::Origin3d { x: 0, y: y0, z: 0 },
             aspect,
         },
         wgpu::TexelCopyBufferInfo {
@@ -76,13 +101,12 @@ pub fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture) -> Result<Vec<u8>
     let data = slice
         .get_mapped_range()
         .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let mut out = Vec::with_capacity((row * h) as usize);
     for y in 0..h as usize {
         out.extend_from_slice(&data[y * padded as usize..y * padded as usize + row as usize]);
     }
     drop(data);
     buffer.unmap();
-    Ok(out)
+    Ok(())
 }
 
 /// An RGBA8 texture as an image.

@@ -1,81 +1,113 @@
-//! The frame: shadow maps → G-buffer → lighting (by the chosen method) → tonemap, or a
-//! debug view.
-//! Every pass is reported in [`FrameStats`] as run or skipped, with the reason.
+//! The frame: the passes a frame needs, compiled into a [`graph`](super::graph) from
+//! what each declares it reads and writes — shadow maps → G-buffer → lighting (by the
+//! chosen method) → tonemap, or a debug view — plus any a game added. Every pass is
+//! reported in [`FrameStats`] as run or skipped, with the reason.
 
-use super::context::GpuContext;
+use super::context::{GpuContext, GpuFault};
 use super::counters::LightCounters;
 use super::gpu_types::ViewUniform;
-use super::passes::clustered::{Grid, LightListPass, shadow_tiles_skip};
+use super::graph::pass::{FramePlan, Pass, PassContext, Stage};
+use super::graph::pool::TextureKey;
+use super::graph::{self, CompiledGraph, InsertPoint, Node, Resource, TexturePool};
+use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    ShadeTarget, debug_view::DebugViewPass, forward::ForwardPass, forward_lists::ForwardListsPass,
-    gbuffer::GBufferPass, lighting::LightingPass, lighting_flags, multipass::MultipassPass,
-    shadows::ShadowPass, shadows::ShadowPlan, tonemap::TonemapPass, uniform_entry,
+    LightingFlags, debug_view::DebugViewPass, forward::ForwardPass,
+    forward_lists::ForwardListsPass, gbuffer::GBufferPass, lighting::LightingPass,
+    multipass::MultipassPass, shadows::ShadowPass, tonemap::TonemapPass, uniform_entry,
     volumes::VolumesPass, with_lightmaps,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{FrameStats, PassStats};
-use super::targets::FrameTargets;
-use super::timing::GpuTimer;
+use super::targets::{FrameTargets, Target, hdr_key};
+use super::timing::{FrameTimes, GpuTimer};
 use crate::frame::{DebugView, FrameData, LightType, LightingMethod};
+use std::collections::VecDeque;
 use std::time::Instant;
+
+/// Why a frame was not rendered.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum RenderError {
+    #[error("{width}×{height} exceeds the device's {limit} ({max}); render at most {max}×{max}")]
+    TooLarge {
+        width: u32,
+        height: u32,
+        limit: &'static str,
+        max: u64,
+    },
+    #[error("the GPU ran out of memory rendering the frame: {0}")]
+    OutOfMemory(String),
+    #[error("the GPU rejected the frame: {0}")]
+    Validation(String),
+    #[error("shader: {0}")]
+    Shader(#[from] super::shader_lib::ShaderError),
+}
+
+impl RenderError {
+    fn from_faults(faults: Vec<GpuFault>) -> Option<RenderError> {
+        let oom = faults.iter().find(|f| f.out_of_memory);
+        let first = oom.or(faults.first())?;
+        let more = match faults.len() {
+            1 => String::new(),
+            n => format!(" (and {} more)", n - 1),
+        };
+        let msg = format!("{}{more}", first.message);
+        Some(if first.out_of_memory {
+            RenderError::OutOfMemory(msg)
+        } else {
+            RenderError::Validation(msg)
+        })
+    }
+}
+
+/// Which view of the renderer a frame is for: each has its own targets, view uniform
+/// and timings, so views of different sizes and settings (a second camera, a probe
+/// face, a picture-in-picture) do not disturb each other. [`Renderer::render`] is view 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ViewId(pub u32);
+
+/// A view's own GPU state.
+#[derive(Debug)]
+struct ViewState {
+    id: ViewId,
+    targets: Option<FrameTargets>,
+    buffer: wgpu::Buffer,
+    /// The view uniform and the shadow resources, by the shadow pass's version.
+    group: Option<(u64, wgpu::BindGroup)>,
+    timer: GpuTimer,
+    hdr_kept: bool,
+    /// The newest GPU timings read back, and how many frames old they are.
+    times: Option<FrameTimes>,
+    /// Submissions still in flight, oldest first.
+    in_flight: VecDeque<wgpu::SubmissionIndex>,
+}
+
+/// A pass's place in the frame: lamplight's own passes in stage order, a game's right
+/// after the stage its [`InsertPoint`] names.
+fn slot_key(stage: Stage, custom: bool) -> u32 {
+    stage as u32 * 2 + custom as u32
+}
 
 /// Renders [`FrameData`] into a colour target of the format given at creation.
 #[derive(Debug)]
 pub struct Renderer {
     ctx: GpuContext,
     output_format: wgpu::TextureFormat,
-    view_buffer: wgpu::Buffer,
     view_layout: wgpu::BindGroupLayout,
-    /// The view uniform and the shadow resources, rebuilt when the latter change.
-    view_group: (u64, wgpu::BindGroup),
     shadows: ShadowPass,
-    gbuffer: GBufferPass,
-    forward: ForwardPass,
-    forward_lists: ForwardListsPass,
-    multipass: MultipassPass,
-    lighting: LightingPass,
-    volumes: VolumesPass,
-    tiled: LightListPass,
-    clustered: LightListPass,
-    tonemap: TonemapPass,
-    debug_view: DebugViewPass,
+    /// Every other pass, in frame order, with its [`slot_key`].
+    passes: Vec<(u32, Box<dyn Pass>)>,
     counters: LightCounters,
     scene: SceneGpu,
-    targets: Option<FrameTargets>,
-    targets_version: u64,
-    timer: GpuTimer,
+    views: Vec<ViewState>,
+    /// The view [`Self::targets`] and [`Self::hdr_kept`] describe.
+    last_view: usize,
+    pool: TexturePool,
     /// Write the HDR target every frame (see [`Renderer::set_keep_hdr`]).
     keep_hdr: bool,
-    /// Whether the last frame left its radiance in the HDR target.
-    hdr_kept: bool,
+    /// Frames recorded ahead of the GPU; 0 waits for each frame.
+    frames_in_flight: usize,
+    graph: Option<CompiledGraph>,
 }
-
-/// Passes in frame order.
-const PASSES: [&str; 19] = [
-    "shadows",
-    "gbuffer",
-    // The G-buffer's baked target and lightmapped-instance pipeline (part of the
-    // `gbuffer` pass and its time), run only in frames with lightmaps.
-    "gbuffer_baked",
-    // Marks the tiles shadow-mapped lights reach, so the light-list shading runs its
-    // shadow code only there (drawn inside the `tile_cull` / `cluster_assign` pass).
-    "shadow_stencil",
-    "forward",
-    "forward_lists",
-    "depth_prepass",
-    "multipass_lights",
-    "multipass_resolve",
-    "lighting",
-    "volume_base",
-    "volume_lights",
-    "volume_resolve",
-    "tile_cull",
-    "tiled_lighting",
-    "cluster_assign",
-    "clustered_lighting",
-    "tonemap",
-    "debug_view",
-];
 
 /// The method `auto` picks, and why.
 pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
@@ -165,7 +197,8 @@ pub fn implemented(method: LightingMethod) -> bool {
 }
 
 impl Renderer {
-    /// Builds the passes up front; shader variants compile on first use.
+    /// Builds the passes up front; shader variants compile on first use (or in
+    /// [`Self::warm_up`]).
     pub fn new(ctx: &GpuContext, output_format: wgpu::TextureFormat) -> Renderer {
         let device = &ctx.device;
         let fragment = wgpu::ShaderStages::FRAGMENT;
@@ -206,43 +239,88 @@ impl Renderer {
                 super::passes::storage_entry(5, fragment | wgpu::ShaderStages::COMPUTE),
             ],
         });
-        let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("view"),
-            size: size_of::<ViewUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let shadows = ShadowPass::new(device);
         let scene = SceneGpu::new(device, &ctx.queue);
-        let view_group = (
-            shadows.version,
-            Self::view_group(device, &view_layout, &view_buffer, &shadows, &scene),
-        );
+        let blend = ctx.float32_blendable;
+        let vl = &view_layout;
+        // Lamplight's own passes, in frame order: one line each.
+        let builtin: Vec<(Stage, Box<dyn Pass>)> = vec![
+            (Stage::Lighting, Box::new(GBufferPass::new(device, vl))),
+            (Stage::Lighting, Box::new(ForwardPass::new(device, vl))),
+            (Stage::Lighting, Box::new(ForwardListsPass::new(device, vl))),
+            (
+                Stage::Lighting,
+                Box::new(MultipassPass::new(device, vl, blend)),
+            ),
+            (Stage::Lighting, Box::new(LightingPass::new(device, vl))),
+            (
+                Stage::Lighting,
+                Box::new(VolumesPass::new(device, vl, blend)),
+            ),
+            (
+                Stage::Lighting,
+                Box::new(LightListPass::new(device, vl, Grid::Tiles)),
+            ),
+            (
+                Stage::Lighting,
+                Box::new(LightListPass::new(device, vl, Grid::Clusters)),
+            ),
+            (
+                Stage::Tonemap,
+                Box::new(TonemapPass::new(device, vl, output_format)),
+            ),
+            (
+                Stage::Display,
+                Box::new(DebugViewPass::new(device, vl, output_format)),
+            ),
+        ];
         Renderer {
-            gbuffer: GBufferPass::new(device, &view_layout),
-            forward: ForwardPass::new(device, &view_layout),
-            forward_lists: ForwardListsPass::new(device, &view_layout),
-            multipass: MultipassPass::new(device, &view_layout, ctx.float32_blendable),
-            lighting: LightingPass::new(device, &view_layout),
-            volumes: VolumesPass::new(device, &view_layout, ctx.float32_blendable),
-            tiled: LightListPass::new(device, &view_layout, Grid::Tiles),
-            clustered: LightListPass::new(device, &view_layout, Grid::Clusters),
-            tonemap: TonemapPass::new(device, &view_layout, output_format),
-            debug_view: DebugViewPass::new(device, &view_layout, output_format),
+            passes: builtin
+                .into_iter()
+                .map(|(stage, p)| (slot_key(stage, false), p))
+                .collect(),
             counters: LightCounters::new(device),
             scene,
-            targets: None,
-            targets_version: 0,
-            timer: GpuTimer::new(ctx),
+            views: Vec::new(),
+            last_view: 0,
+            pool: TexturePool::default(),
             keep_hdr: false,
-            hdr_kept: false,
-            view_buffer,
+            frames_in_flight: 0,
+            graph: None,
             view_layout,
-            view_group,
             shadows,
             output_format,
             ctx: ctx.clone(),
         }
+    }
+
+    /// Adds a game's own pass at `at`. Its [`Pass::declare`] says what it reads and
+    /// writes each frame: a pass at [`InsertPoint::AfterLighting`] that reads and writes
+    /// [`Resource::HDR`] gets the lit image and a second HDR texture to write; one at
+    /// [`InsertPoint::AfterTonemap`] or [`InsertPoint::End`] that reads and writes
+    /// [`Resource::DISPLAY`] gets the display image so far and the output to write.
+    /// Passes at the same point run in the order they were added.
+    pub fn add_pass(&mut self, at: InsertPoint, pass: Box<dyn Pass>) {
+        let stage = match at {
+            InsertPoint::AfterLighting => Stage::Lighting,
+            InsertPoint::AfterTonemap => Stage::Tonemap,
+            InsertPoint::End => Stage::Display,
+        };
+        let key = slot_key(stage, true);
+        let i = self.passes.partition_point(|(k, _)| *k <= key);
+        self.passes.insert(i, (key, pass));
+    }
+
+    /// Up to `n` frames recorded before the GPU finishes the oldest (0: every frame
+    /// waits for the GPU, so its stats carry its own timings). With `n > 0` the pass
+    /// timings in a frame's stats are those of an earlier frame
+    /// ([`FrameStats::timings_frames_late`]).
+    pub fn set_frames_in_flight(&mut self, n: usize) {
+        self.frames_in_flight = n;
+    }
+
+    pub fn frames_in_flight(&self) -> usize {
+        self.frames_in_flight
     }
 
     fn view_group(
@@ -292,9 +370,19 @@ impl Renderer {
         self.output_format
     }
 
-    /// The G-buffer and HDR target of the last frame.
+    /// The G-buffer and HDR target of the last rendered view.
     pub fn targets(&self) -> Option<&FrameTargets> {
-        self.targets.as_ref()
+        self.views.get(self.last_view)?.targets.as_ref()
+    }
+
+    /// The targets of `view`.
+    pub fn view_targets(&self, view: ViewId) -> Option<&FrameTargets> {
+        self.views.iter().find(|v| v.id == view)?.targets.as_ref()
+    }
+
+    /// The last frame's compiled graph ([`CompiledGraph::to_dot`] draws it).
+    pub fn graph(&self) -> Option<&CompiledGraph> {
+        self.graph.as_ref()
     }
 
     /// Keep the lit radiance in the HDR target for reading back. Off by default: then
@@ -306,141 +394,150 @@ impl Renderer {
 
     /// Whether the last frame's radiance is in the HDR target (lit views only).
     pub fn hdr_kept(&self) -> bool {
-        self.hdr_kept
+        self.views.get(self.last_view).is_some_and(|v| v.hdr_kept)
     }
 
-    /// Whether the frame's lighting pass tonemaps into the output itself: a lit final
-    /// view by a full-screen deferred method, with nothing to read the HDR target.
-    fn fuses_tonemap(&self, frame: &FrameData, method: LightingMethod) -> bool {
-        !self.keep_hdr
-            && frame.view.settings.debug_view == DebugView::Final
-            && matches!(
-                method,
-                LightingMethod::DeferredNaive
-                    | LightingMethod::DeferredTiled
-                    | LightingMethod::DeferredClustered
-            )
-    }
-
-    /// Why each pass does not run this frame (`None`: it runs).
-    /// `resolves`: the additive methods accumulate in f32 and resolve into HDR.
-    /// `fused`: the lighting pass tonemaps into the output ([`Self::fuses_tonemap`]).
-    fn plan(
-        frame: &FrameData,
-        method: LightingMethod,
-        resolves: bool,
-        shadows: &ShadowPlan,
-        fused: bool,
-    ) -> Vec<(&'static str, Option<String>)> {
-        let no_resolve = || {
-            (!resolves).then(|| {
-                "the adapter cannot blend Rgba32Float: lights add into the f16 HDR target \
-                 directly"
-                    .to_string()
-            })
-        };
-        let debug = frame.view.settings.debug_view;
-        let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
-        let lit_skip =
-            (!lit).then(|| format!("debug view `{}` replaces the lit image", debug.name()));
-        let method_pass = |name: &str| match (&lit_skip, method) {
-            (Some(r), _) => Some(r.clone()),
-            (None, LightingMethod::ForwardNaive) if name == "forward" => None,
-            (None, LightingMethod::ForwardLists) if name == "forward_lists" => None,
-            (None, LightingMethod::ForwardMultipass) if name == "multipass_resolve" => no_resolve(),
-            (None, LightingMethod::ForwardMultipass)
-                if name == "depth_prepass" || name == "multipass_lights" =>
-            {
-                None
-            }
-            (None, LightingMethod::DeferredNaive) if name == "lighting" => None,
-            (None, LightingMethod::DeferredVolumes) if name == "volume_resolve" => no_resolve(),
-            (None, LightingMethod::DeferredVolumes)
-                if name == "volume_base" || name == "volume_lights" =>
-            {
-                None
-            }
-            (None, LightingMethod::DeferredTiled)
-                if name == "tile_cull" || name == "tiled_lighting" =>
-            {
-                None
-            }
-            (None, LightingMethod::DeferredClustered)
-                if name == "cluster_assign" || name == "clustered_lighting" =>
-            {
-                None
-            }
-            (None, m) => Some(format!("lighting method is {}", m.name())),
-        };
-        PASSES
+    /// GPU memory of every view's targets, and of textures the pool holds for reuse.
+    pub fn target_bytes(&self) -> (u64, u64) {
+        let views = self
+            .views
             .iter()
-            .map(|&name| {
-                let skip = match name {
-                    "gbuffer" if lit && !method.is_deferred() => Some(format!(
-                        "lighting method {} shades while rasterising; the G-buffer is \
-                         only filled for a G-buffer debug view",
-                        method.name()
-                    )),
-                    "gbuffer" => None,
-                    "shadows" => lit_skip.clone().or_else(|| {
-                        if !shadows.any_requested {
-                            Some("no light casts shadows".into())
-                        } else if !shadows.samples() {
-                            Some("no shadow-casting light needs a map (see shadow_maps)".into())
-                        } else {
-                            None
-                        }
-                    }),
-                    "gbuffer_baked" if frame.lightmaps.is_none() => Some(
-                        "the frame has no lightmaps: the G-buffer has no baked target".to_string(),
-                    ),
-                    "gbuffer_baked" => None,
-                    "shadow_stencil" => lit_skip.clone().or_else(|| {
-                        if !shadows.samples() {
-                            Some("no light samples a shadow map".into())
-                        } else if !matches!(
-                            method,
-                            LightingMethod::DeferredTiled | LightingMethod::DeferredClustered
-                        ) {
-                            Some(format!(
-                                "{} has no light lists to flag tiles from",
-                                method.name()
-                            ))
-                        } else {
-                            shadow_tiles_skip(frame, &shadows.light_shadows)
-                        }
-                    }),
-                    "tonemap" => lit_skip.clone().or_else(|| {
-                        fused.then(|| {
-                            "the lighting pass tonemaps into the output: nothing reads \
-                             the HDR target (Renderer::set_keep_hdr)"
-                                .to_string()
-                        })
-                    }),
-                    "debug_view" => lit.then(|| format!("the `{}` view is lit", debug.name())),
-                    other => method_pass(other),
-                };
-                (name, skip)
-            })
+            .filter_map(|v| v.targets.as_ref())
+            .map(FrameTargets::bytes)
+            .sum();
+        (views, self.pool.free_bytes())
+    }
+
+    /// Compiles the pipelines `frame` needs by rendering it once into a scratch
+    /// output, so that the first shown frame does not stall on shader compilation.
+    /// Returns the warm-up frame's stats.
+    pub fn warm_up(&mut self, frame: &FrameData) -> Result<FrameStats, RenderError> {
+        let (w, h) = (frame.view.width.max(1), frame.view.height.max(1));
+        let key = TextureKey {
+            format: self.output_format,
+            width: w,
+            height: h,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+        };
+        self.check_size(w, h)?;
+        let scratch = self.pool.acquire(&self.ctx.device, "warm-up output", key);
+        let stats = self.render(frame, &scratch.view);
+        self.pool.release(scratch);
+        stats
+    }
+
+    /// Refuses sizes over the device's texture limit.
+    fn check_size(&self, w: u32, h: u32) -> Result<(), RenderError> {
+        let max = self.ctx.device.limits().max_texture_dimension_2d;
+        if w > max || h > max {
+            return Err(RenderError::TooLarge {
+                width: w,
+                height: h,
+                limit: "max_texture_dimension_2d",
+                max: max as u64,
+            });
+        }
+        Ok(())
+    }
+
+    /// Renders one frame of view 0 into `output`.
+    pub fn render(
+        &mut self,
+        frame: &FrameData,
+        output: &wgpu::TextureView,
+    ) -> Result<FrameStats, RenderError> {
+        self.render_view(ViewId(0), frame, output)
+    }
+
+    /// Renders several views in the order given, each into its own output.
+    pub fn render_views(
+        &mut self,
+        views: &[(ViewId, &FrameData, &wgpu::TextureView)],
+    ) -> Vec<Result<FrameStats, RenderError>> {
+        views
+            .iter()
+            .map(|(id, frame, output)| self.render_view(*id, frame, output))
             .collect()
     }
 
-    /// Renders one frame into `output` and waits for the GPU to finish it.
-    pub fn render(&mut self, frame: &FrameData, output: &wgpu::TextureView) -> FrameStats {
-        let start = Instant::now();
-        let (w, h) = (frame.view.width, frame.view.height);
-        let (mut method, mut method_reason) = resolve_method(frame);
+    fn view_index(&mut self, id: ViewId) -> usize {
+        if let Some(i) = self.views.iter().position(|v| v.id == id) {
+            return i;
+        }
+        let buffer = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("view"),
+            size: size_of::<ViewUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.views.push(ViewState {
+            id,
+            targets: None,
+            buffer,
+            group: None,
+            timer: GpuTimer::new(&self.ctx),
+            hdr_kept: false,
+            times: None,
+            in_flight: VecDeque::new(),
+        });
+        self.views.len() - 1
+    }
+
+    /// The method that runs, and why: the requested one, or what stands in for it.
+    fn choose_method(&self, frame: &FrameData) -> (LightingMethod, String) {
+        let (mut method, mut reason) = resolve_method(frame);
         if !implemented(method) {
-            method_reason = format!(
+            reason = format!(
                 "{} is not implemented yet; deferred-naive shades instead",
                 method.name()
             );
             method = LightingMethod::DeferredNaive;
         }
-        if let Some((m, reason)) = lightmap_fallback(frame, method) {
+        if let Some((m, r)) = lightmap_fallback(frame, method) {
             method = m;
-            method_reason = reason;
+            reason = r;
         }
+        let grid = match method {
+            LightingMethod::DeferredTiled => Some(Grid::Tiles),
+            LightingMethod::DeferredClustered => Some(Grid::Clusters),
+            _ => None,
+        };
+        if let Some(grid) = grid {
+            let (lists, cap) = grid.lists(frame.view.width, frame.view.height);
+            let bytes = lists as u64 * cap as u64 * 2;
+            let limits = self.ctx.device.limits();
+            let max = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+            if bytes > max {
+                reason = format!(
+                    "{}'s light lists at {}×{} need {} MiB, over the device's storage \
+                     buffer limit ({} MiB); deferred-naive shades instead",
+                    method.name(),
+                    frame.view.width,
+                    frame.view.height,
+                    bytes >> 20,
+                    max >> 20
+                );
+                method = LightingMethod::DeferredNaive;
+            }
+        }
+        (method, reason)
+    }
+
+    /// Renders one frame of `view` into `output`. With [`Self::set_frames_in_flight`]
+    /// at 0 (the default) it waits for the GPU to finish the frame.
+    pub fn render_view(
+        &mut self,
+        view: ViewId,
+        frame: &FrameData,
+        output: &wgpu::TextureView,
+    ) -> Result<FrameStats, RenderError> {
+        let start = Instant::now();
+        let (w, h) = (frame.view.width, frame.view.height);
+        self.check_size(w, h)?;
+        // Whatever was reported before this frame is someone else's.
+        // (Shader errors stay: a pass may have built its pipelines at creation.)
+        self.ctx.errors.take();
+        let (method, method_reason) = self.choose_method(frame);
         let has_lightmaps = frame.lightmaps.is_some();
         let mut stats = FrameStats {
             width: w,
@@ -455,47 +552,102 @@ impl Renderer {
             method_reason,
             ..Default::default()
         };
-        let resolves = match method {
-            LightingMethod::ForwardMultipass => self.multipass.resolves(),
-            _ => self.volumes.resolves(),
-        };
+        let settings = &frame.view.settings;
+        let debug = settings.debug_view;
+        let lit = matches!(debug, DebugView::Final | DebugView::LightHeatmap);
         let shadow_plan = self.shadows.plan(frame);
-        let fused = self.fuses_tonemap(frame, method);
-        let plan = Self::plan(frame, method, resolves, &shadow_plan, fused);
-        // The tonemap pass runs exactly when a lit frame leaves its radiance in HDR.
-        self.hdr_kept = plan
-            .iter()
-            .any(|(n, skip)| *n == "tonemap" && skip.is_none());
-        if w == 0 || h == 0 {
-            self.hdr_kept = false;
-            stats.passes = plan
-                .iter()
-                .map(|(name, _)| PassStats {
-                    name,
-                    ran: false,
-                    reason: Some("zero-sized output (minimised window)".into()),
-                    ms: None,
-                })
-                .collect();
-            return stats;
+        let shadows_sampled = lit && shadow_plan.any_requested && shadow_plan.samples();
+        let light_ubo = frame.lights.len() <= super::passes::LIGHT_UBO_CAPACITY;
+        let point_lights_only = frame.lights.iter().all(|l| l.ty == LightType::Point);
+        let mut flags = LightingFlags::default()
+            .with(LightingFlags::COUNT, settings.count_light_evaluations)
+            .with(LightingFlags::HEATMAP, debug == DebugView::LightHeatmap)
+            .with(LightingFlags::SHADOWS, shadows_sampled)
+            .with(LightingFlags::LIGHT_UBO, light_ubo)
+            .with(LightingFlags::POINT_LIGHTS_ONLY, point_lights_only)
+            .with(LightingFlags::NO_LIGHTS, frame.lights.is_empty())
+            .names();
+        if has_lightmaps && method.is_deferred() {
+            flags = with_lightmaps(flags);
         }
+        let mut plan = FramePlan {
+            frame,
+            method,
+            lit,
+            shadows: &shadow_plan,
+            flags,
+            split: false,
+            fused: false,
+            resolves: self.ctx.float32_blendable,
+        };
+        plan.split = plan.stencil_skip().is_none();
+        // The lighting tonemaps into the output itself when nothing else reads HDR.
+        let custom_reads_hdr = self.passes.iter().any(|(k, p)| {
+            k % 2 == 1 && {
+                let d = p.declare(&plan);
+                d.skip.is_none() && d.reads.contains(&Resource::HDR)
+            }
+        });
+        plan.fused = !self.keep_hdr
+            && !custom_reads_hdr
+            && debug == DebugView::Final
+            && matches!(
+                method,
+                LightingMethod::DeferredNaive
+                    | LightingMethod::DeferredTiled
+                    | LightingMethod::DeferredClustered
+            );
+        let mut nodes = vec![Node {
+            name: self.shadows.name(),
+            decl: self.shadows.declare(&plan),
+            custom: false,
+        }];
+        nodes.extend(self.passes.iter().map(|(k, p)| Node {
+            name: p.name(),
+            decl: p.declare(&plan),
+            custom: k % 2 == 1,
+        }));
+        let g = graph::compile(nodes, &[Resource::DISPLAY]);
+        let vi = self.view_index(view);
+        self.last_view = vi;
+        self.views[vi].hdr_kept = w > 0
+            && h > 0
+            && g.order
+                .iter()
+                .any(|&i| g.nodes[i].decl.writes.contains(&Resource::HDR));
+        if w == 0 || h == 0 {
+            stats.passes = pass_stats(&g, &[], Some("zero-sized output (minimised window)"));
+            self.graph = Some(g);
+            return Ok(stats);
+        }
+        stats.shader_specialisations =
+            shader_specialisations(frame.lights.len(), light_ubo, point_lights_only);
+        if flags.contains(&"SHADOWS") {
+            stats.shader_specialisations.push(if plan.split {
+                "SHADOWS on shadow-stencil tiles only: tiles whose light lists hold no \
+                 shadow-mapped light run the variant without shadow code"
+                    .into()
+            } else {
+                "SHADOWS on every pixel (see the shadow_stencil pass)".into()
+            });
+        }
+
         let device = &self.ctx.device;
-        if self
+        let queue = &self.ctx.queue;
+        let state = &mut self.views[vi];
+        if state
             .targets
             .as_ref()
             .is_none_or(|t| (t.width, t.height) != (w, h))
         {
-            self.targets = Some(FrameTargets::new(device, w, h));
-            self.targets_version += 1;
+            if let Some(old) = state.targets.take() {
+                old.release(&mut self.pool);
+            }
+            state.targets = Some(FrameTargets::new(&mut self.pool, device, w, h));
         }
-        if self
-            .targets
-            .as_mut()
-            .is_some_and(|t| t.set_baked(device, has_lightmaps))
-        {
-            self.targets_version += 1;
-        }
-        stats.upload_bytes = self.scene.sync(device, &self.ctx.queue, frame);
+        let targets = state.targets.as_mut().expect("created above");
+        targets.set_baked(device, has_lightmaps);
+        stats.upload_bytes = self.scene.sync(device, queue, frame);
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
         let uniform = ViewUniform::new(
@@ -504,321 +656,217 @@ impl Renderer {
             self.scene.material_count,
             frame.visible_depth_range(),
         );
-        self.ctx
-            .queue
-            .write_buffer(&self.view_buffer, 0, bytemuck::bytes_of(&uniform));
+        queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
+        stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;
 
-        let settings = &frame.view.settings;
-        let count = settings.count_light_evaluations;
-        let heatmap = settings.debug_view == DebugView::LightHeatmap;
-        let shadows_run = plan
-            .iter()
-            .any(|(n, skip)| *n == "shadows" && skip.is_none());
-        let light_ubo = frame.lights.len() <= super::passes::LIGHT_UBO_CAPACITY;
-        let point_lights_only = frame
-            .lights
-            .iter()
-            .all(|l| l.ty == crate::frame::LightType::Point);
-        let mut flags = lighting_flags(
-            count,
-            heatmap,
-            shadows_run && shadow_plan.samples(),
-            light_ubo,
-            point_lights_only,
-            frame.lights.is_empty(),
-        );
-        stats.shader_specialisations =
-            shader_specialisations(frame.lights.len(), light_ubo, point_lights_only);
-        if has_lightmaps && method.is_deferred() {
-            flags = with_lightmaps(flags);
-        }
-        // The shadow stencil: the SHADOWS variant only where a shadow-mapped light is
-        // listed.
-        let split = plan
-            .iter()
-            .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none());
-        if flags.contains(&"SHADOWS") {
-            stats.shader_specialisations.push(if split {
-                "SHADOWS on shadow-stencil tiles only: tiles whose light lists hold no \
-                 shadow-mapped light run the variant without shadow code"
-                    .into()
-            } else {
-                "SHADOWS on every pixel (see the shadow_stencil pass)".into()
+        // Frames in flight: wait for the oldest before recording past the limit.
+        while state.in_flight.len() >= self.frames_in_flight.max(1) {
+            let oldest = state.in_flight.pop_front().expect("non-empty");
+            let _ = device.poll(wgpu::PollType::Wait {
+                submission_index: Some(oldest),
+                timeout: None,
             });
         }
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("frame"),
         });
-        self.timer.begin_frame();
-        let mut shadow_slot = None;
-        let mut shadows_drawn = false;
-        if shadows_run {
-            let (maps, bytes, slot) = self.shadows.run(
-                device,
-                &self.ctx.queue,
-                &mut encoder,
-                frame,
-                &self.scene,
-                &shadow_plan,
-                &mut self.timer,
-            );
-            stats.upload_bytes += bytes;
-            shadows_drawn = maps
-                .iter()
-                .any(|m| m.state == super::stats::ShadowMapState::Rendered);
-            stats.shadow_maps = maps;
-            shadow_slot = slot;
-        } else {
-            stats.shadow_maps = shadow_plan.skipped.clone();
+        if let Some(t) = state.timer.begin_frame(device) {
+            state.times = Some(t);
         }
-        if self.view_group.0 != self.shadows.version {
-            self.view_group = (
-                self.shadows.version,
-                Self::view_group(
+        let count = settings.count_light_evaluations;
+        if count {
+            self.counters.clear(&mut encoder);
+        }
+
+        // Where each running pass writes the display image: the output, unless a
+        // later pass reads it, then a pooled texture that pass reads.
+        let mut display_write: Vec<Option<usize>> = vec![None; g.nodes.len()];
+        let mut display_read: Vec<Option<usize>> = vec![None; g.nodes.len()];
+        let mut ldr: Vec<Target> = Vec::new();
+        let mut written = None;
+        for &i in &g.order {
+            let decl = &g.nodes[i].decl;
+            if decl.reads.contains(&Resource::DISPLAY) {
+                display_read[i] = written;
+            }
+            if decl.writes.contains(&Resource::DISPLAY) && g.read_after(i, Resource::DISPLAY) {
+                let key = TextureKey {
+                    format: self.output_format,
+                    width: w,
+                    height: h,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
+                };
+                ldr.push(self.pool.acquire(device, "display (intermediate)", key));
+                display_write[i] = Some(ldr.len() - 1);
+                written = Some(ldr.len() - 1);
+            }
+        }
+        let mut replaced_hdr: Vec<Target> = Vec::new();
+        for &i in &g.order {
+            let version = self.shadows.version;
+            if state.group.as_ref().is_none_or(|(v, _)| *v != version) {
+                let group = Self::view_group(
                     device,
                     &self.view_layout,
-                    &self.view_buffer,
+                    &state.buffer,
                     &self.shadows,
                     &self.scene,
-                ),
-            );
-        }
-        let targets = self.targets.as_ref().expect("created above");
-        let (tv, view_group, scene, counters) = (
-            self.targets_version,
-            &self.view_group.1,
-            &self.scene,
-            &self.counters,
-        );
-        let shade_target = if fused {
-            ShadeTarget::Display(output, self.output_format)
-        } else {
-            ShadeTarget::Hdr
-        };
-        if count {
-            counters.clear(&mut encoder);
-        }
-        let mut slots: Vec<Option<u32>> = vec![None; plan.len()];
-        for (i, (name, skip)) in plan.iter().enumerate() {
-            if skip.is_some() {
-                continue;
+                );
+                state.group = Some((version, group));
             }
-            slots[i] = match *name {
-                "shadows" => shadow_slot,
-                "gbuffer" => {
-                    let (ts, slot) = self.timer.pass_writes();
-                    self.gbuffer
-                        .run(device, &mut encoder, view_group, scene, targets, ts);
-                    slot
-                }
-                "forward_lists" => {
-                    let (ts, slot) = self.timer.pass_writes();
-                    stats.upload_bytes += self.forward_lists.run(
-                        device,
-                        &self.ctx.queue,
-                        &mut encoder,
-                        view_group,
-                        frame,
-                        scene,
-                        targets,
-                        counters,
-                        flags,
-                        ts,
-                    );
-                    slot
-                }
-                "depth_prepass" => {
-                    let ([depth, lights, resolve], bytes) = self.multipass.run(
-                        device,
-                        &self.ctx.queue,
-                        &mut encoder,
-                        view_group,
-                        frame,
-                        scene,
-                        targets,
-                        tv,
-                        counters,
-                        flags,
-                        &mut self.timer,
-                    );
-                    stats.upload_bytes += bytes;
-                    slots[i + 1] = lights;
-                    slots[i + 2] = resolve;
-                    depth
-                }
-                "forward" => {
-                    let (ts, slot) = self.timer.pass_writes();
-                    self.forward.run(
-                        device,
-                        &mut encoder,
-                        view_group,
-                        scene,
-                        targets,
-                        counters,
-                        flags,
-                        ts,
-                    );
-                    slot
-                }
-                "lighting" => {
-                    let (ts, slot) = self.timer.pass_writes();
-                    self.lighting.run(
-                        device,
-                        &mut encoder,
-                        view_group,
-                        scene,
-                        targets,
-                        tv,
-                        counters,
-                        flags,
-                        shade_target,
-                        ts,
-                    );
-                    slot
-                }
-                "tile_cull" | "cluster_assign" => {
-                    let pass = if *name == "tile_cull" {
-                        &mut self.tiled
-                    } else {
-                        &mut self.clustered
-                    };
-                    let [cull, stencil, shade] = pass.run(
-                        device,
-                        &mut encoder,
-                        view_group,
-                        scene,
-                        targets,
-                        tv,
-                        counters,
-                        flags,
-                        shade_target,
-                        split,
-                        &mut self.timer,
-                    );
-                    slots[i + 1] = shade;
-                    if let Some(k) = plan.iter().position(|(n, _)| *n == "shadow_stencil") {
-                        slots[k] = stencil;
-                    }
-                    cull
-                }
-                "volume_base" => {
-                    let ([base, lights, resolve], bytes) = self.volumes.run(
-                        device,
-                        &self.ctx.queue,
-                        &mut encoder,
-                        view_group,
-                        frame,
-                        scene,
-                        targets,
-                        tv,
-                        counters,
-                        flags,
-                        &mut self.timer,
-                    );
-                    stats.upload_bytes += bytes;
-                    slots[i + 1] = lights;
-                    slots[i + 2] = resolve;
-                    base
-                }
-                "tiled_lighting" | "clustered_lighting" | "volume_lights" | "volume_resolve"
-                | "multipass_lights" | "multipass_resolve" => slots[i],
-                // Drawn inside the `gbuffer` pass.
-                "gbuffer_baked" => None,
-                // Drawn inside the `tile_cull` / `cluster_assign` pass.
-                "shadow_stencil" => slots[i],
-                "tonemap" => {
-                    let (ts, slot) = self.timer.pass_writes();
-                    // Volumes sum evaluated-light counts under the heat map; the
-                    // tonemap pass colours the sum.
-                    let counts = matches!(
-                        method,
-                        LightingMethod::DeferredVolumes | LightingMethod::ForwardMultipass
-                    ) && settings.debug_view == DebugView::LightHeatmap;
-                    self.tonemap.run(
-                        device,
-                        &mut encoder,
-                        view_group,
-                        targets,
-                        tv,
-                        output,
-                        counts,
-                        ts,
-                    );
-                    slot
-                }
-                "debug_view" => {
-                    let (ts, slot) = self.timer.pass_writes();
-                    self.debug_view
-                        .run(device, &mut encoder, view_group, targets, tv, output, ts);
-                    slot
-                }
-                other => unreachable!("pass `{other}` planned but not wired"),
-            };
+            let decl = &g.nodes[i].decl;
+            let rewrites_hdr =
+                decl.reads.contains(&Resource::HDR) && decl.writes.contains(&Resource::HDR);
+            let hdr_out = rewrites_hdr.then(|| self.pool.acquire(device, "hdr", hdr_key(w, h)));
+            {
+                let display = decl.writes.contains(&Resource::DISPLAY).then(|| {
+                    let view = display_write[i].map_or(output, |k| &ldr[k].view);
+                    (view, self.output_format)
+                });
+                let mut cx = PassContext {
+                    device,
+                    queue,
+                    encoder: &mut encoder,
+                    plan: &plan,
+                    scene: &self.scene,
+                    targets: state.targets.as_ref().expect("created above"),
+                    view_layout: &self.view_layout,
+                    view_group: &state.group.as_ref().expect("built above").1,
+                    counters: &self.counters,
+                    timer: &mut state.timer,
+                    stats: &mut stats,
+                    display,
+                    display_in: display_read[i].map(|k| &ldr[k].view),
+                    hdr_out: hdr_out.as_ref().map(|t| &t.view),
+                };
+                let pass: &mut dyn Pass = if i == 0 {
+                    &mut self.shadows
+                } else {
+                    self.passes[i - 1].1.as_mut()
+                };
+                pass.record(&mut cx);
+            }
+            if let Some(t) = hdr_out {
+                let targets = state.targets.as_mut().expect("created above");
+                replaced_hdr.push(targets.swap_hdr(t));
+            }
         }
         if count {
-            counters.copy_out(&mut encoder);
+            self.counters.copy_out(&mut encoder);
         }
-        self.timer.resolve(&mut encoder);
-        self.ctx.queue.submit([encoder.finish()]);
-        self.ctx.wait_idle();
+        state.timer.resolve(&mut encoder);
+        let index = queue.submit([encoder.finish()]);
+        let wait = self.frames_in_flight == 0 || count;
+        if wait {
+            self.ctx.wait_idle();
+        } else {
+            state.in_flight.push_back(index);
+        }
+        if let Some(t) = state.timer.end_frame(device, wait) {
+            state.times = Some(t);
+        }
         stats.wall_ms = start.elapsed().as_secs_f64() * 1e3;
-        let times = self.timer.read(device);
+        for t in ldr.into_iter().chain(replaced_hdr) {
+            self.pool.release(t);
+        }
+        self.pool.end_frame();
+        let faults = self.ctx.errors.take();
+        if let Some(e) = super::shader_lib::take_errors(device).into_iter().next() {
+            self.graph = Some(g);
+            return Err(e.into());
+        }
+        if let Some(e) = RenderError::from_faults(faults) {
+            self.graph = Some(g);
+            return Err(e);
+        }
         if count {
             if let Some((evaluated, useful)) = self.counters.read(device) {
                 stats.light_evaluations = Some(evaluated);
                 stats.useful_light_evaluations = Some(useful);
             }
         }
-        stats.passes = plan
-            .into_iter()
-            .zip(slots)
-            .map(|((name, skip), slot)| PassStats {
-                name,
-                ran: skip.is_none(),
-                reason: skip,
-                ms: slot.and_then(|s| times.get(s as usize).copied()),
-            })
-            .collect();
-        if shadows_run
-            && !shadows_drawn
-            && let Some(p) = stats.passes.iter_mut().find(|p| p.name == "shadows")
-        {
-            p.ran = false;
-            p.reason = Some(
-                "every shadow map was reused from an earlier frame or needs no drawing \
-                 (see shadow_maps)"
-                    .into(),
-            );
-        }
-        let ran = |name| stats.passes.iter().any(|p| p.name == name && p.ran);
-        let lm_draws = &self.scene.lightmap_draws;
-        stats.draws = if ran("forward_lists") {
-            self.forward_lists.draw_count()
-        } else if ran("depth_prepass") {
-            self.multipass.draw_count()
+        let times = state.times.as_ref();
+        stats.timings_frames_late = times.map(|t| state.timer.frame() - t.frame);
+        stats.passes = pass_stats(&g, times.map_or(&[][..], |t| &t.passes), None);
+        let drawn = stats
+            .shadow_maps
+            .iter()
+            .any(|m| m.state == super::stats::ShadowMapState::Rendered);
+        if g.runs("shadows") {
+            if !drawn {
+                if let Some(p) = stats.passes.iter_mut().find(|p| p.name == "shadows") {
+                    p.ran = false;
+                    p.reason = Some(
+                        "every shadow map was reused from an earlier frame or needs no \
+                         drawing (see shadow_maps)"
+                            .into(),
+                    );
+                }
+            }
         } else {
-            self.scene.draws.len() + lm_draws.len()
-        } as u32;
-        stats.instances_drawn = self
-            .scene
+            stats.shadow_maps = shadow_plan.skipped.clone();
+        }
+        let (scene, lm_draws) = (&self.scene, &self.scene.lightmap_draws);
+        stats.instances_drawn =
+            scene.draws.iter().map(|d| d.instance_count).sum::<u32>() + lm_draws.len() as u32;
+        stats.triangles = scene
             .draws
             .iter()
-            .map(|d| d.instance_count)
-            .sum::<u32>()
-            + lm_draws.len() as u32;
-        stats.triangles = self
-            .scene
-            .draws
-            .iter()
-            .map(|d| {
-                d.instance_count as u64 * self.scene.meshes[d.mesh as usize].index_count as u64 / 3
-            })
+            .map(|d| d.instance_count as u64 * scene.meshes[d.mesh as usize].index_count as u64 / 3)
             .sum::<u64>()
             + lm_draws
                 .iter()
                 .map(|d| d.vertex_count as u64 / 3)
                 .sum::<u64>();
-        stats
+        stats.target_bytes = state.targets.as_ref().map_or(0, FrameTargets::bytes);
+        stats.pool_bytes = self.pool.free_bytes();
+        self.graph = Some(g);
+        Ok(stats)
     }
+}
+
+/// The frame's passes as the stats list them: every node in frame order, a node with
+/// sub-passes as those, each run or not with the reason, timed from `times` by name.
+/// A name two nodes report (the shadow stencil of tiled and clustered lighting) is
+/// listed once, from the node that ran.
+fn pass_stats(
+    g: &CompiledGraph,
+    times: &[(&'static str, f64)],
+    everything_skipped: Option<&str>,
+) -> Vec<PassStats> {
+    let mut out: Vec<(PassStats, bool)> = Vec::new();
+    for (i, node) in g.nodes.iter().enumerate() {
+        let node_reason = everything_skipped
+            .map(String::from)
+            .or_else(|| g.dropped[i].as_ref().map(ToString::to_string));
+        let node_runs = node_reason.is_none();
+        let own = [(node.name, None)];
+        let entries = if node.decl.subpasses.is_empty() {
+            &own[..]
+        } else {
+            &node.decl.subpasses[..]
+        };
+        for (name, skip) in entries {
+            let reason = node_reason.clone().or_else(|| skip.clone());
+            let ran = reason.is_none();
+            let entry = PassStats {
+                name,
+                ran,
+                reason,
+                ms: if ran {
+                    times.iter().find(|(n, _)| n == name).map(|t| t.1)
+                } else {
+                    None
+                },
+            };
+            match out.iter_mut().find(|(p, _)| p.name == *name) {
+                Some(existing) if node_runs && !existing.1 => *existing = (entry, node_runs),
+                Some(_) => {}
+                None => out.push((entry, node_runs)),
+            }
+        }
+    }
+    out.into_iter().map(|(p, _)| p).collect()
 }

@@ -83,6 +83,14 @@ pub struct FrameStats {
     pub lightmapped_instances: u32,
     /// Instances whose lightmap entry was unusable, with the reason.
     pub lightmaps_ignored: Vec<IgnoredLightmap>,
+    /// How many frames before this one the pass timings were measured: 0 when the
+    /// frame waited for the GPU, 1 to `timing::RING` with frames in flight, `None` before any
+    /// timings came back.
+    pub timings_frames_late: Option<u64>,
+    /// GPU memory of this view's targets (G-buffer, HDR, stencil, baked).
+    pub target_bytes: u64,
+    /// GPU memory of textures the pool holds for reuse by later frames and views.
+    pub pool_bytes: u64,
 }
 
 impl FrameStats {

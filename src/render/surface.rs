@@ -1,7 +1,7 @@
 //! Presenting to a window surface.
 
 use super::context::{GpuContext, GpuError};
-use super::{FrameStats, Renderer};
+use super::{FrameStats, RenderError, Renderer};
 use crate::frame::FrameData;
 
 /// A configured window surface with a renderer for its format.
@@ -16,6 +16,8 @@ pub struct SurfaceOutput {
 #[derive(Debug)]
 pub enum Presented {
     Shown(FrameStats),
+    /// The renderer refused the frame or the GPU rejected it.
+    Failed(RenderError),
     /// Nothing was drawn: zero-sized, occluded, timed out, or the surface was reconfigured.
     Skipped(&'static str),
 }
@@ -41,7 +43,10 @@ impl SurfaceOutput {
         if width > 0 && height > 0 {
             surface.configure(&ctx.device, &config);
         }
-        let renderer = Renderer::new(ctx, config.format);
+        let mut renderer = Renderer::new(ctx, config.format);
+        // The window does not wait for each frame: the CPU records the next while
+        // the GPU draws this one.
+        renderer.set_frames_in_flight(2);
         Ok(SurfaceOutput {
             surface,
             config,
@@ -82,8 +87,12 @@ impl SurfaceOutput {
         let view = texture
             .texture
             .create_view(&wgpu::TextureViewDescriptor::default());
-        let stats = self.renderer.render(frame, &view);
-        self.renderer.context().queue.present(texture);
-        Presented::Shown(stats)
+        match self.renderer.render(frame, &view) {
+            Ok(stats) => {
+                self.renderer.context().queue.present(texture);
+                Presented::Shown(stats)
+            }
+            Err(e) => Presented::Failed(e),
+        }
     }
 }

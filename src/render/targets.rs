@@ -1,6 +1,17 @@
-//! Screen-sized textures of a frame: the G-buffer and the HDR lighting target.
+//! Screen-sized textures of a view: the G-buffer and the HDR lighting target, taken
+//! from the renderer's [`TexturePool`].
 
 use super::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
+use super::graph::TexturePool;
+use super::graph::pool::TextureKey;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Ids of targets and target sets: bind groups are cached by them.
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+pub(crate) fn next_id() -> u64 {
+    NEXT_ID.fetch_add(1, Ordering::Relaxed)
+}
 
 pub const HDR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 
@@ -9,6 +20,8 @@ pub const HDR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 pub struct Target {
     pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,
+    /// Unique for the process: what bind groups that bind it are cached by.
+    pub id: u64,
 }
 
 impl Target {
@@ -35,13 +48,32 @@ impl Target {
             view_formats: &[],
         });
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        Target { texture, view }
+        Target {
+            texture,
+            view,
+            id: next_id(),
+        }
+    }
+
+    pub fn key(&self) -> TextureKey {
+        TextureKey {
+            format: self.texture.format(),
+            width: self.texture.width(),
+            height: self.texture.height(),
+            usage: self.texture.usage(),
+        }
+    }
+
+    pub fn bytes(&self) -> u64 {
+        self.key().bytes()
     }
 }
 
 /// The G-buffer (12 bytes per pixel) and the HDR accumulation target.
 #[derive(Debug)]
 pub struct FrameTargets {
+    /// Changes whenever a target of the set is replaced.
+    pub id: u64,
     pub width: u32,
     pub height: u32,
     pub albedo: Target,
@@ -58,39 +90,49 @@ pub struct FrameTargets {
     pub shadow_stencil: Target,
 }
 
+/// The HDR target's descriptor at a size.
+pub(crate) fn hdr_key(width: u32, height: u32) -> TextureKey {
+    TextureKey {
+        format: HDR_FORMAT,
+        width,
+        height,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::STORAGE_BINDING,
+    }
+}
+
 impl FrameTargets {
-    pub fn new(device: &wgpu::Device, width: u32, height: u32) -> FrameTargets {
+    pub fn new(
+        pool: &mut TexturePool,
+        device: &wgpu::Device,
+        width: u32,
+        height: u32,
+    ) -> FrameTargets {
         let usage = wgpu::TextureUsages::RENDER_ATTACHMENT
             | wgpu::TextureUsages::TEXTURE_BINDING
             | wgpu::TextureUsages::COPY_SRC;
+        let mut get = |label, format, usage| {
+            pool.acquire(
+                device,
+                label,
+                TextureKey {
+                    format,
+                    width,
+                    height,
+                    usage,
+                },
+            )
+        };
         FrameTargets {
+            id: next_id(),
             width,
             height,
-            albedo: Target::new(
-                device,
-                "gbuffer.albedo",
-                ALBEDO_FORMAT,
-                width,
-                height,
-                usage,
-            ),
-            normal_material: Target::new(
-                device,
-                "gbuffer.normal_material",
-                NORMAL_MATERIAL_FORMAT,
-                width,
-                height,
-                usage,
-            ),
-            depth: Target::new(device, "gbuffer.depth", DEPTH_FORMAT, width, height, usage),
-            hdr: Target::new(
-                device,
-                "hdr",
-                HDR_FORMAT,
-                width,
-                height,
-                usage | wgpu::TextureUsages::STORAGE_BINDING,
-            ),
+            albedo: get("gbuffer.albedo", ALBEDO_FORMAT, usage),
+            normal_material: get("gbuffer.normal_material", NORMAL_MATERIAL_FORMAT, usage),
+            depth: get("gbuffer.depth", DEPTH_FORMAT, usage),
+            hdr: get("hdr", HDR_FORMAT, hdr_key(width, height).usage),
             baked: None,
             baked_placeholder: Target::new(
                 device,
@@ -100,15 +142,49 @@ impl FrameTargets {
                 1,
                 wgpu::TextureUsages::TEXTURE_BINDING,
             ),
-            shadow_stencil: Target::new(
-                device,
+            shadow_stencil: get(
                 "shadow stencil",
                 super::passes::shadow_stencil::STENCIL_FORMAT,
-                width,
-                height,
                 wgpu::TextureUsages::RENDER_ATTACHMENT,
             ),
         }
+    }
+
+    /// Hands the targets back to the pool (a resize, or a view that is gone).
+    pub fn release(self, pool: &mut TexturePool) {
+        for t in [
+            self.albedo,
+            self.normal_material,
+            self.depth,
+            self.hdr,
+            self.shadow_stencil,
+        ]
+        .into_iter()
+        .chain(self.baked)
+        {
+            pool.release(t);
+        }
+    }
+
+    /// GPU memory of the set.
+    pub fn bytes(&self) -> u64 {
+        [
+            &self.albedo,
+            &self.normal_material,
+            &self.depth,
+            &self.hdr,
+            &self.shadow_stencil,
+        ]
+        .into_iter()
+        .chain(&self.baked)
+        .map(Target::bytes)
+        .sum()
+    }
+
+    /// Puts `other` in the HDR target's place (a pass that read HDR wrote `other`);
+    /// returns the one it replaces.
+    pub fn swap_hdr(&mut self, other: Target) -> Target {
+        std::mem::replace(&mut self.hdr, other)
     }
 
     /// Creates or drops the baked target; true when it changed (bind groups that name
@@ -117,6 +193,7 @@ impl FrameTargets {
         if on == self.baked.is_some() {
             return false;
         }
+        self.id = next_id();
         self.baked = on.then(|| {
             Target::new(
                 device,

@@ -12,8 +12,12 @@ use super::{
     ShadePipelines, ShadeTarget, Variants, compute_pipeline, deferred_bindings, deferred_entries,
     storage_entry, storage_rw_entry, texture_entry,
 };
+use crate::frame::LightingMethod;
 use crate::frame::{FrameData, LightType};
 use crate::render::counters::LightCounters;
+use crate::render::graph::BindGroupCache;
+use crate::render::graph::PassDecl;
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::FrameTargets;
@@ -72,6 +76,14 @@ impl Grid {
         }
     }
 
+    /// The culling and shading passes' names in the frame stats.
+    pub fn names(self) -> [&'static str; 2] {
+        match self {
+            Grid::Tiles => ["tile_cull", "tiled_lighting"],
+            Grid::Clusters => ["cluster_assign", "clustered_lighting"],
+        }
+    }
+
     pub fn shade_path(self) -> &'static str {
         match self {
             Grid::Tiles => "lighting/tiled_shade.wgsl",
@@ -120,9 +132,9 @@ pub struct LightListPass {
     shade_layout: wgpu::BindGroupLayout,
     view_layout: wgpu::BindGroupLayout,
     shade: ShadePipelines,
-    buffers: Option<(u64, ListBuffers)>,
-    /// Cull, shade and shadow-stencil bind groups.
-    groups: Option<((u64, u64), [wgpu::BindGroup; 3])>,
+    /// The lists and their cull, shade and shadow-stencil bind groups, by the scene's
+    /// bindings and the view's targets.
+    lists: BindGroupCache<(u64, u64), (ListBuffers, [wgpu::BindGroup; 3])>,
 }
 
 impl LightListPass {
@@ -167,15 +179,13 @@ impl LightListPass {
             shade_layout,
             view_layout: view_layout.clone(),
             shade: ShadePipelines::default(),
-            buffers: None,
-            groups: None,
+            lists: BindGroupCache::default(),
         }
     }
 
     /// Culls, then shades into `target`; with `split`, the culling flags the tiles that
     /// shadow-mapped lights reach, the shadow stencil marks them, and only those run the
-    /// SHADOWS variant. Returns the timestamp slots of the culling, the stencil and the
-    /// shading.
+    /// SHADOWS variant.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -184,15 +194,18 @@ impl LightListPass {
         view_group: &wgpu::BindGroup,
         scene: &SceneGpu,
         targets: &FrameTargets,
-        targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
         target: ShadeTarget<'_>,
         split: bool,
         timer: &mut GpuTimer,
-    ) -> [Option<u32>; 3] {
-        if self.buffers.as_ref().map(|b| b.0) != Some(targets_version) {
-            let (n, cap) = self.grid.lists(targets.width, targets.height);
+    ) {
+        let key = (scene.bindings_version, targets.id);
+        let (cull_layout, shade_layout, stencil_layout) =
+            (&self.cull_layout, &self.shade_layout, &self.stencil.layout);
+        let grid = self.grid;
+        let (buffers, [cull_group, shade_group, stencil_group]) = self.lists.get(key, || {
+            let (n, cap) = grid.lists(targets.width, targets.height);
             let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
             let counts = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("light list counts"),
@@ -219,23 +232,15 @@ impl LightListPass {
                 usage,
                 mapped_at_creation: false,
             });
-            self.buffers = Some((
-                targets_version,
-                ListBuffers {
-                    counts,
-                    lights,
-                    tile_bounds,
-                    tile_shadowed,
-                },
-            ));
-            self.groups = None;
-        }
-        let buffers = &self.buffers.as_ref().expect("just built").1;
-        let key = (scene.bindings_version, targets_version);
-        if self.groups.as_ref().map(|g| g.0) != Some(key) {
+            let buffers = ListBuffers {
+                counts,
+                lights,
+                tile_bounds,
+                tile_shadowed,
+            };
             let cull = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("light list cull"),
-                layout: &self.cull_layout,
+                layout: cull_layout,
                 entries: &[
                     wgpu::BindGroupEntry {
                         binding: 0,
@@ -278,19 +283,19 @@ impl LightListPass {
             });
             let shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("light list shade"),
-                layout: &self.shade_layout,
+                layout: shade_layout,
                 entries: &entries,
             });
             let stencil = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("shadow stencil"),
-                layout: &self.stencil.layout,
+                layout: stencil_layout,
                 entries: &[wgpu::BindGroupEntry {
                     binding: 0,
                     resource: buffers.tile_shadowed.as_entire_binding(),
                 }],
             });
-            self.groups = Some((key, [cull, shade, stencil]));
-        }
+            (buffers, [cull, shade, stencil])
+        });
         let cones = !flags.contains(&"POINT_LIGHTS_ONLY");
         let (path, layouts) = (
             self.grid.cull_path(),
@@ -299,15 +304,13 @@ impl LightListPass {
         let cull = self.cull.get(self.grid.cull_flags(cones, split), |f| {
             compute_pipeline(device, &ShaderVariant::new(path, f), &layouts)
         });
-        let (_, [cull_group, shade_group, stencil_group]) =
-            self.groups.as_ref().expect("just built");
         encoder.clear_buffer(&buffers.counts, 0, None);
         // Entries are OR-ed into their word's half (shaders/common/packed_lists.wgsl).
         encoder.clear_buffer(&buffers.lights, 0, None);
         if split {
             encoder.clear_buffer(&buffers.tile_shadowed, 0, None);
         }
-        let (ts, cull_slot) = timer.compute_pass_writes();
+        let ts = timer.compute_pass_writes(self.grid.names()[0]);
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("light list cull"),
@@ -326,15 +329,13 @@ impl LightListPass {
                 .dispatch(targets.width, targets.height, scene.light_count);
             pass.dispatch_workgroups(x, y, 1);
         }
-        let mut stencil_slot = None;
         if split {
-            let (ts, slot) = timer.pass_writes();
+            let ts = timer.pass_writes("shadow_stencil");
             let tiles = cluster_tiles(targets.width, targets.height);
             self.stencil
                 .draw(encoder, view_group, stencil_group, targets, tiles, ts);
-            stencil_slot = slot;
         }
-        let (ts, shade_slot) = timer.pass_writes();
+        let ts = timer.pass_writes(self.grid.names()[1]);
         self.shade.draw(
             device,
             encoder,
@@ -348,6 +349,44 @@ impl LightListPass {
             split,
             ts,
         );
-        [cull_slot, stencil_slot, shade_slot]
+    }
+}
+
+impl Pass for LightListPass {
+    fn name(&self) -> &'static str {
+        match self.grid {
+            Grid::Tiles => "tiled",
+            Grid::Clusters => "clustered",
+        }
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        let method = match self.grid {
+            Grid::Tiles => LightingMethod::DeferredTiled,
+            Grid::Clusters => LightingMethod::DeferredClustered,
+        };
+        let [cull, shade] = self.grid.names();
+        plan.deferred_reads()
+            .writes([plan.shaded()])
+            .subpass(cull)
+            .subpass_unless("shadow_stencil", plan.stencil_skip())
+            .subpass(shade)
+            .skip_if(plan.method_skip(method))
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let target = cx.shade_target();
+        self.run(
+            cx.device,
+            cx.encoder,
+            cx.view_group,
+            cx.scene,
+            cx.targets,
+            cx.counters,
+            cx.plan.flags,
+            target,
+            cx.plan.split,
+            cx.timer,
+        );
     }
 }

@@ -1,8 +1,9 @@
 //! Shows a G-buffer channel (albedo, normal, depth, material ID) on the output.
 
 use super::{display_pipeline, gbuffer_read_entries};
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
+use crate::render::graph::{BindGroupCache, PassDecl, Resource};
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("debug/debug_view.wgsl", &[]);
 
@@ -10,7 +11,8 @@ pub const VARIANT: ShaderVariant = ShaderVariant::new("debug/debug_view.wgsl", &
 pub struct DebugViewPass {
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
-    group: Option<(u64, wgpu::BindGroup)>,
+    /// By the targets' id.
+    group: BindGroupCache<u64>,
 }
 
 impl DebugViewPass {
@@ -27,25 +29,34 @@ impl DebugViewPass {
         DebugViewPass {
             pipeline,
             layout,
-            group: None,
+            group: BindGroupCache::default(),
         }
     }
+}
 
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        targets: &FrameTargets,
-        targets_version: u64,
-        output: &wgpu::TextureView,
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) {
-        if self.group.as_ref().map(|g| g.0) != Some(targets_version) {
+impl Pass for DebugViewPass {
+    fn name(&self) -> &'static str {
+        "debug_view"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        let debug = plan.debug_view();
+        PassDecl::new()
+            .reads(Resource::GBUFFER)
+            .writes([Resource::DISPLAY])
+            .skip_if(
+                plan.lit
+                    .then(|| format!("the `{}` view is lit", debug.name())),
+            )
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let (device, layout, targets) = (cx.device, &self.layout, cx.targets);
+        let group = self.group.get(targets.id, || {
             let tv = wgpu::BindingResource::TextureView;
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("debug_view"),
-                layout: &self.layout,
+                layout,
                 entries: &[
                     wgpu::BindGroupEntry {
                         binding: 0,
@@ -60,17 +71,17 @@ impl DebugViewPass {
                         resource: tv(&targets.depth.view),
                     },
                 ],
-            });
-            self.group = Some((targets_version, group));
-        }
+            })
+        });
+        let (output, _) = cx.display.expect("the graph binds the display image");
         super::draw_fullscreen(
-            encoder,
+            cx.encoder,
             "debug_view",
             &self.pipeline,
-            view_group,
-            &self.group.as_ref().expect("just built").1,
+            cx.view_group,
+            group,
             output,
-            timestamps,
+            cx.timer.pass_writes("debug_view"),
         );
     }
 }

@@ -7,8 +7,11 @@ use super::gbuffer::{
     material_groups, material_layout,
 };
 use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
+use crate::frame::LightingMethod;
 use crate::render::counters::LightCounters;
 use crate::render::gpu_types::BACKGROUND;
+use crate::render::graph::PassDecl;
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
@@ -221,5 +224,29 @@ impl ForwardPass {
         );
         let groups = self.bindings.bind(&mut pass, view_group);
         draw_instances(&mut pass, scene, &scene.draws, pipelines, groups);
+    }
+}
+
+impl Pass for ForwardPass {
+    fn name(&self) -> &'static str {
+        "forward"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        plan.forward_decl(LightingMethod::ForwardNaive)
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let ts = cx.timer.pass_writes("forward");
+        self.run(
+            cx.device,
+            cx.encoder,
+            cx.view_group,
+            cx.scene,
+            cx.targets,
+            cx.counters,
+            cx.plan.flags,
+            ts,
+        );
     }
 }

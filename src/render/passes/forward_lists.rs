@@ -11,10 +11,13 @@ use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
 use super::{Variants, lighting_flag_sets};
 use crate::frame::FrameData;
+use crate::frame::LightingMethod;
 use crate::lights::{LightListBuilder, ObjectLightLists};
 use crate::math::Aabb;
 use crate::render::counters::LightCounters;
 use crate::render::gpu_types::GpuInstance;
+use crate::render::graph::PassDecl;
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
@@ -290,7 +293,7 @@ impl ForwardListsPass {
         let lighting = lighting_flag_sets(None)
             .iter()
             .position(|f| *f == flags)
-            .expect("flags come from lighting_flags()");
+            .expect("flags come from LightingFlags::names");
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
         let mut pass = begin_instance_pass(
@@ -325,6 +328,33 @@ impl ForwardListsPass {
             );
         }
         bytes
+    }
+}
+
+impl Pass for ForwardListsPass {
+    fn name(&self) -> &'static str {
+        "forward_lists"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        plan.forward_decl(LightingMethod::ForwardLists)
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let ts = cx.timer.pass_writes("forward_lists");
+        cx.stats.upload_bytes += self.run(
+            cx.device,
+            cx.queue,
+            cx.encoder,
+            cx.view_group,
+            cx.plan.frame,
+            cx.scene,
+            cx.targets,
+            cx.counters,
+            cx.plan.flags,
+            ts,
+        );
+        cx.stats.draws = self.draw_count() as u32;
     }
 }
 

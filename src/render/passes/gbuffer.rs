@@ -4,6 +4,8 @@
 use super::{storage_entry, texture_entry};
 use crate::frame::LightmapFilter;
 use crate::render::gbuffer::{ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
+use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{Draw, LIGHTMAPPED_VERTEX_STRIDE, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::targets::FrameTargets;
@@ -514,5 +516,45 @@ impl GBufferPass {
                 d.instance..d.instance + 1,
             );
         }
+    }
+}
+
+impl Pass for GBufferPass {
+    fn name(&self) -> &'static str {
+        "gbuffer"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        let lightmaps = plan.frame.lightmaps.is_some();
+        let method = plan.method;
+        PassDecl::new()
+            .writes(Resource::GBUFFER)
+            .writes(lightmaps.then_some(Resource::BAKED))
+            .subpass("gbuffer")
+            .subpass_unless(
+                "gbuffer_baked",
+                (!lightmaps).then(|| {
+                    "the frame has no lightmaps: the G-buffer has no baked target".to_string()
+                }),
+            )
+            .skip_if((plan.lit && !method.is_deferred()).then(|| {
+                format!(
+                    "lighting method {} shades while rasterising; the G-buffer is only \
+                     filled for a G-buffer debug view",
+                    method.name()
+                )
+            }))
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let ts = cx.timer.pass_writes("gbuffer");
+        self.run(
+            cx.device,
+            cx.encoder,
+            cx.view_group,
+            cx.scene,
+            cx.targets,
+            ts,
+        );
     }
 }

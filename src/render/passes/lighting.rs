@@ -1,7 +1,11 @@
 //! Deferred lighting, naive: every pixel loops over every light.
 
 use super::{ShadePipelines, ShadeTarget, deferred_bindings, deferred_entries};
+use crate::frame::LightingMethod;
 use crate::render::counters::LightCounters;
+use crate::render::graph::BindGroupCache;
+use crate::render::graph::PassDecl;
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::targets::FrameTargets;
 
@@ -12,7 +16,8 @@ pub struct LightingPass {
     layout: wgpu::BindGroupLayout,
     view_layout: wgpu::BindGroupLayout,
     pipelines: ShadePipelines,
-    group: Option<((u64, u64), wgpu::BindGroup)>,
+    /// By the scene's bindings and the targets.
+    group: BindGroupCache<(u64, u64)>,
 }
 
 impl LightingPass {
@@ -25,11 +30,10 @@ impl LightingPass {
             layout,
             view_layout: view_layout.clone(),
             pipelines: ShadePipelines::default(),
-            group: None,
+            group: BindGroupCache::default(),
         }
     }
 
-    /// `targets_version` changes whenever the frame targets are recreated.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -38,21 +42,19 @@ impl LightingPass {
         view_group: &wgpu::BindGroup,
         scene: &SceneGpu,
         targets: &FrameTargets,
-        targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
         target: ShadeTarget<'_>,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
-        let key = (scene.bindings_version, targets_version);
-        if self.group.as_ref().map(|g| g.0) != Some(key) {
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let layout = &self.layout;
+        let group = self.group.get((scene.bindings_version, targets.id), || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("lighting"),
-                layout: &self.layout,
+                layout,
                 entries: &deferred_bindings(targets, scene, counters),
-            });
-            self.group = Some((key, group));
-        }
+            })
+        });
         self.pipelines.draw(
             device,
             encoder,
@@ -60,11 +62,39 @@ impl LightingPass {
             PATH,
             flags,
             &[&self.view_layout, &self.layout],
-            [view_group, &self.group.as_ref().expect("just built").1],
+            [view_group, group],
             targets,
             target,
             false,
             timestamps,
+        );
+    }
+}
+
+impl Pass for LightingPass {
+    fn name(&self) -> &'static str {
+        "lighting"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        plan.deferred_reads()
+            .writes([plan.shaded()])
+            .skip_if(plan.method_skip(LightingMethod::DeferredNaive))
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let target = cx.shade_target();
+        let ts = cx.timer.pass_writes("lighting");
+        self.run(
+            cx.device,
+            cx.encoder,
+            cx.view_group,
+            cx.scene,
+            cx.targets,
+            cx.counters,
+            cx.plan.flags,
+            target,
+            ts,
         );
     }
 }

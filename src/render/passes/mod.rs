@@ -42,22 +42,36 @@ pub const LIGHTING_FLAG_BITS: [&str; 6] = [
     "NO_LIGHTS",
 ];
 
-/// The flags of a lighting variant.
-pub fn lighting_flags(
-    count: bool,
-    heatmap: bool,
-    shadows: bool,
-    light_ubo: bool,
-    point_lights_only: bool,
-    no_lights: bool,
-) -> &'static [&'static str] {
-    let bits = count as usize
-        | (heatmap as usize) << 1
-        | (shadows as usize) << 2
-        | (light_ubo as usize) << 3
-        | (point_lights_only as usize) << 4
-        | (no_lights as usize) << 5;
-    lighting_flag_sets(None)[bits]
+/// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
+/// in that order.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct LightingFlags(u8);
+
+impl LightingFlags {
+    pub const COUNT: LightingFlags = LightingFlags(1);
+    pub const HEATMAP: LightingFlags = LightingFlags(1 << 1);
+    pub const SHADOWS: LightingFlags = LightingFlags(1 << 2);
+    pub const LIGHT_UBO: LightingFlags = LightingFlags(1 << 3);
+    pub const POINT_LIGHTS_ONLY: LightingFlags = LightingFlags(1 << 4);
+    pub const NO_LIGHTS: LightingFlags = LightingFlags(1 << 5);
+
+    /// `self` with `flag` set when `on`.
+    pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
+        if on {
+            LightingFlags(self.0 | flag.0)
+        } else {
+            self
+        }
+    }
+
+    pub const fn contains(self, flag: LightingFlags) -> bool {
+        self.0 & flag.0 == flag.0
+    }
+
+    /// The `#if` names the shaders see.
+    pub fn names(self) -> &'static [&'static str] {
+        lighting_flag_sets(None)[self.0 as usize]
+    }
 }
 
 /// Lights the uniform light table holds: 64 bytes each in a 64 KiB buffer (the
@@ -100,7 +114,7 @@ pub const LIGHTMAP_SHADERS: [&str; 4] = [
     "lighting/volumes.wgsl",
 ];
 
-/// `flags` (from [`lighting_flags`]) with `LIGHTMAPS` added; anything else comes back
+/// `flags` (from [`LightingFlags::names`]) with `LIGHTMAPS` added; anything else comes back
 /// unchanged, which `tests/shaders.rs` would catch.
 pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str] {
     lighting_flag_sets(None)

@@ -13,9 +13,12 @@ use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::forward_lists::{ListInputs, drawable, frame_lists, push_draw};
 use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
 use crate::frame::FrameData;
+use crate::frame::LightingMethod;
 use crate::lights::{LightListBuilder, ObjectLightLists};
 use crate::render::counters::LightCounters;
 use crate::render::gpu_types::GpuInstance;
+use crate::render::graph::PassDecl;
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
@@ -242,7 +245,7 @@ impl MultipassPass {
     }
 
     /// Depth pre-pass, base and per-light passes, and the resolve where there is one.
-    /// Returns the timestamp slots of the three passes and the bytes uploaded.
+    /// Returns the bytes uploaded.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -253,17 +256,13 @@ impl MultipassPass {
         frame: &FrameData,
         scene: &SceneGpu,
         targets: &FrameTargets,
-        targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
         timer: &mut GpuTimer,
-    ) -> ([Option<u32>; 3], u64) {
+    ) -> u64 {
         let bytes = self.prepare(device, queue, frame, scene, counters);
         let (accumulation, format) = match &mut self.accumulation {
-            Some(a) => (
-                a.view(device, targets, targets_version),
-                ACCUMULATION_FORMAT,
-            ),
+            Some(a) => (a.view(device, targets, targets.id), ACCUMULATION_FORMAT),
             None => (&targets.hdr.view, HDR_FORMAT),
         };
         let [scene_layout, material_layout] = self.bindings.layouts();
@@ -272,7 +271,7 @@ impl MultipassPass {
             .pipelines
             .get(flags, |f| Self::build(device, &layouts, format, f));
 
-        let (ts, depth_slot) = timer.pass_writes();
+        let ts = timer.pass_writes("depth_prepass");
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("depth_prepass"),
@@ -285,7 +284,7 @@ impl MultipassPass {
             let groups = self.bindings.bind(&mut pass, view_group);
             draw_instances(&mut pass, scene, &self.base, &p.depth, groups);
         }
-        let (ts, lights_slot) = timer.pass_writes();
+        let ts = timer.pass_writes("multipass_lights");
         {
             // Depth read-only: tested Equal against the pre-pass.
             let mut pass = begin_instance_pass(
@@ -301,10 +300,8 @@ impl MultipassPass {
             draw_instances(&mut pass, scene, &self.base, &p.base, groups);
             draw_instances(&mut pass, scene, &self.lights, &p.light, groups);
         }
-        let mut resolve_slot = None;
         if let Some(a) = &self.accumulation {
-            let (ts, slot) = timer.pass_writes();
-            resolve_slot = slot;
+            let ts = timer.pass_writes("multipass_resolve");
             a.resolve(
                 encoder,
                 "multipass_resolve",
@@ -313,7 +310,36 @@ impl MultipassPass {
                 ts,
             );
         }
-        ([depth_slot, lights_slot, resolve_slot], bytes)
+        bytes
+    }
+}
+
+impl Pass for MultipassPass {
+    fn name(&self) -> &'static str {
+        "multipass"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        plan.forward_decl(LightingMethod::ForwardMultipass)
+            .subpass("depth_prepass")
+            .subpass("multipass_lights")
+            .subpass_unless("multipass_resolve", plan.no_resolve())
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        cx.stats.upload_bytes += self.run(
+            cx.device,
+            cx.queue,
+            cx.encoder,
+            cx.view_group,
+            cx.plan.frame,
+            cx.scene,
+            cx.targets,
+            cx.counters,
+            cx.plan.flags,
+            cx.timer,
+        );
+        cx.stats.draws = self.draw_count() as u32;
     }
 }
 

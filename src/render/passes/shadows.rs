@@ -15,6 +15,8 @@
 use crate::frame::{FrameData, LightData, LightType, ShadowConfig, ShadowFilter};
 use crate::math::Frustum;
 use crate::render::gpu_types::{GpuShadowMap, GpuShadowView};
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
+use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{GrowableBuffer, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::stats::{ShadowMapState, ShadowMapStats};
@@ -707,7 +709,7 @@ impl ShadowPass {
         scene: &SceneGpu,
         plan: &ShadowPlan,
         timer: &mut crate::render::timing::GpuTimer,
-    ) -> (Vec<ShadowMapStats>, u64, Option<u32>) {
+    ) -> (Vec<ShadowMapStats>, u64) {
         let mut bytes = 0u64;
         let layers = plan.maps.len().max(1) as u32;
         let size = plan.layer_size.max(1);
@@ -814,7 +816,7 @@ impl ShadowPass {
         }
         stats.extend(plan.skipped.iter().cloned());
         if draw.is_empty() {
-            return (stats, bytes, None);
+            return (stats, bytes);
         }
         if draw.len() as u32 > self.views_capacity {
             self.views_capacity = (draw.len() as u32).next_power_of_two();
@@ -861,8 +863,7 @@ impl ShadowPass {
             self.group = Some((self.group_version, group));
         }
         let group = &self.group.as_ref().expect("built above").1;
-        let span = timer.span_slot();
-        let slot = span.as_ref().map(|s| s.1);
+        let span = timer.span_slot("shadows");
         let last = draw.len() - 1;
         for (k, m) in draw.iter().enumerate() {
             // Middle passes write no timestamp (wgpu wants at least one index per set).
@@ -899,6 +900,38 @@ impl ShadowPass {
             drop(pass);
             self.held[m.layer as usize] = Some(m.key);
         }
-        (stats, bytes, slot)
+        (stats, bytes)
+    }
+}
+
+impl Pass for ShadowPass {
+    fn name(&self) -> &'static str {
+        "shadows"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        let shadows = plan.shadows;
+        PassDecl::new()
+            .writes([Resource::SHADOW_MAPS])
+            .skip_if(plan.lit_skip())
+            .skip_if((!shadows.any_requested).then(|| "no light casts shadows".to_string()))
+            .skip_if(
+                (!shadows.samples())
+                    .then(|| "no shadow-casting light needs a map (see shadow_maps)".to_string()),
+            )
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let (maps, bytes) = self.run(
+            cx.device,
+            cx.queue,
+            cx.encoder,
+            cx.plan.frame,
+            cx.scene,
+            cx.plan.shadows,
+            cx.timer,
+        );
+        cx.stats.upload_bytes += bytes;
+        cx.stats.shadow_maps = maps;
     }
 }

@@ -1,8 +1,10 @@
 //! Exposure and filmic tonemapping from the HDR target to the output.
 
 use super::{display_pipeline, texture_entry};
+use crate::frame::{DebugView, LightingMethod};
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
+use crate::render::graph::{BindGroupCache, PassDecl, Resource};
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("tonemap/tonemap.wgsl", &[]);
 /// The heat map from summed light counts in the HDR target's red channel.
@@ -14,7 +16,8 @@ pub struct TonemapPass {
     /// Plain, and colouring summed light counts.
     pipelines: [wgpu::RenderPipeline; 2],
     layout: wgpu::BindGroupLayout,
-    group: Option<(u64, wgpu::BindGroup)>,
+    /// By the HDR target's id.
+    group: BindGroupCache<u64>,
 }
 
 impl TonemapPass {
@@ -35,41 +38,56 @@ impl TonemapPass {
         TonemapPass {
             pipelines,
             layout,
-            group: None,
+            group: BindGroupCache::default(),
         }
     }
+}
 
-    #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        targets: &FrameTargets,
-        targets_version: u64,
-        output: &wgpu::TextureView,
-        counts: bool,
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) {
-        if self.group.as_ref().map(|g| g.0) != Some(targets_version) {
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+impl Pass for TonemapPass {
+    fn name(&self) -> &'static str {
+        "tonemap"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        PassDecl::new()
+            .reads([Resource::HDR])
+            .writes([Resource::DISPLAY])
+            .skip_if(plan.lit_skip())
+            .skip_if(plan.fused.then(|| {
+                "the lighting pass tonemaps into the output: nothing reads the HDR target \
+                 (Renderer::set_keep_hdr)"
+                    .to_string()
+            }))
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        // Volumes and multipass sum evaluated-light counts under the heat map; the
+        // tonemap pass colours the sum.
+        let counts = matches!(
+            cx.plan.method,
+            LightingMethod::DeferredVolumes | LightingMethod::ForwardMultipass
+        ) && cx.plan.debug_view() == DebugView::LightHeatmap;
+        let hdr = &cx.targets.hdr;
+        let (device, layout) = (cx.device, &self.layout);
+        let group = self.group.get(hdr.id, || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tonemap"),
-                layout: &self.layout,
+                layout,
                 entries: &[wgpu::BindGroupEntry {
                     binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&targets.hdr.view),
+                    resource: wgpu::BindingResource::TextureView(&hdr.view),
                 }],
-            });
-            self.group = Some((targets_version, group));
-        }
+            })
+        });
+        let (output, _) = cx.display.expect("the graph binds the display image");
         super::draw_fullscreen(
-            encoder,
+            cx.encoder,
             "tonemap",
             &self.pipelines[counts as usize],
-            view_group,
-            &self.group.as_ref().expect("just built").1,
+            cx.view_group,
+            group,
             output,
-            timestamps,
+            cx.timer.pass_writes("tonemap"),
         );
     }
 }

@@ -16,8 +16,11 @@
 use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
 use super::{Variants, begin_overwrite, deferred_bindings, deferred_entries, storage_entry};
 use crate::frame::FrameData;
+use crate::frame::LightingMethod;
 use crate::render::counters::LightCounters;
 use crate::render::gbuffer::DEPTH_FORMAT;
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
+use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::targets::{FrameTargets, HDR_FORMAT};
@@ -304,16 +307,15 @@ impl VolumesPass {
         frame: &FrameData,
         scene: &SceneGpu,
         targets: &FrameTargets,
-        targets_version: u64,
         counters: &LightCounters,
         flags: &'static [&'static str],
         timer: &mut GpuTimer,
-    ) -> ([Option<u32>; 3], u64) {
+    ) -> u64 {
         let (table, ranges) = partition(frame, self.mesh_scale);
         let grew = self
             .table
             .write(device, queue, bytemuck::cast_slice(&table));
-        let key = (scene.bindings_version, targets_version);
+        let key = (scene.bindings_version, targets.id);
         if grew || self.group.as_ref().map(|g| g.0) != Some(key) {
             let mut entries = deferred_bindings(targets, scene, counters);
             entries.push(wgpu::BindGroupEntry {
@@ -328,10 +330,7 @@ impl VolumesPass {
             self.group = Some((key, group));
         }
         let (accumulation, format) = match &mut self.resolve {
-            Some(r) => (
-                r.view(device, targets, targets_version),
-                ACCUMULATION_FORMAT,
-            ),
+            Some(r) => (r.view(device, targets, targets.id), ACCUMULATION_FORMAT),
             None => (&targets.hdr.view, HDR_FORMAT),
         };
         let (view_layout, layout) = (&self.view_layout, &self.layout);
@@ -339,7 +338,7 @@ impl VolumesPass {
             Self::build(device, view_layout, layout, format, f)
         });
         let group = &self.group.as_ref().expect("just built").1;
-        let (ts, base_slot) = timer.pass_writes();
+        let ts = timer.pass_writes("volume_base");
         {
             let mut pass = begin_overwrite(encoder, "volume_base", accumulation, None, ts);
             pass.set_pipeline(&p.base);
@@ -347,7 +346,7 @@ impl VolumesPass {
             pass.set_bind_group(1, group, &[]);
             pass.draw(0..3, 0..1);
         }
-        let (ts, volume_slot) = timer.pass_writes();
+        let ts = timer.pass_writes("volume_lights");
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("volume_lights"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -380,16 +379,41 @@ impl VolumesPass {
             }
         }
         drop(pass);
-        let mut resolve_slot = None;
         if let Some(r) = &self.resolve {
-            let (ts, slot) = timer.pass_writes();
-            resolve_slot = slot;
+            let ts = timer.pass_writes("volume_resolve");
             r.resolve(encoder, "volume_resolve", view_group, &targets.hdr.view, ts);
         }
-        (
-            [base_slot, volume_slot, resolve_slot],
-            table.len() as u64 * 4,
-        )
+        table.len() as u64 * 4
+    }
+}
+
+impl Pass for VolumesPass {
+    fn name(&self) -> &'static str {
+        "volumes"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        plan.deferred_reads()
+            .writes([Resource::HDR])
+            .subpass("volume_base")
+            .subpass("volume_lights")
+            .subpass_unless("volume_resolve", plan.no_resolve())
+            .skip_if(plan.method_skip(LightingMethod::DeferredVolumes))
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        cx.stats.upload_bytes += self.run(
+            cx.device,
+            cx.queue,
+            cx.encoder,
+            cx.view_group,
+            cx.plan.frame,
+            cx.scene,
+            cx.targets,
+            cx.counters,
+            cx.plan.flags,
+            cx.timer,
+        );
     }
 }
 
