@@ -74,7 +74,7 @@ fn render(light: LightKind, light_world: Mat4) -> (FrameData, Vec<[f32; 3]>, ima
     r.keep_hdr(true);
     r.render(&frame).unwrap();
     assert!(r.renderer.hdr_kept());
-    let hdr = read_rgba16f(&ctx, &r.renderer.targets().unwrap().hdr.texture).unwrap();
+    let hdr = read_rgba16f(&ctx, &r.renderer.targets().unwrap().hdr().texture).unwrap();
     r.keep_hdr(false);
     let stats = r.render(&frame).unwrap();
     assert!(

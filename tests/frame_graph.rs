@@ -182,3 +182,26 @@ fn a_gpu_validation_error_is_a_typed_error_not_a_panic() {
     assert!(matches!(err, RenderError::Validation(_)), "{err}");
     assert!(err.to_string().contains("broken"), "{err}");
 }
+
+#[test]
+fn only_frames_that_use_hdr_hold_an_hdr_target() {
+    let ctx = GpuContext::headless().unwrap();
+    let frame = arena(64, 64, 48, ViewSettings::default());
+    let hdr_bytes = 64 * 48 * 8;
+    let mut r = HeadlessRenderer::new(&ctx);
+    let fused = r.render(&frame).unwrap();
+    // Albedo, normal + material, depth: the lighting tonemaps into the output.
+    assert_eq!(fused.target_bytes, 64 * 48 * 12, "{:?}", fused.passes);
+    r.keep_hdr(true);
+    let kept = r.render(&frame).unwrap();
+    assert_eq!(kept.target_bytes, fused.target_bytes + hdr_bytes);
+    r.keep_hdr(false);
+    let again = r.render(&frame).unwrap();
+    assert_eq!(again.target_bytes, fused.target_bytes);
+    // Handed back to the pool, which keeps it a few frames for reuse.
+    assert_eq!(again.pool_bytes, hdr_bytes);
+    for _ in 0..lamplight::render::graph::TexturePool::KEEP_FRAMES + 1 {
+        r.render(&frame).unwrap();
+    }
+    assert_eq!(r.render(&frame).unwrap().pool_bytes, 0);
+}

@@ -138,6 +138,9 @@ struct RenderReport {
     useful_light_evaluations: Option<u64>,
     upload_bytes_first_frame: u64,
     upload_bytes_last_frame: u64,
+    /// GPU memory of the view's targets, and of textures the pool keeps for reuse.
+    target_bytes: u64,
+    pool_bytes: u64,
     /// Wall time of the warm-up that compiled the pipelines before the first frame
     /// (absent with `--no-warm-up`).
     warm_up_ms: Option<f64>,
@@ -318,6 +321,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         // The warm-up uploads the scene, on the first frame's behalf.
         upload_bytes_first_frame: warm_up_upload + first.upload_bytes,
         upload_bytes_last_frame: last.upload_bytes,
+        target_bytes: last.target_bytes,
+        pool_bytes: last.pool_bytes,
         warm_up_ms,
         first_frame_ms: first.wall_ms,
         second_frame_ms: second.wall_ms,

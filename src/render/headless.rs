@@ -68,7 +68,12 @@ impl HeadlessRenderer {
         Ok(HdrImage::from_rgba(
             t.width,
             t.height,
-            &read_rgba16f(self.renderer.context(), &t.hdr.texture)?,
+            &read_rgba16f(
+                self.renderer.context(),
+                &t.hdr_if_any()
+                    .ok_or_else(|| GpuError::Readback("the last frame had no HDR target".into()))?
+                    .texture,
+            )?,
         ))
     }
 }

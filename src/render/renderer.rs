@@ -647,6 +647,25 @@ impl Renderer {
         }
         let targets = state.targets.as_mut().expect("created above");
         targets.set_baked(device, has_lightmaps);
+        let uses = |r: Resource| {
+            g.order.iter().any(|&i| {
+                let d = &g.nodes[i].decl;
+                d.writes.contains(&r) || d.reads.contains(&r)
+            })
+        };
+        targets.provide(
+            &mut self.pool,
+            device,
+            uses(Resource::HDR),
+            plan.split
+                && g.order.iter().any(|&i| {
+                    g.nodes[i]
+                        .decl
+                        .subpasses
+                        .iter()
+                        .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none())
+                }),
+        );
         stats.upload_bytes = self.scene.sync(device, queue, frame);
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();

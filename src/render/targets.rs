@@ -79,15 +79,17 @@ pub struct FrameTargets {
     pub albedo: Target,
     pub normal_material: Target,
     pub depth: Target,
-    pub hdr: Target,
+    /// Only while the frame's graph writes HDR ([`FrameTargets::provide`]).
+    hdr: Option<Target>,
     /// The G-buffer's baked target (`gbuffer::BAKED_FORMAT`), only while frames have
     /// lightmaps: rgb lightmap irradiance, a 1 where lightmapped.
     pub baked: Option<Target>,
     /// 1×1 stand-in bound where a lighting layout names the baked target but the frame
     /// has none (the shader variant without `LIGHTMAPS` never reads it).
     baked_placeholder: Target,
-    /// The tiles shadow-mapped lights reach (`passes::shadow_stencil`).
-    pub shadow_stencil: Target,
+    /// The tiles shadow-mapped lights reach (`passes::shadow_stencil`), only while
+    /// frames split by it.
+    shadow_stencil: Option<Target>,
 }
 
 /// The HDR target's descriptor at a size.
@@ -132,7 +134,7 @@ impl FrameTargets {
             albedo: get("gbuffer.albedo", ALBEDO_FORMAT, usage),
             normal_material: get("gbuffer.normal_material", NORMAL_MATERIAL_FORMAT, usage),
             depth: get("gbuffer.depth", DEPTH_FORMAT, usage),
-            hdr: get("hdr", HDR_FORMAT, hdr_key(width, height).usage),
+            hdr: None,
             baked: None,
             baked_placeholder: Target::new(
                 device,
@@ -142,25 +144,70 @@ impl FrameTargets {
                 1,
                 wgpu::TextureUsages::TEXTURE_BINDING,
             ),
-            shadow_stencil: get(
-                "shadow stencil",
-                super::passes::shadow_stencil::STENCIL_FORMAT,
-                wgpu::TextureUsages::RENDER_ATTACHMENT,
-            ),
+            shadow_stencil: None,
         }
+    }
+
+    /// Allocates the HDR target and the shadow stencil when the frame uses them, and
+    /// hands them back to the pool when it does not (a frame whose lighting tonemaps
+    /// into the output needs no HDR target).
+    pub fn provide(
+        &mut self,
+        pool: &mut TexturePool,
+        device: &wgpu::Device,
+        hdr: bool,
+        stencil: bool,
+    ) {
+        let (w, h) = (self.width, self.height);
+        let stencil_key = TextureKey {
+            format: super::passes::shadow_stencil::STENCIL_FORMAT,
+            width: w,
+            height: h,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+        };
+        for (slot, want, key, label) in [
+            (&mut self.hdr, hdr, hdr_key(w, h), "hdr"),
+            (
+                &mut self.shadow_stencil,
+                stencil,
+                stencil_key,
+                "shadow stencil",
+            ),
+        ] {
+            match (slot.is_some(), want) {
+                (false, true) => *slot = Some(pool.acquire(device, label, key)),
+                (true, false) => pool.release(slot.take().expect("checked")),
+                _ => {}
+            }
+        }
+    }
+
+    /// The HDR target. The graph provides it to every frame with a pass that writes HDR.
+    pub fn hdr(&self) -> &Target {
+        self.hdr
+            .as_ref()
+            .expect("a frame whose passes write HDR has the HDR target (FrameTargets::provide)")
+    }
+
+    /// The HDR target, if this frame has one.
+    pub fn hdr_if_any(&self) -> Option<&Target> {
+        self.hdr.as_ref()
+    }
+
+    /// The shadow stencil, provided to frames split by it.
+    pub fn shadow_stencil(&self) -> &Target {
+        self.shadow_stencil
+            .as_ref()
+            .expect("a frame split by the shadow stencil has it (FrameTargets::provide)")
     }
 
     /// Hands the targets back to the pool (a resize, or a view that is gone).
     pub fn release(self, pool: &mut TexturePool) {
-        for t in [
-            self.albedo,
-            self.normal_material,
-            self.depth,
-            self.hdr,
-            self.shadow_stencil,
-        ]
-        .into_iter()
-        .chain(self.baked)
+        for t in [self.albedo, self.normal_material, self.depth]
+            .into_iter()
+            .chain(self.hdr)
+            .chain(self.shadow_stencil)
+            .chain(self.baked)
         {
             pool.release(t);
         }
@@ -168,23 +215,21 @@ impl FrameTargets {
 
     /// GPU memory of the set.
     pub fn bytes(&self) -> u64 {
-        [
-            &self.albedo,
-            &self.normal_material,
-            &self.depth,
-            &self.hdr,
-            &self.shadow_stencil,
-        ]
-        .into_iter()
-        .chain(&self.baked)
-        .map(Target::bytes)
-        .sum()
+        [&self.albedo, &self.normal_material, &self.depth]
+            .into_iter()
+            .chain(&self.hdr)
+            .chain(&self.shadow_stencil)
+            .chain(&self.baked)
+            .map(Target::bytes)
+            .sum()
     }
 
     /// Puts `other` in the HDR target's place (a pass that read HDR wrote `other`);
     /// returns the one it replaces.
     pub fn swap_hdr(&mut self, other: Target) -> Target {
-        std::mem::replace(&mut self.hdr, other)
+        self.hdr
+            .replace(other)
+            .expect("a pass that read HDR had it")
     }
 
     /// Creates or drops the baked target; true when it changed (bind groups that name

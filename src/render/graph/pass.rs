@@ -205,7 +205,7 @@ impl<'a> PassContext<'a> {
             Resource::NORMAL_MATERIAL => Some(&self.targets.normal_material.view),
             Resource::DEPTH => Some(&self.targets.depth.view),
             Resource::BAKED => Some(self.targets.baked_view()),
-            Resource::HDR => Some(&self.targets.hdr.view),
+            Resource::HDR => Some(&self.targets.hdr().view),
             Resource::DISPLAY => self.display_in,
             _ => None,
         }
@@ -215,7 +215,7 @@ impl<'a> PassContext<'a> {
     pub fn write(&self, r: Resource) -> Option<(&wgpu::TextureView, wgpu::TextureFormat)> {
         match r {
             Resource::HDR => Some((
-                self.hdr_out.unwrap_or(&self.targets.hdr.view),
+                self.hdr_out.unwrap_or(&self.targets.hdr().view),
                 crate::render::targets::HDR_FORMAT,
             )),
             Resource::DISPLAY => self.display,

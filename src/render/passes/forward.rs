@@ -216,7 +216,7 @@ impl ForwardPass {
         let mut pass = begin_instance_pass(
             encoder,
             "forward",
-            &targets.hdr.view,
+            &targets.hdr().view,
             Some(clear_color(flags)),
             &targets.depth.view,
             true,

@@ -299,7 +299,7 @@ impl ForwardListsPass {
         let mut pass = begin_instance_pass(
             encoder,
             "forward_lists",
-            &targets.hdr.view,
+            &targets.hdr().view,
             Some(clear_color(flags)),
             &targets.depth.view,
             true,

@@ -461,7 +461,7 @@ impl<'a> ShadeTarget<'a> {
     /// The view to draw into.
     pub fn view(self, targets: &'a FrameTargets) -> &'a wgpu::TextureView {
         match self {
-            ShadeTarget::Hdr => &targets.hdr.view,
+            ShadeTarget::Hdr => &targets.hdr().view,
             ShadeTarget::Display(view, _) => view,
         }
     }
@@ -529,7 +529,7 @@ impl ShadePipelines {
     ) {
         let split = split && flags.contains(&"SHADOWS");
         let tests = if split {
-            &targets.shadow_stencil.view
+            &targets.shadow_stencil().view
         } else {
             &targets.depth.view
         };

@@ -263,7 +263,7 @@ impl MultipassPass {
         let bytes = self.prepare(device, queue, frame, scene, counters);
         let (accumulation, format) = match &mut self.accumulation {
             Some(a) => (a.view(device, targets, targets.id), ACCUMULATION_FORMAT),
-            None => (&targets.hdr.view, HDR_FORMAT),
+            None => (&targets.hdr().view, HDR_FORMAT),
         };
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
@@ -306,7 +306,7 @@ impl MultipassPass {
                 encoder,
                 "multipass_resolve",
                 view_group,
-                &targets.hdr.view,
+                &targets.hdr().view,
                 ts,
             );
         }

@@ -105,7 +105,7 @@ impl TileStencil {
             label: Some("shadow stencil"),
             color_attachments: &[],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &targets.shadow_stencil.view,
+                view: &targets.shadow_stencil().view,
                 depth_ops: None,
                 stencil_ops: Some(wgpu::Operations {
                     load: wgpu::LoadOp::Clear(0),

@@ -67,7 +67,7 @@ impl Pass for TonemapPass {
             cx.plan.method,
             LightingMethod::DeferredVolumes | LightingMethod::ForwardMultipass
         ) && cx.plan.debug_view() == DebugView::LightHeatmap;
-        let hdr = &cx.targets.hdr;
+        let hdr = &cx.targets.hdr();
         let (device, layout) = (cx.device, &self.layout);
         let group = self.group.get(hdr.id, || {
             device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -331,7 +331,7 @@ impl VolumesPass {
         }
         let (accumulation, format) = match &mut self.resolve {
             Some(r) => (r.view(device, targets, targets.id), ACCUMULATION_FORMAT),
-            None => (&targets.hdr.view, HDR_FORMAT),
+            None => (&targets.hdr().view, HDR_FORMAT),
         };
         let (view_layout, layout) = (&self.view_layout, &self.layout);
         let p = self.pipelines.get(flags, |f| {
@@ -381,7 +381,13 @@ impl VolumesPass {
         drop(pass);
         if let Some(r) = &self.resolve {
             let ts = timer.pass_writes("volume_resolve");
-            r.resolve(encoder, "volume_resolve", view_group, &targets.hdr.view, ts);
+            r.resolve(
+                encoder,
+                "volume_resolve",
+                view_group,
+                &targets.hdr().view,
+                ts,
+            );
         }
         table.len() as u64 * 4
     }
