@@ -75,6 +75,8 @@ pub enum DemoError {
     },
     #[error(transparent)]
     Lightmaps(#[from] crate::bake::LightmapError),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
 }
 
 const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, Space = pause lights, Esc = quit";
@@ -152,6 +154,9 @@ fn headless(a: &DemoOptions, scene: &DemoScene, why: &str) -> Result<(), DemoErr
     for i in 0..frames {
         app.set_time(i as f32 / 30.0);
         app.update();
+        if let Some(e) = app.last_frame().error.clone() {
+            return Err(e.into());
+        }
     }
     let image = match app.output_mut().as_deref() {
         Some(RenderOutput::Headless(r)) => r.read_image()?,
@@ -326,12 +331,11 @@ impl Demo {
         let elapsed = self.fps_window.0.elapsed().as_secs_f32();
         if elapsed > 1.0 {
             if let Some(w) = &self.window {
-                let (ms, method) = self
-                    .app
-                    .last_frame()
-                    .stats
-                    .as_ref()
-                    .map_or((0.0, "-"), |s| (s.wall_ms, s.method));
+                // GPU time of the passes (timed a frame or two late: the window keeps
+                // frames in flight).
+                let (ms, method) = self.app.last_frame().stats.as_ref().map_or((0.0, "-"), |s| {
+                    (s.passes.iter().filter_map(|p| p.ms).sum::<f64>(), s.method)
+                });
                 w.set_title(&format!(
                     "lamplight — arena, {} lights — {method} — view `{}` — {:.1} fps ({ms:.1} ms GPU frame)",
                     self.args.lights,
@@ -408,7 +412,11 @@ impl ApplicationHandler for Demo {
             }
             WindowEvent::RedrawRequested => {
                 self.step();
-                if self.args.frames > 0 && self.frames >= self.args.frames {
+                if let Some(e) = self.app.last_frame().error.clone() {
+                    // A lost device or a rejected frame ends the demo with the reason.
+                    self.error = Some(e.into());
+                    event_loop.exit();
+                } else if self.args.frames > 0 && self.frames >= self.args.frames {
                     event_loop.exit();
                 }
             }

@@ -205,3 +205,15 @@ fn only_frames_that_use_hdr_hold_an_hdr_target() {
     }
     assert_eq!(r.render(&frame).unwrap().pool_bytes, 0);
 }
+
+#[test]
+fn a_lost_device_is_a_typed_error() {
+    let ctx = GpuContext::headless().unwrap();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let frame = arena(0, 32, 32, ViewSettings::default());
+    r.render(&frame).unwrap();
+    ctx.device.destroy();
+    let _ = ctx.device.poll(wgpu::PollType::Poll);
+    let err = r.render(&frame).unwrap_err();
+    assert!(matches!(err, RenderError::DeviceLost(_)), "{err}");
+}

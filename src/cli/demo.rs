@@ -55,5 +55,6 @@ pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
         DemoError::Window(w) => CliError::Window(w),
         DemoError::Scene { path, source } => CliError::Scene { path, source },
         DemoError::Lightmaps(e) => CliError::Lightmaps(e),
+        DemoError::Render(e) => CliError::Render(e),
     })
 }

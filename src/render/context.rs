@@ -31,9 +31,14 @@ pub struct GpuFault {
 /// panics; this one records, and the renderer turns what it finds into a
 /// [`crate::render::RenderError`].
 #[derive(Debug, Default)]
-pub struct ErrorSink(std::sync::Mutex<Vec<GpuFault>>);
+pub struct ErrorSink(std::sync::Mutex<Vec<GpuFault>>, std::sync::Mutex<Option<String>>);
 
 impl ErrorSink {
+    /// Why the device was lost, once it has been.
+    pub fn lost(&self) -> Option<String> {
+        self.1.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
     pub fn push(&self, fault: GpuFault) {
         self.0.lock().unwrap_or_else(|e| e.into_inner()).push(fault);
     }
@@ -150,6 +155,11 @@ impl GpuContext {
                 message: error_chain(&e),
             })
         }));
+        let sink = errors.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            *sink.1.lock().unwrap_or_else(|e| e.into_inner()) =
+                Some(format!("{reason:?}: {message}"));
+        });
         Ok(GpuContext {
             errors,
             instance,

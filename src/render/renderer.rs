@@ -40,6 +40,11 @@ pub enum RenderError {
     Validation(String),
     #[error("shader: {0}")]
     Shader(#[from] super::shader_lib::ShaderError),
+    #[error(
+        "the GPU device was lost ({0}); a new GpuContext and renderer are needed (a driver \
+         reset, or the device was destroyed)"
+    )]
+    DeviceLost(String),
 }
 
 impl RenderError {
@@ -533,6 +538,9 @@ impl Renderer {
     ) -> Result<FrameStats, RenderError> {
         let start = Instant::now();
         let (w, h) = (frame.view.width, frame.view.height);
+        if let Some(why) = self.ctx.errors.lost() {
+            return Err(RenderError::DeviceLost(why));
+        }
         self.check_size(w, h)?;
         // Whatever was reported before this frame is someone else's.
         // (Shader errors stay: a pass may have built its pipelines at creation.)
