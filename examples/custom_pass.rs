@@ -221,7 +221,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut r = HeadlessRenderer::new(&ctx);
     r.renderer.add_pass(
         InsertPoint::AfterLighting,
-        Box::new(DepthFog::new(12.0, 0.08, [0.55, 0.6, 0.7])),
+        Box::new(DepthFog::new(20.0, 0.06, [0.012, 0.014, 0.02])),
     );
     let stats = r.render(&arena_frame(960, 540))?;
     let out = Path::new("out/custom_pass.png");

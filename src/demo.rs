@@ -333,9 +333,14 @@ impl Demo {
             if let Some(w) = &self.window {
                 // GPU time of the passes (timed a frame or two late: the window keeps
                 // frames in flight).
-                let (ms, method) = self.app.last_frame().stats.as_ref().map_or((0.0, "-"), |s| {
-                    (s.passes.iter().filter_map(|p| p.ms).sum::<f64>(), s.method)
-                });
+                let (ms, method) = self
+                    .app
+                    .last_frame()
+                    .stats
+                    .as_ref()
+                    .map_or((0.0, "-"), |s| {
+                        (s.passes.iter().filter_map(|p| p.ms).sum::<f64>(), s.method)
+                    });
                 w.set_title(&format!(
                     "lamplight — arena, {} lights — {method} — view `{}` — {:.1} fps ({ms:.1} ms GPU frame)",
                     self.args.lights,

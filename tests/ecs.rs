@@ -1011,3 +1011,94 @@ fn light_lists_set_runs_between_the_tables_and_the_frame() {
     assert_eq!(world.resource::<Seen>().0, [(n, false), (n, false)]);
     assert!(world.resource::<ExtractedFrame>().0.is_some());
 }
+
+/// Two `ImageView` cameras beside the main one: each renders its own size and settings
+/// into its own image, in order, and matches the same camera rendered as a main view.
+#[test]
+fn image_view_cameras_render_their_own_images_in_order() {
+    use lamplight::ecs::{ImageView, ViewImages};
+    use lamplight::frame::DebugView;
+    use lamplight::render::HeadlessRenderer;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/arena_64.gltf");
+    let scene = lamplight::scene::load_gltf(&path).unwrap();
+    let ctx = lamplight::render::GpuContext::headless().unwrap();
+    let top = Transform {
+        translation: glam::Vec3::new(0.0, 40.0, 0.01),
+        rotation: glam::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+        scale: glam::Vec3::ONE,
+    };
+    let albedo = Camera {
+        settings: ViewSettings {
+            debug_view: DebugView::Albedo,
+            ..ViewSettings::default()
+        },
+        ..Camera::default()
+    };
+    let mut app = SceneApp::new(&scene, 96, 54);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    let second = app
+        .world
+        .spawn((
+            top,
+            albedo,
+            ImageView {
+                width: 40,
+                height: 40,
+                order: 2,
+            },
+        ))
+        .id();
+    let first = app
+        .world
+        .spawn((
+            top,
+            Camera::default(),
+            ImageView {
+                width: 64,
+                height: 48,
+                order: 1,
+            },
+        ))
+        .id();
+    app.update();
+    app.update();
+    let main = app.last_frame().stats.clone().unwrap();
+    assert_eq!((main.width, main.height), (96, 54));
+    let images = app.world.resource::<ViewImages>();
+    let a = images.get(first).unwrap().stats.clone().unwrap();
+    let b = images.get(second).unwrap().stats.clone().unwrap();
+    assert_eq!((a.width, a.height, b.width, b.height), (64, 48, 40, 40));
+    assert!(b.pass("debug_view").unwrap().ran && !a.pass("debug_view").unwrap().ran);
+    let top_lit = images.read(&ctx, first).unwrap();
+    let top_albedo = images.read(&ctx, second).unwrap();
+
+    // The same top-down camera as the main view of an app of its own.
+    let mut alone = SceneApp::new(&scene, 64, 48);
+    alone.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    alone.set_camera_transform(top);
+    alone.update();
+    let want = match alone.output_mut().as_deref() {
+        Some(RenderOutput::Headless(r)) => r.read_image().unwrap(),
+        _ => unreachable!(),
+    };
+    assert!(
+        top_lit == want,
+        "the image view differs from the same camera as a main view"
+    );
+    // A wrong view fails the comparison: the albedo view of the same camera is not it.
+    assert_ne!(top_albedo.dimensions(), want.dimensions());
+    let mean = |img: &image::RgbaImage| {
+        img.pixels()
+            .map(|p| p[0] as u64 + p[1] as u64 + p[2] as u64)
+            .sum::<u64>()
+            / img.len() as u64
+    };
+    assert!(
+        mean(&top_lit) > 5 && mean(&top_albedo) > 5,
+        "black view images"
+    );
+}

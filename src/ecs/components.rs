@@ -269,6 +269,26 @@ impl Default for RenderSize {
 #[derive(Resource, Clone, Debug, Default)]
 pub struct ExtractedFrame(pub Option<FrameData>);
 
+/// A camera drawn after the main view into an image of its own (picture-in-picture, a
+/// mirror, a minimap, a probe face), with its own [`Camera`] settings and size, through
+/// the same renderer as the main view ([`crate::render::Renderer::render_view`]).
+/// Such cameras render in ascending `order`, ties by entity, before the main camera
+/// (the first camera without an `ImageView`, which goes to the
+/// [`RenderOutput`](super::RenderOutput)), so the main view can use their images; each
+/// culls the instances against its own frustum. Their frames are in [`ExtractedViews`], their images and stats in
+/// [`ViewImages`](super::ViewImages).
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+#[require(Camera)]
+pub struct ImageView {
+    pub width: u32,
+    pub height: u32,
+    pub order: i32,
+}
+
+/// The frames of the [`ImageView`] cameras, in render order.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct ExtractedViews(pub Vec<(Entity, FrameData)>);
+
 /// Work done by the lamplight systems in the last schedule run (counts of entities processed).
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct EcsStats {

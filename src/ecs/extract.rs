@@ -305,7 +305,7 @@ pub struct VisibleSlots {
 pub fn build_frame(
     assets: Res<AssetStore>,
     size: Res<RenderSize>,
-    cameras: Query<(Entity, &Transform, &Camera)>,
+    cameras: Query<(Entity, &Transform, &Camera), Without<ImageView>>,
     visible: Res<VisibleEntities>,
     mut instances: ResMut<SlotTable<InstanceData>>,
     mut lights: ResMut<SlotTable<LightData>>,
@@ -343,4 +343,51 @@ pub fn build_frame(
                 lightmaps: lightmaps.0.clone(),
             }
         });
+}
+
+/// Builds the frames of the [`ImageView`] cameras from the same tables as the main
+/// frame, each culled against its own frustum, in render order.
+#[allow(clippy::too_many_arguments)]
+pub fn build_views(
+    assets: Res<AssetStore>,
+    cameras: Query<(Entity, &Transform, &Camera, &ImageView)>,
+    instances: Res<SlotTable<InstanceData>>,
+    lights: Res<SlotTable<LightData>>,
+    light_lists: Res<LightListState>,
+    lightmaps: Res<LoadedLightmaps>,
+    mut views: ResMut<ExtractedViews>,
+) {
+    let mut list: Vec<_> = cameras.iter().collect();
+    list.sort_by_key(|(e, _, _, v)| (v.order, *e));
+    views.0 = list
+        .into_iter()
+        .map(|(e, transform, camera, v)| {
+            let size = RenderSize {
+                width: v.width,
+                height: v.height,
+            };
+            let view = view_data(transform, camera, size);
+            let frustum = view.frustum();
+            let visible: Vec<u32> = instances
+                .values()
+                .iter()
+                .enumerate()
+                .filter(|(_, i)| frustum.intersects_aabb(&i.bounds))
+                .map(|(k, _)| k as u32)
+                .collect();
+            let frame = FrameData {
+                view,
+                assets: assets.0.clone(),
+                instances: instances.values().clone(),
+                instances_generation: instances.generation(),
+                visible: Arc::new(visible),
+                lights: lights.values().clone(),
+                lights_generation: lights.generation(),
+                object_lights: light_lists.builder().shared(),
+                object_lights_generation: light_lists.builder().generation(),
+                lightmaps: lightmaps.0.clone(),
+            };
+            (e, frame)
+        })
+        .collect();
 }

@@ -21,15 +21,15 @@ use bevy_ecs::schedule::SystemSet;
 pub use bounds::{light_volume, update_light_volumes, update_world_bounds};
 pub use components::{
     AssetStore, BakedLight, Camera, CastsShadows, DirectionalLight, EcsStats, ExtractedFrame,
-    LightVolume, Lightmapped, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderSize,
-    SpotLight, Transform, WorldBounds,
+    ExtractedViews, ImageView, LightVolume, Lightmapped, LoadedLightmaps, MaterialHandle,
+    MeshHandle, PointLight, RenderSize, SpotLight, Transform, WorldBounds,
 };
 pub use extract::{
-    SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
+    SlotTable, build_frame, build_views, extract_instances, extract_lights, release_previous_frame,
 };
 pub use light_lists::{LightListState, update_light_lists};
 pub use plugin::{LamplightPlugin, spawn_scene};
-pub use render::{LastFrameStats, RenderOutput, render_frame};
+pub use render::{LastFrameStats, RenderOutput, ViewImage, ViewImages, render_frame};
 pub use scene_app::{MovingLight, SceneApp};
 pub use visibility::{InstanceFilter, VisibleEntities, update_visibility, view_data};
 
@@ -55,8 +55,8 @@ pub enum LamplightSet {
 pub mod prelude {
     pub use super::{
         AssetStore, BakedLight, Camera, CastsShadows, DirectionalLight, EcsStats, ExtractedFrame,
-        LamplightPlugin, LamplightSet, LastFrameStats, LightVolume, Lightmapped, LoadedLightmaps,
-        MaterialHandle, MeshHandle, PointLight, RenderOutput, RenderSize, SceneApp, SpotLight,
-        Transform, VisibleEntities, WorldBounds, spawn_scene,
+        ExtractedViews, ImageView, LamplightPlugin, LamplightSet, LastFrameStats, LightVolume,
+        Lightmapped, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderOutput,
+        RenderSize, SceneApp, SpotLight, Transform, VisibleEntities, WorldBounds, spawn_scene,
     };
 }

@@ -4,10 +4,10 @@ use super::LamplightSet;
 use super::bounds::{update_light_volumes, update_world_bounds};
 use super::components::*;
 use super::extract::{
-    SlotTable, build_frame, extract_instances, extract_lights, release_previous_frame,
+    SlotTable, build_frame, build_views, extract_instances, extract_lights, release_previous_frame,
 };
 use super::light_lists::{LightListState, update_light_lists};
-use super::render::{LastFrameStats, render_frame};
+use super::render::{LastFrameStats, ViewImages, render_frame};
 use super::visibility::{VisibleEntities, update_visibility};
 use crate::frame::{InstanceData, LightData};
 use crate::scene::{LightKind, MaterialId, MeshId, Scene, TextureId};
@@ -73,6 +73,8 @@ impl LamplightPlugin {
         world.init_resource::<AssetStore>();
         world.init_resource::<RenderSize>();
         world.init_resource::<ExtractedFrame>();
+        world.init_resource::<ExtractedViews>();
+        world.init_resource::<ViewImages>();
         world.init_resource::<EcsStats>();
         world.init_resource::<VisibleEntities>();
         world.init_resource::<SlotTable<InstanceData>>();
@@ -110,6 +112,7 @@ impl LamplightPlugin {
                 (extract_instances, extract_lights),
                 update_light_lists.in_set(LamplightSet::LightLists),
                 build_frame,
+                build_views,
             )
                 .chain()
                 .in_set(LamplightSet::Extract),

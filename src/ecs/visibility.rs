@@ -40,7 +40,7 @@ pub fn view_data(transform: &Transform, camera: &Camera, size: RenderSize) -> Vi
 #[allow(clippy::type_complexity)]
 pub fn update_visibility(
     size: Res<RenderSize>,
-    cameras: Query<(Entity, Ref<Transform>, Ref<Camera>)>,
+    cameras: Query<(Entity, Ref<Transform>, Ref<Camera>), Without<ImageView>>,
     changed: Query<
         (),
         (

@@ -31,7 +31,10 @@ pub struct GpuFault {
 /// panics; this one records, and the renderer turns what it finds into a
 /// [`crate::render::RenderError`].
 #[derive(Debug, Default)]
-pub struct ErrorSink(std::sync::Mutex<Vec<GpuFault>>, std::sync::Mutex<Option<String>>);
+pub struct ErrorSink(
+    std::sync::Mutex<Vec<GpuFault>>,
+    std::sync::Mutex<Option<String>>,
+);
 
 impl ErrorSink {
     /// Why the device was lost, once it has been.
