@@ -21,9 +21,12 @@
 
 pub mod lookup;
 pub mod manifest;
+mod merge;
 mod post;
 mod raster;
 pub mod runtime;
+pub mod shares;
+mod status;
 mod transport;
 mod uv;
 
@@ -47,6 +50,9 @@ use uv::{InstanceGeometry, Layout};
 
 pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
 pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
+pub use merge::{MergeOptions, merge_dir, merge_dir_with};
+pub use shares::{SchedulerShare, TileEnvError, tile_from_env, tile_from_vars};
+pub use status::{BakeStatus, SetStatus, ShareState, StaleSet, bake_status};
 pub use uv::MAX_TEXELS;
 
 /// Which instances or lights take part.
@@ -56,6 +62,11 @@ pub enum Selection {
     #[default]
     Extras,
     All,
+    /// [`Selection::Extras`] when any node or light of the scene carries lamplight's
+    /// bake extras (`lamplight_static` or `lamplight_baked`), [`Selection::All`] when
+    /// none does (a scene from another tool). Resolved before anything is recorded:
+    /// manifests and shares hold `extras` or `all`.
+    Auto,
 }
 
 impl Selection {
@@ -63,6 +74,7 @@ impl Selection {
         match self {
             Selection::Extras => "extras",
             Selection::All => "all",
+            Selection::Auto => "auto",
         }
     }
 
@@ -70,9 +82,28 @@ impl Selection {
         match s {
             "extras" => Ok(Selection::Extras),
             "all" => Ok(Selection::All),
-            _ => Err(format!("`{s}` is not `extras` or `all`")),
+            "auto" => Ok(Selection::Auto),
+            _ => Err(format!("`{s}` is not `auto`, `extras` or `all`")),
         }
     }
+}
+
+/// Whether any instance or light of `scene` carries lamplight's bake extras.
+pub fn has_bake_extras(scene: &Scene) -> bool {
+    !scene.static_instances.is_empty() || !scene.baked_lights.is_empty()
+}
+
+/// Default [`texel_budget`](texels_per_unit_for_budget): one 1024 × 1024 atlas.
+pub const DEFAULT_TEXEL_BUDGET: u64 = 1 << 20;
+
+/// Names of a list of things, at most `max` of them, then "and N more".
+fn name_list(names: impl ExactSizeIterator<Item = String>, max: usize) -> String {
+    let n = names.len();
+    let mut v: Vec<String> = names.take(max).collect();
+    if n > max {
+        v.push(format!("and {} more", n - max));
+    }
+    v.join(", ")
 }
 
 /// How a bake is sampled and laid out.
@@ -112,6 +143,48 @@ impl Default for BakeSettings {
 }
 
 impl BakeSettings {
+    /// Resolves [`Selection::Auto`] for `scene`, with a note for the user saying which
+    /// instances and lights were taken as static and baked when the scene carries no
+    /// lamplight extras (empty when nothing was decided for them).
+    pub fn resolve(&self, scene: &Scene) -> (BakeSettings, Vec<String>) {
+        let mut s = *self;
+        let mut notes = Vec::new();
+        if s.statics != Selection::Auto && s.lights != Selection::Auto {
+            return (s, notes);
+        }
+        let by_extras = has_bake_extras(scene);
+        let pick = if by_extras {
+            Selection::Extras
+        } else {
+            Selection::All
+        };
+        if s.statics == Selection::Auto {
+            s.statics = pick;
+            if !by_extras {
+                notes.push(format!(
+                    "no node carries lamplight's extras: baking all {} instance(s) as static ({}); mark nodes with {{\"lamplight_static\": true}} or pass --static to choose",
+                    scene.instances.len(),
+                    name_list(scene.instances.iter().map(|i| i.name.clone()), 12)
+                ));
+            }
+        }
+        if s.lights == Selection::Auto {
+            s.lights = pick;
+            if !by_extras {
+                notes.push(if scene.lights.is_empty() {
+                    "no node carries lamplight's extras and the scene has no lights: only emissive surfaces light the bake".to_string()
+                } else {
+                    format!(
+                        "no light carries lamplight's extras: baking all {} light(s) ({}); the manifest lists them so the run time does not add them again; mark lights with {{\"lamplight_baked\": true}} or pass --bake-lights to choose",
+                        scene.lights.len(),
+                        name_list(scene.lights.iter().map(|l| l.name.clone()), 12)
+                    )
+                });
+            }
+        }
+        (s, notes)
+    }
+
     fn entry(&self) -> SettingsEntry {
         SettingsEntry {
             texels_per_unit: self.texels_per_unit,
@@ -187,6 +260,16 @@ pub enum BakeError {
     Io { path: PathBuf, reason: String },
     #[error("bake shares: {0}")]
     Share(String),
+    #[error("texel budget {0} is outside 1..={MAX_TEXELS}")]
+    TexelBudget(u64),
+    #[error(
+        "the static instances have no surface area ({instances} instance(s)): no texel density fits them; pass --texels-per-unit"
+    )]
+    NoSurface { instances: usize },
+    #[error(transparent)]
+    Scheduler(#[from] TileEnvError),
+    #[error(transparent)]
+    Merge(#[from] merge::MergeError),
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> BakeError {
@@ -263,7 +346,7 @@ impl<'a> BakeJob<'a> {
     /// Validates the settings, selects static instances and baked lights, lays out the
     /// lightmaps, rasterises the texels and builds the BVH of the static geometry.
     pub fn new(scene: &'a Scene, settings: &BakeSettings) -> Result<BakeJob<'a>, BakeError> {
-        let s = settings;
+        let s = &settings.resolve(scene).0;
         let (statics, baked_lights) = select(scene, s)?;
         let mut warnings = Vec::new();
         let geometry: Vec<InstanceGeometry> = statics
@@ -566,6 +649,7 @@ impl<'a> BakeJob<'a> {
 
 /// Validates the settings and picks the static instances and baked lights.
 fn select(scene: &Scene, s: &BakeSettings) -> Result<(Vec<usize>, Vec<usize>), BakeError> {
+    let s = &s.resolve(scene).0;
     if !(s.texels_per_unit.is_finite() && s.texels_per_unit > 0.0) {
         return Err(BakeError::TexelDensity(s.texels_per_unit));
     }
@@ -579,7 +663,7 @@ fn select(scene: &Scene, s: &BakeSettings) -> Result<(Vec<usize>, Vec<usize>), B
         return Err(BakeError::Padding(s.padding));
     }
     let mut statics: Vec<usize> = match s.statics {
-        Selection::All => (0..scene.instances.len()).collect(),
+        Selection::All | Selection::Auto => (0..scene.instances.len()).collect(),
         Selection::Extras => scene
             .static_instances
             .iter()
@@ -604,7 +688,7 @@ fn select(scene: &Scene, s: &BakeSettings) -> Result<(Vec<usize>, Vec<usize>), B
         });
     }
     let mut baked_lights: Vec<usize> = match s.lights {
-        Selection::All => (0..scene.lights.len()).collect(),
+        Selection::All | Selection::Auto => (0..scene.lights.len()).collect(),
         Selection::Extras => scene
             .baked_lights
             .iter()
@@ -619,8 +703,58 @@ fn select(scene: &Scene, s: &BakeSettings) -> Result<(Vec<usize>, Vec<usize>), B
 
 /// The content hash [`BakeJob::input_hash`] would give, without laying anything out.
 pub fn input_hash_of(scene: &Scene, settings: &BakeSettings) -> Result<String, BakeError> {
+    let settings = &settings.resolve(scene).0;
     let (statics, baked_lights) = select(scene, settings)?;
     Ok(input_hash(scene, settings, &statics, &baked_lights))
+}
+
+/// The texel density that gives about `budget` lightmap texels over the surface of the
+/// instances `settings` bakes: `sqrt(budget / area)`, rounded down to three significant
+/// digits (so the printed figure, passed back as `--texels-per-unit`, is the same bake).
+/// The covered texel count comes out a little above the budget for small charts
+/// (conservative rasterisation adds their edges), padding comes on top in the atlas.
+pub fn texels_per_unit_for_budget(
+    scene: &Scene,
+    settings: &BakeSettings,
+    budget: u64,
+) -> Result<f32, BakeError> {
+    if budget == 0 || budget > MAX_TEXELS {
+        return Err(BakeError::TexelBudget(budget));
+    }
+    // The density itself is not checked yet; any valid one selects the same instances.
+    let probe = BakeSettings {
+        texels_per_unit: 1.0,
+        ..*settings
+    };
+    let (statics, _) = select(scene, &probe)?;
+    let area = static_area(scene, &statics);
+    if !(area.is_finite() && area > 0.0) {
+        return Err(BakeError::NoSurface {
+            instances: statics.len(),
+        });
+    }
+    let d = (budget as f64 / area).sqrt();
+    let digits = 10f64.powf(d.log10().floor() - 2.0);
+    let rounded = (d / digits).floor() * digits;
+    // Through the decimal text, so the value is exactly what `--texels-per-unit` parses.
+    let text = format!("{:.*}", (-(digits.log10().round()) as i32).max(0) as usize, rounded);
+    let tpu: f32 = text.parse().unwrap_or(rounded as f32);
+    if !(tpu.is_finite() && tpu > 0.0) {
+        return Err(BakeError::TexelDensity(tpu));
+    }
+    Ok(tpu)
+}
+
+/// World-space surface area of the given instances.
+pub fn static_area(scene: &Scene, statics: &[usize]) -> f64 {
+    statics
+        .iter()
+        .map(|&i| {
+            let inst = &scene.instances[i];
+            let mesh = &scene.assets.meshes[inst.mesh.0 as usize];
+            InstanceGeometry::new(i, &inst.name, mesh, &inst.world).area()
+        })
+        .sum()
 }
 
 /// Bakes the whole scene in memory.
@@ -759,7 +893,13 @@ pub enum BakeReport {
         seam_error: (f64, f64),
     },
     /// One share (`--tile`) was written, for [`merge_dir`].
-    Share { path: PathBuf, texels: u64 },
+    Share {
+        path: PathBuf,
+        tile: Tile,
+        texels: u64,
+        /// Wall time of the share, layout and BVH included.
+        seconds: f64,
+    },
 }
 
 /// Whether `dir` holds a complete, undamaged bake with this input hash.
@@ -799,20 +939,33 @@ pub fn bake_to_dir(
             Vec::new(),
         ));
     }
+    if let Some(tile) = tile {
+        let path = shares::share_path(dir, &hash, tile);
+        if shares::read_share(&path).is_ok_and(|(h, _)| h.input_hash == hash) {
+            return Ok((BakeReport::UpToDate { manifest: path }, Vec::new()));
+        }
+    }
+    let started = shares::now_unix();
     let job = BakeJob::new(scene, settings)?;
     let warnings = job.warnings.clone();
     match tile {
         Some(tile) => {
-            let path = share_path(dir, &job.input_hash, tile);
-            if read_share(&path).is_ok_and(|(h, _)| h.input_hash == job.input_hash) {
-                return Ok((BakeReport::UpToDate { manifest: path }, warnings));
-            }
-            let raw = job.run(job.tile_range(tile), progress);
-            write_share(&path, &job, tile, &raw)?;
+            let range = job.tile_range(tile);
+            let mut header = shares::ShareHeader::new(&job, tile, range.clone(), started);
+            let marker = shares::marker_path(dir, &hash, tile);
+            shares::write_marker(&marker, &header)?;
+            let raw = job.run(range, progress);
+            header.rays = raw.rays;
+            header.seconds = raw.seconds;
+            let path = shares::share_path(dir, &hash, tile);
+            shares::write_share(&path, &mut header, &raw.values)?;
+            let _ = std::fs::remove_file(&marker);
             Ok((
                 BakeReport::Share {
                     path,
+                    tile,
                     texels: raw.values.len() as u64,
+                    seconds: header.finished_unix - header.started_unix,
                 },
                 warnings,
             ))
@@ -858,180 +1011,3 @@ pub fn write_output(dir: &Path, mut out: BakeOutput) -> Result<BakeReport, BakeE
     })
 }
 
-/// Header of a share file.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-struct ShareHeader {
-    input_hash: String,
-    settings: SettingsEntry,
-    index: u32,
-    count: u32,
-    start: usize,
-    end: usize,
-    rays: u64,
-    seconds: f64,
-}
-
-const SHARE_MAGIC: &[u8; 8] = b"LLSHARE1";
-
-fn share_path(dir: &Path, hash: &str, tile: Tile) -> PathBuf {
-    dir.join("shares").join(format!(
-        "{}-{}-of-{}.bin",
-        &hash[..12],
-        tile.index,
-        tile.count
-    ))
-}
-
-fn write_share(path: &Path, job: &BakeJob, tile: Tile, raw: &RawTexels) -> Result<(), BakeError> {
-    let header = ShareHeader {
-        input_hash: job.input_hash.clone(),
-        settings: job.settings.entry(),
-        index: tile.index,
-        count: tile.count,
-        start: raw.start,
-        end: raw.start + raw.values.len(),
-        rays: raw.rays,
-        seconds: raw.seconds,
-    };
-    let json = serde_json::to_vec(&header).map_err(|e| io_err(path, e))?;
-    let mut bytes = Vec::with_capacity(16 + json.len() + raw.values.len() * 16);
-    bytes.extend_from_slice(SHARE_MAGIC);
-    bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&json);
-    for v in &raw.values {
-        for c in v {
-            bytes.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    crate::io::write_atomic(path, &bytes).map_err(|e| io_err(path, e))
-}
-
-fn read_share(path: &Path) -> Result<(ShareHeader, Vec<[f32; 4]>), BakeError> {
-    let bad = |r: &str| BakeError::Share(format!("{}: {r}", path.display()));
-    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
-    if bytes.len() < 16 || &bytes[..8] != SHARE_MAGIC {
-        return Err(bad("not a lamplight bake share"));
-    }
-    let len = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
-    let body = bytes.get(16..).ok_or_else(|| bad("truncated"))?;
-    if len > body.len() {
-        return Err(bad("truncated header"));
-    }
-    let header: ShareHeader =
-        serde_json::from_slice(&body[..len]).map_err(|e| bad(&e.to_string()))?;
-    let data = &body[len..];
-    let n = header
-        .end
-        .checked_sub(header.start)
-        .ok_or_else(|| bad("bad range"))?;
-    if data.len() != n * 16 {
-        return Err(bad(&format!(
-            "holds {} bytes of texels, its range needs {}",
-            data.len(),
-            n * 16
-        )));
-    }
-    let values = data
-        .chunks_exact(16)
-        .map(|c| {
-            std::array::from_fn(|k| f32::from_le_bytes(c[k * 4..k * 4 + 4].try_into().unwrap()))
-        })
-        .collect();
-    Ok((header, values))
-}
-
-/// Joins the shares under `dir/shares/` into the finished bake (identical to a
-/// single-process bake with the same settings), then removes the shares.
-pub fn merge_dir(scene: &Scene, dir: &Path) -> Result<(BakeReport, Vec<String>), BakeError> {
-    let share_dir = dir.join("shares");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&share_dir)
-        .map_err(|e| io_err(&share_dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "bin"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        return Err(BakeError::Share(format!(
-            "no shares in {}",
-            share_dir.display()
-        )));
-    }
-    let shares: Vec<(ShareHeader, Vec<[f32; 4]>)> = files
-        .iter()
-        .map(|p| read_share(p))
-        .collect::<Result<_, _>>()?;
-    // Shares of older bakes may lie beside the newest: merge the newest file's bake.
-    let newest = files
-        .iter()
-        .enumerate()
-        .max_by_key(|(i, p)| {
-            (
-                std::fs::metadata(p).and_then(|m| m.modified()).ok(),
-                std::cmp::Reverse(*i),
-            )
-        })
-        .map_or(0, |(i, _)| i);
-    let settings = BakeSettings::from_entry(&shares[newest].0.settings)?;
-    let job = BakeJob::new(scene, &settings)?;
-    let mine: Vec<&(ShareHeader, Vec<[f32; 4]>)> = shares
-        .iter()
-        .filter(|(h, _)| h.input_hash == job.input_hash)
-        .collect();
-    if mine.is_empty() {
-        return Err(BakeError::Share(
-            "the shares were baked from different inputs or settings than this scene".into(),
-        ));
-    }
-    let count = mine[0].0.count;
-    let mut have = vec![None; count as usize];
-    for s in &mine {
-        if s.0.count != count {
-            return Err(BakeError::Share(format!(
-                "shares split the bake both {count} and {} ways",
-                s.0.count
-            )));
-        }
-        have[s.0.index as usize] = Some(*s);
-    }
-    let missing: Vec<String> = (0..count)
-        .filter(|&i| have[i as usize].is_none())
-        .map(|i| format!("{i}/{count}"))
-        .collect();
-    if !missing.is_empty() {
-        return Err(BakeError::Share(format!(
-            "missing shares {}",
-            missing.join(", ")
-        )));
-    }
-    let mut values = Vec::with_capacity(job.texel_count());
-    let (mut rays, mut seconds) = (0, 0.0);
-    for (i, s) in have.iter().enumerate() {
-        let (h, v) = s.unwrap();
-        let want = job.tile_range(Tile {
-            index: i as u32,
-            count,
-        });
-        if (h.start, h.end) != (want.start, want.end) {
-            return Err(BakeError::Share(format!(
-                "share {i}/{count} covers texels {}..{}, expected {}..{}",
-                h.start, h.end, want.start, want.end
-            )));
-        }
-        values.extend_from_slice(v);
-        rays += h.rays;
-        seconds += h.seconds;
-    }
-    let out = job.finish(&RawTexels {
-        start: 0,
-        values,
-        rays,
-        seconds,
-    })?;
-    let report = write_output(dir, out)?;
-    for f in files {
-        if read_share(&f).is_ok_and(|(h, _)| h.input_hash == job.input_hash) {
-            let _ = std::fs::remove_file(f);
-        }
-    }
-    Ok((report, job.warnings.clone()))
-}

@@ -2,8 +2,26 @@
 //! objects, in one process or in shares joined afterwards.
 
 use super::CliError;
-use lamplight::bake::{BakeReport, BakeSettings, Selection, Tile, bake_to_dir, merge_dir};
+use lamplight::bake::{
+    BakeReport, BakeSettings, DEFAULT_TEXEL_BUDGET, MergeOptions, Selection, Tile, bake_status,
+    bake_to_dir, merge_dir_with, texels_per_unit_for_budget, tile_from_env,
+};
 use std::path::PathBuf;
+
+/// `--tile`: a share given by hand, or taken from the scheduler's environment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TileArg {
+    Fixed(Tile),
+    Auto,
+}
+
+fn parse_tile(s: &str) -> Result<TileArg, String> {
+    if s == "auto" {
+        Ok(TileArg::Auto)
+    } else {
+        Tile::parse(s).map(TileArg::Fixed)
+    }
+}
 
 #[derive(clap::Args, Debug)]
 pub struct BakeArgs {
@@ -12,9 +30,14 @@ pub struct BakeArgs {
     /// Output directory: manifest.json plus linear irradiance atlases (.exr).
     #[arg(long)]
     pub out: PathBuf,
-    /// Lightmap texels per world unit.
-    #[arg(long, default_value_t = 8.0)]
-    pub texels_per_unit: f32,
+    /// Lightmap texels per world unit. Default: from --texel-budget and the static
+    /// surface area.
+    #[arg(long, conflicts_with = "texel_budget")]
+    pub texels_per_unit: Option<f32>,
+    /// Without --texels-per-unit, the density is chosen so that the static surfaces get
+    /// about this many texels (default 1048576: one 1024 x 1024 atlas).
+    #[arg(long)]
+    pub texel_budget: Option<u64>,
     /// Samples per texel.
     #[arg(long, default_value_t = 64)]
     pub samples: u32,
@@ -33,16 +56,24 @@ pub struct BakeArgs {
     /// Run the edge-aware denoiser after tracing.
     #[arg(long)]
     pub denoise: bool,
-    /// Which instances are static: `extras` (nodes with {"lamplight_static": true}) or `all`.
-    #[arg(long = "static", default_value = "extras", value_parser = Selection::parse)]
+    /// Which instances are static: `extras` (nodes with {"lamplight_static": true}),
+    /// `all`, or `auto` (extras when any node or light carries lamplight's extras, else
+    /// all, and it says so).
+    #[arg(long = "static", default_value = "auto", value_parser = Selection::parse)]
     pub statics: Selection,
     /// Which lights are baked: `extras` ({"lamplight_baked": true} on the light or its
-    /// node) or `all`. Other lights stay dynamic.
-    #[arg(long, default_value = "extras", value_parser = Selection::parse)]
+    /// node), `all` or `auto` (as --static). Other lights stay dynamic.
+    #[arg(long, default_value = "auto", value_parser = Selection::parse)]
     pub bake_lights: Selection,
-    /// Bake only share I of N (0-based) into OUT/shares/, for `lamplight bake-merge`.
-    #[arg(long, value_parser = Tile::parse)]
-    pub tile: Option<Tile>,
+    /// Bake only share I of N (0-based) into OUT/shares/, for `lamplight bake-merge`;
+    /// `auto` takes it from a Slurm job array (SLURM_ARRAY_TASK_ID) or a Kubernetes
+    /// Indexed Job (JOB_COMPLETION_INDEX).
+    #[arg(long, value_parser = parse_tile)]
+    pub tile: Option<TileArg>,
+    /// With --tile auto: the number of shares (else LAMPLIGHT_BAKE_SHARES, else the
+    /// size of the Slurm array). Needed on Kubernetes and when re-running one task.
+    #[arg(long, requires = "tile")]
+    pub shares: Option<u32>,
     /// Also write each atlas, tonemapped (irradiance / pi, i.e. a white surface), as
     /// PREVIEW-<atlas>.png.
     #[arg(long)]
@@ -59,6 +90,22 @@ pub struct BakeMergeArgs {
     /// The directory the shares were baked into (`--out` of `lamplight bake --tile`).
     #[arg(long)]
     pub out: PathBuf,
+    /// Delete shares of other bakes (other inputs or settings) instead of refusing.
+    #[arg(long)]
+    pub discard_stale: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BakeStatusArgs {
+    /// The bake directory (`--out` of `lamplight bake --tile`).
+    pub dir: PathBuf,
+    /// The scene: shares not baked from it as it is now are stale. Without it, the set
+    /// holding the newest file is the current one.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Exit with an error unless every share is done (or the bake merged).
+    #[arg(long)]
+    pub check: bool,
 }
 
 fn load(path: &std::path::Path) -> Result<lamplight::scene::Scene, CliError> {
@@ -94,16 +141,52 @@ fn report(r: BakeReport, warnings: Vec<String>) {
             seam_error.1,
             manifest.display()
         ),
-        BakeReport::Share { path, texels } => {
-            println!("baked share of {texels} texels -> {}", path.display())
-        }
+        BakeReport::Share {
+            path,
+            tile,
+            texels,
+            seconds,
+        } => println!(
+            "baked share {}/{} of {texels} texels in {seconds:.2} s ({} threads) -> {}",
+            tile.index,
+            tile.count,
+            rayon::current_num_threads(),
+            path.display()
+        ),
     }
 }
 
 pub fn run(a: BakeArgs) -> Result<(), CliError> {
+    let tile = match a.tile {
+        None => {
+            if a.shares.is_some() {
+                return Err(CliError::Invalid("--shares goes with --tile auto".into()));
+            }
+            None
+        }
+        Some(TileArg::Fixed(t)) => {
+            if a.shares.is_some_and(|n| n != t.count) {
+                return Err(CliError::Invalid(format!(
+                    "--shares {} contradicts --tile {}/{}",
+                    a.shares.unwrap_or(0),
+                    t.index,
+                    t.count
+                )));
+            }
+            Some(t)
+        }
+        Some(TileArg::Auto) => {
+            let s = tile_from_env(a.shares).map_err(lamplight::bake::BakeError::from)?;
+            eprintln!(
+                "share {}/{} from the environment ({})",
+                s.tile.index, s.tile.count, s.source
+            );
+            Some(s.tile)
+        }
+    };
     let scene = load(&a.scene)?;
-    let settings = BakeSettings {
-        texels_per_unit: a.texels_per_unit,
+    let mut settings = BakeSettings {
+        texels_per_unit: a.texels_per_unit.unwrap_or(1.0),
         samples: a.samples,
         bounces: a.bounces,
         seed: a.seed,
@@ -113,8 +196,20 @@ pub fn run(a: BakeArgs) -> Result<(), CliError> {
         statics: a.statics,
         lights: a.bake_lights,
     };
-    let (r, w) = bake_to_dir(&scene, &settings, &a.out, a.tile, !a.quiet)
-        .map_err(|e| CliError::Invalid(e.to_string()))?;
+    let (resolved, notes) = settings.resolve(&scene);
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    settings = resolved;
+    if a.texels_per_unit.is_none() {
+        let budget = a.texel_budget.unwrap_or(DEFAULT_TEXEL_BUDGET);
+        settings.texels_per_unit = texels_per_unit_for_budget(&scene, &settings, budget)?;
+        eprintln!(
+            "note: {} texels per unit, for a budget of {budget} texels over the static surfaces (--texels-per-unit or --texel-budget to change)",
+            settings.texels_per_unit
+        );
+    }
+    let (r, w) = bake_to_dir(&scene, &settings, &a.out, tile, !a.quiet)?;
     report(r, w);
     if let Some(p) = &a.preview {
         let maps = lamplight::bake::Lightmaps::load(&a.out)
@@ -130,7 +225,32 @@ pub fn run(a: BakeArgs) -> Result<(), CliError> {
 
 pub fn run_merge(a: BakeMergeArgs) -> Result<(), CliError> {
     let scene = load(&a.scene)?;
-    let (r, w) = merge_dir(&scene, &a.out).map_err(|e| CliError::Invalid(e.to_string()))?;
+    let start = std::time::Instant::now();
+    let (r, w) = merge_dir_with(
+        &scene,
+        &a.out,
+        MergeOptions {
+            discard_stale: a.discard_stale,
+        },
+    )?;
+    let merged = matches!(r, BakeReport::Written { .. });
     report(r, w);
+    if merged {
+        println!("merged in {:.2} s", start.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+pub fn run_status(a: BakeStatusArgs) -> Result<(), CliError> {
+    let scene = a.scene.as_deref().map(load).transpose()?;
+    let status = bake_status(&a.dir, scene.as_ref())?;
+    print!("{status}");
+    if a.check && !status.complete() {
+        let left = status.current.as_ref().map_or(0, |c| c.missing().len());
+        return Err(CliError::Invalid(format!(
+            "the bake in {} is not complete ({left} share(s) not done)",
+            a.dir.display()
+        )));
+    }
     Ok(())
 }

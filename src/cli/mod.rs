@@ -37,6 +37,8 @@ pub enum Command {
     Bake(bake::BakeArgs),
     /// Join the shares of `bake --tile I/N` into the finished lightmaps.
     BakeMerge(bake::BakeMergeArgs),
+    /// The shares of a bake directory: done, running, missing, stale, and an ETA.
+    BakeStatus(bake::BakeStatusArgs),
     /// Measure the baker: relMSE over bake time (vs a converged bake and the path tracer),
     /// throughput, scaling with texels and triangles.
     BakeBench(bake_bench::BakeBenchArgs),
@@ -61,6 +63,8 @@ pub enum CliError {
     },
     #[error(transparent)]
     Lightmaps(#[from] lamplight::bake::LightmapError),
+    #[error(transparent)]
+    Bake(#[from] lamplight::bake::BakeError),
     #[error("{0}")]
     Invalid(String),
     #[error("window: {0}")]
@@ -76,6 +80,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Bake(a)) => bake::run(a),
         Some(Command::BakeMerge(a)) => bake::run_merge(a),
+        Some(Command::BakeStatus(a)) => bake::run_status(a),
         Some(Command::BakeBench(a)) => bake_bench::run(a),
         None => demo::run(None),
     }
