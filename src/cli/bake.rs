@@ -233,10 +233,25 @@ pub fn run_merge(a: BakeMergeArgs) -> Result<(), CliError> {
             discard_stale: a.discard_stale,
         },
     )?;
-    let merged = matches!(r, BakeReport::Written { .. });
-    report(r, w);
-    if merged {
-        println!("merged in {:.2} s", start.elapsed().as_secs_f64());
+    match r {
+        BakeReport::Written {
+            manifest,
+            atlases,
+            texels,
+            seconds,
+            ..
+        } => {
+            for w in w {
+                eprintln!("warning: {w}");
+            }
+            println!(
+                "merged {texels} texels into {} atlas(es) in {:.2} s (the shares traced for {seconds:.2} s); manifest {}",
+                atlases.len(),
+                start.elapsed().as_secs_f64(),
+                manifest.display()
+            );
+        }
+        r => report(r, w),
     }
     Ok(())
 }
