@@ -50,7 +50,7 @@ use uv::{InstanceGeometry, Layout};
 
 pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
 pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
-pub use merge::{MergeOptions, merge_dir, merge_dir_with};
+pub use merge::{MergeError, MergeOptions, merge_dir, merge_dir_with};
 pub use shares::{SchedulerShare, TileEnvError, tile_from_env, tile_from_vars};
 pub use status::{BakeStatus, SetStatus, ShareState, StaleSet, bake_status};
 pub use uv::MAX_TEXELS;
