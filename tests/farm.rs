@@ -220,7 +220,7 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
         matches!(&e, BakeError::Merge(lamplight::bake::MergeError::MissingShares { count: 4, missing, .. }) if missing == &[2]),
         "{e:?}"
     );
-    assert!(text.contains("missing: 2/4") && text.contains("--tile 2/4"), "{text}");
+    assert!(text.contains("missing shares 2/4 (1 of 4)") && text.contains("--tile 2/4"), "{text}");
     assert_nothing_merged(&dir);
     // The status names it, with the marker's story, and estimates the time left.
     let st = bake_status(&dir, Some(&scene)).unwrap();
@@ -629,7 +629,7 @@ fn tile_auto_status_and_merge_from_the_command_line() {
     let (ok, _) = run(bin().args(["bake-status"]).arg(&farm).arg("--check"));
     assert!(!ok);
     let (ok, text) = run(bin().args(["bake-merge", scene, "--out"]).arg(&farm));
-    assert!(!ok && text.contains("missing: 0/2"), "{text}");
+    assert!(!ok && text.contains("missing shares 0/2"), "{text}");
     assert_nothing_merged(&farm);
     // A Slurm array task, the count from the array.
     let (ok, text) = run(bin()

@@ -18,9 +18,9 @@ pub enum MergeError {
     #[error("no bake shares in {dir}: bake them first with `lamplight bake --tile I/N` (or --tile auto)")]
     NoShares { dir: PathBuf },
     #[error(
-        "cannot merge {dir}: {} of {count} share(s) missing: {}; re-run {} alone with the same flags (`lamplight bake --tile {}/{count}`, or on Slurm `sbatch --array={}` with LAMPLIGHT_BAKE_SHARES={count}), then merge again",
-        missing.len(),
+        "cannot merge {dir}: missing shares {} ({} of {count}); re-run {} alone with the same flags (`lamplight bake --tile {}/{count}`, or on Slurm `sbatch --array={}` with LAMPLIGHT_BAKE_SHARES={count}), then merge again",
         missing.iter().map(|i| format!("{i}/{count}")).collect::<Vec<_>>().join(", "),
+        missing.len(),
         if missing.len() == 1 { "it" } else { "them" },
         if missing.len() == 1 { missing[0].to_string() } else { "I".to_string() },
         missing.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(",")
