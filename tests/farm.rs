@@ -7,12 +7,12 @@ mod common;
 
 use common::{plane, unit_box};
 use glam::{Mat4, Vec3};
+use lamplight::bake::shares::{self, ShareHeader};
 use lamplight::bake::{
     BakeError, BakeReport, BakeSettings, Lightmaps, MergeOptions, Selection, ShareState, Tile,
     TileEnvError, bake_status, bake_to_dir, merge_dir, merge_dir_with, texels_per_unit_for_budget,
     tile_from_vars,
 };
-use lamplight::bake::shares::{self, ShareHeader};
 use lamplight::scene::{LightKind, Material, MeshData, Scene, SceneInstance, SceneLight};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -42,7 +42,11 @@ fn shares_come_from_slurm_or_kubernetes_and_bad_environments_are_named() {
     ];
     let s = t(&full, None).unwrap();
     assert_eq!(s.tile, tile(2, 4));
-    assert!(s.source.contains("Slurm array job 57, task 2"), "{}", s.source);
+    assert!(
+        s.source.contains("Slurm array job 57, task 2"),
+        "{}",
+        s.source
+    );
     // Without COUNT (older Slurm), MAX + 1.
     let no_count = [("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_MAX", "7")];
     assert_eq!(t(&no_count, None).unwrap().tile, tile(1, 8));
@@ -53,10 +57,7 @@ fn shares_come_from_slurm_or_kubernetes_and_bad_environments_are_named() {
         ("SLURM_ARRAY_TASK_MIN", "2"),
         ("SLURM_ARRAY_TASK_MAX", "2"),
     ];
-    assert_eq!(
-        t(&rerun, None),
-        Err(TileEnvError::PartialArray { min: 2 })
-    );
+    assert_eq!(t(&rerun, None), Err(TileEnvError::PartialArray { min: 2 }));
     assert_eq!(t(&rerun, Some(4)).unwrap().tile, tile(2, 4));
     let mut with_env = rerun.to_vec();
     with_env.push(("LAMPLIGHT_BAKE_SHARES", "4"));
@@ -82,7 +83,10 @@ fn shares_come_from_slurm_or_kubernetes_and_bad_environments_are_named() {
             var: "JOB_COMPLETION_INDEX"
         })
     );
-    let pod_n = [("JOB_COMPLETION_INDEX", "3"), ("LAMPLIGHT_BAKE_SHARES", "4")];
+    let pod_n = [
+        ("JOB_COMPLETION_INDEX", "3"),
+        ("LAMPLIGHT_BAKE_SHARES", "4"),
+    ];
     let s = t(&pod_n, None).unwrap();
     assert_eq!(s.tile, tile(3, 4));
     assert!(s.source.contains("Kubernetes"), "{}", s.source);
@@ -103,7 +107,10 @@ fn shares_come_from_slurm_or_kubernetes_and_bad_environments_are_named() {
         "{text}"
     );
     assert_eq!(
-        t(&[("SLURM_ARRAY_TASK_ID", "0"), ("JOB_COMPLETION_INDEX", "0")], Some(2)),
+        t(
+            &[("SLURM_ARRAY_TASK_ID", "0"), ("JOB_COMPLETION_INDEX", "0")],
+            Some(2)
+        ),
         Err(TileEnvError::Ambiguous)
     );
     assert!(matches!(
@@ -181,7 +188,8 @@ fn files(dir: &Path) -> Vec<String> {
 fn assert_nothing_merged(dir: &Path) {
     let f = files(dir);
     assert!(
-        !f.iter().any(|n| n == "manifest.json" || n.ends_with(".exr")),
+        !f.iter()
+            .any(|n| n == "manifest.json" || n.ends_with(".exr")),
         "a refused merge wrote {f:?}"
     );
 }
@@ -204,7 +212,12 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
     ));
     // Share 2 "failed": a marker from a process that is gone (a pid that cannot exist).
     let hash = lamplight::bake::input_hash_of(&scene, &s).unwrap();
-    let (mut h, _) = shares::read_share(&shares::share_path(&dir, &hash, Tile { index: 0, count: 4 })).unwrap();
+    let (mut h, _) = shares::read_share(&shares::share_path(
+        &dir,
+        &hash,
+        Tile { index: 0, count: 4 },
+    ))
+    .unwrap();
     h.index = 2;
     h.pid = u32::MAX - 1;
     h.host = shares::hostname();
@@ -220,7 +233,10 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
         matches!(&e, BakeError::Merge(lamplight::bake::MergeError::MissingShares { count: 4, missing, .. }) if missing == &[2]),
         "{e:?}"
     );
-    assert!(text.contains("missing shares 2/4 (1 of 4)") && text.contains("--tile 2/4"), "{text}");
+    assert!(
+        text.contains("missing shares 2/4 (1 of 4)") && text.contains("--tile 2/4"),
+        "{text}"
+    );
     assert_nothing_merged(&dir);
     // The status names it, with the marker's story, and estimates the time left.
     let st = bake_status(&dir, Some(&scene)).unwrap();
@@ -239,14 +255,18 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
     let shown = st.to_string();
     assert!(shown.contains("done     3/4"), "{shown}");
     assert!(
-        shown.contains("2/4: started") && shown.contains("Slurm job 99_2") && shown.contains("gone"),
+        shown.contains("2/4: started")
+            && shown.contains("Slurm job 99_2")
+            && shown.contains("gone"),
         "{shown}"
     );
     assert!(shown.contains("ETA      about"), "{shown}");
     // Re-run share 2 alone: the marker goes, the set is complete, the merge is exact.
     share(&scene, &s, &dir, 2, 4);
     assert!(
-        !files(&dir.join("shares")).iter().any(|f| f.ends_with(".started")),
+        !files(&dir.join("shares"))
+            .iter()
+            .any(|f| f.ends_with(".started")),
         "{:?}",
         files(&dir.join("shares"))
     );
@@ -255,7 +275,10 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
     assert!(st.to_string().contains("ready for bake-merge"), "{st}");
     let (r, _) = merge_dir(&scene, &dir).unwrap();
     assert!(matches!(r, BakeReport::Written { .. }), "{r:?}");
-    let (a, b) = (Lightmaps::load(&single).unwrap(), Lightmaps::load(&dir).unwrap());
+    let (a, b) = (
+        Lightmaps::load(&single).unwrap(),
+        Lightmaps::load(&dir).unwrap(),
+    );
     assert_eq!(a.manifest.atlases, b.manifest.atlases);
     assert_eq!(a.atlases, b.atlases);
     assert!(files(&dir.join("shares")).is_empty());
@@ -287,7 +310,10 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
     share(&scene, &other, &dir, 0, 2);
     let e = merge_dir(&scene, &dir).unwrap_err();
     assert!(
-        matches!(&e, BakeError::Merge(lamplight::bake::MergeError::Ambiguous { .. })),
+        matches!(
+            &e,
+            BakeError::Merge(lamplight::bake::MergeError::Ambiguous { .. })
+        ),
         "two sets match this scene: {e}"
     );
     assert_nothing_merged(&dir);
@@ -305,7 +331,10 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
         matches!(&e, BakeError::Merge(lamplight::bake::MergeError::StaleShares { files, .. }) if files.len() == 1),
         "{e:?}"
     );
-    assert!(text.contains("other inputs") && text.contains("--discard-stale"), "{text}");
+    assert!(
+        text.contains("other inputs") && text.contains("--discard-stale"),
+        "{text}"
+    );
     assert_nothing_merged(&dir2);
     let st = bake_status(&dir2, Some(&scene)).unwrap();
     assert_eq!(st.stale.len(), 1, "{st}");
@@ -318,7 +347,14 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
     let text = merge_dir(&scene, &dir3).unwrap_err().to_string();
     assert!(text.contains("samples 8 (this bake: 4)"), "{text}");
     // --discard-stale merges the set that matches and deletes the other.
-    let (r, _) = merge_dir_with(&scene, &dir2, MergeOptions { discard_stale: true }).unwrap();
+    let (r, _) = merge_dir_with(
+        &scene,
+        &dir2,
+        MergeOptions {
+            discard_stale: true,
+        },
+    )
+    .unwrap();
     assert!(matches!(r, BakeReport::Written { .. }));
     assert!(files(&dir2.join("shares")).is_empty());
     // Shares of another scene altogether: refused.
@@ -326,7 +362,10 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
     share(&old, &s, &dir4, 0, 1);
     let e = merge_dir(&scene, &dir4).unwrap_err();
     assert!(
-        matches!(&e, BakeError::Merge(lamplight::bake::MergeError::OtherInputs { .. })),
+        matches!(
+            &e,
+            BakeError::Merge(lamplight::bake::MergeError::OtherInputs { .. })
+        ),
         "{e:?}"
     );
     assert!(bake_status(&dir4, Some(&scene)).unwrap().scene_changed);
@@ -337,7 +376,10 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
     share(&scene, &s, &dir5, 1, 3);
     let e = merge_dir(&scene, &dir5).unwrap_err();
     assert!(
-        matches!(&e, BakeError::Merge(lamplight::bake::MergeError::MixedCounts { .. })),
+        matches!(
+            &e,
+            BakeError::Merge(lamplight::bake::MergeError::MixedCounts { .. })
+        ),
         "{e:?}"
     );
     assert_nothing_merged(&dir5);
@@ -351,7 +393,10 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
     std::fs::write(&p, &bytes[..bytes.len() - 7]).unwrap();
     let e = merge_dir(&scene, &dir6).unwrap_err();
     assert!(
-        matches!(&e, BakeError::Merge(lamplight::bake::MergeError::Damaged { .. })),
+        matches!(
+            &e,
+            BakeError::Merge(lamplight::bake::MergeError::Damaged { .. })
+        ),
         "{e:?}"
     );
     assert_nothing_merged(&dir6);
@@ -359,14 +404,19 @@ fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
     assert_eq!(st.damaged.len(), 1);
     assert!(st.to_string().contains("damaged"), "{st}");
     // ... and re-baking the damaged share replaces it.
-    assert!(matches!(share(&scene, &s, &dir6, 1, 2), BakeReport::Share { .. }));
+    assert!(matches!(
+        share(&scene, &s, &dir6, 1, 2),
+        BakeReport::Share { .. }
+    ));
     merge_dir(&scene, &dir6).unwrap();
     // No shares at all.
     let empty = tmp("empty");
     std::fs::create_dir_all(&empty).unwrap();
     assert!(matches!(
         merge_dir(&scene, &empty),
-        Err(BakeError::Merge(lamplight::bake::MergeError::NoShares { .. }))
+        Err(BakeError::Merge(
+            lamplight::bake::MergeError::NoShares { .. }
+        ))
     ));
     for d in [dir, dir2, dir3, dir4, dir5, dir6, empty] {
         std::fs::remove_dir_all(d).unwrap();
@@ -403,25 +453,130 @@ fn write_mm_cornell(dir: &Path) -> PathBuf {
     };
     let mut nodes = Vec::new();
     let mut quads: Vec<(&str, Vec<([[f32; 3]; 4], [f32; 3])>, usize)> = Vec::new();
-    quads.push(("floor", vec![quad([[552.8, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 559.2], [549.6, 0.0, 559.2]], room)], 0));
-    quads.push(("ceiling", vec![quad([[556.0, 548.8, 0.0], [556.0, 548.8, 559.2], [0.0, 548.8, 559.2], [0.0, 548.8, 0.0]], room)], 0));
-    quads.push(("back", vec![quad([[549.6, 0.0, 559.2], [0.0, 0.0, 559.2], [0.0, 548.8, 559.2], [556.0, 548.8, 559.2]], room)], 0));
-    quads.push(("green", vec![quad([[0.0, 0.0, 559.2], [0.0, 0.0, 0.0], [0.0, 548.8, 0.0], [0.0, 548.8, 559.2]], room)], 1));
-    quads.push(("red", vec![quad([[552.8, 0.0, 0.0], [549.6, 0.0, 559.2], [556.0, 548.8, 559.2], [556.0, 548.8, 0.0]], room)], 2));
-    quads.push(("lamp", vec![quad([[343.0, 548.3, 227.0], [343.0, 548.3, 332.0], [213.0, 548.3, 332.0], [213.0, 548.3, 227.0]], Vec3::new(278.0, 0.0, 279.0))], 3));
+    quads.push((
+        "floor",
+        vec![quad(
+            [
+                [552.8, 0.0, 0.0],
+                [0.0, 0.0, 0.0],
+                [0.0, 0.0, 559.2],
+                [549.6, 0.0, 559.2],
+            ],
+            room,
+        )],
+        0,
+    ));
+    quads.push((
+        "ceiling",
+        vec![quad(
+            [
+                [556.0, 548.8, 0.0],
+                [556.0, 548.8, 559.2],
+                [0.0, 548.8, 559.2],
+                [0.0, 548.8, 0.0],
+            ],
+            room,
+        )],
+        0,
+    ));
+    quads.push((
+        "back",
+        vec![quad(
+            [
+                [549.6, 0.0, 559.2],
+                [0.0, 0.0, 559.2],
+                [0.0, 548.8, 559.2],
+                [556.0, 548.8, 559.2],
+            ],
+            room,
+        )],
+        0,
+    ));
+    quads.push((
+        "green",
+        vec![quad(
+            [
+                [0.0, 0.0, 559.2],
+                [0.0, 0.0, 0.0],
+                [0.0, 548.8, 0.0],
+                [0.0, 548.8, 559.2],
+            ],
+            room,
+        )],
+        1,
+    ));
+    quads.push((
+        "red",
+        vec![quad(
+            [
+                [552.8, 0.0, 0.0],
+                [549.6, 0.0, 559.2],
+                [556.0, 548.8, 559.2],
+                [556.0, 548.8, 0.0],
+            ],
+            room,
+        )],
+        2,
+    ));
+    quads.push((
+        "lamp",
+        vec![quad(
+            [
+                [343.0, 548.3, 227.0],
+                [343.0, 548.3, 332.0],
+                [213.0, 548.3, 332.0],
+                [213.0, 548.3, 227.0],
+            ],
+            Vec3::new(278.0, 0.0, 279.0),
+        )],
+        3,
+    ));
     // Two blocks as boxes (faces front outward: "inward" to a point far outside).
     for (name, lo, hi) in [
-        ("short", Vec3::new(82.0, 0.0, 65.0), Vec3::new(290.0, 165.0, 272.0)),
-        ("tall", Vec3::new(265.0, 0.0, 247.0), Vec3::new(472.0, 330.0, 456.0)),
+        (
+            "short",
+            Vec3::new(82.0, 0.0, 65.0),
+            Vec3::new(290.0, 165.0, 272.0),
+        ),
+        (
+            "tall",
+            Vec3::new(265.0, 0.0, 247.0),
+            Vec3::new(472.0, 330.0, 456.0),
+        ),
     ] {
         let c = (lo + hi) / 2.0;
         let p = |x: f32, y: f32, z: f32| [x, y, z];
         let faces = [
-            [p(lo.x, hi.y, lo.z), p(hi.x, hi.y, lo.z), p(hi.x, hi.y, hi.z), p(lo.x, hi.y, hi.z)],
-            [p(lo.x, lo.y, lo.z), p(hi.x, lo.y, lo.z), p(hi.x, hi.y, lo.z), p(lo.x, hi.y, lo.z)],
-            [p(lo.x, lo.y, hi.z), p(hi.x, lo.y, hi.z), p(hi.x, hi.y, hi.z), p(lo.x, hi.y, hi.z)],
-            [p(lo.x, lo.y, lo.z), p(lo.x, lo.y, hi.z), p(lo.x, hi.y, hi.z), p(lo.x, hi.y, lo.z)],
-            [p(hi.x, lo.y, lo.z), p(hi.x, lo.y, hi.z), p(hi.x, hi.y, hi.z), p(hi.x, hi.y, lo.z)],
+            [
+                p(lo.x, hi.y, lo.z),
+                p(hi.x, hi.y, lo.z),
+                p(hi.x, hi.y, hi.z),
+                p(lo.x, hi.y, hi.z),
+            ],
+            [
+                p(lo.x, lo.y, lo.z),
+                p(hi.x, lo.y, lo.z),
+                p(hi.x, hi.y, lo.z),
+                p(lo.x, hi.y, lo.z),
+            ],
+            [
+                p(lo.x, lo.y, hi.z),
+                p(hi.x, lo.y, hi.z),
+                p(hi.x, hi.y, hi.z),
+                p(lo.x, hi.y, hi.z),
+            ],
+            [
+                p(lo.x, lo.y, lo.z),
+                p(lo.x, lo.y, hi.z),
+                p(lo.x, hi.y, hi.z),
+                p(lo.x, hi.y, lo.z),
+            ],
+            [
+                p(hi.x, lo.y, lo.z),
+                p(hi.x, lo.y, hi.z),
+                p(hi.x, hi.y, hi.z),
+                p(hi.x, hi.y, lo.z),
+            ],
         ];
         let qs = faces
             .iter()
@@ -471,8 +626,10 @@ fn write_mm_cornell(dir: &Path) -> PathBuf {
         meshes.push(serde_json::json!({"name": name, "primitives": [{"attributes": {"POSITION": a, "NORMAL": a + 1}, "indices": a + 2, "material": material}]}));
         nodes.push(serde_json::json!({"name": name, "mesh": meshes.len() - 1}));
     }
-    nodes.push(serde_json::json!({"name": "bulb", "translation": [278.0, 500.0, 279.0],
-        "extensions": {"KHR_lights_punctual": {"light": 0}}}));
+    nodes.push(
+        serde_json::json!({"name": "bulb", "translation": [278.0, 500.0, 279.0],
+        "extensions": {"KHR_lights_punctual": {"light": 0}}}),
+    );
     std::fs::write(dir.join("cornell_mm.bin"), &bin).unwrap();
     let mat = |c: [f32; 3]| serde_json::json!({"pbrMetallicRoughness": {"baseColorFactor": [c[0], c[1], c[2], 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0}});
     let mut lamp = mat([0.78, 0.78, 0.78]);
@@ -545,10 +702,22 @@ fn a_millimetre_cornell_box_without_extras_bakes_with_the_defaults() {
     };
     let tpu = texels_per_unit_for_budget(&scene, &auto, 1 << 20).unwrap();
     assert!((0.5..1.0).contains(&tpu), "{tpu} texels per mm");
-    assert_eq!(tpu.to_string().len() <= 5, true, "{tpu} is not three digits");
+    assert_eq!(
+        tpu.to_string().len() <= 5,
+        true,
+        "{tpu} is not three digits"
+    );
     let (resolved, notes) = auto.resolve(&scene);
-    assert_eq!((resolved.statics, resolved.lights), (Selection::All, Selection::All));
-    assert!(notes.iter().any(|n| n.contains("all 8 instance(s)") && n.contains("floor")), "{notes:?}");
+    assert_eq!(
+        (resolved.statics, resolved.lights),
+        (Selection::All, Selection::All)
+    );
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("all 8 instance(s)") && n.contains("floor")),
+        "{notes:?}"
+    );
     assert!(notes.iter().any(|n| n.contains("bulb")), "{notes:?}");
     // A scene that carries extras is left to them, with no note.
     let mut marked = scene.clone();
@@ -565,11 +734,22 @@ fn a_millimetre_cornell_box_without_extras_bakes_with_the_defaults() {
         .arg(&path)
         .arg("--out")
         .arg(&out)
-        .args(["--samples", "1", "--bounces", "0", "--quiet", "--texel-budget", "200000"]));
+        .args([
+            "--samples",
+            "1",
+            "--bounces",
+            "0",
+            "--quiet",
+            "--texel-budget",
+            "200000",
+        ]));
     assert!(ok, "{text}");
     assert!(text.contains("no node carries lamplight's extras: baking all 8 instance(s) as static (floor, ceiling, back"), "{text}");
     assert!(text.contains("baking all 1 light(s) (bulb)"), "{text}");
-    assert!(text.contains("texels per unit, for a budget of 200000"), "{text}");
+    assert!(
+        text.contains("texels per unit, for a budget of 200000"),
+        "{text}"
+    );
     let maps = Lightmaps::load(&out).unwrap();
     let texels = maps.manifest.figures.texels;
     assert!(
@@ -580,41 +760,84 @@ fn a_millimetre_cornell_box_without_extras_bakes_with_the_defaults() {
     assert_eq!(maps.manifest.baked_lights, vec![0]);
     assert_eq!(maps.manifest.settings.statics, "all");
     // Lit: the floor under the bulb is not black.
-    assert!(maps.atlases.iter().any(|a| a.pixels.iter().any(|p| p[0] > 0.01)));
+    assert!(
+        maps.atlases
+            .iter()
+            .any(|a| a.pixels.iter().any(|p| p[0] > 0.01))
+    );
     // The same command again is up to date (the chosen density is reproducible).
     let (ok, text) = run(bin()
         .args(["bake"])
         .arg(&path)
         .arg("--out")
         .arg(&out)
-        .args(["--samples", "1", "--bounces", "0", "--quiet", "--texel-budget", "200000"]));
+        .args([
+            "--samples",
+            "1",
+            "--bounces",
+            "0",
+            "--quiet",
+            "--texel-budget",
+            "200000",
+        ]));
     assert!(ok && text.contains("up to date"), "{text}");
     // Both overrides at once is an error, as is a zero budget.
-    let (ok, text) = run(bin().args(["bake"]).arg(&path).arg("--out").arg(&out).args([
-        "--texels-per-unit",
-        "1",
-        "--texel-budget",
-        "10",
-    ]));
+    let (ok, text) = run(bin()
+        .args(["bake"])
+        .arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .args(["--texels-per-unit", "1", "--texel-budget", "10"]));
     assert!(!ok && text.contains("cannot be used with"), "{text}");
-    let (ok, text) = run(bin().args(["bake"]).arg(&path).arg("--out").arg(&out).args(["--texel-budget", "0"]));
+    let (ok, text) = run(bin()
+        .args(["bake"])
+        .arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .args(["--texel-budget", "0"]));
     assert!(!ok && text.contains("texel budget 0"), "{text}");
     // --static extras keeps the old, explicit refusal.
-    let (ok, text) = run(bin().args(["bake"]).arg(&path).arg("--out").arg(&out).args(["--static", "extras"]));
+    let (ok, text) = run(bin()
+        .args(["bake"])
+        .arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .args(["--static", "extras"]));
     assert!(!ok && text.contains("lamplight_static"), "{text}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn tile_auto_status_and_merge_from_the_command_line() {
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes/cornell_box.gltf");
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/scenes/cornell_box.gltf"
+    );
     let (single, farm) = (tmp("cli-single"), tmp("cli-farm"));
-    let flags = ["--texels-per-unit", "24", "--samples", "4", "--bounces", "1", "--quiet"];
-    let (ok, text) = run(bin().args(["bake", scene, "--out"]).arg(&single).args(flags));
+    let flags = [
+        "--texels-per-unit",
+        "24",
+        "--samples",
+        "4",
+        "--bounces",
+        "1",
+        "--quiet",
+    ];
+    let (ok, text) = run(bin()
+        .args(["bake", scene, "--out"])
+        .arg(&single)
+        .args(flags));
     assert!(ok, "{text}");
     // Outside a scheduler, --tile auto says what it looked for.
-    let (ok, text) = run(bin().args(["bake", scene, "--out"]).arg(&farm).args(flags).args(["--tile", "auto"]));
-    assert!(!ok && text.contains("SLURM_ARRAY_TASK_ID") && text.contains("JOB_COMPLETION_INDEX"), "{text}");
+    let (ok, text) = run(bin()
+        .args(["bake", scene, "--out"])
+        .arg(&farm)
+        .args(flags)
+        .args(["--tile", "auto"]));
+    assert!(
+        !ok && text.contains("SLURM_ARRAY_TASK_ID") && text.contains("JOB_COMPLETION_INDEX"),
+        "{text}"
+    );
     // A Kubernetes Indexed Job pod, the count from LAMPLIGHT_BAKE_SHARES.
     let (ok, text) = run(bin()
         .args(["bake", scene, "--out"])
@@ -623,9 +846,15 @@ fn tile_auto_status_and_merge_from_the_command_line() {
         .args(["--tile", "auto"])
         .env("JOB_COMPLETION_INDEX", "1")
         .env("LAMPLIGHT_BAKE_SHARES", "2"));
-    assert!(ok && text.contains("share 1/2 from the environment (Kubernetes"), "{text}");
+    assert!(
+        ok && text.contains("share 1/2 from the environment (Kubernetes"),
+        "{text}"
+    );
     let (ok, text) = run(bin().args(["bake-status"]).arg(&farm));
-    assert!(ok && text.contains("done     1/2") && text.contains("0/2: not started"), "{text}");
+    assert!(
+        ok && text.contains("done     1/2") && text.contains("0/2: not started"),
+        "{text}"
+    );
     let (ok, _) = run(bin().args(["bake-status"]).arg(&farm).arg("--check"));
     assert!(!ok);
     let (ok, text) = run(bin().args(["bake-merge", scene, "--out"]).arg(&farm));
@@ -642,8 +871,14 @@ fn tile_auto_status_and_merge_from_the_command_line() {
         .env("SLURM_ARRAY_TASK_MIN", "0")
         .env("SLURM_ARRAY_TASK_MAX", "1")
         .env("SLURM_ARRAY_JOB_ID", "41"));
-    assert!(ok && text.contains("share 0/2 from the environment (Slurm array job 41, task 0)"), "{text}");
-    let (ok, text) = run(bin().args(["bake-status"]).arg(&farm).args(["--check", "--scene", scene]));
+    assert!(
+        ok && text.contains("share 0/2 from the environment (Slurm array job 41, task 0)"),
+        "{text}"
+    );
+    let (ok, text) = run(bin()
+        .args(["bake-status"])
+        .arg(&farm)
+        .args(["--check", "--scene", scene]));
     assert!(ok && text.contains("ready for bake-merge"), "{text}");
     let (ok, text) = run(bin().args(["bake-merge", scene, "--out"]).arg(&farm));
     assert!(ok && text.contains("merged"), "{text}");
@@ -657,9 +892,15 @@ fn tile_auto_status_and_merge_from_the_command_line() {
         );
     }
     // --shares without --tile, and contradicting --tile, are errors.
-    let (ok, _) = run(bin().args(["bake", scene, "--out"]).arg(&farm).args(["--shares", "2"]));
+    let (ok, _) = run(bin()
+        .args(["bake", scene, "--out"])
+        .arg(&farm)
+        .args(["--shares", "2"]));
     assert!(!ok);
-    let (ok, text) = run(bin().args(["bake", scene, "--out"]).arg(&farm).args(["--tile", "0/2", "--shares", "3"]));
+    let (ok, text) = run(bin()
+        .args(["bake", scene, "--out"])
+        .arg(&farm)
+        .args(["--tile", "0/2", "--shares", "3"]));
     assert!(!ok && text.contains("contradicts"), "{text}");
     for d in [single, farm] {
         std::fs::remove_dir_all(d).unwrap();

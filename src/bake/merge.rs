@@ -15,7 +15,9 @@ use std::path::{Path, PathBuf};
 /// Why shares were not merged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MergeError {
-    #[error("no bake shares in {dir}: bake them first with `lamplight bake --tile I/N` (or --tile auto)")]
+    #[error(
+        "no bake shares in {dir}: bake them first with `lamplight bake --tile I/N` (or --tile auto)"
+    )]
     NoShares { dir: PathBuf },
     #[error(
         "cannot merge {dir}: missing shares {} ({} of {count}); re-run {} alone with the same flags (`lamplight bake --tile {}/{count}`, or on Slurm `sbatch --array={}` with LAMPLIGHT_BAKE_SHARES={count}), then merge again",

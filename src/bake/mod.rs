@@ -49,8 +49,8 @@ use transport::{Emitter, Transport};
 use uv::{InstanceGeometry, Layout};
 
 pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
-pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
 pub use merge::{MergeError, MergeOptions, merge_dir, merge_dir_with};
+pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
 pub use shares::{SchedulerShare, TileEnvError, tile_from_env, tile_from_vars};
 pub use status::{BakeStatus, SetStatus, ShareState, StaleSet, bake_status};
 pub use uv::MAX_TEXELS;
@@ -737,7 +737,11 @@ pub fn texels_per_unit_for_budget(
     let digits = 10f64.powf(d.log10().floor() - 2.0);
     let rounded = (d / digits).floor() * digits;
     // Through the decimal text, so the value is exactly what `--texels-per-unit` parses.
-    let text = format!("{:.*}", (-(digits.log10().round()) as i32).max(0) as usize, rounded);
+    let text = format!(
+        "{:.*}",
+        (-(digits.log10().round()) as i32).max(0) as usize,
+        rounded
+    );
     let tpu: f32 = text.parse().unwrap_or(rounded as f32);
     if !(tpu.is_finite() && tpu > 0.0) {
         return Err(BakeError::TexelDensity(tpu));
@@ -1010,4 +1014,3 @@ pub fn write_output(dir: &Path, mut out: BakeOutput) -> Result<BakeReport, BakeE
         seam_error: out.seam_error,
     })
 }
-

@@ -295,8 +295,7 @@ pub(super) fn write_marker(path: &Path, header: &ShareHeader) -> Result<(), Bake
 
 pub fn read_marker(path: &Path) -> Result<ShareHeader, BakeError> {
     let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
-    serde_json::from_slice(&bytes)
-        .map_err(|e| BakeError::Share(format!("{}: {e}", path.display())))
+    serde_json::from_slice(&bytes).map_err(|e| BakeError::Share(format!("{}: {e}", path.display())))
 }
 
 /// Writes a finished share atomically; sets its `finished_unix`.
@@ -415,9 +414,9 @@ impl Found {
 
     pub fn path(&self) -> &Path {
         match self {
-            Found::Share { path, .. } | Found::Started { path, .. } | Found::Damaged { path, .. } => {
-                path
-            }
+            Found::Share { path, .. }
+            | Found::Started { path, .. }
+            | Found::Damaged { path, .. } => path,
         }
     }
 }

@@ -234,9 +234,7 @@ fn set_status(hash: &str, settings: &SettingsEntry, files: &[&Found]) -> SetStat
     let (mut secs, mut texels) = (0.0, 0usize);
     for s in &shares {
         if let ShareState::Done {
-            texels: t,
-            seconds,
-            ..
+            texels: t, seconds, ..
         } = s
         {
             secs += seconds;
@@ -309,7 +307,9 @@ impl fmt::Display for BakeStatus {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let dir = self.dir.display();
         match &self.current {
-            None if self.merged => writeln!(f, "{dir}: merged (manifest.json is complete); no shares")?,
+            None if self.merged => {
+                writeln!(f, "{dir}: merged (manifest.json is complete); no shares")?
+            }
             None if self.scene_changed => writeln!(
                 f,
                 "{dir}: no shares of this scene as it is now (the scene changed since they were baked)"
@@ -354,8 +354,7 @@ impl fmt::Display for BakeStatus {
                     )?;
                 }
                 writeln!(f)?;
-                let missing: Vec<&ShareState> =
-                    c.shares.iter().filter(|s| !s.is_done()).collect();
+                let missing: Vec<&ShareState> = c.shares.iter().filter(|s| !s.is_done()).collect();
                 writeln!(f, "  missing  {}/{}", missing.len(), c.count)?;
                 for s in &missing {
                     let t = s.tile();
@@ -391,7 +390,11 @@ impl fmt::Display for BakeStatus {
                     _ if missing.is_empty() => writeln!(
                         f,
                         "  ETA      none left{}",
-                        if self.merged { "" } else { ": ready for bake-merge" }
+                        if self.merged {
+                            ""
+                        } else {
+                            ": ready for bake-merge"
+                        }
                     )?,
                     (Some(eta), Some(work)) => writeln!(
                         f,
@@ -406,7 +409,10 @@ impl fmt::Display for BakeStatus {
         }
         if !self.stale.is_empty() {
             let n: usize = self.stale.iter().map(|s| s.files.len()).sum();
-            writeln!(f, "  stale    {n} file(s) of other bakes (bake-merge refuses while they are here; remove them or merge with --discard-stale):")?;
+            writeln!(
+                f,
+                "  stale    {n} file(s) of other bakes (bake-merge refuses while they are here; remove them or merge with --discard-stale):"
+            )?;
             for s in &self.stale {
                 writeln!(
                     f,
