@@ -411,7 +411,7 @@ impl fmt::Display for BakeStatus {
             let n: usize = self.stale.iter().map(|s| s.files.len()).sum();
             writeln!(
                 f,
-                "  stale    {n} file(s) of other bakes (bake-merge refuses while they are here; remove them or merge with --discard-stale):"
+                "  stale    {n} file(s) of other bakes (bake-merge refuses while their shares are here: remove them, or merge with --discard-stale):"
             )?;
             for s in &self.stale {
                 writeln!(
