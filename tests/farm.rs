@@ -430,6 +430,27 @@ fn share_headers_round_trip_and_old_headers_still_read() {
     let h: ShareHeader = serde_json::from_str(json).unwrap();
     assert_eq!(h.wall_seconds(), 1.5);
     assert_eq!(h.texels_total, 0);
+    // A hand-made share with an odd hash: a typed refusal and a status, no panic.
+    let dir = tmp("odd");
+    std::fs::create_dir_all(dir.join("shares")).unwrap();
+    // 12 bytes in is inside a two-byte character.
+    let json = json.replace("\"ab\"", "\"a\u{e9}\u{e9}\u{e9}\u{e9}\u{e9}\u{e9}\u{e9}\"");
+    let mut bytes = b"LLSHARE1".to_vec();
+    bytes.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(json.as_bytes());
+    std::fs::write(dir.join("shares").join("odd.bin"), bytes).unwrap();
+    let st = bake_status(&dir, None).unwrap();
+    assert!(st.to_string().contains("input hash a\u{e9}"), "{st}");
+    let e = merge_dir(&two_boxes(), &dir).unwrap_err();
+    assert!(
+        matches!(
+            &e,
+            BakeError::Merge(lamplight::bake::MergeError::OtherInputs { .. })
+        ),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("other inputs"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
 }
 
 // ---- defaults that fit a scene from another tool ------------------------------------

@@ -43,7 +43,7 @@ pub enum MergeError {
     },
     #[error(
         "cannot merge {dir}: beside the shares of this bake (input hash {}) lie {} share file(s) of other bakes: {}; remove them (they are listed by `lamplight bake-status`) or merge with --discard-stale",
-        &current[..12.min(current.len())],
+        super::shares::short(&current),
         files.len(),
         reasons.join("; ")
     )]
@@ -62,7 +62,7 @@ pub enum MergeError {
     Ambiguous { dir: PathBuf, sets: Vec<String> },
     #[error(
         "cannot merge {dir}: the shares of input hash {} split the bake both {a} and {b} ways; remove one set",
-        &hash[..12.min(hash.len())]
+        super::shares::short(&hash)
     )]
     MixedCounts {
         dir: PathBuf,
@@ -90,8 +90,8 @@ fn describe_hashes(found: &[(String, String)]) -> String {
         .map(|(had, want)| {
             format!(
                 "shares of input hash {}, this scene gives {}",
-                &had[..12.min(had.len())],
-                &want[..12.min(want.len())]
+                super::shares::short(&had),
+                super::shares::short(&want)
             )
         })
         .collect::<Vec<_>>()
@@ -249,7 +249,7 @@ pub fn merge_dir_with(
                         let s = &sets[i];
                         format!(
                             "input hash {}: samples {}, bounces {}, seed {}, {} texels per unit",
-                            &s.hash[..12],
+                            super::shares::short(&s.hash),
                             s.settings.samples,
                             s.settings.bounces,
                             s.settings.seed,
@@ -298,7 +298,7 @@ pub fn merge_dir_with(
                     format!(
                         "{} file(s) of input hash {}, {}",
                         s.files.len(),
-                        &s.hash[..12],
+                        super::shares::short(&s.hash),
                         difference(current.settings, s.settings)
                     )
                 })

@@ -267,13 +267,14 @@ const SHARE_MAGIC: &[u8; 8] = b"LLSHARE1";
 /// Directory of the shares inside a bake directory.
 pub const SHARES_DIR: &str = "shares";
 
+/// The first 12 characters of an input hash, as in file names and messages (all of a
+/// shorter or odd one, as a hand-made header may hold).
+pub fn short(hash: &str) -> &str {
+    hash.get(..12).unwrap_or(hash)
+}
+
 fn stem(hash: &str, tile: Tile) -> String {
-    format!(
-        "{}-{}-of-{}",
-        &hash[..12.min(hash.len())],
-        tile.index,
-        tile.count
-    )
+    format!("{}-{}-of-{}", short(&hash), tile.index, tile.count)
 }
 
 /// `DIR/shares/HASH-I-of-N.bin`.

@@ -322,7 +322,7 @@ impl fmt::Display for BakeStatus {
                     "{dir}: {} share(s) of {} texels, input hash {} ({} texels per unit, {} samples, {} bounces, seed {})",
                     c.count,
                     c.texels_total,
-                    &c.input_hash[..12.min(c.input_hash.len())],
+                    super::shares::short(&c.input_hash),
                     s.texels_per_unit,
                     s.samples,
                     s.bounces,
@@ -417,7 +417,7 @@ impl fmt::Display for BakeStatus {
                 writeln!(
                     f,
                     "           input hash {}: {}",
-                    &s.input_hash[..12.min(s.input_hash.len())],
+                    super::shares::short(&s.input_hash),
                     s.reason
                 )?;
                 for p in &s.files {
