@@ -227,6 +227,12 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
         serde_json::to_vec(&h).unwrap(),
     )
     .unwrap();
+    // An interrupted atomic write leaves only a hidden temporary file: not a share.
+    let partial = dir.join("shares").join(format!(
+        ".{}-2-of-4.bin.4242.tmp",
+        lamplight::bake::shares::short(&hash)
+    ));
+    std::fs::write(&partial, b"LLSHARE1 half a share").unwrap();
     let e = merge_dir(&scene, &dir).unwrap_err();
     let text = e.to_string();
     assert!(
@@ -261,6 +267,8 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
         "{shown}"
     );
     assert!(shown.contains("ETA      about"), "{shown}");
+    assert!(st.damaged.is_empty(), "{st}");
+    std::fs::remove_file(&partial).unwrap();
     // Re-run share 2 alone: the marker goes, the set is complete, the merge is exact.
     share(&scene, &s, &dir, 2, 4);
     assert!(
