@@ -9,19 +9,15 @@
 
 use super::shadow_stencil::TileStencil;
 use super::{
-    ShadePipelines, ShadeTarget, Variants, compute_pipeline, deferred_bindings, deferred_entries,
-    storage_entry, storage_rw_entry, texture_entry,
+    ShadePipelines, Variants, compute_pipeline, deferred_bindings, deferred_entries, storage_entry,
+    storage_rw_entry, texture_entry,
 };
 use crate::frame::LightingMethod;
 use crate::frame::{FrameData, LightType};
-use crate::render::counters::LightCounters;
 use crate::render::graph::BindGroupCache;
 use crate::render::graph::PassDecl;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
-use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::FrameTargets;
-use crate::render::timing::GpuTimer;
 
 pub const TILE: u32 = 16;
 /// Lights a tile lists before it falls back to every light.
@@ -187,48 +183,37 @@ impl LightListPass {
     /// shadow-mapped lights reach, the shadow stencil marks them, and only those run the
     /// SHADOWS variant.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        counters: &LightCounters,
-        flags: &'static [&'static str],
-        target: ShadeTarget<'_>,
-        split: bool,
-        timer: &mut GpuTimer,
-    ) {
-        let key = (scene.bindings_version, targets.id);
+    fn run(&mut self, cx: &mut PassContext<'_>) {
+        let target = cx.shade_target();
+        let key = (cx.scene.bindings_version, cx.targets.id);
         let (cull_layout, shade_layout, stencil_layout) =
             (&self.cull_layout, &self.shade_layout, &self.stencil.layout);
         let grid = self.grid;
         let (buffers, [cull_group, shade_group, stencil_group]) = self.lists.get(key, || {
-            let (n, cap) = grid.lists(targets.width, targets.height);
+            let (n, cap) = grid.lists(cx.targets.width, cx.targets.height);
             let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-            let counts = device.create_buffer(&wgpu::BufferDescriptor {
+            let counts = cx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("light list counts"),
                 size: n as u64 * 4,
                 usage,
                 mapped_at_creation: false,
             });
             // 16-bit entries, two to a word (shaders/common/packed_lists.wgsl).
-            let lights = device.create_buffer(&wgpu::BufferDescriptor {
+            let lights = cx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("light lists"),
                 size: n as u64 * cap as u64 * 2,
                 usage,
                 mapped_at_creation: false,
             });
-            let tile_bounds = device.create_buffer(&wgpu::BufferDescriptor {
+            let tile_bounds = cx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("cluster tile bounds"),
-                size: cluster_tiles(targets.width, targets.height) as u64 * 16,
+                size: cluster_tiles(cx.targets.width, cx.targets.height) as u64 * 16,
                 usage,
                 mapped_at_creation: false,
             });
-            let tile_shadowed = device.create_buffer(&wgpu::BufferDescriptor {
+            let tile_shadowed = cx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("shadowed tiles"),
-                size: cluster_tiles(targets.width, targets.height) as u64 * 4,
+                size: cluster_tiles(cx.targets.width, cx.targets.height) as u64 * 4,
                 usage,
                 mapped_at_creation: false,
             });
@@ -238,17 +223,17 @@ impl LightListPass {
                 tile_bounds,
                 tile_shadowed,
             };
-            let cull = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            let cull = cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("light list cull"),
                 layout: cull_layout,
                 entries: &[
                     wgpu::BindGroupEntry {
                         binding: 0,
-                        resource: wgpu::BindingResource::TextureView(&targets.depth.view),
+                        resource: wgpu::BindingResource::TextureView(&cx.targets.depth.view),
                     },
                     wgpu::BindGroupEntry {
                         binding: 1,
-                        resource: scene.lights.buffer.as_entire_binding(),
+                        resource: cx.scene.lights.buffer.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
                         binding: 2,
@@ -268,7 +253,7 @@ impl LightListPass {
                     },
                 ],
             });
-            let mut entries = deferred_bindings(targets, scene, counters);
+            let mut entries = deferred_bindings(cx.targets, cx.scene, cx.counters);
             entries.push(wgpu::BindGroupEntry {
                 binding: 6,
                 resource: buffers.counts.as_entire_binding(),
@@ -281,12 +266,12 @@ impl LightListPass {
                 binding: 9,
                 resource: buffers.tile_bounds.as_entire_binding(),
             });
-            let shade = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            let shade = cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("light list shade"),
                 layout: shade_layout,
                 entries: &entries,
             });
-            let stencil = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            let stencil = cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("shadow stencil"),
                 layout: stencil_layout,
                 entries: &[wgpu::BindGroupEntry {
@@ -296,57 +281,65 @@ impl LightListPass {
             });
             (buffers, [cull, shade, stencil])
         });
-        let cones = !flags.contains(&"POINT_LIGHTS_ONLY");
+        let cones = !cx.plan.flags.contains(&"POINT_LIGHTS_ONLY");
         let (path, layouts) = (
             self.grid.cull_path(),
             [&self.view_layout, &self.cull_layout],
         );
-        let cull = self.cull.get(self.grid.cull_flags(cones, split), |f| {
-            compute_pipeline(device, &ShaderVariant::new(path, f), &layouts)
-        });
-        encoder.clear_buffer(&buffers.counts, 0, None);
+        let cull = self
+            .cull
+            .get(self.grid.cull_flags(cones, cx.plan.split), |f| {
+                compute_pipeline(cx.device, &ShaderVariant::new(path, f), &layouts)
+            });
+        cx.encoder.clear_buffer(&buffers.counts, 0, None);
         // Entries are OR-ed into their word's half (shaders/common/packed_lists.wgsl).
-        encoder.clear_buffer(&buffers.lights, 0, None);
-        if split {
-            encoder.clear_buffer(&buffers.tile_shadowed, 0, None);
+        cx.encoder.clear_buffer(&buffers.lights, 0, None);
+        if cx.plan.split {
+            cx.encoder.clear_buffer(&buffers.tile_shadowed, 0, None);
         }
-        let ts = timer.compute_pass_writes(self.grid.names()[0]);
+        let ts = cx.timer.compute_pass_writes(self.grid.names()[0]);
         {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            let mut pass = cx.encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("light list cull"),
                 timestamp_writes: ts,
             });
-            pass.set_bind_group(0, view_group, &[]);
+            pass.set_bind_group(0, cx.view_group, &[]);
             pass.set_bind_group(1, cull_group, &[]);
             if let Some(bounds) = &self.bounds {
                 pass.set_pipeline(bounds);
-                let tiles = cluster_tiles(targets.width, targets.height);
+                let tiles = cluster_tiles(cx.targets.width, cx.targets.height);
                 pass.dispatch_workgroups(tiles.div_ceil(64), 1, 1);
             }
             pass.set_pipeline(cull);
-            let (x, y) = self
-                .grid
-                .dispatch(targets.width, targets.height, scene.light_count);
+            let (x, y) =
+                self.grid
+                    .dispatch(cx.targets.width, cx.targets.height, cx.scene.light_count);
             pass.dispatch_workgroups(x, y, 1);
         }
-        if split {
-            let ts = timer.pass_writes("shadow_stencil");
-            let tiles = cluster_tiles(targets.width, targets.height);
-            self.stencil
-                .draw(encoder, view_group, stencil_group, targets, tiles, ts);
+        if cx.plan.split {
+            let ts = cx.timer.pass_writes("shadow_stencil");
+            let tiles = cluster_tiles(cx.targets.width, cx.targets.height);
+            self.stencil.draw(
+                cx.encoder,
+                cx.view_group,
+                stencil_group,
+                cx.targets,
+                tiles,
+                ts,
+            );
         }
-        let ts = timer.pass_writes(self.grid.names()[1]);
+        let ts = cx.timer.pass_writes(self.grid.names()[1]);
         self.shade.draw(
-            device,
-            encoder,
+            cx.device,
+            cx.encoder,
             "light list shade",
             self.grid.shade_path(),
-            flags,
+            cx.plan.flags,
             &[&self.view_layout, &self.shade_layout],
-            [view_group, shade_group],
-            targets,
+            [cx.view_group, shade_group],
+            cx.targets,
             target,
-            split,
+            cx.plan.split,
             ts,
         );
     }
@@ -375,18 +368,6 @@ impl Pass for LightListPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let target = cx.shade_target();
-        self.run(
-            cx.device,
-            cx.encoder,
-            cx.view_group,
-            cx.scene,
-            cx.targets,
-            cx.counters,
-            cx.plan.flags,
-            target,
-            cx.plan.split,
-            cx.timer,
-        );
+        self.run(cx);
     }
 }

@@ -14,7 +14,7 @@ use crate::render::graph::PassDecl;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::SceneGpu;
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use crate::render::targets::HDR_FORMAT;
 
 pub const PATH: &str = "forward/forward.wgsl";
 
@@ -189,24 +189,21 @@ impl ForwardPass {
     /// Clears depth and the HDR target (to the background, black for the heat map) and
     /// shades the scene's draws into it with depth test Greater and depth write.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        counters: &LightCounters,
-        flags: &'static [&'static str],
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) {
-        self.bindings
-            .prepare(device, scene, counters, &scene.instances.buffer, &[], 0);
+    fn run(&mut self, cx: &mut PassContext<'_>) {
+        let timestamps = cx.timer.pass_writes("forward");
+        self.bindings.prepare(
+            cx.device,
+            cx.scene,
+            cx.counters,
+            &cx.scene.instances.buffer,
+            &[],
+            0,
+        );
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
-        let pipelines = self.pipelines.get(flags, |f| {
+        let pipelines = self.pipelines.get(cx.plan.flags, |f| {
             instance_pipelines(
-                device,
+                cx.device,
                 &ShaderVariant::new(PATH, f),
                 &layouts,
                 Some(("fs", &[Some(HDR_FORMAT.into())])),
@@ -214,16 +211,16 @@ impl ForwardPass {
             )
         });
         let mut pass = begin_instance_pass(
-            encoder,
+            cx.encoder,
             "forward",
-            &targets.hdr().view,
-            Some(clear_color(flags)),
-            &targets.depth.view,
+            &cx.targets.hdr().view,
+            Some(clear_color(cx.plan.flags)),
+            &cx.targets.depth.view,
             true,
             timestamps,
         );
-        let groups = self.bindings.bind(&mut pass, view_group);
-        draw_instances(&mut pass, scene, &scene.draws, pipelines, groups);
+        let groups = self.bindings.bind(&mut pass, cx.view_group);
+        draw_instances(&mut pass, cx.scene, &cx.scene.draws, pipelines, groups);
     }
 }
 
@@ -237,16 +234,6 @@ impl Pass for ForwardPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let ts = cx.timer.pass_writes("forward");
-        self.run(
-            cx.device,
-            cx.encoder,
-            cx.view_group,
-            cx.scene,
-            cx.targets,
-            cx.counters,
-            cx.plan.flags,
-            ts,
-        );
+        self.run(cx);
     }
 }

@@ -20,7 +20,7 @@ use crate::render::graph::PassDecl;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::{FrameTargets, HDR_FORMAT};
+use crate::render::targets::HDR_FORMAT;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -276,43 +276,32 @@ impl ForwardListsPass {
     /// Clears depth and HDR and shades the visible objects, each with its own lights.
     /// Returns the bytes uploaded.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        frame: &FrameData,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        counters: &LightCounters,
-        flags: &'static [&'static str],
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) -> u64 {
-        let bytes = self.prepare(device, queue, frame, scene, counters);
+    fn run(&mut self, cx: &mut PassContext<'_>) -> u64 {
+        let timestamps = cx.timer.pass_writes("forward_lists");
+        let bytes = self.prepare(cx.device, cx.queue, cx.plan.frame, cx.scene, cx.counters);
         let lighting = lighting_flag_sets(None)
             .iter()
-            .position(|f| *f == flags)
-            .expect("flags come from LightingFlags::names");
+            .position(|f| *f == cx.plan.flags)
+            .expect("cx.plan.flags come from LightingFlags::names");
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
         let mut pass = begin_instance_pass(
-            encoder,
+            cx.encoder,
             "forward_lists",
-            &targets.hdr().view,
-            Some(clear_color(flags)),
-            &targets.depth.view,
+            &cx.targets.hdr().view,
+            Some(clear_color(cx.plan.flags)),
+            &cx.targets.depth.view,
             true,
             timestamps,
         );
-        let groups = self.bindings.bind(&mut pass, view_group);
+        let groups = self.bindings.bind(&mut pass, cx.view_group);
         for (v, range) in self.ranges.iter().enumerate() {
             if range.is_empty() {
                 continue;
             }
             let pipelines = self.pipelines.get(list_flags(v, lighting), |f| {
                 instance_pipelines(
-                    device,
+                    cx.device,
                     &ShaderVariant::new(PATH, f),
                     &layouts,
                     Some(("fs", &[Some(HDR_FORMAT.into())])),
@@ -321,7 +310,7 @@ impl ForwardListsPass {
             });
             draw_instances(
                 &mut pass,
-                scene,
+                cx.scene,
                 &self.draws[range.clone()],
                 pipelines,
                 groups,
@@ -341,19 +330,7 @@ impl Pass for ForwardListsPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let ts = cx.timer.pass_writes("forward_lists");
-        cx.stats.upload_bytes += self.run(
-            cx.device,
-            cx.queue,
-            cx.encoder,
-            cx.view_group,
-            cx.plan.frame,
-            cx.scene,
-            cx.targets,
-            cx.counters,
-            cx.plan.flags,
-            ts,
-        );
+        cx.stats.upload_bytes += self.run(cx);
         cx.stats.draws = self.draw_count() as u32;
     }
 }

@@ -8,7 +8,6 @@ use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{Draw, LIGHTMAPPED_VERTEX_STRIDE, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
-use crate::render::targets::FrameTargets;
 
 pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]);
 /// Draws of untextured materials: the albedo comes encoded from the vertex stage.
@@ -443,19 +442,12 @@ impl GBufferPass {
     }
 
     /// Clears and fills the G-buffer with the scene's draws.
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) {
-        self.prepare(device, scene);
-        let baked_target = targets.baked.as_ref();
+    fn run(&mut self, cx: &mut PassContext<'_>) {
+        let timestamps = cx.timer.pass_writes("gbuffer");
+        self.prepare(cx.device, cx.scene);
+        let baked_target = cx.targets.baked.as_ref();
         if baked_target.is_some() {
-            self.prepare_lightmaps(device, scene);
+            self.prepare_lightmaps(cx.device, cx.scene);
         }
         let clear = |view| {
             Some(wgpu::RenderPassColorAttachment {
@@ -469,42 +461,42 @@ impl GBufferPass {
             })
         };
         let mut attachments = vec![
-            clear(&targets.albedo.view),
-            clear(&targets.normal_material.view),
+            clear(&cx.targets.albedo.view),
+            clear(&cx.targets.normal_material.view),
         ];
         if let Some(t) = baked_target {
             attachments.push(clear(&t.view));
         }
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("gbuffer"),
             color_attachments: &attachments,
-            depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
+            depth_stencil_attachment: Some(super::cleared_depth(&cx.targets.depth.view)),
             timestamp_writes: timestamps,
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_bind_group(0, view_group, &[]);
+        pass.set_bind_group(0, cx.view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
-        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, scene.instances.buffer.slice(..));
+        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
         let groups = &self.material_groups.as_ref().expect("prepared").1;
         let Some(lm) = baked_target.and(self.lightmaps.as_ref()) else {
             let pipelines = [&self.pipelines, &self.untextured];
-            draw_instances_by_texture(&mut pass, scene, &scene.draws, pipelines, groups);
+            draw_instances_by_texture(&mut pass, cx.scene, &cx.scene.draws, pipelines, groups);
             return;
         };
         let pipelines = [&lm.unbaked, &lm.unbaked_untextured];
-        draw_instances_by_texture(&mut pass, scene, &scene.draws, pipelines, groups);
+        draw_instances_by_texture(&mut pass, cx.scene, &cx.scene.draws, pipelines, groups);
         let (Some(vertices), Some((_, atlas_groups))) =
-            (&scene.lightmap_vertices, &lm.atlas_groups)
+            (&cx.scene.lightmap_vertices, &lm.atlas_groups)
         else {
             return;
         };
         pass.set_vertex_buffer(0, vertices.slice(..));
-        let baked = match (scene.lightmap_filter, &lm.baked_bicubic) {
+        let baked = match (cx.scene.lightmap_filter, &lm.baked_bicubic) {
             (LightmapFilter::Bicubic, Some(p)) => p,
             _ => &lm.baked,
         };
-        for d in &scene.lightmap_draws {
+        for d in &cx.scene.lightmap_draws {
             let Some(atlas) = atlas_groups.get(d.atlas as usize) else {
                 continue;
             };
@@ -547,14 +539,6 @@ impl Pass for GBufferPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let ts = cx.timer.pass_writes("gbuffer");
-        self.run(
-            cx.device,
-            cx.encoder,
-            cx.view_group,
-            cx.scene,
-            cx.targets,
-            ts,
-        );
+        self.run(cx);
     }
 }

@@ -1,13 +1,10 @@
 //! Deferred lighting, naive: every pixel loops over every light.
 
-use super::{ShadePipelines, ShadeTarget, deferred_bindings, deferred_entries};
+use super::{ShadePipelines, deferred_bindings, deferred_entries};
 use crate::frame::LightingMethod;
-use crate::render::counters::LightCounters;
 use crate::render::graph::BindGroupCache;
 use crate::render::graph::PassDecl;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
-use crate::render::scene_gpu::SceneGpu;
-use crate::render::targets::FrameTargets;
 
 pub const PATH: &str = "lighting/deferred.wgsl";
 
@@ -35,35 +32,28 @@ impl LightingPass {
     }
 
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        counters: &LightCounters,
-        flags: &'static [&'static str],
-        target: ShadeTarget<'_>,
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) {
+    fn run(&mut self, cx: &mut PassContext<'_>) {
+        let target = cx.shade_target();
+        let timestamps = cx.timer.pass_writes("lighting");
         let layout = &self.layout;
-        let group = self.group.get((scene.bindings_version, targets.id), || {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("lighting"),
-                layout,
-                entries: &deferred_bindings(targets, scene, counters),
-            })
-        });
+        let group = self
+            .group
+            .get((cx.scene.bindings_version, cx.targets.id), || {
+                cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("lighting"),
+                    layout,
+                    entries: &deferred_bindings(cx.targets, cx.scene, cx.counters),
+                })
+            });
         self.pipelines.draw(
-            device,
-            encoder,
+            cx.device,
+            cx.encoder,
             "lighting",
             PATH,
-            flags,
+            cx.plan.flags,
             &[&self.view_layout, &self.layout],
-            [view_group, group],
-            targets,
+            [cx.view_group, group],
+            cx.targets,
             target,
             false,
             timestamps,
@@ -83,18 +73,6 @@ impl Pass for LightingPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let target = cx.shade_target();
-        let ts = cx.timer.pass_writes("lighting");
-        self.run(
-            cx.device,
-            cx.encoder,
-            cx.view_group,
-            cx.scene,
-            cx.targets,
-            cx.counters,
-            cx.plan.flags,
-            target,
-            ts,
-        );
+        self.run(cx);
     }
 }

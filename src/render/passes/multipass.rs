@@ -21,8 +21,7 @@ use crate::render::graph::PassDecl;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::scene_gpu::{Draw, GrowableBuffer, SceneGpu};
 use crate::render::shader_lib::ShaderVariant;
-use crate::render::targets::{FrameTargets, HDR_FORMAT};
-use crate::render::timing::GpuTimer;
+use crate::render::targets::HDR_FORMAT;
 
 pub const PATH: &str = "forward/multipass.wgsl";
 
@@ -247,66 +246,57 @@ impl MultipassPass {
     /// Depth pre-pass, base and per-light passes, and the resolve where there is one.
     /// Returns the bytes uploaded.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        frame: &FrameData,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        counters: &LightCounters,
-        flags: &'static [&'static str],
-        timer: &mut GpuTimer,
-    ) -> u64 {
-        let bytes = self.prepare(device, queue, frame, scene, counters);
+    fn run(&mut self, cx: &mut PassContext<'_>) -> u64 {
+        let bytes = self.prepare(cx.device, cx.queue, cx.plan.frame, cx.scene, cx.counters);
         let (accumulation, format) = match &mut self.accumulation {
-            Some(a) => (a.view(device, targets, targets.id), ACCUMULATION_FORMAT),
-            None => (&targets.hdr().view, HDR_FORMAT),
+            Some(a) => (
+                a.view(cx.device, cx.targets, cx.targets.id),
+                ACCUMULATION_FORMAT,
+            ),
+            None => (&cx.targets.hdr().view, HDR_FORMAT),
         };
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
-        let p = self
-            .pipelines
-            .get(flags, |f| Self::build(device, &layouts, format, f));
+        let p = self.pipelines.get(cx.plan.flags, |f| {
+            Self::build(cx.device, &layouts, format, f)
+        });
 
-        let ts = timer.pass_writes("depth_prepass");
+        let ts = cx.timer.pass_writes("depth_prepass");
         {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("depth_prepass"),
                 color_attachments: &[],
-                depth_stencil_attachment: Some(super::cleared_depth(&targets.depth.view)),
+                depth_stencil_attachment: Some(super::cleared_depth(&cx.targets.depth.view)),
                 timestamp_writes: ts,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            let groups = self.bindings.bind(&mut pass, view_group);
-            draw_instances(&mut pass, scene, &self.base, &p.depth, groups);
+            let groups = self.bindings.bind(&mut pass, cx.view_group);
+            draw_instances(&mut pass, cx.scene, &self.base, &p.depth, groups);
         }
-        let ts = timer.pass_writes("multipass_lights");
+        let ts = cx.timer.pass_writes("multipass_lights");
         {
             // Depth read-only: tested Equal against the pre-pass.
             let mut pass = begin_instance_pass(
-                encoder,
+                cx.encoder,
                 "multipass_lights",
                 accumulation,
-                Some(clear_color(flags)),
-                &targets.depth.view,
+                Some(clear_color(cx.plan.flags)),
+                &cx.targets.depth.view,
                 false,
                 ts,
             );
-            let groups = self.bindings.bind(&mut pass, view_group);
-            draw_instances(&mut pass, scene, &self.base, &p.base, groups);
-            draw_instances(&mut pass, scene, &self.lights, &p.light, groups);
+            let groups = self.bindings.bind(&mut pass, cx.view_group);
+            draw_instances(&mut pass, cx.scene, &self.base, &p.base, groups);
+            draw_instances(&mut pass, cx.scene, &self.lights, &p.light, groups);
         }
         if let Some(a) = &self.accumulation {
-            let ts = timer.pass_writes("multipass_resolve");
+            let ts = cx.timer.pass_writes("multipass_resolve");
             a.resolve(
-                encoder,
+                cx.encoder,
                 "multipass_resolve",
-                view_group,
-                &targets.hdr().view,
+                cx.view_group,
+                &cx.targets.hdr().view,
                 ts,
             );
         }
@@ -327,18 +317,7 @@ impl Pass for MultipassPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        cx.stats.upload_bytes += self.run(
-            cx.device,
-            cx.queue,
-            cx.encoder,
-            cx.view_group,
-            cx.plan.frame,
-            cx.scene,
-            cx.targets,
-            cx.counters,
-            cx.plan.flags,
-            cx.timer,
-        );
+        cx.stats.upload_bytes += self.run(cx);
         cx.stats.draws = self.draw_count() as u32;
     }
 }

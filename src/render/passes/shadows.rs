@@ -17,7 +17,7 @@ use crate::math::Frustum;
 use crate::render::gpu_types::{GpuShadowMap, GpuShadowView};
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
-use crate::render::scene_gpu::{GrowableBuffer, SceneGpu, VERTEX_STRIDE};
+use crate::render::scene_gpu::{GrowableBuffer, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::stats::{ShadowMapState, ShadowMapStats};
 use glam::{DMat4, DVec3, DVec4, Vec3};
@@ -700,21 +700,12 @@ impl ShadowPass {
     /// renders the maps whose layer does not already hold them. Returns the stats of
     /// every planned map, the bytes uploaded and whether any map was drawn.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        encoder: &mut wgpu::CommandEncoder,
-        frame: &FrameData,
-        scene: &SceneGpu,
-        plan: &ShadowPlan,
-        timer: &mut crate::render::timing::GpuTimer,
-    ) -> (Vec<ShadowMapStats>, u64) {
+    fn run(&mut self, cx: &mut PassContext<'_>) -> (Vec<ShadowMapStats>, u64) {
         let mut bytes = 0u64;
-        let layers = plan.maps.len().max(1) as u32;
-        let size = plan.layer_size.max(1);
+        let layers = cx.plan.shadows.maps.len().max(1) as u32;
+        let size = cx.plan.shadows.layer_size.max(1);
         if size != self.layer_size || layers > self.layer_views.len() as u32 {
-            let (t, v, l) = Self::array(device, size, layers.max(self.layer_views.len() as u32));
+            let (t, v, l) = Self::array(cx.device, size, layers.max(self.layer_views.len() as u32));
             self.atlas = t;
             self.atlas_view = v;
             self.layer_views = l;
@@ -723,7 +714,9 @@ impl ShadowPass {
             self.version += 1;
         }
         // Lighting tables.
-        let mut gpu: Vec<GpuShadowMap> = plan
+        let mut gpu: Vec<GpuShadowMap> = cx
+            .plan
+            .shadows
             .maps
             .iter()
             .map(|m| {
@@ -741,29 +734,34 @@ impl ShadowPass {
         if gpu.is_empty() {
             gpu.push(bytemuck::Zeroable::zeroed());
         }
-        let grew = self.maps.write(device, queue, bytemuck::cast_slice(&gpu))
-            | self
-                .light_shadows
-                .write(device, queue, bytemuck::cast_slice(&plan.light_shadows));
+        let grew = self
+            .maps
+            .write(cx.device, cx.queue, bytemuck::cast_slice(&gpu))
+            | self.light_shadows.write(
+                cx.device,
+                cx.queue,
+                bytemuck::cast_slice(&cx.plan.shadows.light_shadows),
+            );
         if grew {
             self.version += 1;
         }
-        bytes += (gpu.len() * size_of::<GpuShadowMap>() + plan.light_shadows.len() * 32) as u64;
+        bytes += (gpu.len() * size_of::<GpuShadowMap>() + cx.plan.shadows.light_shadows.len() * 32)
+            as u64;
 
         // Casters: every instance, visible or not, grouped by mesh.
         let key = (
-            frame.instances_generation,
-            std::sync::Arc::as_ptr(&frame.instances) as usize,
+            cx.plan.frame.instances_generation,
+            std::sync::Arc::as_ptr(&cx.plan.frame.instances) as usize,
         );
         if self.casters_key != Some(key) {
-            let mut order: Vec<usize> = (0..frame.instances.len())
-                .filter(|&i| (frame.instances[i].mesh.0 as usize) < scene.meshes.len())
+            let mut order: Vec<usize> = (0..cx.plan.frame.instances.len())
+                .filter(|&i| (cx.plan.frame.instances[i].mesh.0 as usize) < cx.scene.meshes.len())
                 .collect();
-            order.sort_by_key(|&i| (frame.instances[i].mesh.0, i));
+            order.sort_by_key(|&i| (cx.plan.frame.instances[i].mesh.0, i));
             self.caster_draws.clear();
             let mut data: Vec<[[f32; 4]; 4]> = Vec::with_capacity(order.len().max(1));
             for (slot, &i) in order.iter().enumerate() {
-                let inst = &frame.instances[i];
+                let inst = &cx.plan.frame.instances[i];
                 data.push(inst.world.to_cols_array_2d());
                 match self.caster_draws.last_mut() {
                     Some(d) if d.0 == inst.mesh.0 => d.2 += 1,
@@ -775,7 +773,7 @@ impl ShadowPass {
             }
             if self
                 .casters
-                .write(device, queue, bytemuck::cast_slice(&data))
+                .write(cx.device, cx.queue, bytemuck::cast_slice(&data))
             {
                 self.group = None;
             }
@@ -786,7 +784,7 @@ impl ShadowPass {
         // Which maps to draw.
         let mut stats = Vec::new();
         let mut draw: Vec<&PlannedMap> = Vec::new();
-        for m in &plan.maps {
+        for m in &cx.plan.shadows.maps {
             let (state, reason) = if m.empty {
                 (
                     ShadowMapState::Skipped,
@@ -795,7 +793,7 @@ impl ShadowPass {
                             .into(),
                     ),
                 )
-            } else if frame.view.settings.shadows.cache
+            } else if cx.plan.frame.view.settings.shadows.cache
                 && self.held[m.layer as usize] == Some(m.key)
             {
                 (
@@ -814,13 +812,13 @@ impl ShadowPass {
                 reason,
             });
         }
-        stats.extend(plan.skipped.iter().cloned());
+        stats.extend(cx.plan.shadows.skipped.iter().cloned());
         if draw.is_empty() {
             return (stats, bytes);
         }
         if draw.len() as u32 > self.views_capacity {
             self.views_capacity = (draw.len() as u32).next_power_of_two();
-            self.views = device.create_buffer(&wgpu::BufferDescriptor {
+            self.views = cx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("shadow views"),
                 size: VIEW_STRIDE * self.views_capacity as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -828,7 +826,7 @@ impl ShadowPass {
             });
             self.group = None;
         }
-        let cam = frame.view.position();
+        let cam = cx.plan.frame.view.position();
         let mut data = vec![0u8; VIEW_STRIDE as usize * draw.len()];
         for (k, m) in draw.iter().enumerate() {
             let v = GpuShadowView {
@@ -838,11 +836,11 @@ impl ShadowPass {
             let o = k * VIEW_STRIDE as usize;
             data[o..o + size_of::<GpuShadowView>()].copy_from_slice(bytemuck::bytes_of(&v));
         }
-        queue.write_buffer(&self.views, 0, &data);
+        cx.queue.write_buffer(&self.views, 0, &data);
         bytes += data.len() as u64;
         if self.group.is_none() {
             self.group_version += 1;
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            let group = cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("shadows.depth"),
                 layout: &self.layout,
                 entries: &[
@@ -863,7 +861,7 @@ impl ShadowPass {
             self.group = Some((self.group_version, group));
         }
         let group = &self.group.as_ref().expect("built above").1;
-        let span = timer.span_slot("shadows");
+        let span = cx.timer.span_slot("shadows");
         let last = draw.len() - 1;
         for (k, m) in draw.iter().enumerate() {
             // Middle passes write no timestamp (wgpu wants at least one index per set).
@@ -874,7 +872,7 @@ impl ShadowPass {
                     end_of_pass_write_index: (k == last).then_some(s * 2 + 1),
                 }
             });
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("shadow map"),
                 color_attachments: &[],
                 depth_stencil_attachment: Some(super::cleared_depth(
@@ -889,7 +887,7 @@ impl ShadowPass {
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, group, &[(k as u64 * VIEW_STRIDE) as u32]);
             for &(mesh, first, count) in &self.caster_draws {
-                let mesh = &scene.meshes[mesh as usize];
+                let mesh = &cx.scene.meshes[mesh as usize];
                 if mesh.index_count == 0 {
                     continue;
                 }
@@ -922,15 +920,7 @@ impl Pass for ShadowPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let (maps, bytes) = self.run(
-            cx.device,
-            cx.queue,
-            cx.encoder,
-            cx.plan.frame,
-            cx.scene,
-            cx.plan.shadows,
-            cx.timer,
-        );
+        let (maps, bytes) = self.run(cx);
         cx.stats.upload_bytes += bytes;
         cx.stats.shadow_maps = maps;
     }

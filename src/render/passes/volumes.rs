@@ -17,14 +17,12 @@ use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
 use super::{Variants, begin_overwrite, deferred_bindings, deferred_entries, storage_entry};
 use crate::frame::FrameData;
 use crate::frame::LightingMethod;
-use crate::render::counters::LightCounters;
 use crate::render::gbuffer::DEPTH_FORMAT;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
-use crate::render::scene_gpu::{GrowableBuffer, SceneGpu};
+use crate::render::scene_gpu::GrowableBuffer;
 use crate::render::shader_lib::{ShaderVariant, create_module};
-use crate::render::targets::{FrameTargets, HDR_FORMAT};
-use crate::render::timing::GpuTimer;
+use crate::render::targets::HDR_FORMAT;
 use glam::Vec3;
 use wgpu::util::DeviceExt;
 
@@ -298,31 +296,19 @@ impl VolumesPass {
     /// Shades into the HDR target; returns the timestamp slots of the base, volume and
     /// resolve passes, and the bytes uploaded.
     #[allow(clippy::too_many_arguments)]
-    pub fn run(
-        &mut self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        encoder: &mut wgpu::CommandEncoder,
-        view_group: &wgpu::BindGroup,
-        frame: &FrameData,
-        scene: &SceneGpu,
-        targets: &FrameTargets,
-        counters: &LightCounters,
-        flags: &'static [&'static str],
-        timer: &mut GpuTimer,
-    ) -> u64 {
-        let (table, ranges) = partition(frame, self.mesh_scale);
+    fn run(&mut self, cx: &mut PassContext<'_>) -> u64 {
+        let (table, ranges) = partition(cx.plan.frame, self.mesh_scale);
         let grew = self
             .table
-            .write(device, queue, bytemuck::cast_slice(&table));
-        let key = (scene.bindings_version, targets.id);
+            .write(cx.device, cx.queue, bytemuck::cast_slice(&table));
+        let key = (cx.scene.bindings_version, cx.targets.id);
         if grew || self.group.as_ref().map(|g| g.0) != Some(key) {
-            let mut entries = deferred_bindings(targets, scene, counters);
+            let mut entries = deferred_bindings(cx.targets, cx.scene, cx.counters);
             entries.push(wgpu::BindGroupEntry {
                 binding: 6,
                 resource: self.table.buffer.as_entire_binding(),
             });
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            let group = cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("volumes"),
                 layout: &self.layout,
                 entries: &entries,
@@ -330,24 +316,27 @@ impl VolumesPass {
             self.group = Some((key, group));
         }
         let (accumulation, format) = match &mut self.resolve {
-            Some(r) => (r.view(device, targets, targets.id), ACCUMULATION_FORMAT),
-            None => (&targets.hdr().view, HDR_FORMAT),
+            Some(r) => (
+                r.view(cx.device, cx.targets, cx.targets.id),
+                ACCUMULATION_FORMAT,
+            ),
+            None => (&cx.targets.hdr().view, HDR_FORMAT),
         };
         let (view_layout, layout) = (&self.view_layout, &self.layout);
-        let p = self.pipelines.get(flags, |f| {
-            Self::build(device, view_layout, layout, format, f)
+        let p = self.pipelines.get(cx.plan.flags, |f| {
+            Self::build(cx.device, view_layout, layout, format, f)
         });
         let group = &self.group.as_ref().expect("just built").1;
-        let ts = timer.pass_writes("volume_base");
+        let ts = cx.timer.pass_writes("volume_base");
         {
-            let mut pass = begin_overwrite(encoder, "volume_base", accumulation, None, ts);
+            let mut pass = begin_overwrite(cx.encoder, "volume_base", accumulation, None, ts);
             pass.set_pipeline(&p.base);
-            pass.set_bind_group(0, view_group, &[]);
+            pass.set_bind_group(0, cx.view_group, &[]);
             pass.set_bind_group(1, group, &[]);
             pass.draw(0..3, 0..1);
         }
-        let ts = timer.pass_writes("volume_lights");
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        let ts = cx.timer.pass_writes("volume_lights");
+        let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("volume_lights"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
                 view: accumulation,
@@ -360,7 +349,7 @@ impl VolumesPass {
             })],
             // Read-only: tested against and sampled in the same pass.
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &targets.depth.view,
+                view: &cx.targets.depth.view,
                 depth_ops: None,
                 stencil_ops: None,
             }),
@@ -368,7 +357,7 @@ impl VolumesPass {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_bind_group(0, view_group, &[]);
+        pass.set_bind_group(0, cx.view_group, &[]);
         pass.set_bind_group(1, group, &[]);
         pass.set_vertex_buffer(0, self.vertices.slice(..));
         pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -380,12 +369,12 @@ impl VolumesPass {
         }
         drop(pass);
         if let Some(r) = &self.resolve {
-            let ts = timer.pass_writes("volume_resolve");
+            let ts = cx.timer.pass_writes("volume_resolve");
             r.resolve(
-                encoder,
+                cx.encoder,
                 "volume_resolve",
-                view_group,
-                &targets.hdr().view,
+                cx.view_group,
+                &cx.targets.hdr().view,
                 ts,
             );
         }
@@ -408,18 +397,7 @@ impl Pass for VolumesPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        cx.stats.upload_bytes += self.run(
-            cx.device,
-            cx.queue,
-            cx.encoder,
-            cx.view_group,
-            cx.plan.frame,
-            cx.scene,
-            cx.targets,
-            cx.counters,
-            cx.plan.flags,
-            cx.timer,
-        );
+        cx.stats.upload_bytes += self.run(cx);
     }
 }
 
