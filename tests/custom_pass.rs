@@ -93,3 +93,42 @@ fn a_pass_whose_output_nothing_reads_is_dropped_with_the_reason() {
         "{fog:?}"
     );
 }
+
+#[test]
+fn chained_passes_on_hdr_share_two_textures_and_leave_the_image_alone() {
+    let ctx = GpuContext::headless().unwrap();
+    let frame = arena_frame(W, H);
+    let mut plain = HeadlessRenderer::new(&ctx);
+    plain.keep_hdr(true);
+    plain.render(&frame).unwrap();
+    let want = plain.read_image().unwrap();
+    let before = plain.renderer.textures_created();
+    // Three fog passes of zero density: each reads HDR and writes it unchanged.
+    let mut r = HeadlessRenderer::new(&ctx);
+    for _ in 0..3 {
+        r.renderer.add_pass(
+            InsertPoint::AfterLighting,
+            Box::new(DepthFog::new(0.0, 0.0, [1.0, 0.0, 1.0])),
+        );
+    }
+    let stats = r.render(&frame).unwrap();
+    assert_eq!(
+        stats
+            .passes
+            .iter()
+            .filter(|p| p.name == "depth_fog")
+            .count(),
+        1,
+        "one entry per name"
+    );
+    assert!(r.read_image().unwrap() == want);
+    // The G-buffer (3), the HDR target and one second HDR texture that the three
+    // passes hand back and forth: the same count as the plain frame plus one.
+    assert_eq!(r.renderer.textures_created(), before + 1);
+    r.render(&frame).unwrap();
+    assert_eq!(
+        r.renderer.textures_created(),
+        before + 1,
+        "reused across frames"
+    );
+}

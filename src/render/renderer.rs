@@ -402,6 +402,11 @@ impl Renderer {
         self.views.get(self.last_view).is_some_and(|v| v.hdr_kept)
     }
 
+    /// Textures the renderer's pool has created so far (reuse keeps this flat).
+    pub fn textures_created(&self) -> u64 {
+        self.pool.created()
+    }
+
     /// GPU memory of every view's targets, and of textures the pool holds for reuse.
     pub fn target_bytes(&self) -> (u64, u64) {
         let views = self
@@ -707,31 +712,35 @@ impl Renderer {
         }
 
         // Where each running pass writes the display image: the output, unless a
-        // later pass reads it, then a pooled texture that pass reads.
+        // later pass reads it, then a pooled texture that pass reads. Such textures
+        // (and a second HDR texture) are taken from the pool when their writer runs
+        // and handed back right after their reader, so a later pass of the same frame
+        // can reuse them.
         let mut display_write: Vec<Option<usize>> = vec![None; g.nodes.len()];
         let mut display_read: Vec<Option<usize>> = vec![None; g.nodes.len()];
-        let mut ldr: Vec<Target> = Vec::new();
+        let mut ldr: Vec<Option<Target>> = Vec::new();
         let mut written = None;
+        let ldr_key = TextureKey {
+            format: self.output_format,
+            width: w,
+            height: h,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        };
         for &i in &g.order {
             let decl = &g.nodes[i].decl;
             if decl.reads.contains(&Resource::DISPLAY) {
                 display_read[i] = written;
             }
             if decl.writes.contains(&Resource::DISPLAY) && g.read_after(i, Resource::DISPLAY) {
-                let key = TextureKey {
-                    format: self.output_format,
-                    width: w,
-                    height: h,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                        | wgpu::TextureUsages::TEXTURE_BINDING,
-                };
-                ldr.push(self.pool.acquire(device, "display (intermediate)", key));
+                ldr.push(None);
                 display_write[i] = Some(ldr.len() - 1);
                 written = Some(ldr.len() - 1);
             }
         }
-        let mut replaced_hdr: Vec<Target> = Vec::new();
         for &i in &g.order {
+            if let Some(k) = display_write[i] {
+                ldr[k] = Some(self.pool.acquire(device, "display (intermediate)", ldr_key));
+            }
             let version = self.shadows.version;
             if state.group.as_ref().is_none_or(|(v, _)| *v != version) {
                 let group = Self::view_group(
@@ -749,7 +758,9 @@ impl Renderer {
             let hdr_out = rewrites_hdr.then(|| self.pool.acquire(device, "hdr", hdr_key(w, h)));
             {
                 let display = decl.writes.contains(&Resource::DISPLAY).then(|| {
-                    let view = display_write[i].map_or(output, |k| &ldr[k].view);
+                    let view = display_write[i]
+                        .and_then(|k| ldr[k].as_ref())
+                        .map_or(output, |t| &t.view);
                     (view, self.output_format)
                 });
                 let mut cx = PassContext {
@@ -765,7 +776,9 @@ impl Renderer {
                     timer: &mut state.timer,
                     stats: &mut stats,
                     display,
-                    display_in: display_read[i].map(|k| &ldr[k].view),
+                    display_in: display_read[i]
+                        .and_then(|k| ldr[k].as_ref())
+                        .map(|t| &t.view),
                     hdr_out: hdr_out.as_ref().map(|t| &t.view),
                 };
                 let pass: &mut dyn Pass = if i == 0 {
@@ -777,7 +790,10 @@ impl Renderer {
             }
             if let Some(t) = hdr_out {
                 let targets = state.targets.as_mut().expect("created above");
-                replaced_hdr.push(targets.swap_hdr(t));
+                self.pool.release(targets.swap_hdr(t));
+            }
+            if let Some(t) = display_read[i].and_then(|k| ldr[k].take()) {
+                self.pool.release(t);
             }
         }
         if count {
@@ -795,7 +811,7 @@ impl Renderer {
             state.times = Some(t);
         }
         stats.wall_ms = start.elapsed().as_secs_f64() * 1e3;
-        for t in ldr.into_iter().chain(replaced_hdr) {
+        for t in ldr.into_iter().flatten() {
             self.pool.release(t);
         }
         self.pool.end_frame();
