@@ -92,6 +92,11 @@ fn slot_key(stage: Stage, custom: bool) -> u32 {
     stage as u32 * 2 + custom as u32
 }
 
+/// Whether a [`slot_key`] is a game's pass.
+fn is_custom(key: u32) -> bool {
+    key % 2 == 1
+}
+
 /// Renders [`FrameData`] into a colour target of the format given at creation.
 #[derive(Debug)]
 pub struct Renderer {
@@ -594,13 +599,17 @@ impl Renderer {
             resolves: self.ctx.float32_blendable,
         };
         plan.split = plan.stencil_skip().is_none();
-        // The lighting tonemaps into the output itself when nothing else reads HDR.
-        let custom_reads_hdr = self.passes.iter().any(|(k, p)| {
-            k % 2 == 1 && {
-                let d = p.declare(&plan);
-                d.skip.is_none() && d.reads.contains(&Resource::HDR)
-            }
-        });
+        // A game's passes declare first: the lighting tonemaps into the output itself
+        // only when none of them reads HDR (lamplight's own declarations depend on it).
+        let mut custom: Vec<Option<graph::PassDecl>> = self
+            .passes
+            .iter()
+            .map(|(k, p)| is_custom(*k).then(|| p.declare(&plan)))
+            .collect();
+        let custom_reads_hdr = custom
+            .iter()
+            .flatten()
+            .any(|d| d.skip.is_none() && d.reads.contains(&Resource::HDR));
         plan.fused = !self.keep_hdr
             && !custom_reads_hdr
             && debug == DebugView::Final
@@ -615,10 +624,10 @@ impl Renderer {
             decl: self.shadows.declare(&plan),
             custom: false,
         }];
-        nodes.extend(self.passes.iter().map(|(k, p)| Node {
+        nodes.extend(self.passes.iter().zip(&mut custom).map(|((k, p), d)| Node {
             name: p.name(),
-            decl: p.declare(&plan),
-            custom: k % 2 == 1,
+            decl: d.take().unwrap_or_else(|| p.declare(&plan)),
+            custom: is_custom(*k),
         }));
         let g = graph::compile(nodes, &[Resource::DISPLAY]);
         let vi = self.view_index(view);
