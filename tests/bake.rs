@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{plane, save_image, unit_box};
+use common::{add, plane, save_image, two_boxes, unit_box};
 use glam::{Mat4, Quat, Vec2, Vec3};
 use lamplight::bake::{
     BakeError, BakeReport, BakeSettings, Lightmaps, Selection, Tile, bake, bake_to_dir,
@@ -14,7 +14,7 @@ use lamplight::frame::{FrameData, ViewSettings};
 use lamplight::hdr::HdrImage;
 use lamplight::metrics::relmse;
 use lamplight::reference::{Effects, ReferenceSettings, render_reference};
-use lamplight::scene::{LightKind, Material, MeshData, Scene, SceneInstance, SceneLight};
+use lamplight::scene::{LightKind, Material, MeshData, Scene, SceneLight};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
@@ -29,18 +29,6 @@ fn all() -> BakeSettings {
         lights: Selection::All,
         ..Default::default()
     }
-}
-
-fn add(scene: &mut Scene, mesh: MeshData, material: Material, world: Mat4) -> usize {
-    let mesh = scene.assets.add_mesh(mesh);
-    let material = scene.assets.add_material(material);
-    scene.instances.push(SceneInstance {
-        name: format!("obj{}", scene.instances.len()),
-        mesh,
-        material,
-        world,
-    });
-    scene.instances.len() - 1
 }
 
 /// A 2 x 2 plane under a point light of `intensity` cd at height `h`.
@@ -250,34 +238,9 @@ fn bake_dir_is_up_to_date_atomic_and_replaces_old_atlases() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn two_boxes() -> Scene {
-    let mut s = Scene::default();
-    add(&mut s, plane(2.0), Material::default(), Mat4::IDENTITY);
-    add(
-        &mut s,
-        unit_box(),
-        Material {
-            base_color: [0.8, 0.2, 0.1, 1.0],
-            ..Default::default()
-        },
-        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
-    );
-    s.lights.push(SceneLight {
-        name: "bulb".into(),
-        kind: LightKind::Point {
-            color: Vec3::ONE,
-            intensity: 8.0,
-            range: 100.0,
-            radius: 0.2,
-        },
-        world: Mat4::from_translation(Vec3::new(1.0, 2.0, 0.5)),
-    });
-    s
-}
-
 #[test]
 fn tiles_merge_into_exactly_the_single_bake() {
-    let scene = two_boxes();
+    let scene = floor_and_box();
     let s = BakeSettings {
         texels_per_unit: 6.0,
         samples: 4,
@@ -322,7 +285,7 @@ fn tiles_merge_into_exactly_the_single_bake() {
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    let scene = two_boxes();
+    let scene = floor_and_box();
     let s = BakeSettings {
         texels_per_unit: 6.0,
         samples: 4,
@@ -363,7 +326,7 @@ fn sphere(rings: u32, segs: u32) -> MeshData {
 
 #[test]
 fn texels_inside_geometry_are_invalid_and_filled() {
-    let mut scene = two_boxes();
+    let mut scene = floor_and_box();
     // Sunlight from straight above: the whole floor but the box's footprint is lit
     // alike, and the footprint (inside the box) must be filled from it.
     scene.lights[0] = SceneLight {
@@ -727,4 +690,11 @@ fn bake_command_writes_reports_up_to_date_and_merges_tiles() {
     for d in [single, tiled] {
         std::fs::remove_dir_all(d).unwrap();
     }
+}
+
+fn floor_and_box() -> Scene {
+    two_boxes(Material {
+        base_color: [0.8, 0.2, 0.1, 1.0],
+        ..Default::default()
+    })
 }

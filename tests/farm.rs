@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{plane, unit_box};
+use common::two_boxes;
 use glam::{Mat4, Vec3};
 use lamplight::bake::shares::{self, ShareHeader};
 use lamplight::bake::{
@@ -13,7 +13,7 @@ use lamplight::bake::{
     TileEnvError, bake_status, bake_to_dir, merge_dir, merge_dir_with, texels_per_unit_for_budget,
     tile_from_vars,
 };
-use lamplight::scene::{LightKind, Material, MeshData, Scene, SceneInstance, SceneLight};
+use lamplight::scene::{Material, Scene};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -123,39 +123,6 @@ fn shares_come_from_slurm_or_kubernetes_and_bad_environments_are_named() {
     );
 }
 
-fn add(scene: &mut Scene, mesh: MeshData, material: Material, world: Mat4) {
-    let mesh = scene.assets.add_mesh(mesh);
-    let material = scene.assets.add_material(material);
-    scene.instances.push(SceneInstance {
-        name: format!("obj{}", scene.instances.len()),
-        mesh,
-        material,
-        world,
-    });
-}
-
-fn two_boxes() -> Scene {
-    let mut s = Scene::default();
-    add(&mut s, plane(2.0), Material::default(), Mat4::IDENTITY);
-    add(
-        &mut s,
-        unit_box(),
-        Material::default(),
-        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
-    );
-    s.lights.push(SceneLight {
-        name: "bulb".into(),
-        kind: LightKind::Point {
-            color: Vec3::ONE,
-            intensity: 8.0,
-            range: 100.0,
-            radius: 0.2,
-        },
-        world: Mat4::from_translation(Vec3::new(1.0, 2.0, 0.5)),
-    });
-    s
-}
-
 fn settings() -> BakeSettings {
     BakeSettings {
         texels_per_unit: 6.0,
@@ -196,7 +163,7 @@ fn assert_nothing_merged(dir: &Path) {
 
 #[test]
 fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
-    let scene = two_boxes();
+    let scene = floor_and_box();
     let s = settings();
     let single = tmp("single");
     bake_to_dir(&scene, &s, &single, None, false).unwrap();
@@ -308,7 +275,7 @@ fn merge_refuses_missing_shares_and_a_failed_share_is_rerun_alone() {
 
 #[test]
 fn merge_refuses_shares_of_other_settings_or_inputs_and_damaged_ones() {
-    let scene = two_boxes();
+    let scene = floor_and_box();
     let s = settings();
     let dir = tmp("stale");
     share(&scene, &s, &dir, 0, 2);
@@ -449,7 +416,7 @@ fn share_headers_round_trip_and_old_headers_still_read() {
     std::fs::write(dir.join("shares").join("odd.bin"), bytes).unwrap();
     let st = bake_status(&dir, None).unwrap();
     assert!(st.to_string().contains("input hash a\u{e9}"), "{st}");
-    let e = merge_dir(&two_boxes(), &dir).unwrap_err();
+    let e = merge_dir(&floor_and_box(), &dir).unwrap_err();
     assert!(
         matches!(
             &e,
@@ -481,85 +448,20 @@ fn write_mm_cornell(dir: &Path) -> PathBuf {
         (c, n.to_array())
     };
     let mut nodes = Vec::new();
-    let mut quads: Vec<(&str, Vec<([[f32; 3]; 4], [f32; 3])>, usize)> = Vec::new();
-    quads.push((
-        "floor",
-        vec![quad(
-            [
-                [552.8, 0.0, 0.0],
-                [0.0, 0.0, 0.0],
-                [0.0, 0.0, 559.2],
-                [549.6, 0.0, 559.2],
-            ],
-            room,
-        )],
-        0,
-    ));
-    quads.push((
-        "ceiling",
-        vec![quad(
-            [
-                [556.0, 548.8, 0.0],
-                [556.0, 548.8, 559.2],
-                [0.0, 548.8, 559.2],
-                [0.0, 548.8, 0.0],
-            ],
-            room,
-        )],
-        0,
-    ));
-    quads.push((
-        "back",
-        vec![quad(
-            [
-                [549.6, 0.0, 559.2],
-                [0.0, 0.0, 559.2],
-                [0.0, 548.8, 559.2],
-                [556.0, 548.8, 559.2],
-            ],
-            room,
-        )],
-        0,
-    ));
-    quads.push((
-        "green",
-        vec![quad(
-            [
-                [0.0, 0.0, 559.2],
-                [0.0, 0.0, 0.0],
-                [0.0, 548.8, 0.0],
-                [0.0, 548.8, 559.2],
-            ],
-            room,
-        )],
-        1,
-    ));
-    quads.push((
-        "red",
-        vec![quad(
-            [
-                [552.8, 0.0, 0.0],
-                [549.6, 0.0, 559.2],
-                [556.0, 548.8, 559.2],
-                [556.0, 548.8, 0.0],
-            ],
-            room,
-        )],
-        2,
-    ));
-    quads.push((
-        "lamp",
-        vec![quad(
-            [
-                [343.0, 548.3, 227.0],
-                [343.0, 548.3, 332.0],
-                [213.0, 548.3, 332.0],
-                [213.0, 548.3, 227.0],
-            ],
-            Vec3::new(278.0, 0.0, 279.0),
-        )],
-        3,
-    ));
+    // The walls, the ceiling and the lamp: corners, a point their front faces, material.
+    #[rustfmt::skip]
+    let walls: [(&str, [[f32; 3]; 4], Vec3, usize); 6] = [
+        ("floor", [[552.8, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 559.2], [549.6, 0.0, 559.2]], room, 0),
+        ("ceiling", [[556.0, 548.8, 0.0], [556.0, 548.8, 559.2], [0.0, 548.8, 559.2], [0.0, 548.8, 0.0]], room, 0),
+        ("back", [[549.6, 0.0, 559.2], [0.0, 0.0, 559.2], [0.0, 548.8, 559.2], [556.0, 548.8, 559.2]], room, 0),
+        ("green", [[0.0, 0.0, 559.2], [0.0, 0.0, 0.0], [0.0, 548.8, 0.0], [0.0, 548.8, 559.2]], room, 1),
+        ("red", [[552.8, 0.0, 0.0], [549.6, 0.0, 559.2], [556.0, 548.8, 559.2], [556.0, 548.8, 0.0]], room, 2),
+        ("lamp", [[343.0, 548.3, 227.0], [343.0, 548.3, 332.0], [213.0, 548.3, 332.0], [213.0, 548.3, 227.0]], Vec3::new(278.0, 0.0, 279.0), 3),
+    ];
+    let mut quads: Vec<(&str, Vec<([[f32; 3]; 4], [f32; 3])>, usize)> = walls
+        .into_iter()
+        .map(|(name, c, inward, material)| (name, vec![quad(c, inward)], material))
+        .collect();
     // Two blocks as boxes (faces front outward: "inward" to a point far outside).
     for (name, lo, hi) in [
         (
@@ -934,4 +836,8 @@ fn tile_auto_status_and_merge_from_the_command_line() {
     for d in [single, farm] {
         std::fs::remove_dir_all(d).unwrap();
     }
+}
+
+fn floor_and_box() -> Scene {
+    two_boxes(Material::default())
 }

@@ -167,3 +167,39 @@ pub fn save_image(name: &str, img: &image::RgbaImage) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-images");
     lamplight::io::write_png(&dir.join(format!("{name}.png")), img).expect("write test image");
 }
+
+/// Adds an instance of `mesh` with `material` at `world`; returns its index.
+pub fn add(scene: &mut Scene, mesh: MeshData, material: Material, world: Mat4) -> usize {
+    let mesh = scene.assets.add_mesh(mesh);
+    let material = scene.assets.add_material(material);
+    scene.instances.push(SceneInstance {
+        name: format!("obj{}", scene.instances.len()),
+        mesh,
+        material,
+        world,
+    });
+    scene.instances.len() - 1
+}
+
+/// A 4 m floor with a unit box of `box_material` on it, lit by one small point light.
+pub fn two_boxes(box_material: Material) -> Scene {
+    let mut s = Scene::default();
+    add(&mut s, plane(2.0), Material::default(), Mat4::IDENTITY);
+    add(
+        &mut s,
+        unit_box(),
+        box_material,
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    s.lights.push(SceneLight {
+        name: "bulb".into(),
+        kind: LightKind::Point {
+            color: Vec3::ONE,
+            intensity: 8.0,
+            range: 100.0,
+            radius: 0.2,
+        },
+        world: Mat4::from_translation(Vec3::new(1.0, 2.0, 0.5)),
+    });
+    s
+}
