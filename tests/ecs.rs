@@ -9,7 +9,7 @@ use lamplight::lights::LightListBuilder;
 use lamplight::math::{Aabb, spot_cone_bounding_sphere};
 use lamplight::scene::{
     Assets, LightKind, Material, MaterialId, MeshData, MeshId, Scene, SceneCamera, SceneInstance,
-    SceneLight, TextureData, TextureId,
+    SceneLight, TextureData, TextureId, TextureRef,
 };
 use std::sync::Arc;
 
@@ -62,7 +62,7 @@ fn arena() -> Scene {
     });
     let wood = assets.add_material(Material {
         name: "wood".into(),
-        base_color_texture: Some(texture),
+        base_color_texture: Some(TextureRef::new(texture)),
         ..Material::default()
     });
     let metal = assets.add_material(Material {
@@ -716,7 +716,10 @@ fn spawning_a_second_scene_offsets_asset_ids() {
     assert_eq!(frame.assets.textures.len() as u32, 2 * textures);
     let wood = &frame.assets.materials[(materials + 1) as usize];
     assert_eq!(wood.name, "wood");
-    assert_eq!(wood.base_color_texture, Some(TextureId(textures)));
+    assert_eq!(
+        wood.base_color_texture.map(|t| t.texture),
+        Some(TextureId(textures))
+    );
     assert_eq!(frame.instances.len(), 2 * second.instances.len());
     for (i, &e) in spawned[..second.instances.len()].iter().enumerate() {
         let a = frame.instances[f.instance_slot(e)];

@@ -506,7 +506,10 @@ fn check_textured(scene: &Scene) {
         ("red", [1.0, 0.5, 0.5, 1.0], 0.25, 0.75)
     );
     assert_eq!(
-        (m[0].base_color_texture, m[1].base_color_texture),
+        (
+            m[0].base_color_texture.map(|t| t.texture),
+            m[1].base_color_texture.map(|t| t.texture)
+        ),
         (Some(TextureId(0)), Some(TextureId(0)))
     );
     assert_eq!(

@@ -31,6 +31,7 @@ fn material(c: [f32; 3]) -> Material {
         metallic: 0.0,
         roughness: 0.8,
         emissive: [0.0; 3],
+        ..Default::default()
     }
 }
 

@@ -842,7 +842,7 @@ fn input_hash(
         f32s(&mut h, &m.emissive);
         if let Some(t) = m
             .base_color_texture
-            .and_then(|t| scene.assets.textures.get(t.0 as usize))
+            .and_then(|t| scene.assets.textures.get(t.texture.0 as usize))
         {
             h.update(t.width.to_le_bytes());
             h.update(t.height.to_le_bytes());

@@ -144,7 +144,18 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
         assets
             .materials
             .extend(scene.assets.materials.iter().cloned().map(|mut m| {
-                m.base_color_texture = m.base_color_texture.map(|t| TextureId(t.0 + bases.2));
+                for t in [
+                    &mut m.base_color_texture,
+                    &mut m.metallic_roughness_texture,
+                    &mut m.normal_texture,
+                    &mut m.occlusion_texture,
+                    &mut m.emissive_texture,
+                ]
+                .into_iter()
+                .flatten()
+                {
+                    t.texture = TextureId(t.texture.0 + bases.2);
+                }
                 m
             }));
         (bases.0, bases.1)

@@ -28,7 +28,7 @@ impl<'a> MaterialTable<'a> {
             base_color: Vec3::from_slice(&m.base_color[..3]),
             texture: m
                 .base_color_texture
-                .and_then(|t| assets.textures.get(t.0 as usize))
+                .and_then(|t| assets.textures.get(t.texture.0 as usize))
                 .filter(|t| {
                     t.width > 0
                         && t.height > 0
@@ -107,7 +107,7 @@ mod tests {
         });
         assets.add_material(Material {
             base_color: [0.5, 1.0, 1.0, 1.0],
-            base_color_texture: Some(TextureId(0)),
+            base_color_texture: Some(crate::scene::TextureRef::new(TextureId(0))),
             ..Default::default()
         });
         let table = MaterialTable::new(&assets);

@@ -332,7 +332,7 @@ impl SceneGpu {
                 .iter()
                 .map(|m| {
                     m.base_color_texture
-                        .map(|t| t.0 as usize)
+                        .map(|t| t.texture.0 as usize)
                         .filter(|&t| t < self.textures.len())
                 })
                 .collect();

@@ -136,6 +136,7 @@ pub fn arena_scene(layout: &ArenaLayout) -> Scene {
             metallic: if i == 7 { 1.0 } else { 0.0 },
             roughness: (0.3 + 0.08 * i as f64) as f32,
             emissive: [0.0; 3],
+            ..Default::default()
         });
     }
 

@@ -848,7 +848,7 @@ impl Importer<'_, '_> {
                 if info.tex_coord != 0 {
                     self.scene.warnings.push(format!("material {i}: baseColorTexture uses TEXCOORD_{}, only TEXCOORD_0 is imported", info.tex_coord));
                 }
-                Some(self.texture(info.index.value(), i)?)
+                Some(super::TextureRef::new(self.texture(info.index.value(), i)?))
             }
             None => None,
         };
@@ -867,6 +867,7 @@ impl Importer<'_, '_> {
             metallic: pbr.metallic_factor.0.clamp(0.0, 1.0),
             roughness: pbr.roughness_factor.0.clamp(0.0, 1.0),
             emissive: m.emissive_factor.0.map(|c| c * strength),
+            ..Default::default()
         })
     }
 

@@ -3,9 +3,11 @@
 
 mod arena;
 mod gltf_import;
+mod material;
 
 pub use arena::{ArenaLayout, arena_light_position, arena_scene};
 pub use gltf_import::{SceneError, load_gltf, load_gltf_slice};
+pub use material::{AlphaMode, Filter, Material, Sampler, TextureRef, UvTransform, Wrap};
 
 use crate::math::Aabb;
 use glam::{Mat4, Vec3};
@@ -29,6 +31,9 @@ pub struct MeshData {
     pub uvs: Vec<[f32; 2]>,
     /// Lightmap UVs (glTF `TEXCOORD_1`), one per vertex, when the source has them.
     pub uv1: Option<Vec<[f32; 2]>>,
+    /// MikkTSpace tangents (xyz, w = bitangent sign), from the file or generated for
+    /// meshes drawn with a normal map.
+    pub tangents: Option<Vec<[f32; 4]>>,
     pub indices: Vec<u32>,
     /// Object-space bounds of `positions`.
     pub bounds: Aabb,
@@ -53,6 +58,7 @@ impl MeshData {
             normals,
             uvs,
             uv1: None,
+            tangents: None,
             indices,
             bounds,
         }
@@ -79,35 +85,8 @@ pub fn generate_normals(positions: &[[f32; 3]], indices: &[u32]) -> Vec<[f32; 3]
         .collect()
 }
 
-/// Material parameters. Everything except the albedo lives in the GPU material table
-/// and is reached through the material ID in the G-buffer.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Material {
-    pub name: String,
-    /// Linear RGBA base colour factor.
-    pub base_color: [f32; 4],
-    pub base_color_texture: Option<TextureId>,
-    pub metallic: f32,
-    /// Perceptual roughness in [0, 1].
-    pub roughness: f32,
-    /// Linear emitted radiance.
-    pub emissive: [f32; 3],
-}
-
-impl Default for Material {
-    fn default() -> Self {
-        Material {
-            name: "default".into(),
-            base_color: [0.8, 0.8, 0.8, 1.0],
-            base_color_texture: None,
-            metallic: 0.0,
-            roughness: 0.5,
-            emissive: [0.0; 3],
-        }
-    }
-}
-
-/// An sRGB-encoded RGBA8 image.
+/// An RGBA8 image as its file stores it: sRGB-encoded where a material uses it for
+/// colour, linear data otherwise (see [`material`](Material)).
 #[derive(Clone, Debug)]
 pub struct TextureData {
     pub name: String,
