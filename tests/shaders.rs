@@ -150,6 +150,37 @@ fn rust_mirrors_match_wgsl_layouts() {
         GpuInstance,
         [world_from_object, normal_from_object, ids]
     );
+    // `MaterialMaps`: the bytes the shader reads, at the Rust struct's offsets (the Rust
+    // struct is padded to the uniform offset alignment).
+    use lamplight::render::textures::{GpuMaterialMaps, MATERIAL_MAPS_SIZE};
+    let maps = module(&ShaderVariant::new("gbuffer/gbuffer.wgsl", &["MAPS"]));
+    let (size, members) = wgsl_layout(&maps, "MaterialMaps");
+    assert_eq!(size as u64, MATERIAL_MAPS_SIZE);
+    assert_eq!(
+        members,
+        [
+            (
+                "slots".to_string(),
+                offset_of!(GpuMaterialMaps, slots) as u32
+            ),
+            (
+                "base_color".to_string(),
+                offset_of!(GpuMaterialMaps, base_color) as u32
+            ),
+            (
+                "factors".to_string(),
+                offset_of!(GpuMaterialMaps, factors) as u32
+            ),
+            (
+                "emissive_cutoff".to_string(),
+                offset_of!(GpuMaterialMaps, emissive_cutoff) as u32
+            ),
+        ]
+    );
+    assert_eq!(
+        size_of::<GpuMaterialMaps>() as u64,
+        lamplight::render::scene_gpu::MATERIAL_MAPS_STRIDE
+    );
     let shadowed = module(&ShaderVariant::new("lighting/deferred.wgsl", &["SHADOWS"]));
     assert_layout!(
         shadowed,
@@ -230,16 +261,14 @@ fn lightmap_variants_are_validated_and_read_the_baked_target() {
     let all = all_variants();
     let listed =
         |path: &str, flags: &[&str]| all.iter().any(|v| v.path == path && v.flags == flags);
-    assert!(listed(
-        gbuffer::VARIANT_LIGHTMAPS.path,
-        gbuffer::VARIANT_LIGHTMAPS.flags
-    ));
-    assert!(listed(
-        gbuffer::VARIANT_LIGHTMAPPED.path,
-        gbuffer::VARIANT_LIGHTMAPPED.flags
-    ));
-    let bicubic = gbuffer::VARIANT_LIGHTMAPPED_BICUBIC;
-    assert!(listed(bicubic.path, bicubic.flags));
+    for flags in [
+        &["LIGHTMAPS"][..],
+        &["LIGHTMAPS", "LIGHTMAPPED"],
+        &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"],
+        &["MAPS", "ALPHA_MASK", "LIGHTMAPS", "LIGHTMAPPED"],
+    ] {
+        assert!(listed(gbuffer::PATH, flags), "{flags:?}");
+    }
     for path in LIGHTMAP_SHADERS {
         for flags in lighting_flag_sets(None) {
             let f = with_lightmaps(flags);
@@ -257,8 +286,16 @@ fn lightmap_variants_are_validated_and_read_the_baked_target() {
     }
     // The lightmapped G-buffer variant takes the corner's atlas UV at location 3, which
     // the pipeline's 40-byte vertex layout feeds.
-    let src = assemble(&gbuffer::VARIANT_LIGHTMAPPED).unwrap();
+    let src = assemble(&ShaderVariant::new(
+        gbuffer::PATH,
+        &["LIGHTMAPS", "LIGHTMAPPED"],
+    ))
+    .unwrap();
     assert!(src.contains("@location(3) lightmap_uv"));
-    assert!(!assemble(&gbuffer::VARIANT).unwrap().contains("lightmap_uv"));
+    assert!(
+        !assemble(&ShaderVariant::new(gbuffer::PATH, &[]))
+            .unwrap()
+            .contains("lightmap_uv")
+    );
     assert_eq!(lamplight::render::scene_gpu::LIGHTMAPPED_VERTEX_STRIDE, 40);
 }

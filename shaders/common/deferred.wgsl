@@ -7,6 +7,7 @@
 @group(1) @binding(0) var albedo_texture: texture_2d<f32>;
 @group(1) @binding(1) var normal_material_texture: texture_2d<u32>;
 @group(1) @binding(2) var depth_texture: texture_2d<f32>;
+@group(1) @binding(10) var surface_texture: texture_2d<f32>;
 // A uniform buffer: SIMD drivers gather from uniform buffers faster than from storage
 // (lavapipe's lighting pass: about 5 ms of 40 at 720p).
 @group(1) @binding(3) var<uniform> materials: array<Material, MATERIAL_CAPACITY>;
@@ -18,9 +19,10 @@
 
 // The G-buffer sample at `px` (depth > 0), with emissive and ambient light already added.
 fn begin_shading(px: vec2<i32>, frag_xy: vec2<f32>, depth: f32) -> Shading {
-    let albedo = decode_albedo(textureLoad(albedo_texture, px, 0).rgb);
+    let albedo = textureLoad(albedo_texture, px, 0);
     let packed = textureLoad(normal_material_texture, px, 0).r;
-    var sh = shading_from_surface(albedo, packed, frag_xy, depth);
+    let rm = textureLoad(surface_texture, px, 0).rg;
+    var sh = shading_from_surface(decode_albedo(albedo.rgb), albedo.a, rm, packed, frag_xy, depth);
 #if LIGHTMAPS
     apply_baked(&sh, textureLoad(baked_texture, px, 0), packed);
 #endif

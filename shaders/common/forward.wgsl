@@ -2,6 +2,7 @@
 // instance and material data as the G-buffer pass; shading is `common/shade.wgsl`.
 // Their entry points force the depth test before the shader: the counters (a storage
 // write) would otherwise make the driver test late and shade hidden fragments too.
+#flags ALPHA_MASK
 #include "common/instance.wgsl"
 #include "common/shade.wgsl"
 #include "common/color.wgsl"
@@ -11,12 +12,33 @@
 @group(1) @binding(3) var<storage, read> materials: array<Material>;
 @group(1) @binding(4) var<storage, read> lights: array<Light>;
 
-// The fragment's surface as the deferred methods read it back from the G-buffer: the
-// albedo goes through the G-buffer's 8-bit sRGB encoding and the normal through its
-// 11+11-bit packing, so forward and deferred differ by nothing but summation order.
-// The position is rebuilt from the pixel centre and depth exactly as deferred does.
+// The fragment's surface as the deferred methods read it back from the G-buffer: albedo,
+// occlusion, roughness and metallic go through the G-buffer's 8-bit encodings and the
+// normal through its 11+11-bit packing, so forward and deferred differ by nothing but
+// summation order (and emission, which forward adds here). The position is rebuilt from
+// the pixel centre and depth exactly as deferred does. Under ALPHA_MASK fragments below
+// the material's cutoff are discarded.
 fn forward_shading(in: VertexOut, front: bool) -> Shading {
-    let albedo = decode_albedo(encode_albedo(instance_base_color(in)));
-    let packed = pack_normal_material(instance_normal(in, front), in.material);
-    return shading_from_surface(albedo, packed, in.clip.xy, in.clip.z);
+    let s = instance_surface(in, front);
+#if ALPHA_MASK
+    if s.base.a < maps.emissive_cutoff.a {
+        discard;
+    }
+#endif
+    let albedo = decode_albedo(encode_albedo(s.base.rgb));
+    let q = round(vec3<f32>(s.occlusion, s.roughness, s.metallic) * 255.0) / 255.0;
+    let packed = pack_normal_material(s.normal, in.material);
+    var sh = shading_from_surface(albedo, q.x, q.yz, packed, in.clip.xy, in.clip.z);
+    sh.color += s.emission;
+    return sh;
 }
+
+#if ALPHA_MASK
+// Depth-only passes of alpha-tested draws: discard what the colour passes discard.
+@fragment
+fn fs_alpha_test(in: VertexOut, @builtin(front_facing) front: bool) {
+    if instance_surface(in, front).base.a < maps.emissive_cutoff.a {
+        discard;
+    }
+}
+#endif

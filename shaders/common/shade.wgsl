@@ -56,13 +56,28 @@ struct Shading {
     frag: vec2<f32>,
 }
 
-// The surface at pixel `frag_xy` with reverse-Z `depth` (> 0), `packed` as the G-buffer
-// stores normal and material ID; emissive and ambient light already added.
-fn shading_from_surface(albedo: vec3<f32>, packed: u32, frag_xy: vec2<f32>, depth: f32) -> Shading {
+// Ambient occlusion of the pixel being shaded (1: none): it scales the ambient stand-in
+// here and the baked light in `apply_baked`. A private variable, so `Shading` stays as
+// other features extend it.
+var<private> shading_occlusion: f32 = 1.0;
+
+// The surface at pixel `frag_xy` with reverse-Z `depth` (> 0) as the G-buffer stores it:
+// `albedo` linear base colour, `occlusion`, `rm` perceptual roughness and metallic,
+// `packed` normal and material ID; emission and ambient light already added. An unlit
+// material's base colour is its radiance and lights add nothing to it.
+fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, packed: u32, frag_xy: vec2<f32>, depth: f32) -> Shading {
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
-    let s = make_surface(albedo, mat.params.x, mat.emissive_roughness.a, unpack_normal(packed), normalize(-p));
-    return Shading(s, p, mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb, 0u, 0u, frag_xy);
+    var s = make_surface(albedo, rm.y, rm.x, unpack_normal(packed), normalize(-p));
+    shading_occlusion = occlusion;
+    var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * occlusion;
+    if mat.params.z > 0.5 {
+        color = mat.emissive_roughness.rgb + albedo;
+        s.diffuse_color = vec3<f32>(0.0);
+        s.diffuse_over_pi = vec3<f32>(0.0);
+        s.f0 = vec3<f32>(0.0);
+    }
+    return Shading(s, p, color, 0u, 0u, frag_xy);
 }
 
 // Evaluates light `i`, loading only what it needs: the position when the pixel is out
@@ -195,7 +210,7 @@ fn apply_baked(sh: ptr<function, Shading>, baked: vec4<f32>, packed: u32) {
     }
     shading_lightmapped = true;
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
-    (*sh).color = mat.emissive_roughness.rgb + (*sh).s.diffuse_color * baked.rgb / PI;
+    (*sh).color = mat.emissive_roughness.rgb + (*sh).s.diffuse_color * baked.rgb / PI * shading_occlusion;
 }
 #endif
 

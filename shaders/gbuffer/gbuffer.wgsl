@@ -1,8 +1,9 @@
-// G-buffer pass: albedo, packed normal + material ID, reverse-Z depth. Under LIGHTMAPS
-// (a frame with lightmaps) also the baked target: rgb lightmap irradiance and a = 1 for
-// lightmapped instances (LIGHTMAPPED, drawn de-indexed with per-corner atlas UVs), zero
-// for the others. UNTEXTURED: draws of a material without a base colour texture.
-#flags BICUBIC LIGHTMAPPED LIGHTMAPS UNTEXTURED
+// G-buffer pass: albedo + occlusion, packed (mapped) normal + material ID, roughness +
+// metallic, reverse-Z depth. Under LIGHTMAPS (a frame with lightmaps) also the baked
+// target: rgb lightmap irradiance and a = 1 for lightmapped instances (LIGHTMAPPED, drawn
+// de-indexed with per-corner atlas UVs), zero for the others. Without MAPS (untextured
+// materials) every value comes flat from the vertex stage.
+#flags BICUBIC LIGHTMAPPED LIGHTMAPS MAPS ALPHA_MASK
 #include "common/instance.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -48,25 +49,35 @@ fn sample_lightmap(uv: vec2<f32>) -> vec3<f32> {
 struct GBufferOut {
     @location(0) albedo: vec4<f32>,
     @location(1) normal_material: u32,
+    @location(2) surface: vec4<f32>,
 #if LIGHTMAPS
-    @location(2) baked: vec4<f32>,
+    @location(3) baked: vec4<f32>,
 #endif
 }
 
 @fragment
-fn fs(in: VertexOut) -> GBufferOut {
+fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> GBufferOut {
     var out: GBufferOut;
-#if UNTEXTURED
-    // Draws of untextured materials: the vertex stage encoded the albedo once.
-    out.albedo = unpack4x8unorm(in.albedo);
-#else
-    out.albedo = vec4<f32>(encode_albedo(instance_base_color(in)), 1.0);
+#if MAPS
+    let s = instance_surface(in, front);
+#if ALPHA_MASK
+    if s.base.a < maps.emissive_cutoff.a {
+        discard;
+    }
 #endif
-    // Neither normalised nor flipped for back faces: the octahedral encoding divides by
-    // the normal's own length, and instance pipelines cull back faces (mirrored
-    // instances draw with the opposite winding), so every fragment here faces the
-    // camera. Both cost lavapipe more than the rest of this shader.
-    out.normal_material = pack_normal_material(in.normal, in.material);
+    out.albedo = vec4<f32>(encode_albedo(s.base.rgb), s.occlusion);
+    out.normal_material = pack_normal_material(s.normal, in.material);
+    out.surface = vec4<f32>(s.roughness, s.metallic, 0.0, 0.0);
+#else
+    // Untextured draws: the vertex stage encoded albedo, roughness and metallic once.
+    // The normal is neither normalised (the octahedral encoding divides by its own
+    // length) nor flipped unless the material is double-sided: single-sided pipelines
+    // cull back faces (mirrored instances draw with the opposite winding). Both cost
+    // lavapipe more than the rest of this shader.
+    out.albedo = unpack4x8unorm(in.albedo);
+    out.normal_material = pack_normal_material(select(-in.normal, in.normal, front), in.material);
+    out.surface = unpack4x8unorm(in.roughness_metallic);
+#endif
 #if LIGHTMAPPED
     out.baked = vec4<f32>(sample_lightmap(in.lightmap_uv), 1.0);
 #else

@@ -1,16 +1,20 @@
-//! The material-ID G-buffer layout (Destiny 2014 style) and CPU mirrors of its
+//! The material-ID G-buffer layout (after Destiny 2014) and CPU mirrors of its
 //! packing, used by tests to bound the encoding error.
 //!
 //! | target | format | bytes | contents |
 //! |---|---|---|---|
-//! | `albedo` | `Rgba8Unorm` | 4 | base colour RGB, sRGB-encoded by the shader, A unused (reserved for AO) |
-//! | `normal_material` | `R32Uint` | 4 | octahedral normal 11+11 bits, material ID 10 bits |
+//! | `albedo` | `Rgba8Unorm` | 4 | base colour RGB, sRGB-encoded by the shader; A ambient occlusion |
+//! | `normal_material` | `R32Uint` | 4 | octahedral (mapped) normal 11+11 bits, material ID 10 bits |
+//! | `surface` | `Rg8Unorm` | 2 | perceptual roughness, metallic |
 //! | depth | `Depth32Float` | 4 | reverse-Z depth (1 = near, 0 = infinity) |
 //!
 //! | `baked` (frames with lightmaps only) | `Rgba16Float` | 8 | lightmap irradiance RGB, A = 1 where lightmapped |
 //!
-//! Total 12 bytes per pixel including depth (20 in frames with lightmaps); 1024 material IDs. Roughness, metallic,
-//! specular and emissive live in the material table indexed by the ID.
+//! Total 14 bytes per pixel including depth (22 in frames with lightmaps); 1024 material
+//! IDs. Emission, specular colour, unlit and the rest live in the material table indexed
+//! by the ID. Why 14 and not Destiny's 12: with metallic-roughness maps, roughness and
+//! metallic vary per pixel, and a 22-bit normal + 10-bit ID + 8-bit occlusion leave no
+//! bits in 12 bytes; 12 would need a 9+9-bit normal, 8-bit IDs and 3-bit metallic.
 
 use glam::{Vec2, Vec3};
 
@@ -18,6 +22,8 @@ use glam::{Vec2, Vec3};
 /// format, so that forward shading can round exactly as the G-buffer does.
 pub const ALBEDO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub const NORMAL_MATERIAL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+/// Perceptual roughness and metallic, 8 bits each.
+pub const SURFACE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg8Unorm;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 pub const NORMAL_BITS: u32 = 11;
@@ -26,7 +32,7 @@ pub const MATERIAL_BITS: u32 = 10;
 pub const MAX_MATERIALS: usize = 1 << MATERIAL_BITS;
 
 /// Bytes per pixel of the whole G-buffer, depth included.
-pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 4;
+pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 2 + 4;
 
 /// The extra target of frames with lightmaps: rgb lightmap irradiance E, a 1 where the
 /// pixel is lightmapped (0 elsewhere).
@@ -38,7 +44,7 @@ pub const BYTES_PER_PIXEL_LIGHTMAPS: u32 = BYTES_PER_PIXEL + 8;
 pub const LAYOUT: &[(&str, &str, u32)] = &[
     (
         "albedo",
-        "Rgba8Unorm: base colour RGB, sRGB-encoded, A reserved",
+        "Rgba8Unorm: base colour RGB, sRGB-encoded, A ambient occlusion",
         4,
     ),
     (
@@ -46,6 +52,7 @@ pub const LAYOUT: &[(&str, &str, u32)] = &[
         "R32Uint: octahedral normal 11+11 bits | material ID 10 bits",
         4,
     ),
+    ("surface", "Rg8Unorm: perceptual roughness, metallic", 2),
     ("depth", "Depth32Float: reverse-Z", 4),
 ];
 
@@ -166,16 +173,17 @@ mod tests {
     }
 
     #[test]
-    fn twelve_bytes_per_pixel() {
+    fn fourteen_bytes_per_pixel() {
         let sum: u32 = LAYOUT.iter().map(|l| l.2).sum();
         assert_eq!(sum, BYTES_PER_PIXEL);
         assert_eq!(
             BYTES_PER_PIXEL,
             ALBEDO_FORMAT.block_copy_size(None).unwrap()
                 + NORMAL_MATERIAL_FORMAT.block_copy_size(None).unwrap()
+                + SURFACE_FORMAT.block_copy_size(None).unwrap()
                 + 4
         );
-        assert!(BYTES_PER_PIXEL <= 12 && MAX_MATERIALS >= 256);
+        assert!(BYTES_PER_PIXEL <= 16 && MAX_MATERIALS >= 256);
         let baked: u32 = LAYOUT_LIGHTMAPS.iter().map(|l| l.2).sum();
         assert_eq!(BYTES_PER_PIXEL + baked, BYTES_PER_PIXEL_LIGHTMAPS);
         assert_eq!(baked, BAKED_FORMAT.block_copy_size(None).unwrap());

@@ -132,19 +132,18 @@ pub struct GpuMaterial {
 
 impl GpuMaterial {
     pub fn new(m: &Material) -> GpuMaterial {
+        let kind = crate::render::scene_gpu::MaterialKind::of(m);
+        // Emission through a texture comes from the maps (`MaterialMaps`), not the table.
+        let emissive = if m.emissive_texture.is_some() {
+            [0.0; 3]
+        } else {
+            m.emissive
+        };
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
         GpuMaterial {
             base_color: m.base_color,
-            emissive_roughness: [m.emissive[0], m.emissive[1], m.emissive[2], m.roughness],
-            params: [
-                m.metallic,
-                if m.base_color_texture.is_some() {
-                    1.0
-                } else {
-                    0.0
-                },
-                0.0,
-                0.0,
-            ],
+            emissive_roughness: [emissive[0], emissive[1], emissive[2], m.roughness],
+            params: [m.metallic, flag(kind.maps), flag(m.unlit), 0.0],
         }
     }
 

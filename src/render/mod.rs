@@ -14,6 +14,7 @@ pub mod shader_lib;
 pub mod stats;
 pub mod surface;
 pub mod targets;
+pub mod textures;
 pub mod timing;
 
 pub use context::{GpuContext, GpuError};

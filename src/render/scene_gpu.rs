@@ -3,6 +3,7 @@
 use super::gbuffer::MAX_MATERIALS;
 use super::gpu_types::{GpuInstance, GpuMaterial, light_table};
 use super::stats::IgnoredLightmap;
+use super::textures::{GpuTexture, MAX_TEXTURE_SIZE, SamplerCache};
 use crate::frame::FrameData;
 use crate::scene::Assets;
 use std::sync::Arc;
@@ -11,9 +12,15 @@ use wgpu::util::DeviceExt;
 /// Vertex layout: position, normal, uv (32 bytes).
 pub const VERTEX_STRIDE: u64 = 32;
 
+/// Vertex buffer 2 of textured draws: MikkTSpace tangent (zero where the mesh has
+/// none), UV set 1 (set 0 where the mesh has none) (24 bytes).
+pub const SURFACE_VERTEX_STRIDE: u64 = 24;
+
 #[derive(Debug)]
 pub struct GpuMesh {
     pub vertices: wgpu::Buffer,
+    /// [`SURFACE_VERTEX_STRIDE`] per vertex.
+    pub surface: wgpu::Buffer,
     pub indices: wgpu::Buffer,
     pub index_count: u32,
 }
@@ -120,11 +127,22 @@ pub struct SceneGpu {
     pub meshes: Vec<GpuMesh>,
     pub materials: GrowableBuffer,
     pub material_count: u32,
-    /// One view per `Assets::textures` entry.
-    pub textures: Vec<wgpu::TextureView>,
+    /// One per `Assets::textures` entry.
+    pub textures: Vec<GpuTexture>,
     pub white: wgpu::TextureView,
-    /// Per material: its base colour texture, if it has one that was uploaded.
-    pub material_textures: Vec<Option<usize>>,
+    /// Per material: how its draws are pipelined.
+    pub material_kinds: Vec<MaterialKind>,
+    /// Per material: its five texture slots (base colour, metallic-roughness, normal,
+    /// occlusion, emissive) as (view, sampler) indices, `None` where unbound.
+    pub material_slots: Vec<[Option<(usize, bool, crate::scene::Sampler)>; 5]>,
+    /// Every material's `MaterialMaps`, [`MATERIAL_MAPS_STRIDE`] bytes apart.
+    pub material_maps: Option<wgpu::Buffer>,
+    pub samplers: SamplerCache,
+    /// GPU bytes of the material textures (mips included) and the time their upload took.
+    pub texture_bytes: u64,
+    pub texture_upload_ms: f64,
+    /// Textures that were reduced or replaced at upload, and why.
+    pub texture_notes: Vec<String>,
     pub instances: GrowableBuffer,
     pub lights: GrowableBuffer,
     /// The shading fields (the first 64 bytes) of the first
@@ -159,6 +177,31 @@ pub struct SceneGpu {
     assets: Option<Arc<Assets>>,
     instance_key: Option<(u64, usize, usize, Option<u64>)>,
     light_key: Option<(u64, [u32; 3])>,
+}
+
+/// Offset between materials in [`SceneGpu::material_maps`] (the uniform alignment).
+pub const MATERIAL_MAPS_STRIDE: u64 = 256;
+
+/// How a material's draws are pipelined.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct MaterialKind {
+    /// It samples textures (or tests alpha): the `MAPS` shader variants.
+    pub maps: bool,
+    /// Fragments below its alpha cutoff are discarded (`ALPHA_MASK`).
+    pub masked: bool,
+    /// Both faces drawn (no culling).
+    pub double_sided: bool,
+}
+
+impl MaterialKind {
+    pub fn of(m: &crate::scene::Material) -> MaterialKind {
+        let masked = m.alpha_cutoff().is_some();
+        MaterialKind {
+            maps: m.is_textured() || masked,
+            masked,
+            double_sided: m.double_sided,
+        }
+    }
 }
 
 /// Bytes per light in [`SceneGpu::light_ubo`]: `ShadeLight` in `common/lights.wgsl`.
@@ -209,7 +252,13 @@ impl SceneGpu {
             material_count: 0,
             textures: Vec::new(),
             white,
-            material_textures: Vec::new(),
+            material_kinds: Vec::new(),
+            material_slots: Vec::new(),
+            material_maps: None,
+            samplers: SamplerCache::default(),
+            texture_bytes: 0,
+            texture_upload_ms: 0.0,
+            texture_notes: Vec::new(),
             instances: GrowableBuffer::new(
                 device,
                 "instances",
@@ -263,6 +312,9 @@ impl SceneGpu {
             if !keeps_prefix {
                 self.meshes.clear();
                 self.textures.clear();
+                self.texture_bytes = 0;
+                self.texture_upload_ms = 0.0;
+                self.texture_notes.clear();
             }
             for mesh in &frame.assets.meshes[self.meshes.len()..] {
                 let mut v = Vec::with_capacity(mesh.positions.len() * 8);
@@ -286,36 +338,56 @@ impl SceneGpu {
                     contents: bytemuck::cast_slice(idx),
                     usage: wgpu::BufferUsages::INDEX,
                 });
-                bytes += (v.len() * 4 + idx.len() * 4) as u64;
+                let mut sv: Vec<f32> = Vec::with_capacity(mesh.positions.len() * 6);
+                for i in 0..mesh.positions.len() {
+                    let t = mesh
+                        .tangents
+                        .as_ref()
+                        .and_then(|t| t.get(i))
+                        .copied()
+                        .unwrap_or([0.0; 4]);
+                    let uv1 = mesh
+                        .uv1
+                        .as_ref()
+                        .and_then(|u| u.get(i))
+                        .copied()
+                        .unwrap_or(mesh.uvs[i]);
+                    sv.extend_from_slice(&t);
+                    sv.extend_from_slice(&uv1);
+                }
+                if sv.is_empty() {
+                    sv.resize(6, 0.0);
+                }
+                let surface = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("mesh tangents and uv1"),
+                    contents: bytemuck::cast_slice(&sv),
+                    usage: wgpu::BufferUsages::VERTEX,
+                });
+                bytes += (v.len() * 4 + sv.len() * 4 + idx.len() * 4) as u64;
                 self.meshes.push(GpuMesh {
                     vertices,
+                    surface,
                     indices,
                     index_count: mesh.indices.len() as u32,
                 });
             }
-            for tex in &frame.assets.textures[self.textures.len()..] {
-                let t = device.create_texture_with_data(
-                    queue,
-                    &wgpu::TextureDescriptor {
-                        label: Some(&tex.name),
-                        size: wgpu::Extent3d {
-                            width: tex.width,
-                            height: tex.height,
-                            depth_or_array_layers: 1,
-                        },
-                        mip_level_count: 1,
-                        sample_count: 1,
-                        dimension: wgpu::TextureDimension::D2,
-                        format: wgpu::TextureFormat::Rgba8UnormSrgb,
-                        usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                        view_formats: &[],
-                    },
-                    wgpu::util::TextureDataOrder::LayerMajor,
-                    &tex.rgba8,
-                );
-                bytes += tex.rgba8.len() as u64;
-                self.textures.push(t.create_view(&Default::default()));
+            let colour = super::textures::colour_uses(&frame.assets);
+            let started = std::time::Instant::now();
+            let max_size = MAX_TEXTURE_SIZE.min(device.limits().max_texture_dimension_2d);
+            for (i, tex) in frame
+                .assets
+                .textures
+                .iter()
+                .enumerate()
+                .skip(self.textures.len())
+            {
+                let (t, note) = super::textures::upload(device, queue, tex, colour[i], max_size);
+                bytes += t.bytes;
+                self.texture_bytes += t.bytes;
+                self.texture_notes.extend(note);
+                self.textures.push(t);
             }
+            self.texture_upload_ms += started.elapsed().as_secs_f64() * 1e3;
             let mut table = GpuMaterial::table(&frame.assets);
             self.material_count = table.len() as u32;
             // The deferred passes bind the first MAX_MATERIALS entries as a uniform
@@ -326,16 +398,38 @@ impl SceneGpu {
             self.materials
                 .write(device, queue, bytemuck::cast_slice(&table));
             bytes += (table.len() * size_of::<GpuMaterial>()) as u64;
-            self.material_textures = frame
+            let textures = self.textures.len();
+            self.material_kinds = frame
+                .assets
+                .materials
+                .iter()
+                .map(MaterialKind::of)
+                .collect();
+            self.material_slots = frame
                 .assets
                 .materials
                 .iter()
                 .map(|m| {
-                    m.base_color_texture
-                        .map(|t| t.texture.0 as usize)
-                        .filter(|&t| t < self.textures.len())
+                    [
+                        (&m.base_color_texture, true),
+                        (&m.metallic_roughness_texture, false),
+                        (&m.normal_texture, false),
+                        (&m.occlusion_texture, false),
+                        (&m.emissive_texture, true),
+                    ]
+                    .map(|(t, srgb)| {
+                        t.as_ref()
+                            .filter(|t| (t.texture.0 as usize) < textures)
+                            .map(|t| (t.texture.0 as usize, srgb, t.sampler))
+                    })
                 })
                 .collect();
+            for slots in &self.material_slots {
+                for (_, _, sampler) in slots.iter().flatten() {
+                    self.samplers.get(device, sampler);
+                }
+            }
+            self.material_maps = Some(super::textures::maps_buffer(device, &frame.assets));
             self.assets = Some(frame.assets.clone());
             self.bindings_version += 1;
         }

@@ -87,12 +87,6 @@ pub const LIGHTING_SHADERS: &[&str] = &[
 /// Every variant any pass can build; the naga validation test walks this list.
 pub fn all_variants() -> Vec<ShaderVariant> {
     let mut v = vec![
-        ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]),
-        super::passes::gbuffer::VARIANT_UNTEXTURED,
-        super::passes::gbuffer::VARIANT_LIGHTMAPS,
-        super::passes::gbuffer::VARIANT_LIGHTMAPS_UNTEXTURED,
-        super::passes::gbuffer::VARIANT_LIGHTMAPPED,
-        super::passes::gbuffer::VARIANT_LIGHTMAPPED_BICUBIC,
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
         ShaderVariant::new("lighting/cluster_assign.wgsl", &["SPOT_CONES"]),
         ShaderVariant::new("lighting/cluster_assign.wgsl", &["SHADOW_TILES"]),
@@ -110,9 +104,21 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/depth.wgsl", &[]),
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
     ];
+    v.extend(super::passes::gbuffer::variants());
     for path in LIGHTING_SHADERS {
         for flags in super::passes::lighting_flag_sets(None) {
             v.push(ShaderVariant::new(path, flags));
+        }
+    }
+    // The forward shaders' textured and alpha-tested draws, with every lighting flag set.
+    for path in ["forward/forward.wgsl", "forward/multipass.wgsl"] {
+        for flags in super::passes::lighting_flag_sets(None) {
+            for kind in [&["MAPS"][..], &["MAPS", "ALPHA_MASK"]] {
+                v.push(ShaderVariant::new(
+                    path,
+                    super::passes::with_flags(flags, kind),
+                ));
+            }
         }
     }
     for path in super::passes::LIGHTMAP_SHADERS {

@@ -1,7 +1,7 @@
 //! Screen-sized textures of a view: the G-buffer and the HDR lighting target, taken
 //! from the renderer's [`TexturePool`].
 
-use super::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
+use super::gbuffer::{ALBEDO_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT, SURFACE_FORMAT};
 use super::graph::TexturePool;
 use super::graph::pool::TextureKey;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -69,7 +69,7 @@ impl Target {
     }
 }
 
-/// The G-buffer (12 bytes per pixel) and the HDR accumulation target.
+/// The G-buffer (14 bytes per pixel) and the HDR accumulation target.
 #[derive(Debug)]
 pub struct FrameTargets {
     /// Changes whenever a target of the set is replaced.
@@ -78,6 +78,7 @@ pub struct FrameTargets {
     pub height: u32,
     pub albedo: Target,
     pub normal_material: Target,
+    pub surface: Target,
     pub depth: Target,
     /// Only while the frame's graph writes HDR ([`FrameTargets::provide`]).
     hdr: Option<Target>,
@@ -133,6 +134,7 @@ impl FrameTargets {
             height,
             albedo: get("gbuffer.albedo", ALBEDO_FORMAT, usage),
             normal_material: get("gbuffer.normal_material", NORMAL_MATERIAL_FORMAT, usage),
+            surface: get("gbuffer.surface", SURFACE_FORMAT, usage),
             depth: get("gbuffer.depth", DEPTH_FORMAT, usage),
             hdr: None,
             baked: None,
@@ -203,7 +205,7 @@ impl FrameTargets {
 
     /// Hands the targets back to the pool (a resize, or a view that is gone).
     pub fn release(self, pool: &mut TexturePool) {
-        for t in [self.albedo, self.normal_material, self.depth]
+        for t in [self.albedo, self.normal_material, self.surface, self.depth]
             .into_iter()
             .chain(self.hdr)
             .chain(self.shadow_stencil)
@@ -215,13 +217,18 @@ impl FrameTargets {
 
     /// GPU memory of the set.
     pub fn bytes(&self) -> u64 {
-        [&self.albedo, &self.normal_material, &self.depth]
-            .into_iter()
-            .chain(&self.hdr)
-            .chain(&self.shadow_stencil)
-            .chain(&self.baked)
-            .map(Target::bytes)
-            .sum()
+        [
+            &self.albedo,
+            &self.normal_material,
+            &self.surface,
+            &self.depth,
+        ]
+        .into_iter()
+        .chain(&self.hdr)
+        .chain(&self.shadow_stencil)
+        .chain(&self.baked)
+        .map(Target::bytes)
+        .sum()
     }
 
     /// Puts `other` in the HDR target's place (a pass that read HDR wrote `other`);

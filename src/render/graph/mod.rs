@@ -26,6 +26,7 @@ impl Resource {
     pub const SHADOW_MAPS: Resource = Resource("shadow_maps");
     pub const ALBEDO: Resource = Resource("gbuffer.albedo");
     pub const NORMAL_MATERIAL: Resource = Resource("gbuffer.normal_material");
+    pub const SURFACE: Resource = Resource("gbuffer.surface");
     pub const DEPTH: Resource = Resource("gbuffer.depth");
     /// The G-buffer's baked (lightmap) target, in frames with lightmaps.
     pub const BAKED: Resource = Resource("gbuffer.baked");
@@ -39,13 +40,19 @@ impl Resource {
     pub const DISPLAY: Resource = Resource("display");
 
     /// The G-buffer as the deferred passes read it.
-    pub const GBUFFER: [Resource; 3] = [Self::ALBEDO, Self::NORMAL_MATERIAL, Self::DEPTH];
+    pub const GBUFFER: [Resource; 4] = [
+        Self::ALBEDO,
+        Self::NORMAL_MATERIAL,
+        Self::SURFACE,
+        Self::DEPTH,
+    ];
 
     /// How the resource is stored, for the graph picture.
     pub fn describe(self) -> &'static str {
         match self {
             Resource::SHADOW_MAPS => "depth array (shadow atlas)",
-            Resource::ALBEDO => "rgba8 (albedo)",
+            Resource::ALBEDO => "rgba8 (albedo, occlusion)",
+            Resource::SURFACE => "rg8 (roughness, metallic)",
             Resource::NORMAL_MATERIAL => "rgba32uint (normal, material id)",
             Resource::DEPTH => "depth32float",
             Resource::BAKED => "rgba16float (lightmap)",

@@ -203,6 +203,7 @@ impl<'a> PassContext<'a> {
         match r {
             Resource::ALBEDO => Some(&self.targets.albedo.view),
             Resource::NORMAL_MATERIAL => Some(&self.targets.normal_material.view),
+            Resource::SURFACE => Some(&self.targets.surface.view),
             Resource::DEPTH => Some(&self.targets.depth.view),
             Resource::BAKED => Some(self.targets.baked_view()),
             Resource::HDR => Some(&self.targets.hdr().view),

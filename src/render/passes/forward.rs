@@ -4,7 +4,7 @@
 
 use super::gbuffer::{
     INSTANCE_VERTEX_BUFFER, base_color_sampler, depth_state, draw_instances, instance_pipelines,
-    material_groups, material_layout,
+    kind_pipelines, material_groups, material_layout, prepare_kinds,
 };
 use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
 use crate::frame::LightingMethod;
@@ -174,7 +174,7 @@ pub(crate) fn begin_instance_pass<'e>(
 pub struct ForwardPass {
     view_layout: wgpu::BindGroupLayout,
     bindings: ForwardBindings,
-    pipelines: Variants<[wgpu::RenderPipeline; 2]>,
+    pipelines: Variants<super::gbuffer::InstancePipelines>,
 }
 
 impl ForwardPass {
@@ -201,7 +201,7 @@ impl ForwardPass {
         );
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
-        let pipelines = self.pipelines.get(cx.plan.flags, |f| {
+        prepare_kinds(&mut self.pipelines, cx.scene, cx.plan.flags, |f| {
             instance_pipelines(
                 cx.device,
                 &ShaderVariant::new(PATH, f),
@@ -220,7 +220,14 @@ impl ForwardPass {
             timestamps,
         );
         let groups = self.bindings.bind(&mut pass, cx.view_group);
-        draw_instances(&mut pass, cx.scene, &cx.scene.draws, pipelines, groups);
+        let (built, flags) = (&self.pipelines, cx.plan.flags);
+        draw_instances(
+            &mut pass,
+            cx.scene,
+            &cx.scene.draws,
+            |k| kind_pipelines(built, flags, k),
+            groups,
+        );
     }
 }
 

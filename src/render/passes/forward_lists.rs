@@ -8,7 +8,9 @@
 //! visible set, the instances or the lists change.
 
 use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
-use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
+use super::gbuffer::{
+    depth_state, draw_instances, instance_pipelines, kind_pipelines, prepare_kinds,
+};
 use super::{Variants, lighting_flag_sets};
 use crate::frame::FrameData;
 use crate::frame::LightingMethod;
@@ -192,7 +194,7 @@ pub struct ForwardListsPass {
     view_layout: wgpu::BindGroupLayout,
     /// The forward bindings plus the light indices at 6.
     bindings: ForwardBindings,
-    pipelines: Variants<[wgpu::RenderPipeline; 2]>,
+    pipelines: Variants<super::gbuffer::InstancePipelines>,
     instances: GrowableBuffer,
     light_indices: GrowableBuffer,
     key: Option<ListInputs>,
@@ -299,7 +301,8 @@ impl ForwardListsPass {
             if range.is_empty() {
                 continue;
             }
-            let pipelines = self.pipelines.get(list_flags(v, lighting), |f| {
+            let flags = list_flags(v, lighting);
+            prepare_kinds(&mut self.pipelines, cx.scene, flags, |f| {
                 instance_pipelines(
                     cx.device,
                     &ShaderVariant::new(PATH, f),
@@ -308,11 +311,12 @@ impl ForwardListsPass {
                     depth_state(wgpu::CompareFunction::Greater, true),
                 )
             });
+            let built = &self.pipelines;
             draw_instances(
                 &mut pass,
                 cx.scene,
                 &self.draws[range.clone()],
-                pipelines,
+                |k| kind_pipelines(built, flags, k),
                 groups,
             );
         }

@@ -3,30 +3,38 @@
 
 use super::{storage_entry, texture_entry};
 use crate::frame::LightmapFilter;
-use crate::render::gbuffer::{ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT};
+use crate::render::gbuffer::{
+    ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT, SURFACE_FORMAT,
+};
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
-use crate::render::scene_gpu::{Draw, LIGHTMAPPED_VERTEX_STRIDE, SceneGpu, VERTEX_STRIDE};
+use crate::render::scene_gpu::{
+    Draw, LIGHTMAPPED_VERTEX_STRIDE, MATERIAL_MAPS_STRIDE, MaterialKind, SURFACE_VERTEX_STRIDE,
+    SceneGpu, VERTEX_STRIDE,
+};
 use crate::render::shader_lib::{ShaderVariant, create_module};
+use crate::render::textures::MATERIAL_MAPS_SIZE;
 
-pub const VARIANT: ShaderVariant = ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]);
-/// Draws of untextured materials: the albedo comes encoded from the vertex stage.
-pub const VARIANT_UNTEXTURED: ShaderVariant =
-    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["UNTEXTURED"]);
-/// Unlit-by-lightmap instances in a frame with lightmaps: also write baked = 0.
-pub const VARIANT_LIGHTMAPS: ShaderVariant =
-    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS"]);
-/// [`VARIANT_LIGHTMAPS`] for draws of untextured materials.
-pub const VARIANT_LIGHTMAPS_UNTEXTURED: ShaderVariant =
-    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS", "UNTEXTURED"]);
-/// Lightmapped instances, de-indexed: sample the atlas into the baked target.
-pub const VARIANT_LIGHTMAPPED: ShaderVariant =
-    ShaderVariant::new("gbuffer/gbuffer.wgsl", &["LIGHTMAPS", "LIGHTMAPPED"]);
-/// [`VARIANT_LIGHTMAPPED`] with the cubic B-spline filter (`LightmapFilter::Bicubic`).
-pub const VARIANT_LIGHTMAPPED_BICUBIC: ShaderVariant = ShaderVariant::new(
-    "gbuffer/gbuffer.wgsl",
-    &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"],
-);
+/// The G-buffer shader.
+pub const PATH: &str = "gbuffer/gbuffer.wgsl";
+
+/// The G-buffer pass's flag combinations: per material kind ([`kind_flags`]), plain, with
+/// the baked target (`LIGHTMAPS`), lightmapped (`LIGHTMAPPED`, bilinear or `BICUBIC`).
+pub fn variants() -> Vec<ShaderVariant> {
+    let mut v = Vec::new();
+    for kind in [&[][..], &["MAPS"], &["MAPS", "ALPHA_MASK"]] {
+        for extra in [
+            &[][..],
+            &["LIGHTMAPS"],
+            &["LIGHTMAPS", "LIGHTMAPPED"],
+            &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"],
+        ] {
+            let kind: &'static [&'static str] = super::with_flags(&[], kind);
+            v.push(ShaderVariant::new(PATH, super::with_flags(kind, extra)));
+        }
+    }
+    v
+}
 
 /// The vertex buffer slot of the instance table: per-instance attributes (locations
 /// 8..=15, `VertexIn` in `common/instance.wgsl`) rather than storage-buffer loads, which
@@ -40,74 +48,114 @@ const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 8] = wgpu::vertex_attr_array!
     12 => Float32x4, 13 => Float32x4, 14 => Float32x4, 15 => Uint32x4,
 ];
 
-/// Group 2 of every instance pipeline: the material's base colour texture and sampler.
+/// Group 2 of every instance pipeline: the material's five textures with their
+/// samplers, and its `MaterialMaps` (read by `MAPS` variants only).
 pub(crate) fn material_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let mut entries = Vec::new();
+    for slot in 0..5 {
+        entries.push(texture_entry(
+            2 * slot,
+            wgpu::TextureSampleType::Float { filterable: true },
+        ));
+        entries.push(wgpu::BindGroupLayoutEntry {
+            binding: 2 * slot + 1,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        });
+    }
+    entries.push(wgpu::BindGroupLayoutEntry {
+        binding: 10,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: wgpu::BufferSize::new(MATERIAL_MAPS_SIZE),
+        },
+        count: None,
+    });
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("instance.material"),
-        entries: &[
-            texture_entry(0, wgpu::TextureSampleType::Float { filterable: true }),
-            wgpu::BindGroupLayoutEntry {
-                binding: 1,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-        ],
+        entries: &entries,
     })
 }
 
+/// The sampler of unbound texture slots (never read).
 pub(crate) fn base_color_sampler(device: &wgpu::Device) -> wgpu::Sampler {
     device.create_sampler(&wgpu::SamplerDescriptor {
-        label: Some("base colour"),
-        address_mode_u: wgpu::AddressMode::Repeat,
-        address_mode_v: wgpu::AddressMode::Repeat,
-        mag_filter: wgpu::FilterMode::Linear,
-        min_filter: wgpu::FilterMode::Linear,
+        label: Some("unbound slot"),
         ..Default::default()
     })
 }
 
-/// Per material: the bind group holding its base colour texture (white when untextured).
+/// Per material: the bind group of its textures, samplers and maps (white and the
+/// placeholder sampler in unbound slots).
 pub(crate) fn material_groups(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     sampler: &wgpu::Sampler,
     scene: &SceneGpu,
 ) -> Vec<wgpu::BindGroup> {
+    let Some(maps) = &scene.material_maps else {
+        return Vec::new();
+    };
     (0..scene.material_count as usize)
         .map(|m| {
-            let view = scene
-                .material_textures
-                .get(m)
-                .and_then(|t| t.map(|t| &scene.textures[t]))
-                .unwrap_or(&scene.white);
+            let slots = scene.material_slots.get(m).copied().unwrap_or_default();
+            let mut entries = Vec::with_capacity(11);
+            for (k, slot) in slots.iter().enumerate() {
+                let (view, samp) = match slot {
+                    Some((t, srgb, s)) => {
+                        let tex = &scene.textures[*t];
+                        (
+                            if *srgb { &tex.srgb } else { &tex.linear },
+                            scene.samplers.cached(s).unwrap_or(sampler),
+                        )
+                    }
+                    None => (&scene.white, sampler),
+                };
+                entries.push(wgpu::BindGroupEntry {
+                    binding: 2 * k as u32,
+                    resource: wgpu::BindingResource::TextureView(view),
+                });
+                entries.push(wgpu::BindGroupEntry {
+                    binding: 2 * k as u32 + 1,
+                    resource: wgpu::BindingResource::Sampler(samp),
+                });
+            }
+            let offset = (m as u64) * MATERIAL_MAPS_STRIDE;
+            let offset = if offset + MATERIAL_MAPS_SIZE <= maps.size() {
+                offset
+            } else {
+                0
+            };
+            entries.push(wgpu::BindGroupEntry {
+                binding: 10,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: maps,
+                    offset,
+                    size: wgpu::BufferSize::new(MATERIAL_MAPS_SIZE),
+                }),
+            });
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("instance.material"),
                 layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: wgpu::BindingResource::TextureView(view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::Sampler(sampler),
-                    },
-                ],
+                entries: &entries,
             })
         })
         .collect()
 }
 
-/// An instance pipeline per winding: counter-clockwise front faces, and clockwise for
-/// mirrored instances. `fragment` is `None` for a depth-only pipeline.
+/// An instance pipeline per face culling: counter-clockwise front faces, clockwise
+/// (mirrored instances), and none (double-sided materials). `fragment` is `None` for a
+/// depth-only pipeline. `MAPS` variants (not lightmapped) also read vertex buffer 2.
 pub(crate) fn instance_pipelines(
     device: &wgpu::Device,
     variant: &ShaderVariant,
     layouts: &[&wgpu::BindGroupLayout],
     fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
     depth: wgpu::DepthStencilState,
-) -> [wgpu::RenderPipeline; 2] {
+) -> InstancePipelines {
     instance_pipelines_with(
         device,
         variant,
@@ -122,6 +170,16 @@ pub(crate) fn instance_pipelines(
     )
 }
 
+/// Pipelines of one shader variant for each face culling (see [`instance_pipelines`]).
+#[derive(Debug)]
+pub struct InstancePipelines([wgpu::RenderPipeline; 3]);
+
+impl InstancePipelines {
+    pub fn get(&self, mirrored: bool, double_sided: bool) -> &wgpu::RenderPipeline {
+        &self.0[if double_sided { 2 } else { mirrored as usize }]
+    }
+}
+
 /// [`instance_pipelines`] with another vertex buffer layout.
 fn instance_pipelines_with(
     device: &wgpu::Device,
@@ -130,28 +188,38 @@ fn instance_pipelines_with(
     fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
     depth: wgpu::DepthStencilState,
     vertex_layout: wgpu::VertexBufferLayout<'_>,
-) -> [wgpu::RenderPipeline; 2] {
+) -> InstancePipelines {
     let module = create_module(device, variant);
     let layout = super::pipeline_layout(device, variant.path, layouts);
-    let pipeline = |front_face| {
+    let surface = variant.flags.contains(&"MAPS") && !variant.flags.contains(&"LIGHTMAPPED");
+    let label = variant.label();
+    let pipeline = |cull_mode, front_face| {
+        let mut buffers = vec![
+            Some(vertex_layout.clone()),
+            Some(wgpu::VertexBufferLayout {
+                array_stride: size_of::<crate::render::gpu_types::GpuInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &INSTANCE_ATTRIBUTES,
+            }),
+        ];
+        if surface {
+            buffers.push(Some(wgpu::VertexBufferLayout {
+                array_stride: SURFACE_VERTEX_STRIDE,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &SURFACE_ATTRIBUTES,
+            }));
+        }
         device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(variant.path),
+            label: Some(&label),
             layout: Some(&layout),
             vertex: wgpu::VertexState {
                 module: &module,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[
-                    Some(vertex_layout.clone()),
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: size_of::<crate::render::gpu_types::GpuInstance>() as u64,
-                        step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &INSTANCE_ATTRIBUTES,
-                    }),
-                ],
+                buffers: &buffers,
             },
             primitive: wgpu::PrimitiveState {
-                cull_mode: Some(wgpu::Face::Back),
+                cull_mode,
                 front_face,
                 ..Default::default()
             },
@@ -167,11 +235,16 @@ fn instance_pipelines_with(
             cache: None,
         })
     };
-    [
-        pipeline(wgpu::FrontFace::Ccw),
-        pipeline(wgpu::FrontFace::Cw),
-    ]
+    InstancePipelines([
+        pipeline(Some(wgpu::Face::Back), wgpu::FrontFace::Ccw),
+        pipeline(Some(wgpu::Face::Back), wgpu::FrontFace::Cw),
+        pipeline(None, wgpu::FrontFace::Ccw),
+    ])
 }
+
+/// Vertex buffer 2 (`SURFACE_VERTEX_STRIDE`): tangent, UV set 1.
+const SURFACE_ATTRIBUTES: [wgpu::VertexAttribute; 2] =
+    wgpu::vertex_attr_array![4 => Float32x4, 5 => Float32x2];
 
 /// Reverse-Z depth test `compare`, writing depth when `write`.
 pub(crate) fn depth_state(compare: wgpu::CompareFunction, write: bool) -> wgpu::DepthStencilState {
@@ -185,24 +258,12 @@ pub(crate) fn depth_state(compare: wgpu::CompareFunction, write: bool) -> wgpu::
 }
 
 /// Issues `draws` (of `scene`'s meshes), with groups 0 and 1 already set; sets group 2
-/// per material.
-pub(crate) fn draw_instances(
+/// per material and the pipeline `pipelines` gives for the material's kind.
+pub(crate) fn draw_instances<'p>(
     pass: &mut wgpu::RenderPass<'_>,
     scene: &SceneGpu,
     draws: &[Draw],
-    pipelines: &[wgpu::RenderPipeline; 2],
-    groups: &[wgpu::BindGroup],
-) {
-    draw_instances_by_texture(pass, scene, draws, [pipelines, pipelines], groups);
-}
-
-/// [`draw_instances`] with `pipelines[0]` for draws of textured materials and
-/// `pipelines[1]` for the others.
-fn draw_instances_by_texture(
-    pass: &mut wgpu::RenderPass<'_>,
-    scene: &SceneGpu,
-    draws: &[Draw],
-    pipelines: [&[wgpu::RenderPipeline; 2]; 2],
+    mut pipelines: impl FnMut(MaterialKind) -> &'p InstancePipelines,
     groups: &[wgpu::BindGroup],
 ) {
     for d in draws {
@@ -210,13 +271,19 @@ fn draw_instances_by_texture(
         if mesh.index_count == 0 {
             continue;
         }
-        let untextured = scene
-            .material_textures
+        let kind = scene
+            .material_kinds
             .get(d.material as usize)
-            .is_none_or(Option::is_none);
-        pass.set_pipeline(&pipelines[untextured as usize][d.mirrored as usize]);
-        pass.set_bind_group(2, &groups[d.material as usize], &[]);
+            .copied()
+            .unwrap_or_default();
+        pass.set_pipeline(pipelines(kind).get(d.mirrored, kind.double_sided));
+        if let Some(g) = groups.get(d.material as usize) {
+            pass.set_bind_group(2, g, &[]);
+        }
         pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+        if kind.maps {
+            pass.set_vertex_buffer(2, mesh.surface.slice(..));
+        }
         pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
         pass.draw_indexed(
             0..mesh.index_count,
@@ -226,62 +293,69 @@ fn draw_instances_by_texture(
     }
 }
 
+/// Builds, on first use, the pipelines of `flags` for every material kind `scene` draws
+/// (`flags` plus [`kind_flags`](super::kind_flags)); [`kind_pipelines`] then finds them.
+pub(crate) fn prepare_kinds<P>(
+    variants: &mut super::Variants<P>,
+    scene: &SceneGpu,
+    flags: &'static [&'static str],
+    mut build: impl FnMut(&'static [&'static str]) -> P,
+) {
+    let kinds: std::collections::HashSet<&'static [&'static str]> = scene
+        .material_kinds
+        .iter()
+        .map(|k| super::kind_flags(*k))
+        .chain([&[][..]])
+        .collect();
+    for kind in kinds {
+        variants.get(super::with_flags(flags, kind), &mut build);
+    }
+}
+
+/// The pipelines [`prepare_kinds`] built for draws of `kind` under `flags`.
+pub(crate) fn kind_pipelines<'a, P>(
+    variants: &'a super::Variants<P>,
+    flags: &'static [&'static str],
+    kind: MaterialKind,
+) -> &'a P {
+    variants.built(super::with_flags(flags, super::kind_flags(kind)))
+}
+
 #[derive(Debug)]
 pub struct GBufferPass {
-    /// Counter-clockwise front faces, and clockwise for mirrored instances.
-    pipelines: [wgpu::RenderPipeline; 2],
-    /// The same for draws of untextured materials.
-    untextured: [wgpu::RenderPipeline; 2],
+    /// Per flag combination ([`variants`]): its pipelines for each face culling.
+    pipelines: super::Variants<InstancePipelines>,
     scene_layout: wgpu::BindGroupLayout,
     material_layout: wgpu::BindGroupLayout,
+    /// Frames with lightmaps: the atlas layout and bind groups.
+    lightmaps: Option<LightmapBindings>,
     sampler: wgpu::Sampler,
     scene_group: Option<(u64, wgpu::BindGroup)>,
-    /// Per material: the bind group holding its base colour texture.
+    /// Per material: the bind group of its maps.
     material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
-    /// Frames with lightmaps: the pipelines and bind groups of the baked target.
-    lightmaps: Option<LightmapPipelines>,
     view_layout: wgpu::BindGroupLayout,
 }
 
-/// The lightmapped-instance pipelines of `variant`: three targets, the 40-byte
-/// de-indexed vertex layout, the atlas at group 3.
-fn lightmapped_pipelines(
-    device: &wgpu::Device,
-    variant: &ShaderVariant,
-    layouts: [&wgpu::BindGroupLayout; 4],
-) -> [wgpu::RenderPipeline; 2] {
-    let targets = [
-        Some(ALBEDO_FORMAT.into()),
-        Some(NORMAL_MATERIAL_FORMAT.into()),
-        Some(BAKED_FORMAT.into()),
-    ];
-    instance_pipelines_with(
-        device,
-        variant,
-        &layouts,
-        Some(("fs", &targets)),
-        depth_state(wgpu::CompareFunction::Greater, true),
-        wgpu::VertexBufferLayout {
-            array_stride: LIGHTMAPPED_VERTEX_STRIDE,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2],
-        },
-    )
-}
-
 #[derive(Debug)]
-struct LightmapPipelines {
-    /// Instances without a lightmap (they write baked = 0), textured and untextured.
-    unbaked: [wgpu::RenderPipeline; 2],
-    unbaked_untextured: [wgpu::RenderPipeline; 2],
-    /// Lightmapped instances, drawn de-indexed from `SceneGpu::lightmap_vertices`:
-    /// bilinear, and (built on first use) bicubic.
-    baked: [wgpu::RenderPipeline; 2],
-    baked_bicubic: Option<[wgpu::RenderPipeline; 2]>,
+struct LightmapBindings {
     atlas_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     /// Per atlas, keyed by `SceneGpu::lightmaps_version`.
     atlas_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
+}
+
+/// The G-buffer's colour targets: albedo + occlusion, normal + material ID, roughness +
+/// metallic, and under `LIGHTMAPS` the baked target.
+fn targets(lightmaps: bool) -> Vec<Option<wgpu::ColorTargetState>> {
+    let mut t = vec![
+        Some(ALBEDO_FORMAT.into()),
+        Some(NORMAL_MATERIAL_FORMAT.into()),
+        Some(SURFACE_FORMAT.into()),
+    ];
+    if lightmaps {
+        t.push(Some(BAKED_FORMAT.into()));
+    }
+    t
 }
 
 impl GBufferPass {
@@ -291,35 +365,48 @@ impl GBufferPass {
             label: Some("gbuffer.scene"),
             entries: &[storage_entry(0, vf), storage_entry(1, vf)],
         });
-        let material_layout = material_layout(device);
-        let build = |variant| {
-            instance_pipelines(
-                device,
-                variant,
-                &[view_layout, &scene_layout, &material_layout],
-                Some((
-                    "fs",
-                    &[
-                        Some(ALBEDO_FORMAT.into()),
-                        Some(NORMAL_MATERIAL_FORMAT.into()),
-                    ],
-                )),
-                depth_state(wgpu::CompareFunction::Greater, true),
-            )
-        };
-        let pipelines = build(&VARIANT);
-        let untextured = build(&VARIANT_UNTEXTURED);
         GBufferPass {
-            pipelines,
-            untextured,
+            pipelines: Default::default(),
+            material_layout: material_layout(device),
             scene_layout,
-            material_layout,
+            lightmaps: None,
             sampler: base_color_sampler(device),
             scene_group: None,
             material_groups: None,
-            lightmaps: None,
             view_layout: view_layout.clone(),
         }
+    }
+
+    /// The pipelines of `flags`, built on first use.
+    fn pipelines(&mut self, device: &wgpu::Device, flags: &'static [&'static str]) {
+        let lightmapped = flags.contains(&"LIGHTMAPPED");
+        let lightmaps = flags.contains(&"LIGHTMAPS");
+        let atlas = self.lightmaps.as_ref().map(|l| &l.atlas_layout);
+        let (view, scene, material) =
+            (&self.view_layout, &self.scene_layout, &self.material_layout);
+        self.pipelines.get(flags, |flags| {
+            let variant = ShaderVariant::new(PATH, flags);
+            let mut layouts = vec![view, scene, material];
+            let targets = targets(lightmaps);
+            let depth = depth_state(wgpu::CompareFunction::Greater, true);
+            if lightmapped {
+                layouts.push(atlas.expect("lightmap bindings prepared"));
+                instance_pipelines_with(
+                    device,
+                    &variant,
+                    &layouts,
+                    Some(("fs", &targets)),
+                    depth,
+                    wgpu::VertexBufferLayout {
+                        array_stride: LIGHTMAPPED_VERTEX_STRIDE,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2],
+                    },
+                )
+            } else {
+                instance_pipelines(device, &variant, &layouts, Some(("fs", &targets)), depth)
+            }
+        });
     }
 
     fn prepare_lightmaps(&mut self, device: &wgpu::Device, scene: &SceneGpu) {
@@ -336,33 +423,6 @@ impl GBufferPass {
                     },
                 ],
             });
-            let targets = [
-                Some(ALBEDO_FORMAT.into()),
-                Some(NORMAL_MATERIAL_FORMAT.into()),
-                Some(BAKED_FORMAT.into()),
-            ];
-            let depth = depth_state(wgpu::CompareFunction::Greater, true);
-            let unbaked_with = |variant| {
-                instance_pipelines(
-                    device,
-                    variant,
-                    &[&self.view_layout, &self.scene_layout, &self.material_layout],
-                    Some(("fs", &targets)),
-                    depth.clone(),
-                )
-            };
-            let unbaked = unbaked_with(&VARIANT_LIGHTMAPS);
-            let unbaked_untextured = unbaked_with(&VARIANT_LIGHTMAPS_UNTEXTURED);
-            let baked = lightmapped_pipelines(
-                device,
-                &VARIANT_LIGHTMAPPED,
-                [
-                    &self.view_layout,
-                    &self.scene_layout,
-                    &self.material_layout,
-                    &atlas_layout,
-                ],
-            );
             // Bilinear between texel centres, clamped at the border: `bake::bilinear`.
             let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("lightmap"),
@@ -370,28 +430,12 @@ impl GBufferPass {
                 min_filter: wgpu::FilterMode::Linear,
                 ..Default::default()
             });
-            LightmapPipelines {
-                unbaked,
-                unbaked_untextured,
-                baked,
-                baked_bicubic: None,
+            LightmapBindings {
                 atlas_layout,
                 sampler,
                 atlas_groups: None,
             }
         });
-        if scene.lightmap_filter == LightmapFilter::Bicubic && lm.baked_bicubic.is_none() {
-            lm.baked_bicubic = Some(lightmapped_pipelines(
-                device,
-                &VARIANT_LIGHTMAPPED_BICUBIC,
-                [
-                    &self.view_layout,
-                    &self.scene_layout,
-                    &self.material_layout,
-                    &lm.atlas_layout,
-                ],
-            ));
-        }
         if lm.atlas_groups.as_ref().map(|g| g.0) != Some(scene.lightmaps_version) {
             let groups = scene
                 .lightmap_atlases
@@ -446,8 +490,32 @@ impl GBufferPass {
         let timestamps = cx.timer.pass_writes("gbuffer");
         self.prepare(cx.device, cx.scene);
         let baked_target = cx.targets.baked.as_ref();
-        if baked_target.is_some() {
+        let lightmaps = baked_target.is_some();
+        if lightmaps {
             self.prepare_lightmaps(cx.device, cx.scene);
+        }
+        let lm_flags: &[&'static str] = if lightmaps { &["LIGHTMAPS"] } else { &[] };
+        let bicubic = cx.scene.lightmap_filter == LightmapFilter::Bicubic;
+        let lightmapped_flags: &[&'static str] = if bicubic {
+            &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"]
+        } else {
+            &["LIGHTMAPS", "LIGHTMAPPED"]
+        };
+        // Build every pipeline this frame draws with before the pass borrows them.
+        let kinds: std::collections::HashSet<MaterialKind> = cx
+            .scene
+            .material_kinds
+            .iter()
+            .copied()
+            .chain([MaterialKind::default()])
+            .collect();
+        let flags_of =
+            |kind, extra: &[&'static str]| super::with_flags(super::kind_flags(kind), extra);
+        for &kind in &kinds {
+            self.pipelines(cx.device, flags_of(kind, lm_flags));
+            if lightmaps && !cx.scene.lightmap_draws.is_empty() {
+                self.pipelines(cx.device, flags_of(kind, lightmapped_flags));
+            }
         }
         let clear = |view| {
             Some(wgpu::RenderPassColorAttachment {
@@ -463,6 +531,7 @@ impl GBufferPass {
         let mut attachments = vec![
             clear(&cx.targets.albedo.view),
             clear(&cx.targets.normal_material.view),
+            clear(&cx.targets.surface.view),
         ];
         if let Some(t) = baked_target {
             attachments.push(clear(&t.view));
@@ -479,29 +548,36 @@ impl GBufferPass {
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
         let groups = &self.material_groups.as_ref().expect("prepared").1;
-        let Some(lm) = baked_target.and(self.lightmaps.as_ref()) else {
-            let pipelines = [&self.pipelines, &self.untextured];
-            draw_instances_by_texture(&mut pass, cx.scene, &cx.scene.draws, pipelines, groups);
+        let built = &self.pipelines;
+        draw_instances(
+            &mut pass,
+            cx.scene,
+            &cx.scene.draws,
+            |kind| built.built(flags_of(kind, lm_flags)),
+            groups,
+        );
+        let (Some(vertices), Some(lm)) = (&cx.scene.lightmap_vertices, &self.lightmaps) else {
             return;
         };
-        let pipelines = [&lm.unbaked, &lm.unbaked_untextured];
-        draw_instances_by_texture(&mut pass, cx.scene, &cx.scene.draws, pipelines, groups);
-        let (Some(vertices), Some((_, atlas_groups))) =
-            (&cx.scene.lightmap_vertices, &lm.atlas_groups)
-        else {
+        let Some((_, atlas_groups)) = &lm.atlas_groups else {
             return;
         };
         pass.set_vertex_buffer(0, vertices.slice(..));
-        let baked = match (cx.scene.lightmap_filter, &lm.baked_bicubic) {
-            (LightmapFilter::Bicubic, Some(p)) => p,
-            _ => &lm.baked,
-        };
         for d in &cx.scene.lightmap_draws {
             let Some(atlas) = atlas_groups.get(d.atlas as usize) else {
                 continue;
             };
-            pass.set_pipeline(&baked[d.mirrored as usize]);
-            pass.set_bind_group(2, &groups[d.material as usize], &[]);
+            let kind = cx
+                .scene
+                .material_kinds
+                .get(d.material as usize)
+                .copied()
+                .unwrap_or_default();
+            let pipelines = built.built(flags_of(kind, lightmapped_flags));
+            pass.set_pipeline(pipelines.get(d.mirrored, kind.double_sided));
+            if let Some(g) = groups.get(d.material as usize) {
+                pass.set_bind_group(2, g, &[]);
+            }
             pass.set_bind_group(3, atlas, &[]);
             pass.draw(
                 d.first_vertex..d.first_vertex + d.vertex_count,

@@ -123,6 +123,37 @@ pub fn with_lightmaps(flags: &'static [&'static str]) -> &'static [&'static str]
         .map_or(flags, |i| lighting_flag_sets(Some("LIGHTMAPS"))[i])
 }
 
+/// `flags` followed by `extra`, as one interned slice (shader variants are keyed by
+/// `&'static` flag lists).
+pub fn with_flags(
+    flags: &'static [&'static str],
+    extra: &[&'static str],
+) -> &'static [&'static str] {
+    use std::sync::{Mutex, OnceLock};
+    if extra.is_empty() {
+        return flags;
+    }
+    static SETS: OnceLock<Mutex<HashMap<Vec<&'static str>, &'static [&'static str]>>> =
+        OnceLock::new();
+    let key: Vec<&'static str> = flags.iter().chain(extra).copied().collect();
+    let mut sets = SETS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    sets.entry(key.clone())
+        .or_insert_with(|| Box::leak(key.into_boxed_slice()))
+}
+
+/// The flags an instance pipeline adds for draws of a material kind: none for untextured
+/// materials, `MAPS` for textured ones, and `ALPHA_MASK` too for alpha-tested ones.
+pub fn kind_flags(kind: crate::render::scene_gpu::MaterialKind) -> &'static [&'static str] {
+    match (kind.maps, kind.masked) {
+        (false, _) => &[],
+        (true, false) => &["MAPS"],
+        (true, true) => &["MAPS", "ALPHA_MASK"],
+    }
+}
+
 /// `flags` without `SHADOWS`: the variant for pixels no shadow-mapped light reaches.
 pub fn without_shadows(flags: &'static [&'static str]) -> &'static [&'static str] {
     let rest: Vec<&str> = flags.iter().copied().filter(|f| *f != "SHADOWS").collect();
@@ -156,10 +187,16 @@ impl<P> Variants<P> {
     ) -> &P {
         self.built.entry(flags).or_insert_with(|| build(flags))
     }
+
+    /// A variant [`Variants::get`] built before.
+    pub fn built(&self, flags: &'static [&'static str]) -> &P {
+        &self.built[flags]
+    }
 }
 
-/// Layout entries 0..=5 and 8 shared by every deferred lighting method: the G-buffer, the
-/// material table, the lights, the counters, and (8) the G-buffer's baked target, which
+/// Layout entries 0..=5, 8 and 10 shared by every deferred lighting method: the G-buffer
+/// (10: its surface target), the material table, the lights, the counters, and (8) the
+/// G-buffer's baked target, which
 /// only `LIGHTMAPS` variants read (a 1×1 placeholder is bound otherwise).
 pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::BindGroupLayoutEntry> {
     let mut e: Vec<wgpu::BindGroupLayoutEntry> = gbuffer_read_entries().into();
@@ -174,6 +211,9 @@ pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::Bind
     let mut baked = texture_entry(8, wgpu::TextureSampleType::Float { filterable: false });
     baked.visibility = visibility;
     e.push(baked);
+    let mut surface = texture_entry(10, wgpu::TextureSampleType::Float { filterable: false });
+    surface.visibility = visibility;
+    e.push(surface);
     e
 }
 
@@ -211,6 +251,10 @@ pub(crate) fn deferred_bindings<'a>(
         wgpu::BindGroupEntry {
             binding: 8,
             resource: tv(targets.baked_view()),
+        },
+        wgpu::BindGroupEntry {
+            binding: 10,
+            resource: tv(&targets.surface.view),
         },
     ]
 }

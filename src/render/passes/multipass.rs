@@ -11,7 +11,9 @@ use super::Variants;
 use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
 use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::forward_lists::{ListInputs, drawable, frame_lists, push_draw};
-use super::gbuffer::{depth_state, draw_instances, instance_pipelines};
+use super::gbuffer::{
+    depth_state, draw_instances, instance_pipelines, kind_pipelines, prepare_kinds,
+};
 use crate::frame::FrameData;
 use crate::frame::LightingMethod;
 use crate::lights::{LightListBuilder, ObjectLightLists};
@@ -99,9 +101,9 @@ pub fn per_light_draws(
 
 #[derive(Debug)]
 struct Pipelines {
-    depth: [wgpu::RenderPipeline; 2],
-    base: [wgpu::RenderPipeline; 2],
-    light: [wgpu::RenderPipeline; 2],
+    depth: super::gbuffer::InstancePipelines,
+    base: super::gbuffer::InstancePipelines,
+    light: super::gbuffer::InstancePipelines,
 }
 
 #[derive(Debug)]
@@ -208,12 +210,17 @@ impl MultipassPass {
             operation: wgpu::BlendOperation::Add,
         };
         let equal = || depth_state(wgpu::CompareFunction::Equal, false);
+        // Alpha-tested draws discard in the depth pre-pass too, or their holes would
+        // hide what is behind them.
+        let depth_fragment = flags
+            .contains(&"ALPHA_MASK")
+            .then_some(("fs_alpha_test", &[][..]));
         Pipelines {
             depth: instance_pipelines(
                 device,
                 &variant,
                 layouts,
-                None,
+                depth_fragment,
                 depth_state(wgpu::CompareFunction::Greater, true),
             ),
             base: instance_pipelines(
@@ -257,9 +264,12 @@ impl MultipassPass {
         };
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
-        let p = self.pipelines.get(cx.plan.flags, |f| {
+        let flags = cx.plan.flags;
+        prepare_kinds(&mut self.pipelines, cx.scene, flags, |f| {
             Self::build(cx.device, &layouts, format, f)
         });
+        let built = &self.pipelines;
+        let p = |k| kind_pipelines(built, flags, k);
 
         let ts = cx.timer.pass_writes("depth_prepass");
         {
@@ -272,7 +282,7 @@ impl MultipassPass {
                 multiview_mask: None,
             });
             let groups = self.bindings.bind(&mut pass, cx.view_group);
-            draw_instances(&mut pass, cx.scene, &self.base, &p.depth, groups);
+            draw_instances(&mut pass, cx.scene, &self.base, |k| &p(k).depth, groups);
         }
         let ts = cx.timer.pass_writes("multipass_lights");
         {
@@ -287,8 +297,8 @@ impl MultipassPass {
                 ts,
             );
             let groups = self.bindings.bind(&mut pass, cx.view_group);
-            draw_instances(&mut pass, cx.scene, &self.base, &p.base, groups);
-            draw_instances(&mut pass, cx.scene, &self.lights, &p.light, groups);
+            draw_instances(&mut pass, cx.scene, &self.base, |k| &p(k).base, groups);
+            draw_instances(&mut pass, cx.scene, &self.lights, |k| &p(k).light, groups);
         }
         if let Some(a) = &self.accumulation {
             let ts = cx.timer.pass_writes("multipass_resolve");
