@@ -141,6 +141,17 @@ struct RenderReport {
     /// GPU memory of the view's targets, and of textures the pool keeps for reuse.
     target_bytes: u64,
     pool_bytes: u64,
+    /// GPU memory of the material textures (mips included) and the time their mip
+    /// chains and upload took at load.
+    texture_bytes: u64,
+    texture_upload_ms: f64,
+    /// Problems met loading the scene (ignored optional extensions, ...).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    scene_warnings: Vec<String>,
+    /// Where the frame draws materials otherwise than they ask (BLEND as MASK, reduced
+    /// textures).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    material_warnings: Vec<String>,
     /// Wall time of the warm-up that compiled the pipelines before the first frame
     /// (absent with `--no-warm-up`).
     warm_up_ms: Option<f64>,
@@ -191,15 +202,18 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
-    let (warm_up_ms, warm_up_upload) = if a.no_warm_up {
-        (None, 0)
+    let (warm_up_ms, warm_up_upload, warm_up_textures_ms) = if a.no_warm_up {
+        (None, 0, 0.0)
     } else {
         let t = std::time::Instant::now();
-        let bytes = match app.warm_up() {
-            Some(r) => r?.upload_bytes,
-            None => 0,
+        let (bytes, textures_ms) = match app.warm_up() {
+            Some(r) => {
+                let r = r?;
+                (r.upload_bytes, r.texture_upload_ms)
+            }
+            None => (0, 0.0),
         };
-        (Some(t.elapsed().as_secs_f64() * 1e3), bytes)
+        (Some(t.elapsed().as_secs_f64() * 1e3), bytes, textures_ms)
     };
     let mut next_frame = || -> Result<FrameStats, CliError> {
         app.update();
@@ -212,6 +226,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             .ok_or_else(|| CliError::Invalid("the scene rendered no frame".into()))
     };
     let first = next_frame()?;
+    for w in &first.material_warnings {
+        eprintln!("warning: {w}");
+    }
     let second = next_frame()?;
     for _ in 2..a.warmup {
         next_frame()?;
@@ -323,6 +340,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         upload_bytes_last_frame: last.upload_bytes,
         target_bytes: last.target_bytes,
         pool_bytes: last.pool_bytes,
+        texture_bytes: last.texture_bytes,
+        texture_upload_ms: warm_up_textures_ms + first.texture_upload_ms,
+        scene_warnings: scene.warnings.clone(),
+        material_warnings: last.material_warnings.clone(),
         warm_up_ms,
         first_frame_ms: first.wall_ms,
         second_frame_ms: second.wall_ms,

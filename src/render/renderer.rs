@@ -688,7 +688,25 @@ impl Renderer {
                         .any(|(n, skip)| *n == "shadow_stencil" && skip.is_none())
                 }),
         );
+        let uploaded_ms = self.scene.texture_upload_ms;
         stats.upload_bytes = self.scene.sync(device, queue, frame);
+        stats.texture_upload_ms = self.scene.texture_upload_ms - uploaded_ms;
+        stats.texture_bytes = self.scene.texture_bytes;
+        stats.material_warnings = self.scene.texture_notes.clone();
+        stats.material_warnings.extend(
+            frame
+                .assets
+                .materials
+                .iter()
+                .filter(|m| m.alpha_mode == crate::scene::AlphaMode::Blend)
+                .map(|m| {
+                    format!(
+                        "material {:?} is alphaMode BLEND: drawn as MASK with cutoff 0.5 \
+                         (no transparency pass yet)",
+                        m.name
+                    )
+                }),
+        );
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
         let uniform = ViewUniform::new(

@@ -102,6 +102,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
         ShaderVariant::new("shadows/depth.wgsl", &[]),
+        ShaderVariant::new("shadows/depth.wgsl", &["ALPHA_MASK"]),
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
     ];
     v.extend(super::passes::gbuffer::variants());

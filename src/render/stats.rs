@@ -91,6 +91,14 @@ pub struct FrameStats {
     pub target_bytes: u64,
     /// GPU memory of textures the pool holds for reuse by later frames and views.
     pub pool_bytes: u64,
+    /// GPU memory of the material textures (mip chains included).
+    pub texture_bytes: u64,
+    /// Time spent building mip chains and uploading material textures (when they first
+    /// arrive; zero after).
+    pub texture_upload_ms: f64,
+    /// What the renderer draws differently from what the materials ask: alpha-blended
+    /// materials drawn as masks, textures reduced or replaced at upload.
+    pub material_warnings: Vec<String>,
 }
 
 impl FrameStats {

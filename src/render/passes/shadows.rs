@@ -17,7 +17,7 @@ use crate::math::Frustum;
 use crate::render::gpu_types::{GpuShadowMap, GpuShadowView};
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
-use crate::render::scene_gpu::{GrowableBuffer, VERTEX_STRIDE};
+use crate::render::scene_gpu::{GrowableBuffer, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
 use crate::render::stats::{ShadowMapState, ShadowMapStats};
 use glam::{DMat4, DVec3, DVec4, Vec3};
@@ -534,10 +534,16 @@ fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade>
 pub struct ShadowPass {
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
+    /// Alpha-tested casters: `ALPHA_MASK`, group 1 the instance material group; built on
+    /// first use.
+    masked: Option<(wgpu::RenderPipeline, wgpu::BindGroupLayout)>,
+    /// Per material: its material group, keyed by `SceneGpu::bindings_version`.
+    material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
     casters: GrowableBuffer,
-    casters_key: Option<(u64, usize)>,
-    /// (mesh, first instance, count) runs of the caster buffer.
-    caster_draws: Vec<(u32, u32, u32)>,
+    casters_key: Option<(u64, usize, u64)>,
+    /// (mesh, first instance, count, alpha-tested material) runs of the caster buffer,
+    /// the opaque ones first.
+    caster_draws: Vec<(u32, u32, u32, Option<u32>)>,
     views: wgpu::Buffer,
     views_capacity: u32,
     group: Option<(u64, wgpu::BindGroup)>,
@@ -627,6 +633,8 @@ impl ShadowPass {
             casters: GrowableBuffer::new(device, "shadow casters", storage),
             casters_key: None,
             caster_draws: Vec::new(),
+            masked: None,
+            material_groups: None,
             views: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("shadow views"),
                 size: VIEW_STRIDE,
@@ -752,20 +760,35 @@ impl ShadowPass {
         let key = (
             cx.plan.frame.instances_generation,
             std::sync::Arc::as_ptr(&cx.plan.frame.instances) as usize,
+            cx.scene.bindings_version,
         );
+        let masked_material = |i: usize| {
+            let m = cx.plan.frame.instances[i]
+                .material
+                .0
+                .min(cx.scene.material_count.saturating_sub(1));
+            cx.scene
+                .material_kinds
+                .get(m as usize)
+                .is_some_and(|k| k.masked)
+                .then_some(m)
+        };
         if self.casters_key != Some(key) {
             let mut order: Vec<usize> = (0..cx.plan.frame.instances.len())
                 .filter(|&i| (cx.plan.frame.instances[i].mesh.0 as usize) < cx.scene.meshes.len())
                 .collect();
-            order.sort_by_key(|&i| (cx.plan.frame.instances[i].mesh.0, i));
+            order.sort_by_key(|&i| (masked_material(i), cx.plan.frame.instances[i].mesh.0, i));
             self.caster_draws.clear();
             let mut data: Vec<[[f32; 4]; 4]> = Vec::with_capacity(order.len().max(1));
             for (slot, &i) in order.iter().enumerate() {
                 let inst = &cx.plan.frame.instances[i];
+                let masked = masked_material(i);
                 data.push(inst.world.to_cols_array_2d());
                 match self.caster_draws.last_mut() {
-                    Some(d) if d.0 == inst.mesh.0 => d.2 += 1,
-                    _ => self.caster_draws.push((inst.mesh.0, slot as u32, 1)),
+                    Some(d) if d.0 == inst.mesh.0 && d.3 == masked => d.2 += 1,
+                    _ => self
+                        .caster_draws
+                        .push((inst.mesh.0, slot as u32, 1, masked)),
                 }
             }
             if data.is_empty() {
@@ -860,6 +883,9 @@ impl ShadowPass {
             });
             self.group = Some((self.group_version, group));
         }
+        if self.caster_draws.iter().any(|d| d.3.is_some()) {
+            self.prepare_masked(cx.device, cx.scene);
+        }
         let group = &self.group.as_ref().expect("built above").1;
         let span = cx.timer.span_slot("shadows");
         let last = draw.len() - 1;
@@ -886,10 +912,24 @@ impl ShadowPass {
             pass.set_scissor_rect(0, 0, m.resolution, m.resolution);
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, group, &[(k as u64 * VIEW_STRIDE) as u32]);
-            for &(mesh, first, count) in &self.caster_draws {
+            let mut opaque = true;
+            for &(mesh, first, count, masked) in &self.caster_draws {
                 let mesh = &cx.scene.meshes[mesh as usize];
                 if mesh.index_count == 0 {
                     continue;
+                }
+                if let (Some(m), Some((pipeline, _)), Some((_, groups))) =
+                    (masked, &self.masked, &self.material_groups)
+                {
+                    let Some(g) = groups.get(m as usize) else {
+                        continue;
+                    };
+                    if opaque {
+                        pass.set_pipeline(pipeline);
+                        pass.set_bind_group(0, group, &[(k as u64 * VIEW_STRIDE) as u32]);
+                        opaque = false;
+                    }
+                    pass.set_bind_group(1, g, &[]);
                 }
                 pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                 pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -899,6 +939,55 @@ impl ShadowPass {
             self.held[m.layer as usize] = Some(m.key);
         }
         (stats, bytes)
+    }
+}
+
+impl ShadowPass {
+    /// The alpha-tested caster pipeline and the material groups it binds.
+    fn prepare_masked(&mut self, device: &wgpu::Device, scene: &SceneGpu) {
+        let (_, material_layout) = self.masked.get_or_insert_with(|| {
+            let variant = ShaderVariant::new(VARIANT.path, &["ALPHA_MASK"]);
+            let material_layout = super::gbuffer::material_layout(device);
+            let module = create_module(device, &variant);
+            let pl = super::pipeline_layout(device, VARIANT.path, &[&self.layout, &material_layout]);
+            let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("shadows/depth.wgsl[ALPHA_MASK]"),
+                layout: Some(&pl),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_masked"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: VERTEX_STRIDE,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 2 => Float32x2],
+                    })],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: SHADOW_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Greater),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_masked"),
+                    compilation_options: Default::default(),
+                    targets: &[],
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
+            (pipeline, material_layout)
+        });
+        if self.material_groups.as_ref().map(|g| g.0) != Some(scene.bindings_version) {
+            let sampler = super::gbuffer::base_color_sampler(device);
+            let groups = super::gbuffer::material_groups(device, material_layout, &sampler, scene);
+            self.material_groups = Some((scene.bindings_version, groups));
+        }
     }
 }
 
