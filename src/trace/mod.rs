@@ -6,6 +6,12 @@
 //! ([`intersect`]), so rays do not slip through shared edges, and ties between equally
 //! near triangles go to the lower triangle index, so hits do not depend on the
 //! hierarchy's layout. Secondary rays start at [`offset_ray_origin`].
+//!
+//! Plain queries ([`TraceScene::intersect`], [`TraceScene::occluded`]) see every
+//! triangle from both sides. The `_with` variants take a [`HitFilter`]: an any-hit test
+//! that lets rays through cut-out texels of alpha-tested materials and, for camera rays,
+//! through the back faces of single-sided ones (which the GPU culls). Triangles of
+//! opaque materials never reach the filter's callback.
 
 pub mod intersect;
 mod offset;
@@ -15,7 +21,7 @@ pub use offset::offset_ray_origin;
 use crate::frame::{FrameData, InstanceData};
 use crate::math::Aabb;
 use crate::scene::Assets;
-use glam::{Mat3, Vec2, Vec3};
+use glam::{Mat3, Vec2, Vec3, Vec4};
 use glam_bvh::Vec3A;
 use intersect::{RayShear, TriangleHit, geometric_normal, interpolate_position};
 use obvhs::cwbvh::CwBvh;
@@ -76,8 +82,84 @@ pub struct SurfaceHit {
     pub instance: u32,
     /// The triangle's number within its mesh (its index triple), degenerate ones counted.
     pub primitive: u32,
-    /// Whether the ray hit the side the triangle's winding (counter-clockwise) faces.
+    /// Whether the ray hit the front: the side the triangle's counter-clockwise winding
+    /// faces in object space (the side its normals face, mirrored instances included).
     pub front_face: bool,
+    /// `TEXCOORD_1`, or zero when the mesh has none.
+    pub uv1: Vec2,
+    /// Interpolated world-space vertex normal, not flipped for back faces (what
+    /// [`crate::scene::texture::evaluate`] takes). Zero when it vanishes.
+    pub normal: Vec3,
+    /// Interpolated world-space tangent, `w` the bitangent sign in world space (the
+    /// mesh's `w` times the sign of the instance's determinant), when the mesh has
+    /// tangents. Not flipped for back faces.
+    pub tangent: Option<Vec4>,
+}
+
+/// Which hits a ray query takes: see the module docs.
+#[derive(Clone, Copy, Default)]
+pub struct HitFilter<'a> {
+    /// Pass through back faces of single-sided materials (camera rays).
+    pub cull_back_faces: bool,
+    /// Asked about candidate hits on triangles of alpha-tested materials (see
+    /// [`MaterialFlags`]).
+    pub cut_out: Option<&'a dyn CutOut>,
+}
+
+/// The alpha test of a [`HitFilter`].
+pub trait CutOut: Sync {
+    /// `true` when the point is cut out and the ray goes on.
+    fn is_cut_out(&self, hit: &SurfaceHit) -> bool;
+}
+
+impl<F: Fn(&SurfaceHit) -> bool + Sync> CutOut for F {
+    fn is_cut_out(&self, hit: &SurfaceHit) -> bool {
+        self(hit)
+    }
+}
+
+impl HitFilter<'_> {
+    fn is_trivial(&self) -> bool {
+        !self.cull_back_faces && self.cut_out.is_none()
+    }
+}
+
+/// Per-triangle flags of [`Attributes`].
+const ALPHA_TESTED: u8 = 1;
+const SINGLE_SIDED: u8 = 2;
+/// The instance's determinant is negative: its world-space winding is reversed.
+const MIRRORED: u8 = 4;
+const NO_EXTRA: u32 = u32::MAX;
+
+/// What a material tells the tracer about its triangles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MaterialFlags {
+    /// Hits go through the filter's `cut_out` test.
+    pub alpha_tested: bool,
+    /// Camera rays pass through the back face.
+    pub single_sided: bool,
+}
+
+impl MaterialFlags {
+    /// From the material table: alpha-tested when the material has an alpha cutoff,
+    /// single-sided unless double-sided. Out-of-range ids use the last material (as
+    /// the GPU clamps them); an empty table means opaque and single-sided.
+    pub fn of(assets: &Assets, material: u32) -> MaterialFlags {
+        match assets
+            .materials
+            .get(material as usize)
+            .or(assets.materials.last())
+        {
+            Some(m) => MaterialFlags {
+                alpha_tested: m.alpha_cutoff().is_some(),
+                single_sided: !m.double_sided,
+            },
+            None => MaterialFlags {
+                alpha_tested: false,
+                single_sided: true,
+            },
+        }
+    }
 }
 
 /// Per-triangle data a hit needs, kept apart from the positions traversal reads.
@@ -89,6 +171,17 @@ struct Attributes {
     material: u32,
     instance: u32,
     primitive: u32,
+    flags: u8,
+    /// Index into [`TraceScene::extras`], or [`NO_EXTRA`].
+    extra: u32,
+}
+
+/// Per-triangle data only some meshes have, kept out of [`Attributes`].
+#[derive(Clone, Copy, Debug)]
+struct Extra {
+    uv1: [Vec2; 3],
+    /// World-space xyz, w the world-space bitangent sign.
+    tangents: Option<[Vec4; 3]>,
 }
 
 /// A triangle BVH over a frame's instances.
@@ -98,6 +191,7 @@ pub struct TraceScene {
     /// World-space vertices, in BVH leaf order.
     positions: Vec<[Vec3; 3]>,
     attributes: Vec<Attributes>,
+    extras: Vec<Extra>,
     bounds: Aabb,
     build_time: Duration,
 }
@@ -121,21 +215,41 @@ impl TraceScene {
     /// Transforms every instance's triangles to world space (in parallel) and builds the
     /// hierarchy over them. Triangles with out-of-range indices, non-finite vertices or
     /// zero area are left out.
+    /// Material flags come from [`MaterialFlags::of`].
     pub fn from_instances(assets: &Assets, instances: &[InstanceData]) -> TraceScene {
+        TraceScene::from_instances_with(assets, instances, |m| MaterialFlags::of(assets, m))
+    }
+
+    /// [`Self::from_instances`] with the material flags given per material id.
+    pub fn from_instances_with(
+        assets: &Assets,
+        instances: &[InstanceData],
+        flags: impl Fn(u32) -> MaterialFlags + Sync,
+    ) -> TraceScene {
         let start = Instant::now();
-        let per_instance: Vec<Vec<([Vec3; 3], Attributes)>> = instances
+        let per_instance: Vec<Vec<([Vec3; 3], Attributes, Option<Extra>)>> = instances
             .par_iter()
             .enumerate()
-            .map(|(i, inst)| instance_triangles(assets, inst, i as u32))
+            .map(|(i, inst)| instance_triangles(assets, inst, i as u32, flags(inst.material.0)))
             .collect();
-        let (positions, attributes): (Vec<[Vec3; 3]>, Vec<Attributes>) =
-            per_instance.into_iter().flatten().unzip();
+        let mut positions = Vec::new();
+        let mut attributes = Vec::new();
+        let mut extras = Vec::new();
+        for (v, mut a, e) in per_instance.into_iter().flatten() {
+            if let Some(e) = e {
+                a.extra = extras.len() as u32;
+                extras.push(e);
+            }
+            positions.push(v);
+            attributes.push(a);
+        }
         let bounds = Aabb::from_points(positions.iter().flatten().copied());
         if positions.is_empty() {
             return TraceScene {
                 bvh: None,
                 positions,
                 attributes,
+                extras,
                 bounds,
                 build_time: start.elapsed(),
             };
@@ -161,6 +275,7 @@ impl TraceScene {
             bvh: Some(bvh),
             positions,
             attributes,
+            extras,
             bounds,
             build_time: start.elapsed(),
         }
@@ -187,11 +302,17 @@ impl TraceScene {
 
     /// The closest hit along the ray. Of equally near triangles the lowest index wins.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_with(ray, &HitFilter::default())
+    }
+
+    /// The closest hit the filter accepts.
+    pub fn intersect_with(&self, ray: &Ray, filter: &HitFilter) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
         if !ray_is_valid(ray) {
             return None;
         }
         let shear = RayShear::new(ray.origin, ray.dir);
+        let trivial = filter.is_trivial();
         let mut best: Option<Hit> = None;
         let mut dummy = obvhs::ray::RayHit::none();
         bvh.ray_traverse(obvhs_ray(ray), &mut dummy, |r, id| {
@@ -204,12 +325,16 @@ impl TraceScene {
             match best {
                 Some(b) if t > b.t || (t == b.t && id >= b.triangle) => f32::INFINITY,
                 _ => {
-                    best = Some(Hit {
+                    let hit = Hit {
                         t,
                         triangle: id,
                         b1,
                         b2,
-                    });
+                    };
+                    if !trivial && !self.accepts(ray, &hit, filter) {
+                        return f32::INFINITY;
+                    }
+                    best = Some(hit);
                     t
                 }
             }
@@ -219,6 +344,11 @@ impl TraceScene {
 
     /// Whether anything lies along the ray within `(t_min, t_max]`.
     pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluded_with(ray, &HitFilter::default())
+    }
+
+    /// Whether anything the filter accepts lies along the ray within `(t_min, t_max]`.
+    pub fn occluded_with(&self, ray: &Ray, filter: &HitFilter) -> bool {
         let Some(bvh) = self.bvh.as_ref() else {
             return false;
         };
@@ -226,12 +356,48 @@ impl TraceScene {
             return false;
         }
         let shear = RayShear::new(ray.origin, ray.dir);
+        let trivial = filter.is_trivial();
         !bvh.ray_traverse_miss(obvhs_ray(ray), |r, id| {
             match shear.intersect(&self.positions[id], r.tmin, r.tmax) {
-                Some(h) => h.t,
+                Some(h) if trivial => h.t,
+                Some(h) => {
+                    let hit = Hit {
+                        t: h.t,
+                        triangle: id as u32,
+                        b1: h.b1,
+                        b2: h.b2,
+                    };
+                    if self.accepts(ray, &hit, filter) {
+                        h.t
+                    } else {
+                        f32::INFINITY
+                    }
+                }
                 None => f32::INFINITY,
             }
         })
+    }
+
+    /// The any-hit test: opaque, two-sided-visible triangles pass without computing
+    /// anything.
+    fn accepts(&self, ray: &Ray, hit: &Hit, filter: &HitFilter) -> bool {
+        let flags = self.attributes[hit.triangle as usize].flags;
+        if filter.cull_back_faces
+            && flags & SINGLE_SIDED != 0
+            && !self.is_front(hit.triangle, ray.dir)
+        {
+            return false;
+        }
+        match filter.cut_out {
+            Some(cut) if flags & ALPHA_TESTED != 0 => !cut.is_cut_out(&self.surface(ray, hit)),
+            _ => true,
+        }
+    }
+
+    fn is_front(&self, triangle: u32, dir: Vec3) -> bool {
+        let ng = geometric_normal(&self.positions[triangle as usize]);
+        let mirrored = self.attributes[triangle as usize].flags & MIRRORED != 0;
+        (ng.dot(dir) < 0.0) != mirrored
     }
 
     /// Position, normals, UV and material at a hit of `ray`.
@@ -242,23 +408,35 @@ impl TraceScene {
         let (b1, b2) = (hit.b1 as f32, hit.b2 as f32);
         let b0 = 1.0 - b1 - b2;
         let ng = geometric_normal(v).normalize_or(Vec3::Y);
-        let front_face = ng.dot(ray.dir) < 0.0;
-        let ng = if front_face { ng } else { -ng };
+        let toward = ng.dot(ray.dir) < 0.0;
+        let front_face = toward != (a.flags & MIRRORED != 0);
+        let ng = if toward { ng } else { -ng };
         let interpolated = b0 * a.normals[0] + b1 * a.normals[1] + b2 * a.normals[2];
-        let shading_normal = match interpolated.try_normalize() {
+        let normal = interpolated.try_normalize();
+        let shading_normal = match normal {
             Some(n) if front_face => n,
             Some(n) => -n,
             None => ng,
         };
+        let extra = self.extras.get(a.extra as usize);
+        let lerp2 = |x: &[Vec2; 3]| b0 * x[0] + b1 * x[1] + b2 * x[2];
+        let tangent = extra.and_then(|e| e.tangents).map(|t| {
+            let xyz = b0 * t[0].truncate() + b1 * t[1].truncate() + b2 * t[2].truncate();
+            let w = b0 * t[0].w + b1 * t[1].w + b2 * t[2].w;
+            xyz.extend(if w < 0.0 { -1.0 } else { 1.0 })
+        });
         SurfaceHit {
             position,
             geometric_normal: ng,
             shading_normal,
-            uv: b0 * a.uvs[0] + b1 * a.uvs[1] + b2 * a.uvs[2],
+            uv: lerp2(&a.uvs),
             material: a.material,
             instance: a.instance,
             primitive: a.primitive,
             front_face,
+            uv1: extra.map_or(Vec2::ZERO, |e| lerp2(&e.uv1)),
+            normal: normal.unwrap_or(Vec3::ZERO),
+            tangent,
         }
     }
 }
@@ -284,10 +462,23 @@ fn instance_triangles(
     assets: &Assets,
     inst: &InstanceData,
     instance: u32,
-) -> Vec<([Vec3; 3], Attributes)> {
+    material: MaterialFlags,
+) -> Vec<([Vec3; 3], Attributes, Option<Extra>)> {
     let Some(mesh) = assets.meshes.get(inst.mesh.0 as usize) else {
         return Vec::new();
     };
+    let tangent_from_object = Mat3::from_mat4(inst.world);
+    let mirrored = tangent_from_object.determinant() < 0.0;
+    let flags = if material.alpha_tested {
+        ALPHA_TESTED
+    } else {
+        0
+    } | if material.single_sided {
+        SINGLE_SIDED
+    } else {
+        0
+    } | if mirrored { MIRRORED } else { 0 };
+    let w_sign = if mirrored { -1.0 } else { 1.0 };
     let normal_from_object = Mat3::from_mat4(inst.world).inverse().transpose();
     let normal_from_object = if normal_from_object.is_finite() {
         normal_from_object
@@ -310,6 +501,19 @@ fn instance_triangles(
             normal_from_object * Vec3::from(nrm)
         });
         let uvs = idx.map(|i| Vec2::from(mesh.uvs.get(i).copied().unwrap_or([0.0; 2])));
+        let tangents = mesh.tangents.as_ref().map(|t| {
+            idx.map(|i| {
+                let t = Vec4::from(t.get(i).copied().unwrap_or([0.0; 4]));
+                (tangent_from_object * t.truncate()).extend(t.w * w_sign)
+            })
+        });
+        let extra = (mesh.uv1.is_some() || tangents.is_some()).then(|| Extra {
+            uv1: idx.map(|i| {
+                let uv1 = mesh.uv1.as_ref().and_then(|u| u.get(i));
+                Vec2::from(uv1.copied().unwrap_or([0.0; 2]))
+            }),
+            tangents,
+        });
         out.push((
             v,
             Attributes {
@@ -318,7 +522,10 @@ fn instance_triangles(
                 material: inst.material.0,
                 instance,
                 primitive: primitive as u32,
+                flags,
+                extra: NO_EXTRA,
             },
+            extra,
         ));
     }
     out
@@ -454,6 +661,75 @@ mod tests {
                 bad += s.occluded(&Ray::new(o, rot * up)) as usize;
             }
             assert_eq!(bad, 0, "{rot}: {bad} self-intersections");
+        }
+    }
+
+    #[test]
+    fn filters_cut_out_and_cull_and_opaque_triangles_skip_them() {
+        use crate::scene::{AlphaMode, Material};
+        let (mut assets, mut inst) = quad_scene(&[
+            Mat4::from_translation(Vec3::new(0.0, 1.0, 0.0)),
+            Mat4::IDENTITY,
+        ]);
+        assets.add_material(Material::default()); // 0: opaque, single-sided
+        assets.add_material(Material {
+            alpha_mode: AlphaMode::Mask { cutoff: 0.5 },
+            double_sided: true,
+            ..Default::default()
+        });
+        inst[0].material = MaterialId(1);
+        let s = TraceScene::from_instances(&assets, &inst);
+        // The upper quad (y = 1) is alpha-tested: cut out where u < 0.5.
+        let cut = |h: &SurfaceHit| {
+            assert_eq!(h.material, 1, "opaque triangles never reach the test");
+            h.uv.x < 0.5
+        };
+        let f = HitFilter {
+            cull_back_faces: false,
+            cut_out: Some(&cut),
+        };
+        let down = |x: f32| Ray::new(Vec3::new(x, 5.0, 0.0), Vec3::NEG_Y);
+        assert_eq!(s.intersect_with(&down(-0.5), &f).unwrap().t, 5.0); // through the hole
+        assert_eq!(s.intersect_with(&down(0.5), &f).unwrap().t, 4.0);
+        assert_eq!(s.intersect(&down(-0.5)).unwrap().t, 4.0); // no filter: opaque
+        assert!(s.occluded_with(&down(-0.5).with_t_max(4.5), &HitFilter::default()));
+        assert!(!s.occluded_with(&down(-0.5).with_t_max(4.5), &f));
+        assert!(s.occluded_with(&down(0.5).with_t_max(4.5), &f));
+        // From below: the lower quad's back face; single-sided, so culled when asked.
+        let up = Ray::new(Vec3::new(0.5, -1.0, 0.0), Vec3::Y);
+        let cull = HitFilter {
+            cull_back_faces: true,
+            cut_out: Some(&cut),
+        };
+        assert_eq!(s.intersect_with(&up, &f).unwrap().t, 1.0);
+        let hit = s.intersect_with(&up, &cull).unwrap();
+        assert_eq!(hit.t, 2.0); // the double-sided upper quad's back face stays
+        assert!(!s.surface(&up, &hit).front_face);
+    }
+
+    #[test]
+    fn mirrored_instances_keep_their_front_and_tangent_frame() {
+        let (mut assets, _) = quad_scene(&[]);
+        assets.meshes[0].tangents = Some(vec![[1.0, 0.0, 0.0, 1.0]; 4]);
+        assets.meshes[0].uv1 = Some(vec![[0.25, 0.75]; 4]);
+        let mirror = Mat4::from_scale(Vec3::new(-1.0, 1.0, 1.0));
+        let inst = [
+            InstanceData::new(&assets, MeshId(0), MaterialId(0), Mat4::IDENTITY),
+            InstanceData::new(&assets, MeshId(0), MaterialId(0), mirror),
+        ];
+        for (i, sign) in [(0, 1.0), (1, -1.0)] {
+            let s = TraceScene::from_instances(&assets, &inst[i..=i]);
+            let ray = Ray::new(Vec3::new(0.3, 2.0, 0.2), Vec3::NEG_Y);
+            let surf = s.surface(&ray, &s.intersect(&ray).unwrap());
+            assert!(surf.front_face, "instance {i}");
+            assert!((surf.shading_normal - Vec3::Y).length() < 1e-6);
+            assert!((surf.normal - Vec3::Y).length() < 1e-6);
+            assert_eq!(surf.uv1, Vec2::new(0.25, 0.75));
+            // World tangent M * (1, 0, 0) = (sign, 0, 0); w times det's sign, so that
+            // B = cross(N, T) * w = M * B_object = M * cross(Y, X) = (0, 0, -1) either way.
+            let t = surf.tangent.unwrap();
+            assert_eq!(t, glam::Vec4::new(sign, 0.0, 0.0, sign));
+            assert!((surf.normal.cross(t.truncate()) * t.w - Vec3::NEG_Z).length() < 1e-6);
         }
     }
 
