@@ -187,12 +187,16 @@ pub fn render_lightmapped_with(
         .for_each(|(y, row)| {
             for (x, out) in row.iter_mut().enumerate() {
                 let ray = crate::reference::camera_ray(&frame.view, x as f32 + 0.5, y as f32 + 0.5);
-                let Some(hit) = trace.intersect(&ray) else {
+                let Some(hit) = trace.intersect_with(&ray, &materials.camera_filter()) else {
                     *out = BACKGROUND.to_array();
                     continue;
                 };
                 let sh = trace.surface(&ray, &hit);
-                let m = materials.get(sh.material);
+                let m = materials.evaluate(&sh);
+                if m.unlit {
+                    *out = m.base_color.to_array();
+                    continue;
+                }
                 let mut c = m.emissive;
                 let e = lightmaps
                     .atlas_uv(
@@ -204,7 +208,7 @@ pub fn render_lightmapped_with(
                     )
                     .and_then(|(a, uv)| Some(filter(lightmaps.atlases.get(a as usize)?, uv)));
                 if let Some(e) = e {
-                    let albedo = materials.base_color(m, sh.uv) * (1.0 - m.metallic);
+                    let albedo = m.base_color * (1.0 - m.metallic) * m.occlusion;
                     c += albedo * e / std::f32::consts::PI;
                 }
                 *out = c.to_array();

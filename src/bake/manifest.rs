@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Bumped when the baker's output for the same inputs changes.
-pub const BAKER_VERSION: u32 = 1;
+pub const BAKER_VERSION: u32 = 2;
 
 /// File name of the manifest inside a bake directory.
 pub const MANIFEST_FILE: &str = "manifest.json";

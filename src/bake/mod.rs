@@ -33,7 +33,7 @@ mod uv;
 use crate::frame::LightData;
 use crate::hdr::HdrImage;
 use crate::reference::material::MaterialTable;
-use crate::scene::Scene;
+use crate::scene::{Material, Scene};
 use crate::trace::TraceScene;
 use glam::{Vec2, Vec3};
 use manifest::{
@@ -778,27 +778,47 @@ fn atlas_file(hash: &str, i: usize) -> String {
 
 fn emitters(scene: &Scene, geometry: &[InstanceGeometry]) -> Vec<Emitter> {
     let mut out = Vec::new();
+    let materials = &scene.assets.materials;
     for g in geometry {
         let inst = &scene.instances[g.instance];
-        let Some(m) = scene
-            .assets
-            .materials
-            .get(inst.material.0 as usize)
-            .or_else(|| scene.assets.materials.last())
-        else {
+        let id = (inst.material.0 as usize).min(materials.len().saturating_sub(1));
+        let Some(m) = materials.get(id) else {
             continue;
         };
         let radiance = Vec3::from(m.emissive);
         if !(radiance.is_finite() && radiance.max_element() > 0.0) {
             continue;
         }
-        for v in g.triangles.iter().flatten() {
+        let mesh = &scene.assets.meshes[inst.mesh.0 as usize];
+        // A mirroring transform reverses the world-space winding; the front stays the
+        // side the object-space winding faces.
+        let side = if glam::Mat3::from_mat4(inst.world).determinant() < 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        for (k, v) in g.triangles.iter().enumerate() {
+            let Some(v) = v else { continue };
+            let corners = g.corners[k];
+            let uv = |set: Option<&Vec<[f32; 2]>>| {
+                corners.map(|i| {
+                    Vec2::from(
+                        set.and_then(|s| s.get(i as usize))
+                            .copied()
+                            .unwrap_or([0.0; 2]),
+                    )
+                })
+            };
             let c = (v[1] - v[0]).cross(v[2] - v[0]);
             out.push(Emitter {
                 v: *v,
-                normal: c.normalize(),
+                normal: c.normalize() * side,
                 area: 0.5 * c.length(),
                 radiance,
+                material: id as u32,
+                double_sided: m.double_sided,
+                uv0: uv(Some(&mesh.uvs)),
+                uv1: uv(mesh.uv1.as_ref()),
             });
         }
     }
@@ -832,21 +852,27 @@ fn input_hash(
             h.update(b"uv1");
             f32s(&mut h, u.as_flattened());
         }
+        if let Some(t) = &m.tangents {
+            h.update(b"tangents");
+            f32s(&mut h, t.as_flattened());
+        }
         for x in &m.indices {
             h.update(x.to_le_bytes());
         }
     }
     for m in &scene.assets.materials {
-        f32s(&mut h, &m.base_color);
-        f32s(&mut h, &[m.metallic, m.roughness]);
-        f32s(&mut h, &m.emissive);
-        if let Some(t) = m
-            .base_color_texture
-            .and_then(|t| scene.assets.textures.get(t.texture.0 as usize))
-        {
-            h.update(t.width.to_le_bytes());
-            h.update(t.height.to_le_bytes());
-            h.update(&t.rgba8);
+        // Every field but the name can change what the bake sees.
+        let unnamed = Material {
+            name: String::new(),
+            ..m.clone()
+        };
+        h.update(format!("{unnamed:?}").as_bytes());
+        for (t, _) in m.textures() {
+            if let Some(t) = scene.assets.textures.get(t.texture.0 as usize) {
+                h.update(t.width.to_le_bytes());
+                h.update(t.height.to_le_bytes());
+                h.update(&t.rgba8);
+            }
         }
     }
     for &i in baked_lights {

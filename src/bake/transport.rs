@@ -5,17 +5,23 @@
 //! permuted, over the light sample) and every texel's random stream is seeded from the
 //! seed and the texel's index alone, so results do not depend on threads or tiles.
 //!
-//! Conventions: emissive triangles emit from their front (winding) side; rays that
-//! escape see black; spherical lights (`radius > 0`) are always sampled as spheres.
+//! Conventions: emissive triangles emit from their front side, and from both when
+//! their material is double-sided, with the emissive texture's radiance at the sampled
+//! point; materials are evaluated at hits by [`crate::scene::texture::evaluate`];
+//! every ray passes through alpha cut-outs; unlit surfaces absorb (their base colour
+//! is not light the GPU would bounce either); a hit surface's occlusion scales the
+//! light bounced on past it; rays that escape see black; spherical lights
+//! (`radius > 0`) are always sampled as spheres.
 
 use super::raster::Texel;
 use crate::frame::{LightData, LightType};
 use crate::reference::Rng;
 use crate::reference::material::MaterialTable;
 use crate::reference::sampling::{cosine_hemisphere, uniform_cone};
+use crate::scene::texture;
 use crate::shading::{SphereLightView, light_incidence};
 use crate::trace::{Ray, TraceScene, offset_ray_origin};
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 use std::f32::consts::PI;
 
 /// Rays per texel of the inside-geometry test.
@@ -29,10 +35,18 @@ const RR_MAX_SURVIVAL: f32 = 0.95;
 #[derive(Clone, Copy, Debug)]
 pub struct Emitter {
     pub v: [Vec3; 3],
-    /// Unit normal of the emitting (front) side.
+    /// Unit normal of the front side (the side its vertex normals face).
     pub normal: Vec3,
     pub area: f32,
+    /// The material's emissive factor: the radiance the emissive texture scales (at
+    /// most this, texels being at most 1), by which emitters are picked.
     pub radiance: Vec3,
+    /// Index into the material table (clamped).
+    pub material: u32,
+    pub double_sided: bool,
+    /// `TEXCOORD_0` and `TEXCOORD_1` per corner (zero where the mesh has none).
+    pub uv0: [Vec2; 3],
+    pub uv1: [Vec2; 3],
 }
 
 /// What one texel's samples came to.
@@ -165,7 +179,9 @@ impl<'a> Transport<'a> {
             }
             *rays += 1;
             let ray = Ray::new(o, d);
-            if let Some(hit) = self.scene.intersect(&ray)
+            if let Some(hit) = self
+                .scene
+                .intersect_with(&ray, &self.materials.secondary_filter())
                 && !self.scene.surface(&ray, &hit).front_face
             {
                 back += 1;
@@ -210,7 +226,10 @@ impl<'a> Transport<'a> {
                 _ => Ray::new(o, light.position - o).with_t_max(1.0),
             };
             *rays += 1;
-            if !self.scene.occluded(&shadow) {
+            if !self
+                .scene
+                .occluded_with(&shadow, &self.materials.secondary_filter())
+            {
                 e += irr * cos;
             }
         }
@@ -246,10 +265,10 @@ impl<'a> Transport<'a> {
             return Vec3::ZERO;
         }
         *rays += 1;
-        if self
-            .scene
-            .occluded(&Ray::new(o, l).with_t_max(sl.hit_distance(l).max(0.0)))
-        {
+        if self.scene.occluded_with(
+            &Ray::new(o, l).with_t_max(sl.hit_distance(l).max(0.0)),
+            &self.materials.secondary_filter(),
+        ) {
             return Vec3::ZERO;
         }
         sl.emitted * cos * (2.0 * PI * one_minus_cos_max)
@@ -287,19 +306,38 @@ impl<'a> Transport<'a> {
         }
         let l = d / dist2.sqrt();
         let cos_x = n.dot(l);
-        let cos_y = -em.normal.dot(l);
+        let facing = -em.normal.dot(l);
+        let front = facing > 0.0;
+        let cos_y = if em.double_sided {
+            facing.abs()
+        } else {
+            facing
+        };
         if cos_x <= 0.0 || cos_y <= 0.0 || ng.dot(l) <= 0.0 {
             return Vec3::ZERO;
         }
+        let b0 = 1.0 - b1 - b2;
+        let uv0 = em.uv0[0] * b0 + em.uv0[1] * b1 + em.uv0[2] * b2;
+        let uv1 = em.uv1[0] * b0 + em.uv1[1] * b1 + em.uv1[2] * b2;
+        let m = self.materials.get(em.material);
+        let textures = self.materials.textures();
+        if texture::is_cut_out(m, textures, uv0, uv1) {
+            return Vec3::ZERO;
+        }
+        // Only the emission matters here: the normal is not looked at.
+        let emitted = texture::evaluate(m, textures, uv0, uv1, em.normal, None, front).emissive;
+        if emitted == Vec3::ZERO {
+            return Vec3::ZERO;
+        }
         *rays += 1;
-        if self
-            .scene
-            .occluded(&Ray::new(o, q - o).with_t_max(1.0 - 1e-4))
-        {
+        if self.scene.occluded_with(
+            &Ray::new(o, q - o).with_t_max(1.0 - 1e-4),
+            &self.materials.secondary_filter(),
+        ) {
             return Vec3::ZERO;
         }
         // pdf (area measure) = weight / total / area.
-        em.radiance * (cos_x * cos_y / dist2) * (total / luminance(em.radiance))
+        emitted * (cos_x * cos_y / dist2) * (total / luminance(em.radiance))
     }
 
     /// Light arriving after one or more diffuse bounces.
@@ -314,29 +352,28 @@ impl<'a> Transport<'a> {
         for bounce in 1..=self.bounces {
             *rays += 1;
             let ray = Ray::new(origin, dir);
-            let Some(hit) = self.scene.intersect(&ray) else {
+            let Some(hit) = self
+                .scene
+                .intersect_with(&ray, &self.materials.secondary_filter())
+            else {
                 break;
             };
             let sh = self.scene.surface(&ray, &hit);
-            let m = self.materials.get(sh.material);
-            let rho = self.materials.base_color(m, sh.uv) * (1.0 - m.metallic);
+            let m = self.materials.evaluate(&sh);
+            if m.unlit {
+                break;
+            }
+            let rho = m.base_color * (1.0 - m.metallic);
             if rho.max_element() <= 0.0 || !rho.is_finite() {
                 break;
             }
             let lu = (rng.next_f32(), rng.next_f32());
-            let ed = self.direct(
-                sh.position,
-                sh.shading_normal,
-                sh.geometric_normal,
-                lu,
-                rng,
-                rays,
-            );
+            let ed = self.direct(sh.position, m.normal, sh.geometric_normal, lu, rng, rays);
             e += beta * rho * ed;
             if bounce == self.bounces {
                 break;
             }
-            beta *= rho;
+            beta *= rho * m.occlusion;
             if bounce >= RR_START {
                 let q = beta.max_element().min(RR_MAX_SURVIVAL);
                 if q.is_nan() || rng.next_f32() >= q {
@@ -344,7 +381,7 @@ impl<'a> Transport<'a> {
                 }
                 beta /= q;
             }
-            dir = cosine_hemisphere(sh.shading_normal, rng.next_f32(), rng.next_f32());
+            dir = cosine_hemisphere(m.normal, rng.next_f32(), rng.next_f32());
             let ng = sh.geometric_normal;
             if dir.dot(ng) <= 0.0 {
                 break;

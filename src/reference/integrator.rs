@@ -1,6 +1,9 @@
 //! One sample of one pixel: a camera ray, then a path whose vertices add emission,
 //! next-event estimation of every light, the ambient term (or its path-traced
-//! replacement) and, with reflections, the specular lobe.
+//! replacement) and, with reflections, the specular lobe. Materials are evaluated at
+//! every vertex ([`crate::scene::texture`]): an unlit vertex adds its base colour and
+//! ends the path; the material's occlusion scales the ambient term and everything the
+//! path gathers past the vertex (indirect light), never direct light or emission.
 
 use super::material::MaterialTable;
 use super::sampling::{Rng, cosine_hemisphere, ggx_half_vector, uniform_cone};
@@ -99,7 +102,14 @@ impl<'a> Integrator<'a> {
         let mut bounces = 0u32;
         loop {
             c.rays += 1;
-            let Some(hit) = self.scene.intersect(&ray) else {
+            // Camera rays skip what the G-buffer pass culls or discards; later rays only
+            // what the alpha test cuts out.
+            let filter = if bounces == 0 {
+                self.materials.camera_filter()
+            } else {
+                self.materials.secondary_filter()
+            };
+            let Some(hit) = self.scene.intersect_with(&ray, &filter) else {
                 radiance += beta
                     * if bounces == 0 {
                         BACKGROUND
@@ -109,21 +119,24 @@ impl<'a> Integrator<'a> {
                 break;
             };
             let sh = self.scene.surface(&ray, &hit);
-            let m = self.materials.get(sh.material);
-            let base = self.materials.base_color(m, sh.uv);
+            let m = self.materials.evaluate(&sh);
+            if m.unlit {
+                radiance += beta * m.base_color;
+                break;
+            }
             let v = -ray.dir.normalize();
             let bsdf = Bsdf {
-                surface: Surface::new(base, m.metallic, m.roughness, sh.shading_normal, v),
+                surface: Surface::new(m.base_color, m.metallic, m.roughness, m.normal, v),
                 lambert: self.diffuse_only,
             };
             radiance += beta * m.emissive;
             radiance += beta * self.direct(&bsdf, &sh, rng, c);
             if e.indirect_bounces == 0 {
-                let mut ambient = bsdf.surface.diffuse_color * self.ambient;
+                let mut ambient = bsdf.surface.diffuse_color * self.ambient * m.occlusion;
                 if let Some(r) = e.ambient_occlusion
                     && ambient != Vec3::ZERO
                 {
-                    ambient *= self.ao_visibility(&sh, r, rng, c);
+                    ambient *= self.ao_visibility(&sh, m.normal, r, rng, c);
                 }
                 radiance += beta * ambient;
             }
@@ -153,13 +166,15 @@ impl<'a> Integrator<'a> {
                 (d, w / p_specular)
             } else {
                 diffuse_left -= 1;
-                let d = cosine_hemisphere(sh.shading_normal, rng.next_f32(), rng.next_f32());
+                let d = cosine_hemisphere(m.normal, rng.next_f32(), rng.next_f32());
                 (d, bsdf.surface.diffuse_color / (1.0 - p_specular))
             };
             if weight == Vec3::ZERO || !weight.is_finite() {
                 break;
             }
-            beta *= weight;
+            // The material's occlusion scales the indirect light, which is all a path
+            // gathers past this vertex.
+            beta *= weight * m.occlusion;
             bounces += 1;
             if bounces >= RR_START {
                 let q = beta.max_element().min(RR_MAX_SURVIVAL);
@@ -207,7 +222,10 @@ impl<'a> Integrator<'a> {
                     _ => Ray::new(o, light.position - o).with_t_max(1.0),
                 };
                 c.rays += 1;
-                if self.scene.occluded(&shadow) {
+                if self
+                    .scene
+                    .occluded_with(&shadow, &self.materials.secondary_filter())
+                {
                     continue;
                 }
             }
@@ -231,8 +249,9 @@ impl<'a> Integrator<'a> {
         let (u1, u2) = (rng.next_f32(), rng.next_f32());
         if sl.inside() {
             // Inside the emitter: it fills the hemisphere, nothing can occlude it.
-            let l = cosine_hemisphere(sh.shading_normal, u1, u2);
-            let cos = sh.shading_normal.dot(l);
+            let n = bsdf.surface.n;
+            let l = cosine_hemisphere(n, u1, u2);
+            let cos = n.dot(l);
             if cos <= 0.0 {
                 return Vec3::ZERO;
             }
@@ -247,10 +266,10 @@ impl<'a> Integrator<'a> {
         if self.effects.shadows {
             let o = leave(sh, l);
             c.rays += 1;
-            if self
-                .scene
-                .occluded(&Ray::new(o, l).with_t_max(sl.hit_distance(l).max(0.0)))
-            {
+            if self.scene.occluded_with(
+                &Ray::new(o, l).with_t_max(sl.hit_distance(l).max(0.0)),
+                &self.materials.secondary_filter(),
+            ) {
                 return Vec3::ZERO;
             }
         }
@@ -258,13 +277,20 @@ impl<'a> Integrator<'a> {
     }
 
     /// One cosine-weighted ray: 1 when nothing is hit within `r`, else 0.
-    fn ao_visibility(&self, sh: &SurfaceHit, r: f32, rng: &mut Rng, c: &mut Counters) -> f32 {
-        let d = cosine_hemisphere(sh.shading_normal, rng.next_f32(), rng.next_f32());
+    fn ao_visibility(
+        &self,
+        sh: &SurfaceHit,
+        n: Vec3,
+        r: f32,
+        rng: &mut Rng,
+        c: &mut Counters,
+    ) -> f32 {
+        let d = cosine_hemisphere(n, rng.next_f32(), rng.next_f32());
         c.rays += 1;
-        if self
-            .scene
-            .occluded(&Ray::new(leave(sh, d), d).with_t_max(r))
-        {
+        if self.scene.occluded_with(
+            &Ray::new(leave(sh, d), d).with_t_max(r),
+            &self.materials.secondary_filter(),
+        ) {
             0.0
         } else {
             1.0

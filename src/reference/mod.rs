@@ -13,9 +13,15 @@
 //!   `diffuse_color`); without [`Effects::reflections`] the specular lobe sees no
 //!   environment, as on the GPU.
 //! - Lights are reached only by next-event estimation (they are not visible to rays),
-//!   emissive surfaces only by rays that hit them.
-//! - Geometry is two-sided; a back face's normal is flipped towards the ray, as the
-//!   G-buffer pass flips it. Primary rays start at the camera's near plane.
+//!   emissive surfaces only by rays that hit them. A back face emits only when its
+//!   material is double-sided.
+//! - Materials are glTF's, evaluated by [`crate::scene::texture::evaluate`] at every
+//!   hit. Camera rays pass through cut-out texels of alpha-tested materials and through
+//!   back faces of single-sided ones (the G-buffer pass discards and culls those);
+//!   every other ray (shadow, AO, bounce) passes through cut-outs only: both faces
+//!   occlude, as both are drawn into shadow maps. A back face hit by such a ray is
+//!   shaded with its normal, tangent and bitangent flipped towards the ray, as
+//!   double-sided back faces are. Primary rays start at the camera's near plane.
 //! - Samples that come out non-finite are dropped (counted in
 //!   [`ReferenceStats::non_finite_samples`]); no NaN or infinity reaches the image.
 
