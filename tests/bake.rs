@@ -698,3 +698,100 @@ fn floor_and_box() -> Scene {
         ..Default::default()
     })
 }
+
+/// A 2 x 2 floor and, 1 m above it, a 1 m emissive square facing down (`facing`) or up.
+fn emitter_over_floor(facing: bool, double_sided: bool) -> Scene {
+    let mut s = Scene::default();
+    add(&mut s, plane(1.0), Material::default(), Mat4::IDENTITY);
+    let flip = if facing {
+        Mat4::from_rotation_x(std::f32::consts::PI)
+    } else {
+        Mat4::IDENTITY
+    };
+    let lamp = Material {
+        base_color: [0.0, 0.0, 0.0, 1.0],
+        emissive: [5.0, 5.0, 5.0],
+        double_sided,
+        ..Default::default()
+    };
+    add(
+        &mut s,
+        plane(0.5),
+        lamp,
+        Mat4::from_translation(Vec3::Y) * flip,
+    );
+    s
+}
+
+#[test]
+fn double_sided_emitters_light_from_both_faces() {
+    let settings = BakeSettings {
+        texels_per_unit: 8.0,
+        samples: 64,
+        bounces: 0,
+        ..all()
+    };
+    let mean = |facing, double_sided| {
+        let scene = emitter_over_floor(facing, double_sided);
+        let out = bake(&scene, &settings, false).unwrap();
+        let maps = Lightmaps::new(out.manifest.clone(), out.atlases.clone());
+        let pts = sample_points(&scene, &maps, 2000);
+        pts.iter().map(|p| p.1.x as f64).sum::<f64>() / pts.len() as f64
+    };
+    let facing = mean(true, false);
+    let away_double = mean(false, true);
+    let away_single = mean(false, false);
+    eprintln!(
+        "bake, emitter over floor: facing {facing:.4}, away double-sided {away_double:.4}, \
+         away single-sided {away_single:.4}"
+    );
+    // Not dark: a few W/m² under a 5-nit square 1 m up.
+    assert!(facing > 1.0, "{facing}");
+    assert!(
+        (away_double / facing - 1.0).abs() < 0.02,
+        "{away_double} vs {facing}"
+    );
+    assert_eq!(away_single, 0.0);
+}
+
+#[test]
+fn alpha_cut_out_occluders_let_baked_light_through() {
+    // A quad between the light and the floor: opaque it shadows the whole floor; masked
+    // with alpha 0 it is not there.
+    let bake_with = |alpha_mode| {
+        let mut scene = lit_plane(5.0, 1.0);
+        let blocker = Material {
+            base_color: [0.5, 0.5, 0.5, 0.0],
+            alpha_mode,
+            double_sided: true,
+            ..Default::default()
+        };
+        add(
+            &mut scene,
+            plane(5.0),
+            blocker,
+            Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+        );
+        let settings = BakeSettings {
+            texels_per_unit: 8.0,
+            samples: 1,
+            bounces: 1,
+            ..all()
+        };
+        let out = bake(&scene, &settings, false).unwrap();
+        let maps = Lightmaps::new(out.manifest.clone(), out.atlases.clone());
+        sample_points(&scene, &maps, 500)
+    };
+    let open = bake_with(lamplight::scene::AlphaMode::Mask { cutoff: 0.5 });
+    let light = Vec3::new(0.3, 1.0, -0.2);
+    for (p, e) in &open {
+        let d = light - *p;
+        let want = 5.0 * (d.y / d.length()) / d.length_squared();
+        assert!((e.x - want).abs() < 0.05 * want, "{p}: {} vs {want}", e.x);
+    }
+    let shut = bake_with(lamplight::scene::AlphaMode::Opaque);
+    assert!(
+        shut.iter().all(|(_, e)| e.x < 1e-3),
+        "the opaque blocker must shadow"
+    );
+}

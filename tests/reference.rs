@@ -813,3 +813,350 @@ fn gpu_matches_the_reference_without_shadows() {
         "FLIP accepted a wrong image ({wrong_flip})"
     );
 }
+
+// ---- glTF materials (issue #17) ----
+
+/// A square in the y = 0 plane facing +y, `half` in x and z, with UV
+/// `((x + half) / 2 half, (z + half) / 2 half)`.
+fn uv_quad(half: f32) -> MeshData {
+    let p = [
+        [-half, 0.0, -half],
+        [half, 0.0, -half],
+        [half, 0.0, half],
+        [-half, 0.0, half],
+    ];
+    let uv = p.map(|v| [(v[0] + half) / (2.0 * half), (v[2] + half) / (2.0 * half)]);
+    MeshData::new(
+        "uv quad",
+        p.to_vec(),
+        Some(vec![[0.0, 1.0, 0.0]; 4]),
+        Some(uv.to_vec()),
+        vec![0, 2, 1, 0, 3, 2],
+    )
+}
+
+/// A nearest-filtered texture of one RGBA8 value per texel (row-major, top row first).
+fn texture(scene: &mut Scene, w: u32, h: u32, texels: &[[u8; 4]]) -> lamplight::scene::TextureRef {
+    let id = scene.assets.add_texture(lamplight::scene::TextureData {
+        name: "t".into(),
+        width: w,
+        height: h,
+        rgba8: texels.concat(),
+    });
+    lamplight::scene::TextureRef {
+        sampler: lamplight::scene::Sampler {
+            mag_filter: lamplight::scene::Filter::Nearest,
+            ..Default::default()
+        },
+        ..lamplight::scene::TextureRef::new(id)
+    }
+}
+
+fn camera_above(scene: &mut Scene, height: f32, yfov_deg: f32) {
+    scene.cameras.push(lamplight::scene::SceneCamera {
+        name: "above".into(),
+        world: Mat4::look_at_rh(Vec3::new(0.0, height, 0.0), Vec3::ZERO, Vec3::Z).inverse(),
+        yfov: yfov_deg.to_radians(),
+        znear: 0.1,
+        aspect: None,
+    });
+}
+
+/// Where a pixel's centre ray crosses the plane y = `y`.
+fn crossing(frame: &FrameData, x: u32, y: u32, at: f32) -> Vec3 {
+    let (o, d) = pixel_ray(frame, x, y);
+    o + d * ((at - o.y) / d.y)
+}
+
+#[test]
+fn alpha_masked_quad_lets_camera_and_light_rays_through_its_holes() {
+    // A white floor under a quad at y = 1 whose left half (u < 0.5, x < 0) is cut out
+    // and right half is opaque red; the sun comes from +x at 45 degrees, so the opaque
+    // half's shadow falls on the floor under the hole, and the hole's "shadow" (none)
+    // on x in (-2, -1).
+    let mut scene = Scene::default();
+    let floor = scene.assets.add_mesh(plane(500.0));
+    let wm = scene.assets.add_material(white());
+    add(&mut scene, floor, wm, Mat4::IDENTITY);
+    let tex = texture(&mut scene, 2, 1, &[[0, 0, 0, 0], [255, 0, 0, 255]]);
+    let quad = scene.assets.add_mesh(uv_quad(1.0));
+    let masked = scene.assets.add_material(Material {
+        base_color: [1.0; 4],
+        base_color_texture: Some(tex),
+        alpha_mode: lamplight::scene::AlphaMode::Mask { cutoff: 0.5 },
+        ..white()
+    });
+    add(&mut scene, quad, masked, Mat4::from_translation(Vec3::Y));
+    let travel = Vec3::new(-1.0, -1.0, 0.0).normalize();
+    let illuminance = 3.0;
+    scene.lights.push(SceneLight {
+        name: "sun".into(),
+        kind: LightKind::Directional {
+            color: Vec3::ONE,
+            illuminance,
+        },
+        world: Mat4::from_quat(glam::Quat::from_rotation_arc(Vec3::NEG_Z, travel)),
+    });
+    camera_above(&mut scene, 6.0, 50.0);
+    let frame = FrameData::from_scene(&scene, W, H, view(Vec3::ZERO));
+    let shadows = Effects {
+        shadows: true,
+        ..Default::default()
+    };
+    let img = render_reference(&frame, &diffuse(shadows, 1), false).unwrap();
+    let lit = illuminance * travel.y.abs() / PI;
+    let near = |v: f32, edges: &[f32]| edges.iter().any(|e| (v - e).abs() < 0.08);
+    let (mut counts, mut bad) = ([0usize; 4], Vec::new());
+    for y in 0..H {
+        for x in 0..W {
+            let (p1, p0) = (crossing(&frame, x, y, 1.0), crossing(&frame, x, y, 0.0));
+            if near(p1.x, &[-1.0, 0.0, 1.0])
+                || near(p1.z, &[-1.0, 1.0])
+                || near(p0.x, &[-2.0, -1.0, 0.0])
+                || near(p0.z, &[-1.0, 1.0])
+            {
+                continue;
+            }
+            let over_quad = p1.x.abs() < 1.0 && p1.z.abs() < 1.0;
+            // The floor point's sun ray crosses y = 1 at x + 1.
+            let (sun_x, sun_z) = (p0.x + 1.0, p0.z.abs() < 1.0);
+            let (class, want) = if over_quad && p1.x > 0.0 {
+                (0, Vec3::new(lit, 0.0, 0.0)) // the opaque red half
+            } else if sun_z && (0.0..1.0).contains(&sun_x) {
+                (1, Vec3::ZERO) // in the opaque half's shadow (mostly seen through the hole)
+            } else if sun_z && (-1.0..0.0).contains(&sun_x) {
+                (2, Vec3::splat(lit)) // lit through the hole
+            } else {
+                (3, Vec3::splat(lit))
+            };
+            counts[class] += 1;
+            let got = Vec3::from(img.pixels[(y * W + x) as usize]);
+            if (got - want).abs().max_element() > 1e-4 * lit {
+                bad.push((x, y, class, got, want));
+            }
+        }
+    }
+    eprintln!("alpha mask: pixels per class {counts:?}");
+    assert!(counts.iter().all(|&n| n >= 20), "{counts:?}");
+    assert!(
+        bad.is_empty(),
+        "{} wrong pixels, first {:?}",
+        bad.len(),
+        bad[0]
+    );
+    // Through the hole the camera sees the floor: over the hole's middle, no red.
+    let (cx, cy) = (0..W * H)
+        .map(|i| (i % W, i / W))
+        .find(|&(x, y)| {
+            let p = crossing(&frame, x, y, 1.0);
+            (p.x + 0.5).abs() < 0.2 && p.z.abs() < 0.2
+        })
+        .unwrap();
+    assert_eq!(img.pixels[(cy * W + cx) as usize], [0.0; 3]);
+}
+
+#[test]
+fn unlit_material_renders_its_base_colour_exactly() {
+    let mut scene = plane_scene(
+        Material::default(),
+        point_light(50.0, 100.0, 0.0),
+        Mat4::from_translation(Vec3::new(0.0, 2.0, 0.0)),
+    );
+    let tex = texture(&mut scene, 1, 1, &[[128, 255, 64, 255]]);
+    scene.assets.materials[0] = Material {
+        base_color: [0.5, 0.25, 1.0, 1.0],
+        base_color_texture: Some(tex),
+        emissive: [9.0; 3], // ignored: the base colour is the output
+        unlit: true,
+        ..Default::default()
+    };
+    let srgb = lamplight::shading::srgb_to_linear;
+    let want = [
+        0.5 * srgb(128.0 / 255.0),
+        0.25 * srgb(1.0),
+        srgb(64.0 / 255.0),
+    ];
+    let frame = FrameData::from_scene(&scene, W, H, view(Vec3::splat(0.7)));
+    let all = Effects {
+        shadows: true,
+        ambient_occlusion: Some(0.5),
+        indirect_bounces: 2,
+        ..Default::default()
+    };
+    for effects in [Effects::default(), all] {
+        let img = render_reference(&frame, &diffuse(effects, 4), false).unwrap();
+        for p in &img.pixels {
+            for k in 0..3 {
+                assert!(
+                    (p[k] - want[k]).abs() <= 1e-6 * want[k],
+                    "{p:?} vs {want:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn normal_mapped_plane_under_a_grazing_sun_follows_the_mapped_normal() {
+    let travel = -Vec3::new(1.0, 0.15, 0.3).normalize();
+    let illuminance = 2.0;
+    let mut scene = plane_scene(
+        Material::default(),
+        LightKind::Directional {
+            color: Vec3::ONE,
+            illuminance,
+        },
+        Mat4::from_quat(glam::Quat::from_rotation_arc(Vec3::NEG_Z, travel)),
+    );
+    // Tangent-space normal (0.6, 0.2, 0.77) in 8 bits, tangent +x, bitangent sign -1.
+    let texel = [204u8, 153, 226, 255];
+    let tex = texture(&mut scene, 1, 1, &[texel]);
+    scene.assets.materials[0] = Material {
+        base_color: [0.8, 0.8, 0.8, 1.0],
+        normal_texture: Some(tex),
+        ..Default::default()
+    };
+    scene.assets.meshes[0].tangents = Some(vec![[1.0, 0.0, 0.0, -1.0]; 4]);
+    // The frame written out: N = +y, T = +x, B = cross(N, T) * w = -z * -1 = +z.
+    let c = Vec3::new(texel[0] as f32, texel[1] as f32, texel[2] as f32) / 255.0 * 2.0 - 1.0;
+    let mapped = (Vec3::X * c.x + Vec3::Z * c.y + Vec3::Y * c.z).normalize();
+    let to_light = -travel;
+    let radiance = |n: Vec3| 0.8 * illuminance * n.dot(to_light).max(0.0) / PI;
+    let (want, flat) = (radiance(mapped), radiance(Vec3::Y));
+    assert!(
+        want > 3.0 * flat,
+        "the test needs a grazing light ({want} vs {flat})"
+    );
+    let frame = FrameData::from_scene(&scene, W, H, view(Vec3::ZERO));
+    let img = render_reference(&frame, &diffuse(Effects::default(), 1), false).unwrap();
+    let (err, n) = max_rel_error(&img, &vec![want; img.pixels.len()], 0.0);
+    eprintln!("normal map: max relative error {err:.2e} over {n} pixels ({want} vs flat {flat})");
+    assert_eq!(n, (W * H) as usize);
+    assert!(err < 1e-4, "max relative error {err}");
+}
+
+#[test]
+fn emissive_texture_scales_the_emissive_factor_and_back_faces_need_double_sided() {
+    let mut scene = Scene::default();
+    let tex = texture(&mut scene, 2, 1, &[[255, 128, 0, 255], [0, 64, 255, 255]]);
+    let quad = scene.assets.add_mesh(uv_quad(1.0));
+    let m = scene.assets.add_material(Material {
+        base_color: [0.0, 0.0, 0.0, 1.0],
+        emissive: [2.0, 3.0, 4.0],
+        emissive_texture: Some(tex),
+        ..Default::default()
+    });
+    add(&mut scene, quad, m, Mat4::IDENTITY);
+    camera_above(&mut scene, 4.0, 40.0);
+    let srgb = |v: u8| lamplight::shading::srgb_to_linear(v as f32 / 255.0);
+    let left = Vec3::new(2.0 * srgb(255), 3.0 * srgb(128), 0.0);
+    let right = Vec3::new(0.0, 3.0 * srgb(64), 4.0 * srgb(255));
+    let render = |scene: &Scene| {
+        let frame = FrameData::from_scene(scene, W, H, view(Vec3::ZERO));
+        let img = render_reference(&frame, &diffuse(Effects::default(), 1), false).unwrap();
+        (frame, img)
+    };
+    let (frame, img) = render(&scene);
+    let (mut n_left, mut n_right) = (0, 0);
+    for y in 0..H {
+        for x in 0..W {
+            let p = crossing(&frame, x, y, 0.0);
+            if p.x.abs() > 0.95 || p.z.abs() > 0.95 || p.x.abs() < 0.05 {
+                continue;
+            }
+            let want = if p.x < 0.0 { left } else { right };
+            let got = Vec3::from(img.pixels[(y * W + x) as usize]);
+            assert!((got - want).length() < 1e-5, "({x}, {y}): {got} vs {want}");
+            *(if p.x < 0.0 { &mut n_left } else { &mut n_right }) += 1;
+        }
+    }
+    assert!(n_left > 50 && n_right > 50);
+    // Seen from below: a single-sided quad is culled (the background shows), a
+    // double-sided one emits from its back too.
+    scene.cameras[0].world =
+        Mat4::look_at_rh(Vec3::new(0.0, -4.0, 0.0), Vec3::ZERO, Vec3::Z).inverse();
+    let centre = ((H / 2) * W + W / 2) as usize;
+    let (_, below) = render(&scene);
+    assert_eq!(
+        below.pixels[centre],
+        lamplight::shading::BACKGROUND.to_array()
+    );
+    scene.assets.materials[0].double_sided = true;
+    let (_, below) = render(&scene);
+    let got = Vec3::from(below.pixels[centre]);
+    assert!(
+        (got - left).length() < 1e-5 || (got - right).length() < 1e-5,
+        "{got}"
+    );
+}
+
+/// A white floor and, 1 m above it, a 1 m emissive square facing down (`facing`) or
+/// up, single- or double-sided.
+fn emitter_over_floor(facing: bool, double_sided: bool) -> Scene {
+    let mut scene = Scene::default();
+    let floor = scene.assets.add_mesh(plane(500.0));
+    let wm = scene.assets.add_material(white());
+    add(&mut scene, floor, wm, Mat4::IDENTITY);
+    let quad = scene.assets.add_mesh(uv_quad(0.5));
+    let lamp = scene.assets.add_material(Material {
+        base_color: [0.0, 0.0, 0.0, 1.0],
+        emissive: [5.0, 5.0, 5.0],
+        double_sided,
+        ..Default::default()
+    });
+    let flip = if facing {
+        Mat4::from_rotation_x(PI)
+    } else {
+        Mat4::IDENTITY
+    };
+    add(
+        &mut scene,
+        quad,
+        lamp,
+        Mat4::from_translation(Vec3::Y) * flip,
+    );
+    // Below the lamp, looking down at the floor: the lamp is out of view.
+    scene.cameras.push(camera_looking_at(
+        Vec3::new(0.0, 0.5, 2.0),
+        Vec3::ZERO,
+        20.0,
+    ));
+    scene
+}
+
+#[test]
+fn double_sided_emitters_light_from_both_faces() {
+    let mean_floor = |facing, double_sided| {
+        let scene = emitter_over_floor(facing, double_sided);
+        let frame = FrameData::from_scene(&scene, W, H, view(Vec3::ZERO));
+        let gi = Effects {
+            indirect_bounces: 1,
+            ..Default::default()
+        };
+        let img = render_reference(&frame, &diffuse(gi, 256), false).unwrap();
+        let mut sum = 0.0f64;
+        for y in 0..H {
+            for x in 0..W {
+                assert!(
+                    floor_point(&frame, x, y).is_some(),
+                    "the camera sees only floor"
+                );
+                sum += img.pixels[(y * W + x) as usize][0] as f64;
+            }
+        }
+        sum / (W * H) as f64
+    };
+    let facing = mean_floor(true, false);
+    let away_double = mean_floor(false, true);
+    let away_single = mean_floor(false, false);
+    eprintln!(
+        "emitter over floor: facing {facing:.4}, away double-sided {away_double:.4}, \
+         away single-sided {away_single:.4}"
+    );
+    assert!(facing > 0.05, "{facing}");
+    assert!(
+        (away_double / facing - 1.0).abs() < 0.03,
+        "{away_double} vs {facing}"
+    );
+    assert_eq!(away_single, 0.0);
+}
