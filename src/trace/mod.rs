@@ -176,6 +176,9 @@ struct Attributes {
     extra: u32,
 }
 
+/// One world-space triangle as an instance contributes it.
+type Triangle = ([Vec3; 3], Attributes, Option<Extra>);
+
 /// Per-triangle data only some meshes have, kept out of [`Attributes`].
 #[derive(Clone, Copy, Debug)]
 struct Extra {
@@ -227,7 +230,7 @@ impl TraceScene {
         flags: impl Fn(u32) -> MaterialFlags + Sync,
     ) -> TraceScene {
         let start = Instant::now();
-        let per_instance: Vec<Vec<([Vec3; 3], Attributes, Option<Extra>)>> = instances
+        let per_instance: Vec<Vec<Triangle>> = instances
             .par_iter()
             .enumerate()
             .map(|(i, inst)| instance_triangles(assets, inst, i as u32, flags(inst.material.0)))
@@ -463,7 +466,7 @@ fn instance_triangles(
     inst: &InstanceData,
     instance: u32,
     material: MaterialFlags,
-) -> Vec<([Vec3; 3], Attributes, Option<Extra>)> {
+) -> Vec<Triangle> {
     let Some(mesh) = assets.meshes.get(inst.mesh.0 as usize) else {
         return Vec::new();
     };
