@@ -102,7 +102,7 @@ fn rust_mirrors_match_wgsl_layouts() {
             projection,
             light_count,
             debug_view,
-            reserved,
+            frame_flags,
             material_count,
             depth_bounds
         ]

@@ -8,6 +8,9 @@
 @group(1) @binding(1) var normal_material_texture: texture_2d<u32>;
 @group(1) @binding(2) var depth_texture: texture_2d<f32>;
 @group(1) @binding(10) var surface_texture: texture_2d<f32>;
+// Emitted radiance of textured emitters; a black 1×1 stand-in unless `view.frame_flags`
+// says the G-buffer has the target.
+@group(1) @binding(11) var emission_texture: texture_2d<f32>;
 // A uniform buffer: SIMD drivers gather from uniform buffers faster than from storage
 // (lavapipe's lighting pass: about 5 ms of 40 at 720p).
 @group(1) @binding(3) var<uniform> materials: array<Material, MATERIAL_CAPACITY>;
@@ -26,5 +29,8 @@ fn begin_shading(px: vec2<i32>, frag_xy: vec2<f32>, depth: f32) -> Shading {
 #if LIGHTMAPS
     apply_baked(&sh, textureLoad(baked_texture, px, 0), packed);
 #endif
+    if (view.frame_flags & 1u) != 0u {
+        sh.color += textureLoad(emission_texture, px, 0).rgb;
+    }
     return sh;
 }

@@ -109,9 +109,10 @@ fn vs(v: VertexIn) -> VertexOut {
     out.tangent = vec4<f32>(0.0);
     out.uv1 = v.uv;
 #else
-    let normal_from_object = mat3x3<f32>(v.normal_0.xyz, v.normal_1.xyz, v.normal_2.xyz);
     // Tangents transform with the object (they lie in the surface), not as normals.
-    out.tangent = vec4<f32>(mat3x3<f32>(m[0].xyz, m[1].xyz, m[2].xyz) * v.tangent.xyz, v.tangent.w);
+    // A mirroring transform flips cross(N, T): the bitangent sign flips with it.
+    let linear = mat3x3<f32>(m[0].xyz, m[1].xyz, m[2].xyz);
+    out.tangent = vec4<f32>(linear * v.tangent.xyz, v.tangent.w * select(1.0, -1.0, determinant(linear) < 0.0));
     out.uv1 = v.uv1;
 #endif
 #endif

@@ -64,7 +64,8 @@ var<private> shading_occlusion: f32 = 1.0;
 // The surface at pixel `frag_xy` with reverse-Z `depth` (> 0) as the G-buffer stores it:
 // `albedo` linear base colour, `occlusion`, `rm` perceptual roughness and metallic,
 // `packed` normal and material ID; emission and ambient light already added. An unlit
-// material's base colour is its radiance and lights add nothing to it.
+// material's base colour is its radiance (`KHR_materials_unlit`): lights, ambient and
+// emission add nothing to it.
 fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, packed: u32, frag_xy: vec2<f32>, depth: f32) -> Shading {
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
@@ -72,7 +73,7 @@ fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, packed
     shading_occlusion = occlusion;
     var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * occlusion;
     if mat.params.z > 0.5 {
-        color = mat.emissive_roughness.rgb + albedo;
+        color = albedo;
         s.diffuse_color = vec3<f32>(0.0);
         s.diffuse_over_pi = vec3<f32>(0.0);
         s.f0 = vec3<f32>(0.0);

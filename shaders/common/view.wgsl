@@ -15,7 +15,8 @@ struct View {
     projection: vec4<f32>,
     light_count: u32,
     debug_view: u32,
-    reserved: u32,
+    // bit 0: the G-buffer has the emission target
+    frame_flags: u32,
     material_count: u32,
     // x: distance to the farthest visible geometry, y: to the nearest (cluster slicing)
     depth_bounds: vec4<f32>,

@@ -3,7 +3,8 @@
 // target: rgb lightmap irradiance and a = 1 for lightmapped instances (LIGHTMAPPED, drawn
 // de-indexed with per-corner atlas UVs), zero for the others. Without MAPS (untextured
 // materials) every value comes flat from the vertex stage.
-#flags BICUBIC LIGHTMAPPED LIGHTMAPS MAPS ALPHA_MASK
+// EMISSION: the frame has the emission target (textured emitters write it, others zero).
+#flags BICUBIC LIGHTMAPPED LIGHTMAPS MAPS ALPHA_MASK EMISSION
 #include "common/instance.wgsl"
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -53,6 +54,9 @@ struct GBufferOut {
 #if LIGHTMAPS
     @location(3) baked: vec4<f32>,
 #endif
+#if EMISSION
+    @location(4) emission: vec4<f32>,
+#endif
 }
 
 @fragment
@@ -68,6 +72,9 @@ fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> GBufferOut {
     out.albedo = vec4<f32>(encode_albedo(s.base.rgb), s.occlusion);
     out.normal_material = pack_normal_material(s.normal, in.material);
     out.surface = vec4<f32>(s.roughness, s.metallic, 0.0, 0.0);
+#if EMISSION
+    out.emission = vec4<f32>(s.emission, 1.0);
+#endif
 #else
     // Untextured draws: the vertex stage encoded albedo, roughness and metallic once.
     // The normal is neither normalised (the octahedral encoding divides by its own
@@ -77,6 +84,9 @@ fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> GBufferOut {
     out.albedo = unpack4x8unorm(in.albedo);
     out.normal_material = pack_normal_material(select(-in.normal, in.normal, front), in.material);
     out.surface = unpack4x8unorm(in.roughness_metallic);
+#if EMISSION
+    out.emission = vec4<f32>(0.0);
+#endif
 #endif
 #if LIGHTMAPPED
     out.baked = vec4<f32>(sample_lightmap(in.lightmap_uv), 1.0);

@@ -9,6 +9,7 @@
 //! | depth | `Depth32Float` | 4 | reverse-Z depth (1 = near, 0 = infinity) |
 //!
 //! | `baked` (frames with lightmaps only) | `Rgba16Float` | 8 | lightmap irradiance RGB, A = 1 where lightmapped |
+//! | `emission` (frames with emissive textures only) | `Rgba16Float` | 8 | emitted radiance of textured emitters |
 //!
 //! Total 14 bytes per pixel including depth (22 in frames with lightmaps); 1024 material
 //! IDs. Emission, specular colour, unlit and the rest live in the material table indexed
@@ -37,6 +38,10 @@ pub const BYTES_PER_PIXEL: u32 = 4 + 4 + 2 + 4;
 /// The extra target of frames with lightmaps: rgb lightmap irradiance E, a 1 where the
 /// pixel is lightmapped (0 elsewhere).
 pub const BAKED_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// The extra target of frames that draw materials with emissive textures: their emitted
+/// radiance (emission without a texture comes from the material table).
+pub const EMISSION_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+
 /// Bytes per pixel of the G-buffer in a frame with lightmaps.
 pub const BYTES_PER_PIXEL_LIGHTMAPS: u32 = BYTES_PER_PIXEL + 8;
 

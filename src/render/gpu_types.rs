@@ -20,7 +20,8 @@ pub struct ViewUniform {
     pub projection: [f32; 4],
     pub light_count: u32,
     pub debug_view: u32,
-    pub reserved: u32,
+    /// Bit 0: the G-buffer has the emission target.
+    pub frame_flags: u32,
     pub material_count: u32,
     pub depth_bounds: [f32; 4],
 }
@@ -60,7 +61,7 @@ impl ViewUniform {
             ],
             light_count,
             debug_view,
-            reserved: 0,
+            frame_flags: 0,
             material_count: material_count.max(1),
             depth_bounds: [far, slice_near, 0.0, 0.0],
         }

@@ -669,6 +669,7 @@ impl Renderer {
         }
         let targets = state.targets.as_mut().expect("created above");
         targets.set_baked(device, has_lightmaps);
+        targets.set_emission(device, frame_has_emission(frame));
         let uses = |r: Resource| {
             g.order.iter().any(|&i| {
                 let d = &g.nodes[i].decl;
@@ -709,12 +710,13 @@ impl Renderer {
         );
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
-        let uniform = ViewUniform::new(
+        let mut uniform = ViewUniform::new(
             &frame.view,
             self.scene.light_count,
             self.scene.material_count,
             frame.visible_depth_range(),
         );
+        uniform.frame_flags = frame_has_emission(frame) as u32;
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
         stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;
@@ -895,6 +897,16 @@ impl Renderer {
         self.graph = Some(g);
         Ok(stats)
     }
+}
+
+/// Whether the frame draws a material with an emissive texture (and so has the
+/// G-buffer's emission target).
+fn frame_has_emission(frame: &FrameData) -> bool {
+    frame
+        .assets
+        .materials
+        .iter()
+        .any(|m| m.emissive_texture.is_some() && !m.unlit)
 }
 
 /// The frame's passes as the stats list them: every node in frame order, a node with

@@ -85,6 +85,9 @@ pub struct FrameTargets {
     /// The G-buffer's baked target (`gbuffer::BAKED_FORMAT`), only while frames have
     /// lightmaps: rgb lightmap irradiance, a 1 where lightmapped.
     pub baked: Option<Target>,
+    /// The G-buffer's emission target (`gbuffer::EMISSION_FORMAT`), only while frames
+    /// draw materials with emissive textures: their emitted radiance.
+    pub emission: Option<Target>,
     /// 1×1 stand-in bound where a lighting layout names the baked target but the frame
     /// has none (the shader variant without `LIGHTMAPS` never reads it).
     baked_placeholder: Target,
@@ -138,6 +141,7 @@ impl FrameTargets {
             depth: get("gbuffer.depth", DEPTH_FORMAT, usage),
             hdr: None,
             baked: None,
+            emission: None,
             baked_placeholder: Target::new(
                 device,
                 "gbuffer.baked (placeholder)",
@@ -210,6 +214,7 @@ impl FrameTargets {
             .chain(self.hdr)
             .chain(self.shadow_stencil)
             .chain(self.baked)
+            .chain(self.emission)
         {
             pool.release(t);
         }
@@ -227,6 +232,7 @@ impl FrameTargets {
         .chain(&self.hdr)
         .chain(&self.shadow_stencil)
         .chain(&self.baked)
+        .chain(&self.emission)
         .map(Target::bytes)
         .sum()
     }
@@ -259,6 +265,34 @@ impl FrameTargets {
             )
         });
         true
+    }
+
+    /// Creates or drops the emission target; true when it changed.
+    pub fn set_emission(&mut self, device: &wgpu::Device, on: bool) -> bool {
+        if on == self.emission.is_some() {
+            return false;
+        }
+        self.id = next_id();
+        self.emission = on.then(|| {
+            Target::new(
+                device,
+                "gbuffer.emission",
+                super::gbuffer::EMISSION_FORMAT,
+                self.width,
+                self.height,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            )
+        });
+        true
+    }
+
+    /// The emission target, or a black placeholder when the frame has none.
+    pub fn emission_view(&self) -> &wgpu::TextureView {
+        &self
+            .emission
+            .as_ref()
+            .unwrap_or(&self.baked_placeholder)
+            .view
     }
 
     /// The baked target, or the placeholder when the frame has none.

@@ -4,7 +4,8 @@
 use super::{storage_entry, texture_entry};
 use crate::frame::LightmapFilter;
 use crate::render::gbuffer::{
-    ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, NORMAL_MATERIAL_FORMAT, SURFACE_FORMAT,
+    ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, EMISSION_FORMAT, NORMAL_MATERIAL_FORMAT,
+    SURFACE_FORMAT,
 };
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
@@ -19,7 +20,8 @@ use crate::render::textures::MATERIAL_MAPS_SIZE;
 pub const PATH: &str = "gbuffer/gbuffer.wgsl";
 
 /// The G-buffer pass's flag combinations: per material kind ([`kind_flags`]), plain, with
-/// the baked target (`LIGHTMAPS`), lightmapped (`LIGHTMAPPED`, bilinear or `BICUBIC`).
+/// the baked target (`LIGHTMAPS`), lightmapped (`LIGHTMAPPED`, bilinear or `BICUBIC`), each
+/// with and without the emission target (`EMISSION`).
 pub fn variants() -> Vec<ShaderVariant> {
     let mut v = Vec::new();
     for kind in [&[][..], &["MAPS"], &["MAPS", "ALPHA_MASK"]] {
@@ -29,8 +31,11 @@ pub fn variants() -> Vec<ShaderVariant> {
             &["LIGHTMAPS", "LIGHTMAPPED"],
             &["LIGHTMAPS", "LIGHTMAPPED", "BICUBIC"],
         ] {
-            let kind: &'static [&'static str] = super::with_flags(&[], kind);
-            v.push(ShaderVariant::new(PATH, super::with_flags(kind, extra)));
+            for emission in [&[][..], &["EMISSION"]] {
+                let kind: &'static [&'static str] = super::with_flags(&[], kind);
+                let flags = super::with_flags(super::with_flags(kind, extra), emission);
+                v.push(ShaderVariant::new(PATH, flags));
+            }
         }
     }
     v
@@ -345,15 +350,20 @@ struct LightmapBindings {
 }
 
 /// The G-buffer's colour targets: albedo + occlusion, normal + material ID, roughness +
-/// metallic, and under `LIGHTMAPS` the baked target.
-fn targets(lightmaps: bool) -> Vec<Option<wgpu::ColorTargetState>> {
+/// metallic, under `LIGHTMAPS` the baked target (3) and under `EMISSION` the emission
+/// target (4).
+fn targets(lightmaps: bool, emission: bool) -> Vec<Option<wgpu::ColorTargetState>> {
     let mut t = vec![
         Some(ALBEDO_FORMAT.into()),
         Some(NORMAL_MATERIAL_FORMAT.into()),
         Some(SURFACE_FORMAT.into()),
+        lightmaps.then(|| BAKED_FORMAT.into()),
     ];
-    if lightmaps {
-        t.push(Some(BAKED_FORMAT.into()));
+    if emission {
+        t.push(Some(EMISSION_FORMAT.into()));
+    }
+    while t.last().is_some_and(Option::is_none) {
+        t.pop();
     }
     t
 }
@@ -381,13 +391,14 @@ impl GBufferPass {
     fn pipelines(&mut self, device: &wgpu::Device, flags: &'static [&'static str]) {
         let lightmapped = flags.contains(&"LIGHTMAPPED");
         let lightmaps = flags.contains(&"LIGHTMAPS");
+        let emission = flags.contains(&"EMISSION");
         let atlas = self.lightmaps.as_ref().map(|l| &l.atlas_layout);
         let (view, scene, material) =
             (&self.view_layout, &self.scene_layout, &self.material_layout);
         self.pipelines.get(flags, |flags| {
             let variant = ShaderVariant::new(PATH, flags);
             let mut layouts = vec![view, scene, material];
-            let targets = targets(lightmaps);
+            let targets = targets(lightmaps, emission);
             let depth = depth_state(wgpu::CompareFunction::Greater, true);
             if lightmapped {
                 layouts.push(atlas.expect("lightmap bindings prepared"));
@@ -494,6 +505,11 @@ impl GBufferPass {
         if lightmaps {
             self.prepare_lightmaps(cx.device, cx.scene);
         }
+        let emission: &[&'static str] = if cx.targets.emission.is_some() {
+            &["EMISSION"]
+        } else {
+            &[]
+        };
         let lm_flags: &[&'static str] = if lightmaps { &["LIGHTMAPS"] } else { &[] };
         let bicubic = cx.scene.lightmap_filter == LightmapFilter::Bicubic;
         let lightmapped_flags: &[&'static str] = if bicubic {
@@ -501,6 +517,9 @@ impl GBufferPass {
         } else {
             &["LIGHTMAPS", "LIGHTMAPPED"]
         };
+        let lm_flags = super::with_flags(super::with_flags(&[], lm_flags), emission);
+        let lightmapped_flags =
+            super::with_flags(super::with_flags(&[], lightmapped_flags), emission);
         // Build every pipeline this frame draws with before the pass borrows them.
         let kinds: std::collections::HashSet<MaterialKind> = cx
             .scene
@@ -533,8 +552,12 @@ impl GBufferPass {
             clear(&cx.targets.normal_material.view),
             clear(&cx.targets.surface.view),
         ];
-        if let Some(t) = baked_target {
+        attachments.push(baked_target.and_then(|t| clear(&t.view)));
+        if let Some(t) = &cx.targets.emission {
             attachments.push(clear(&t.view));
+        }
+        while attachments.last().is_some_and(Option::is_none) {
+            attachments.pop();
         }
         let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("gbuffer"),

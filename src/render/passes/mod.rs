@@ -211,9 +211,14 @@ pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::Bind
     let mut baked = texture_entry(8, wgpu::TextureSampleType::Float { filterable: false });
     baked.visibility = visibility;
     e.push(baked);
-    let mut surface = texture_entry(10, wgpu::TextureSampleType::Float { filterable: false });
-    surface.visibility = visibility;
-    e.push(surface);
+    for binding in [10, 11] {
+        let mut t = texture_entry(
+            binding,
+            wgpu::TextureSampleType::Float { filterable: false },
+        );
+        t.visibility = visibility;
+        e.push(t);
+    }
     e
 }
 
@@ -255,6 +260,10 @@ pub(crate) fn deferred_bindings<'a>(
         wgpu::BindGroupEntry {
             binding: 10,
             resource: tv(&targets.surface.view),
+        },
+        wgpu::BindGroupEntry {
+            binding: 11,
+            resource: tv(targets.emission_view()),
         },
     ]
 }

@@ -949,7 +949,8 @@ impl ShadowPass {
             let variant = ShaderVariant::new(VARIANT.path, &["ALPHA_MASK"]);
             let material_layout = super::gbuffer::material_layout(device);
             let module = create_module(device, &variant);
-            let pl = super::pipeline_layout(device, VARIANT.path, &[&self.layout, &material_layout]);
+            let pl =
+                super::pipeline_layout(device, VARIANT.path, &[&self.layout, &material_layout]);
             let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("shadows/depth.wgsl[ALPHA_MASK]"),
                 layout: Some(&pl),
