@@ -1122,3 +1122,620 @@ fn lightmap_uvs_bake_and_shadow_flags_come_from_texcoord1_and_extras() {
     let e = load_err(&doc);
     assert!(e.to_string().contains("TEXCOORD_1"), "{e}");
 }
+
+// ---- Textured materials (issue #17) ----
+
+fn vec4_accessor(b: &mut Builder, data: &[[f32; 4]]) -> usize {
+    let view = b.view(
+        &data
+            .iter()
+            .flatten()
+            .flat_map(|f| f.to_le_bytes())
+            .collect::<Vec<_>>(),
+    );
+    b.accessor(
+        json!({"bufferView": view, "componentType": 5126, "count": data.len(), "type": "VEC4"}),
+    )
+}
+
+/// A unit quad in the XY plane facing +Z (normals included) with the given UVs for
+/// corners (0,0), (1,0), (1,1), (0,1); `extra` attributes are merged in.
+fn quad(b: &mut Builder, uvs: [[f32; 2]; 4], material: Option<usize>, extra: Value) -> Value {
+    let pos = b.vec3(&[
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+    ]);
+    let nrm = b.vec3(&[[0.0, 0.0, 1.0]; 4]);
+    let uv = b.vec2(&uvs);
+    let idx = b.indices(&[0, 1, 2, 0, 2, 3]);
+    let mut prim =
+        json!({"attributes": {"POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv}, "indices": idx});
+    if let Value::Object(extra) = extra {
+        prim["attributes"].as_object_mut().unwrap().extend(extra);
+    }
+    if let Some(m) = material {
+        prim["material"] = json!(m);
+    }
+    prim
+}
+
+/// The glTF way up: V runs down the image, so the image's top edge is at world +Y.
+const UPRIGHT_UVS: [[f32; 2]; 4] = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+
+/// Every core PBR slot, each texture's UV set and transform, alpha modes,
+/// double-sidedness, unlit and emissive strength.
+#[test]
+fn every_core_material_field_is_imported() {
+    use lamplight::scene::{AlphaMode, Sampler, UvTransform};
+    let mut b = Builder::default();
+    let uv1 = b.vec2(&[[0.5, 0.5]; 4]);
+    let prim = quad(&mut b, UPRIGHT_UVS, Some(0), json!({"TEXCOORD_1": uv1}));
+    let mut prims = vec![prim.clone()];
+    for m in 1..4 {
+        let mut p = prim.clone();
+        p["material"] = json!(m);
+        prims.push(p);
+    }
+    let t = |index: usize, extra: Value| {
+        let mut info = json!({"index": index});
+        if let Value::Object(extra) = extra {
+            info.as_object_mut().unwrap().extend(extra);
+        }
+        info
+    };
+    let tt = |ext: Value| json!({"extensions": {"KHR_texture_transform": ext}});
+    let doc = b.gltf(json!({
+        "extensionsUsed": ["KHR_texture_transform", "KHR_materials_unlit", "KHR_materials_emissive_strength"],
+        "images": [
+            {"uri": data_uri("image/png", &png_2x2())},
+            {"uri": data_uri("image/png", &png_2x2())}
+        ],
+        "textures": [{"source": 0}, {"source": 1}, {"source": 0, "sampler": 0}],
+        "samplers": [{"wrapS": 33071, "wrapT": 33648, "magFilter": 9728, "minFilter": 9984}],
+        "materials": [
+            {"name": "all",
+             "pbrMetallicRoughness": {
+                 "baseColorFactor": [0.5, 0.25, 1.0, 0.75],
+                 "baseColorTexture": t(0, tt(json!({"offset": [0.5, 0.25], "rotation": 1.5, "scale": [2.0, 3.0]}))),
+                 "metallicFactor": 0.3, "roughnessFactor": 0.6,
+                 "metallicRoughnessTexture": t(1, json!({"texCoord": 1}))},
+             "normalTexture": t(2, json!({"scale": 0.5, "extensions": {"KHR_texture_transform": {"scale": [4.0, 4.0], "texCoord": 1}}})),
+             "occlusionTexture": t(1, json!({"strength": 0.25, "texCoord": 1})),
+             "emissiveTexture": t(0, tt(json!({"rotation": -0.5}))),
+             "emissiveFactor": [1.0, 0.5, 0.25],
+             "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 8.0}},
+             "alphaMode": "MASK",
+             "doubleSided": true},
+            {"alphaMode": "MASK", "alphaCutoff": 0.3, "extensions": {"KHR_materials_unlit": {}}},
+            {"alphaMode": "BLEND"},
+            {"alphaMode": "OPAQUE", "alphaCutoff": 0.9}
+        ],
+        "meshes": [{"primitives": prims}],
+        "nodes": [{"mesh": 0}]
+    }));
+    let scene = load(&doc).unwrap();
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    assert_eq!(scene.assets.textures.len(), 2, "one texture per image");
+    let m = &scene.assets.materials;
+    let all = &m[0];
+    assert_eq!(all.name, "all");
+    assert_eq!(all.base_color, [0.5, 0.25, 1.0, 0.75]);
+    assert_eq!((all.metallic, all.roughness), (0.3, 0.6));
+    let base = all.base_color_texture.unwrap();
+    assert_eq!((base.texture, base.tex_coord), (TextureId(0), 0));
+    assert_eq!(
+        base.transform,
+        UvTransform {
+            offset: [0.5, 0.25],
+            rotation: 1.5,
+            scale: [2.0, 3.0]
+        }
+    );
+    assert_eq!(
+        base.sampler,
+        Sampler::default(),
+        "no sampler: trilinear repeat"
+    );
+    let mr = all.metallic_roughness_texture.unwrap();
+    assert_eq!((mr.texture, mr.tex_coord), (TextureId(1), 1));
+    assert!(mr.transform.is_identity());
+    let normal = all.normal_texture.unwrap();
+    assert_eq!(all.normal_scale, 0.5);
+    assert_eq!(
+        (normal.texture, normal.tex_coord),
+        (TextureId(0), 1),
+        "the transform's texCoord overrides the textureInfo's"
+    );
+    assert_eq!(normal.transform.scale, [4.0, 4.0]);
+    assert_ne!(normal.sampler, Sampler::default(), "texture 2's sampler");
+    let occ = all.occlusion_texture.unwrap();
+    assert_eq!(
+        (occ.texture, occ.tex_coord, all.occlusion_strength),
+        (TextureId(1), 1, 0.25)
+    );
+    let em = all.emissive_texture.unwrap();
+    assert_eq!((em.texture, em.transform.rotation), (TextureId(0), -0.5));
+    assert_eq!(
+        all.emissive,
+        [8.0, 4.0, 2.0],
+        "emissiveFactor x emissiveStrength"
+    );
+    assert_eq!(
+        all.alpha_mode,
+        AlphaMode::Mask { cutoff: 0.5 },
+        "default alphaCutoff"
+    );
+    assert!(all.double_sided && !all.unlit);
+    assert_eq!(all.textures().count(), 5);
+
+    assert_eq!(m[1].alpha_mode, AlphaMode::Mask { cutoff: 0.3 });
+    assert!(m[1].unlit && !m[1].double_sided && !m[1].is_textured());
+    assert_eq!(m[2].alpha_mode, AlphaMode::Blend);
+    assert_eq!(
+        m[3].alpha_mode,
+        AlphaMode::Opaque,
+        "alphaCutoff ignored unless MASK"
+    );
+    assert!(!m[3].unlit);
+
+    // TEXCOORD_1 is imported, and tangents exist only where a normal map is used.
+    let mesh0 = &scene.assets.meshes[0];
+    assert_eq!(mesh0.uv1.as_deref(), Some(&[[0.5, 0.5]; 4][..]));
+    assert!(mesh0.tangents.is_some());
+    assert!(
+        scene.assets.meshes[1..]
+            .iter()
+            .all(|m| m.tangents.is_none())
+    );
+}
+
+#[test]
+fn samplers_map_wrap_modes_and_every_filter() {
+    use lamplight::scene::{Filter, Sampler, Wrap};
+    let samplers = json!([
+        {},
+        {"wrapS": 33071, "wrapT": 33648, "magFilter": 9728, "minFilter": 9728},
+        {"wrapS": 33648, "wrapT": 10497, "magFilter": 9729, "minFilter": 9729},
+        {"minFilter": 9984},
+        {"minFilter": 9985},
+        {"minFilter": 9986},
+        {"minFilter": 9987}
+    ]);
+    let n = samplers.as_array().unwrap().len();
+    let textures: Vec<Value> = (0..n).map(|s| json!({"source": 0, "sampler": s})).collect();
+    let materials: Vec<Value> = (0..n)
+        .map(|t| json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": t}}}))
+        .collect();
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "images": [{"uri": data_uri("image/png", &png_2x2())}],
+        "samplers": samplers, "textures": textures, "materials": materials
+    });
+    let scene = load(&doc).unwrap();
+    let got: Vec<Sampler> = scene
+        .assets
+        .materials
+        .iter()
+        .map(|m| m.base_color_texture.unwrap().sampler)
+        .collect();
+    let (n, l) = (Filter::Nearest, Filter::Linear);
+    let s = |wrap_u, wrap_v, mag_filter, min_filter, mipmaps, mip_filter| Sampler {
+        wrap_u,
+        wrap_v,
+        mag_filter,
+        min_filter,
+        mipmaps,
+        mip_filter,
+    };
+    let r = Wrap::Repeat;
+    assert_eq!(
+        got,
+        [
+            Sampler::default(),
+            s(Wrap::ClampToEdge, Wrap::MirroredRepeat, n, n, false, l),
+            s(Wrap::MirroredRepeat, r, l, l, false, l),
+            s(r, r, l, n, true, n),
+            s(r, r, l, l, true, n),
+            s(r, r, l, n, true, l),
+            s(r, r, l, l, true, l),
+        ]
+    );
+    assert_eq!(
+        got[0],
+        s(r, r, l, l, true, l),
+        "the default is trilinear repeat"
+    );
+    assert_eq!(
+        scene.assets.textures.len(),
+        1,
+        "samplers do not duplicate images"
+    );
+
+    // A dangling sampler is a typed error.
+    let mut bad = doc.clone();
+    bad["textures"][0]["sampler"] = json!(99);
+    assert!(matches!(
+        load_err(&bad),
+        SceneError::MissingReference {
+            kind: "sampler",
+            index: 99,
+            ..
+        }
+    ));
+    // A malformed transform is a parse error, not a panic.
+    let mut bad = doc;
+    bad["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] =
+        json!({"KHR_texture_transform": {"offset": [1.0]}});
+    let e = load_err(&bad);
+    assert!(
+        matches!(e, SceneError::Parse(_)) && e.to_string().contains("offset"),
+        "{e}"
+    );
+}
+
+#[test]
+fn unimplemented_optional_extensions_warn_once_each() {
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_clearcoat", "KHR_texture_transform",
+                           "KHR_materials_unlit", "EXT_meshopt_compression", "KHR_materials_clearcoat",
+                           "KHR_materials_emissive_strength"]
+    });
+    let scene = load(&doc).unwrap();
+    assert_eq!(
+        scene.warnings,
+        [
+            "optional extension KHR_materials_clearcoat is not implemented; ignored",
+            "optional extension EXT_meshopt_compression is not implemented; ignored"
+        ]
+    );
+    // Implemented ones may be required.
+    let doc = json!({"asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_texture_transform", "KHR_materials_unlit"],
+        "extensionsRequired": ["KHR_texture_transform", "KHR_materials_unlit"]});
+    assert!(load(&doc).unwrap().warnings.is_empty());
+    // Unimplemented required ones stay an error.
+    let doc = json!({"asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_materials_clearcoat"], "extensionsRequired": ["KHR_materials_clearcoat"]});
+    assert!(matches!(
+        load_err(&doc),
+        SceneError::UnsupportedRequiredExtension(name) if name == "KHR_materials_clearcoat"
+    ));
+}
+
+/// A normal-mapped quad's tangents, for the given UVs (and an optional TANGENT accessor).
+fn quad_tangents(uvs: [[f32; 2]; 4], tangents: Option<&[[f32; 4]]>) -> Result<Scene, SceneError> {
+    let mut b = Builder::default();
+    let extra = match tangents {
+        Some(t) => json!({"TANGENT": vec4_accessor(&mut b, t)}),
+        None => json!({}),
+    };
+    let prim = quad(&mut b, uvs, Some(0), extra);
+    let plain = quad(&mut b, uvs, Some(1), json!({}));
+    load(&b.gltf(json!({
+        "images": [{"uri": data_uri("image/png", &png_2x2())}],
+        "textures": [{"source": 0}],
+        "materials": [
+            {"normalTexture": {"index": 0}},
+            {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}
+        ],
+        "meshes": [{"primitives": [prim, plain]}],
+        "nodes": [{"mesh": 0}]
+    })))
+}
+
+fn assert_tangents(scene: &Scene, expect: [f32; 4], what: &str) {
+    let t = scene.assets.meshes[0].tangents.as_ref().expect(what);
+    assert_eq!(t.len(), 4);
+    for v in t {
+        assert!(
+            Vec3::from_slice(&v[..3]).abs_diff_eq(Vec3::from_slice(&expect[..3]), 1e-5)
+                && v[3] == expect[3],
+            "{what}: {v:?}, expected {expect:?}"
+        );
+    }
+    assert!(
+        scene.assets.meshes[1].tangents.is_none(),
+        "no normal map, no tangents"
+    );
+}
+
+#[test]
+fn mikktspace_tangents_follow_u_and_flip_w_when_mirrored() {
+    // Upright image: T = +U = world +X, and B = cross(N, T) * w = +Y is up the image
+    // (the normal map's +Y), so w = +1.
+    let scene = quad_tangents(UPRIGHT_UVS, None).unwrap();
+    assert_tangents(&scene, [1.0, 0.0, 0.0, 1.0], "upright");
+    // U mirrored: T = -X, and the frame is mirrored: w = -1.
+    let mirrored = UPRIGHT_UVS.map(|[u, v]| [1.0 - u, v]);
+    assert_tangents(
+        &quad_tangents(mirrored, None).unwrap(),
+        [-1.0, 0.0, 0.0, -1.0],
+        "mirrored U",
+    );
+    // V mirrored (image upside down): T = +X still, w = -1.
+    let flipped = UPRIGHT_UVS.map(|[u, v]| [u, 1.0 - v]);
+    assert_tangents(
+        &quad_tangents(flipped, None).unwrap(),
+        [1.0, 0.0, 0.0, -1.0],
+        "mirrored V",
+    );
+    // UV rotated a quarter turn: U runs up the quad.
+    let turned = [[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]];
+    assert_tangents(
+        &quad_tangents(turned, None).unwrap(),
+        [0.0, 1.0, 0.0, 1.0],
+        "U along +Y",
+    );
+}
+
+#[test]
+fn degenerate_uvs_get_a_perpendicular_unit_tangent() {
+    for uvs in [
+        [[0.0; 2]; 4],
+        [[0.5, 0.5], [0.5, 0.5], [1.0, 1.0], [1.0, 1.0]],
+    ] {
+        let scene = quad_tangents(uvs, None).unwrap();
+        let t = scene.assets.meshes[0].tangents.as_ref().unwrap();
+        for v in t {
+            let d = Vec3::from_slice(&v[..3]);
+            assert!(
+                v.iter().all(|c| c.is_finite())
+                    && (d.length() - 1.0).abs() < 1e-5
+                    && d.dot(Vec3::Z).abs() < 1e-5
+                    && v[3].abs() == 1.0,
+                "{uvs:?}: {v:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn tangent_attribute_is_used_and_validated() {
+    // The file's tangents win over generated ones (normalised, w kept).
+    let file = [[0.0, 2.0, 0.0, -1.0]; 4];
+    let scene = quad_tangents(UPRIGHT_UVS, Some(&file)).unwrap();
+    assert_tangents(&scene, [0.0, 1.0, 0.0, -1.0], "from TANGENT");
+    for (bad, why) in [
+        ([0.0, 1.0, 0.0, 0.0], "w = 0"),
+        ([f32::NAN, 1.0, 0.0, 1.0], "not finite"),
+        ([0.0, 0.0, 0.0, 1.0], "zero direction"),
+    ] {
+        let mut t = file;
+        t[2] = bad;
+        let e = quad_tangents(UPRIGHT_UVS, Some(&t)).unwrap_err();
+        assert!(
+            matches!(e, SceneError::InvalidAccessor { .. })
+                && e.to_string().contains("TANGENT of vertex 2")
+                && e.to_string().contains(why),
+            "{why}: {e}"
+        );
+    }
+}
+
+#[test]
+fn texcoord_out_of_range_policies() {
+    // TEXCOORD_2 and up: lamplight has two UV sets, so a warning and TEXCOORD_0.
+    let mut b = Builder::default();
+    let prim = quad(&mut b, UPRIGHT_UVS, Some(0), json!({}));
+    let mut doc = b.gltf(json!({
+        "images": [{"uri": data_uri("image/png", &png_2x2())}],
+        "textures": [{"source": 0}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "texCoord": 3}}}],
+        "meshes": [{"primitives": [prim]}],
+        "nodes": [{"mesh": 0}]
+    }));
+    let scene = load(&doc).unwrap();
+    assert_eq!(
+        scene.assets.materials[0]
+            .base_color_texture
+            .unwrap()
+            .tex_coord,
+        0
+    );
+    assert_eq!(
+        scene.warnings,
+        [
+            "material 0 baseColorTexture: TEXCOORD_3 is not supported (only TEXCOORD_0 and TEXCOORD_1); using TEXCOORD_0 instead"
+        ]
+    );
+    // TEXCOORD_1 on a primitive that has none: a typed error (the glTF validator's
+    // MESH_PRIMITIVE_TOO_FEW_TEXCOORDS), since TEXCOORD_1 doubles as lightmap UVs.
+    doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["texCoord"] = json!(1);
+    let e = load_err(&doc);
+    assert!(
+        matches!(
+            e,
+            SceneError::MissingTexCoord {
+                mesh: 0,
+                primitive: 0,
+                material: 0,
+                set: 1
+            }
+        ) && e.to_string().contains("TEXCOORD_1"),
+        "{e}"
+    );
+}
+
+fn encode(img: image::DynamicImage, format: image::ImageFormat) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, format).unwrap();
+    out.into_inner()
+}
+
+/// One material per image file written into `dir`; returns the loaded textures in order.
+fn load_images(dir: &Path, files: &[(&str, &[u8])]) -> Result<Scene, SceneError> {
+    for (name, bytes) in files {
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+    let images: Vec<Value> = files.iter().map(|(n, _)| json!({"uri": n})).collect();
+    let textures: Vec<Value> = (0..files.len()).map(|i| json!({"source": i})).collect();
+    let materials: Vec<Value> = (0..files.len())
+        .map(|t| json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": t}}}))
+        .collect();
+    let doc = json!({"asset": {"version": "2.0"}, "images": images, "textures": textures, "materials": materials});
+    let path = dir.join("scene.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    load_gltf(&path)
+}
+
+#[test]
+fn image_formats_become_rgba8() {
+    use image::{DynamicImage, ImageBuffer, ImageFormat, Luma, LumaA, Rgb, Rgba};
+    let dir = temp_dir("formats");
+    let png16 = DynamicImage::ImageRgba16(ImageBuffer::from_fn(3, 2, |x, y| {
+        Rgba([x as u16 * 30000, y as u16 * 65535, 0x8080, 65535])
+    }));
+    let grey = DynamicImage::ImageLuma8(ImageBuffer::from_fn(5, 3, |x, y| {
+        Luma([(x * 50 + y) as u8])
+    }));
+    let grey_alpha = DynamicImage::ImageLumaA8(ImageBuffer::from_fn(2, 2, |x, y| {
+        LumaA([(x * 200) as u8, (y * 255) as u8])
+    }));
+    let grey16 =
+        DynamicImage::ImageLuma16(ImageBuffer::from_fn(2, 1, |x, _| Luma([x as u16 * 65535])));
+    let jpeg = DynamicImage::ImageRgb8(ImageBuffer::from_pixel(16, 8, Rgb([200, 100, 50])));
+    let one = DynamicImage::ImageRgba8(ImageBuffer::from_pixel(1, 1, Rgba([1, 2, 3, 4])));
+    let npot = DynamicImage::ImageRgb8(ImageBuffer::from_fn(7, 13, |x, y| {
+        Rgb([x as u8, y as u8, 9])
+    }));
+    let files: Vec<(&str, Vec<u8>)> = vec![
+        ("rgba16.png", encode(png16, ImageFormat::Png)),
+        ("grey.png", encode(grey, ImageFormat::Png)),
+        ("grey_alpha.png", encode(grey_alpha, ImageFormat::Png)),
+        ("grey16.png", encode(grey16, ImageFormat::Png)),
+        ("colour.jpg", encode(jpeg, ImageFormat::Jpeg)),
+        ("one.png", encode(one, ImageFormat::Png)),
+        ("npot.png", encode(npot, ImageFormat::Png)),
+    ];
+    let refs: Vec<(&str, &[u8])> = files.iter().map(|(n, b)| (*n, &b[..])).collect();
+    let scene = load_images(&dir, &refs).unwrap();
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    let t = &scene.assets.textures;
+    let px = |i: usize, x: u32, y: u32| {
+        let at = ((y * t[i].width + x) * 4) as usize;
+        <[u8; 4]>::try_from(&t[i].rgba8[at..at + 4]).unwrap()
+    };
+    for tex in t {
+        assert_eq!(
+            tex.rgba8.len(),
+            (tex.width * tex.height * 4) as usize,
+            "{}",
+            tex.name
+        );
+    }
+    assert_eq!((t[0].width, t[0].height), (3, 2));
+    assert_eq!(px(0, 2, 1), [233, 255, 128, 255], "16-bit scaled to 8");
+    assert_eq!(px(0, 0, 0), [0, 0, 128, 255]);
+    assert_eq!(px(1, 4, 2), [202, 202, 202, 255], "grey replicated, opaque");
+    assert_eq!(px(2, 1, 1), [200, 200, 200, 255], "grey + alpha");
+    assert_eq!(px(2, 0, 0), [0, 0, 0, 0]);
+    assert_eq!((px(3, 0, 0), px(3, 1, 0)), ([0, 0, 0, 255], [255; 4]));
+    let j = px(4, 8, 4);
+    assert!(
+        j[3] == 255
+            && [200, 100, 50]
+                .iter()
+                .zip(j)
+                .all(|(a, b)| (*a - b as i32).abs() <= 4),
+        "JPEG: {j:?}"
+    );
+    assert_eq!((t[5].width, t[5].height, px(5, 0, 0)), (1, 1, [1, 2, 3, 4]));
+    assert_eq!(
+        (t[6].width, t[6].height, px(6, 6, 12)),
+        (7, 13, [6, 12, 9, 255])
+    );
+
+    // Corrupt bytes and a missing file are image errors naming the image.
+    let e = load_images(
+        &dir,
+        &[
+            ("ok.png", &png_2x2()),
+            ("bad.png", b"\x89PNG\r\n\x1a\nnope"),
+        ],
+    )
+    .unwrap_err();
+    assert!(matches!(e, SceneError::Image { index: 1, .. }), "{e}");
+    let truncated = &png_2x2()[..40];
+    let e = load_images(&dir, &[("cut.png", truncated)]).unwrap_err();
+    assert!(matches!(e, SceneError::Image { index: 0, .. }), "{e}");
+    std::fs::remove_file(dir.join("cut.png")).unwrap();
+    let mut doc: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("scene.gltf")).unwrap()).unwrap();
+    doc["images"][0]["uri"] = json!("gone.png");
+    let e = load_gltf_slice(&serde_json::to_vec(&doc).unwrap(), Some(&dir)).unwrap_err();
+    assert!(
+        matches!(e, SceneError::Image { index: 0, .. }) && e.to_string().contains("gone.png"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The largest accepted size loads (memory: 256 MiB grey decoded, 1 GiB RGBA8 kept);
+/// one texel more is a typed error.
+#[test]
+fn texture_16384_squared_loads_and_larger_is_refused() {
+    use image::ImageEncoder;
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let dir = temp_dir("huge");
+    let png = |w: u32, h: u32| {
+        let mut pixels = vec![0u8; (w * h) as usize];
+        pixels[w as usize + 1] = 77; // texel (1, 1)
+        let mut out = Vec::new();
+        PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::NoFilter)
+            .write_image(&pixels, w, h, image::ExtendedColorType::L8)
+            .unwrap();
+        out
+    };
+    let big = png(16384, 16384);
+    let scene = load_images(&dir, &[("big.png", &big)]).unwrap();
+    drop(big);
+    let t = &scene.assets.textures[0];
+    assert_eq!((t.width, t.height), (16384, 16384));
+    assert_eq!(t.rgba8.len(), 16384 * 16384 * 4);
+    let at = (16384 + 1) * 4;
+    assert_eq!(&t.rgba8[at..at + 4], &[77, 77, 77, 255]);
+    drop(scene);
+    let e = load_images(&dir, &[("wide.png", &png(16385, 2))]).unwrap_err();
+    assert!(matches!(e, SceneError::Image { index: 0, .. }), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Policy: an image outside the scene's folder (`..` or an absolute path) loads, with a
+/// warning naming it.
+#[test]
+fn image_outside_the_scene_folder_loads_with_a_warning() {
+    let dir = temp_dir("outside");
+    let inner = dir.join("scene");
+    std::fs::create_dir_all(inner.join("tex")).unwrap();
+    std::fs::write(dir.join("up.png"), png_2x2()).unwrap();
+    std::fs::write(inner.join("tex/in.png"), png_2x2()).unwrap();
+    let abs = dir.join("up.png").to_str().unwrap().to_owned();
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "images": [{"uri": "../up.png"}, {"uri": abs}, {"uri": "tex/../tex/in.png"}, {"uri": "./tex/in.png"}],
+        "textures": [{"source": 0}, {"source": 1}, {"source": 2}, {"source": 3}],
+        "materials": (0..4).map(|t| json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": t}}})).collect::<Vec<_>>()
+    });
+    let path = inner.join("scene.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let scene = load_gltf(&path).unwrap();
+    assert_eq!(scene.assets.textures.len(), 4);
+    assert!(
+        scene
+            .assets
+            .textures
+            .iter()
+            .all(|t| t.rgba8 == PIXELS.concat())
+    );
+    assert_eq!(
+        scene.warnings,
+        [
+            "image 0 (../up.png) lies outside the scene file's folder; loaded anyway".to_owned(),
+            format!("image 1 ({abs}) lies outside the scene file's folder; loaded anyway"),
+        ]
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

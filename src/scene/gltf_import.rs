@@ -4,8 +4,9 @@
 //! [`SceneError`], never a panic.
 
 use super::{
-    Assets, LightKind, Material, MaterialId, MeshData, MeshId, Scene, SceneCamera, SceneInstance,
-    SceneLight, SceneNode, TextureData, TextureId, default_range,
+    AlphaMode, Assets, Filter, LightKind, Material, MaterialId, MeshData, MeshId, Sampler, Scene,
+    SceneCamera, SceneInstance, SceneLight, SceneNode, TextureData, TextureId, TextureRef,
+    UvTransform, Wrap, default_range,
 };
 use glam::{Mat4, Quat, Vec3, Vec4};
 use gltf::json;
@@ -15,8 +16,17 @@ use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-/// Extensions this importer implements; any other name in `extensionsRequired` is rejected.
-const SUPPORTED_EXTENSIONS: &[&str] = &["KHR_lights_punctual", "KHR_materials_emissive_strength"];
+/// Extensions this importer implements; any other name in `extensionsRequired` is
+/// rejected, and any other in `extensionsUsed` is a warning.
+const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_unlit",
+    "KHR_texture_transform",
+];
+
+/// Largest image width or height accepted (larger is an [`SceneError::Image`]).
+const MAX_IMAGE_SIZE: u32 = 16384;
 
 /// Largest element count accepted for an accessor without a buffer view (zeros plus sparse values).
 const MAX_VIEWLESS_COUNT: u64 = 1 << 24;
@@ -90,6 +100,16 @@ pub enum SceneError {
     NonFiniteTransform { node: usize },
     #[error("image {index} cannot be loaded: {reason}")]
     Image { index: usize, reason: String },
+    /// A material's texture reads `TEXCOORD_{set}`, which a primitive drawn with it lacks.
+    #[error(
+        "mesh {mesh} primitive {primitive}: material {material} samples a texture through TEXCOORD_{set}, which the primitive does not have"
+    )]
+    MissingTexCoord {
+        mesh: usize,
+        primitive: usize,
+        material: usize,
+        set: u32,
+    },
     #[error("too many materials: {count} needed, the limit is {limit}")]
     TooManyMaterials { count: usize, limit: usize },
 }
@@ -111,6 +131,23 @@ pub fn load_gltf(path: &Path) -> Result<Scene, SceneError> {
 /// [`Scene::nodes`] lists the nodes of the default scene (else scene 0, else every
 /// root node) in depth-first order. A point or spot light without `range` gets
 /// [`default_range`] of its intensity. Orthographic cameras are skipped with a warning.
+///
+/// Materials carry every core metallic-roughness slot (base colour, metallic-roughness,
+/// normal with `scale`, occlusion with `strength`, emissive), each texture with its UV
+/// set, `KHR_texture_transform` (whose `texCoord` overrides the textureInfo's) and
+/// sampler (none: trilinear repeat), plus `alphaMode`/`alphaCutoff`, `doubleSided`,
+/// `KHR_materials_unlit` and `KHR_materials_emissive_strength`. Policies:
+///
+/// - a texture reading `TEXCOORD_2` or higher falls back to `TEXCOORD_0` with a
+///   warning; one reading `TEXCOORD_1` on a primitive without it is
+///   [`SceneError::MissingTexCoord`];
+/// - a mesh drawn with a normal-mapped material gets tangents: its `TANGENT`
+///   (validated: finite, non-zero, `w` = +-1) or MikkTSpace's in the normal map's
+///   (transformed) UV space; other meshes have none;
+/// - images decode to RGBA8 (16-bit and grey PNGs, JPEG) up to 16384 x 16384; an image
+///   file outside the scene's folder (`..`, absolute path) loads with a warning;
+/// - a name in `extensionsUsed` that is not implemented (and not required) is one
+///   warning; an unimplemented required one is an error.
 pub fn load_gltf_slice(bytes: &[u8], base_dir: Option<&Path>) -> Result<Scene, SceneError> {
     let (json_bytes, bin) = if bytes.starts_with(b"glTF") {
         split_glb(bytes)?
@@ -285,6 +322,27 @@ fn resolve_uri(uri: &str, base_dir: Option<&Path>) -> Result<PathBuf, String> {
     }
     let base = base_dir.ok_or("no base directory to resolve a relative path against")?;
     Ok(base.join(percent_decode(uri)))
+}
+
+/// Whether a relative-file URI names a file outside the base folder: an absolute path,
+/// or one whose `..` climb above it.
+fn escapes_base(uri: &str) -> bool {
+    use std::path::Component;
+    let path = percent_decode(uri);
+    let path = Path::new(&path);
+    let mut depth = 0i32;
+    for c in path.components() {
+        match c {
+            Component::Prefix(_) | Component::RootDir => return true,
+            Component::ParentDir => depth -= 1,
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+        }
+        if depth < 0 {
+            return true;
+        }
+    }
+    false
 }
 
 fn percent_decode(s: &str) -> String {
@@ -653,7 +711,17 @@ impl Doc<'_> {
                 }
             }
         }
-        let rgba = reader.decode().map_err(|e| fail(e.to_string()))?.to_rgba8();
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_IMAGE_SIZE);
+        limits.max_image_height = Some(MAX_IMAGE_SIZE);
+        // A 16384 x 16384 16-bit RGBA image decodes to 2 GiB before it becomes RGBA8.
+        limits.max_alloc = Some(MAX_IMAGE_SIZE as u64 * MAX_IMAGE_SIZE as u64 * 8);
+        reader.limits(limits);
+        // `into_rgba8` moves an RGBA8 image's pixels instead of copying them.
+        let rgba = reader
+            .decode()
+            .map_err(|e| fail(e.to_string()))?
+            .into_rgba8();
         let name = json_image
             .name
             .clone()
@@ -739,6 +807,139 @@ fn local_matrix(node: &json::Node) -> Option<Mat4> {
     m.is_finite().then_some(m)
 }
 
+/// A `TANGENT` accessor checked: finite, a non-zero direction (normalised here) and
+/// `w` of +-1 (within 1e-3; snapped).
+fn validate_tangents(accessor: usize, t: Vec<[f32; 4]>) -> Result<Vec<[f32; 4]>, SceneError> {
+    t.into_iter()
+        .enumerate()
+        .map(|(v, [x, y, z, w])| {
+            let bad = |why: &str| SceneError::InvalidAccessor {
+                accessor,
+                reason: format!("TANGENT of vertex {v} {why}"),
+            };
+            if ![x, y, z, w].iter().all(|c| c.is_finite()) {
+                return Err(bad("is not finite"));
+            }
+            let d = Vec3::new(x, y, z)
+                .try_normalize()
+                .ok_or_else(|| bad("has a zero direction"))?;
+            if (w.abs() - 1.0).abs() > 1e-3 {
+                return Err(bad(&format!("has w = {w}, not +1 or -1")));
+            }
+            Ok([d.x, d.y, d.z, w.signum()])
+        })
+        .collect()
+}
+
+/// MikkTSpace tangents for `mesh` in the UV space its normal map is sampled in (the
+/// map's UV set through its `KHR_texture_transform`). glTF's V runs down the image
+/// while MikkTSpace expects it up, so V is negated on the way in: with the tangent
+/// along +U, `w = +1` then makes `B = cross(N, T) * w` point up the image, the
+/// normal map's +Y. Vertices MikkTSpace leaves without a tangent (degenerate UVs or
+/// triangles, unreferenced vertices) get a unit vector perpendicular to their
+/// normal, `w = 1`.
+fn generate_tangents(mesh: &MeshData, normal_map: &TextureRef) -> Vec<[f32; 4]> {
+    struct Geo<'a> {
+        mesh: &'a MeshData,
+        uv: Vec<glam::Vec2>,
+        out: Vec<Option<[f32; 4]>>,
+    }
+    impl Geo<'_> {
+        fn vertex(&self, face: usize, vert: usize) -> usize {
+            self.mesh.indices[face * 3 + vert] as usize
+        }
+    }
+    impl bevy_mikktspace::Geometry for Geo<'_> {
+        fn num_faces(&self) -> usize {
+            self.mesh.indices.len() / 3
+        }
+        fn num_vertices_of_face(&self, _face: usize) -> usize {
+            3
+        }
+        fn position(&self, face: usize, vert: usize) -> [f32; 3] {
+            self.mesh.positions[self.vertex(face, vert)]
+        }
+        fn normal(&self, face: usize, vert: usize) -> [f32; 3] {
+            self.mesh.normals[self.vertex(face, vert)]
+        }
+        fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
+            let uv = self.uv[self.vertex(face, vert)];
+            [uv.x, -uv.y]
+        }
+        fn set_tangent(
+            &mut self,
+            tangent_space: Option<bevy_mikktspace::TangentSpace>,
+            face: usize,
+            vert: usize,
+        ) {
+            let v = self.vertex(face, vert);
+            if let Some(t) = tangent_space.map(|t| t.tangent_encoded())
+                && t.iter().all(|c| c.is_finite())
+                && Vec3::new(t[0], t[1], t[2]).length_squared() > 0.5
+            {
+                self.out[v] = Some(t);
+            }
+        }
+    }
+    let uvs = match normal_map.tex_coord {
+        1 => mesh.uv1.as_deref().unwrap_or(&mesh.uvs),
+        _ => &mesh.uvs,
+    };
+    let m = normal_map.transform.matrix();
+    let mut geo = Geo {
+        mesh,
+        uv: uvs
+            .iter()
+            .map(|&uv| (m * glam::Vec2::from(uv).extend(1.0)).truncate())
+            .collect(),
+        out: vec![None; mesh.positions.len()],
+    };
+    // The error type has no values.
+    let _ = bevy_mikktspace::generate_tangents(&mut geo);
+    geo.out
+        .iter()
+        .zip(&mesh.normals)
+        .map(|(t, n)| {
+            t.unwrap_or_else(|| {
+                let n = Vec3::from(*n).try_normalize().unwrap_or(Vec3::Y);
+                n.any_orthonormal_vector().extend(1.0).to_array()
+            })
+        })
+        .collect()
+}
+
+/// A glTF sampler as lamplight's; undefined filters are trilinear, and an unknown
+/// enum value reads as its default.
+fn sampler(s: &json::texture::Sampler) -> Sampler {
+    use json::texture::{MagFilter, MinFilter, WrappingMode};
+    let wrap = |w: &Checked<WrappingMode>| match w {
+        Checked::Valid(WrappingMode::ClampToEdge) => Wrap::ClampToEdge,
+        Checked::Valid(WrappingMode::MirroredRepeat) => Wrap::MirroredRepeat,
+        _ => Wrap::Repeat,
+    };
+    let mut out = Sampler {
+        wrap_u: wrap(&s.wrap_s),
+        wrap_v: wrap(&s.wrap_t),
+        ..Sampler::default()
+    };
+    if let Some(Checked::Valid(MagFilter::Nearest)) = s.mag_filter {
+        out.mag_filter = Filter::Nearest;
+    }
+    let (n, l) = (Filter::Nearest, Filter::Linear);
+    let (min, mip) = match s.min_filter {
+        Some(Checked::Valid(MinFilter::Nearest)) => (n, None),
+        Some(Checked::Valid(MinFilter::Linear)) => (l, None),
+        Some(Checked::Valid(MinFilter::NearestMipmapNearest)) => (n, Some(n)),
+        Some(Checked::Valid(MinFilter::LinearMipmapNearest)) => (l, Some(n)),
+        Some(Checked::Valid(MinFilter::NearestMipmapLinear)) => (n, Some(l)),
+        _ => (l, Some(l)),
+    };
+    out.min_filter = min;
+    out.mipmaps = mip.is_some();
+    out.mip_filter = mip.unwrap_or(Filter::Linear);
+    out
+}
+
 /// Builds the scene from a parsed document.
 struct Importer<'d, 'a> {
     doc: &'d Doc<'a>,
@@ -750,6 +951,16 @@ struct Importer<'d, 'a> {
 impl Importer<'_, '_> {
     fn run(mut self) -> Result<Scene, SceneError> {
         let root = self.doc.root;
+        // Required ones were checked before parsing; these are merely used.
+        for (k, name) in root.extensions_used.iter().enumerate() {
+            if !SUPPORTED_EXTENSIONS.contains(&name.as_str())
+                && !root.extensions_used[..k].contains(name)
+            {
+                self.scene.warnings.push(format!(
+                    "optional extension {name} is not implemented; ignored"
+                ));
+            }
+        }
         let order = self.nodes()?;
         let needs_default = root
             .meshes
@@ -841,33 +1052,179 @@ impl Importer<'_, '_> {
     }
 
     fn material(&mut self, i: usize) -> Result<Material, SceneError> {
-        let m = &self.doc.root.materials[i];
+        let doc = self.doc;
+        let m = &doc.root.materials[i];
         let pbr = &m.pbr_metallic_roughness;
+        let at = format!("/materials/{i}");
         let base_color_texture = match &pbr.base_color_texture {
-            Some(info) => {
-                if info.tex_coord != 0 {
-                    self.scene.warnings.push(format!("material {i}: baseColorTexture uses TEXCOORD_{}, only TEXCOORD_0 is imported", info.tex_coord));
-                }
-                Some(super::TextureRef::new(self.texture(info.index.value(), i)?))
-            }
+            Some(t) => Some(self.texture_ref(
+                i,
+                &format!("{at}/pbrMetallicRoughness/baseColorTexture"),
+                t.index.value(),
+                t.tex_coord,
+            )?),
             None => None,
         };
-        let strength = self
-            .doc
-            .raw
+        let metallic_roughness_texture = match &pbr.metallic_roughness_texture {
+            Some(t) => Some(self.texture_ref(
+                i,
+                &format!("{at}/pbrMetallicRoughness/metallicRoughnessTexture"),
+                t.index.value(),
+                t.tex_coord,
+            )?),
+            None => None,
+        };
+        let normal_texture = match &m.normal_texture {
+            Some(t) => Some(self.texture_ref(
+                i,
+                &format!("{at}/normalTexture"),
+                t.index.value(),
+                t.tex_coord,
+            )?),
+            None => None,
+        };
+        let occlusion_texture = match &m.occlusion_texture {
+            Some(t) => Some(self.texture_ref(
+                i,
+                &format!("{at}/occlusionTexture"),
+                t.index.value(),
+                t.tex_coord,
+            )?),
+            None => None,
+        };
+        let emissive_texture = match &m.emissive_texture {
+            Some(t) => Some(self.texture_ref(
+                i,
+                &format!("{at}/emissiveTexture"),
+                t.index.value(),
+                t.tex_coord,
+            )?),
+            None => None,
+        };
+        let raw = self.doc.raw;
+        let strength = raw
             .pointer(&format!(
-                "/materials/{i}/extensions/KHR_materials_emissive_strength/emissiveStrength"
+                "{at}/extensions/KHR_materials_emissive_strength/emissiveStrength"
             ))
             .and_then(|v| v.as_f64())
+            .filter(|s| *s >= 0.0)
             .unwrap_or(1.0) as f32;
+        let unlit = raw
+            .pointer(&format!("{at}/extensions/KHR_materials_unlit"))
+            .is_some_and(|v| v.is_object());
+        let alpha_mode = match m.alpha_mode {
+            Checked::Valid(json::material::AlphaMode::Opaque) => AlphaMode::Opaque,
+            Checked::Valid(json::material::AlphaMode::Mask) => AlphaMode::Mask {
+                cutoff: m.alpha_cutoff.map_or(0.5, |c| c.0.max(0.0)),
+            },
+            Checked::Valid(json::material::AlphaMode::Blend) => AlphaMode::Blend,
+            Checked::Invalid => {
+                self.scene
+                    .warnings
+                    .push(format!("material {i}: unknown alphaMode; drawn OPAQUE"));
+                AlphaMode::Opaque
+            }
+        };
         Ok(Material {
             name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
             base_color: pbr.base_color_factor.0,
             base_color_texture,
             metallic: pbr.metallic_factor.0.clamp(0.0, 1.0),
             roughness: pbr.roughness_factor.0.clamp(0.0, 1.0),
+            metallic_roughness_texture,
+            normal_texture,
+            normal_scale: m.normal_texture.as_ref().map_or(1.0, |t| t.scale),
+            occlusion_texture,
+            occlusion_strength: m
+                .occlusion_texture
+                .as_ref()
+                .map_or(1.0, |t| t.strength.0.clamp(0.0, 1.0)),
             emissive: m.emissive_factor.0.map(|c| c * strength),
-            ..Default::default()
+            emissive_texture,
+            alpha_mode,
+            double_sided: m.double_sided,
+            unlit,
+        })
+    }
+
+    /// One textureInfo (at JSON `pointer`) of material `material`: its texture, UV set,
+    /// `KHR_texture_transform` and sampler. A UV set other than 0 or 1 falls back to
+    /// `TEXCOORD_0` with a warning.
+    fn texture_ref(
+        &mut self,
+        material: usize,
+        pointer: &str,
+        index: usize,
+        tex_coord: u32,
+    ) -> Result<TextureRef, SceneError> {
+        let slot = pointer.rsplit('/').next().unwrap_or(pointer);
+        let mut transform = UvTransform::default();
+        let mut tex_coord = tex_coord;
+        if let Some(ext) = self
+            .doc
+            .raw
+            .pointer(&format!("{pointer}/extensions/KHR_texture_transform"))
+        {
+            let bad = |what: &str| {
+                SceneError::Parse(format!(
+                    "material {material} {slot}: KHR_texture_transform {what}"
+                ))
+            };
+            let pair = |key: &str, default: [f32; 2]| match ext.get(key) {
+                None => Ok(default),
+                Some(v) => match v.as_array().map(|a| a.as_slice()) {
+                    Some([x, y]) => match (x.as_f64(), y.as_f64()) {
+                        (Some(x), Some(y)) => Ok([x as f32, y as f32]),
+                        _ => Err(bad(&format!("{key} is not two numbers"))),
+                    },
+                    _ => Err(bad(&format!("{key} is not two numbers"))),
+                },
+            };
+            transform.offset = pair("offset", [0.0; 2])?;
+            transform.scale = pair("scale", [1.0; 2])?;
+            transform.rotation = match ext.get("rotation") {
+                None => 0.0,
+                Some(v) => v.as_f64().ok_or_else(|| bad("rotation is not a number"))? as f32,
+            };
+            if let Some(v) = ext.get("texCoord") {
+                tex_coord = v
+                    .as_u64()
+                    .and_then(|t| u32::try_from(t).ok())
+                    .ok_or_else(|| bad("texCoord is not an unsigned integer"))?;
+            }
+            if !transform.matrix().is_finite() {
+                return Err(bad("is not finite"));
+            }
+        }
+        if tex_coord > 1 {
+            self.scene.warnings.push(format!(
+                "material {material} {slot}: TEXCOORD_{tex_coord} is not supported \
+                 (only TEXCOORD_0 and TEXCOORD_1); using TEXCOORD_0 instead"
+            ));
+            tex_coord = 0;
+        }
+        let texture = self
+            .doc
+            .root
+            .textures
+            .get(index)
+            .ok_or_else(|| missing(format!("material {material}"), "texture", index))?;
+        let sampler =
+            match texture.sampler {
+                None => Sampler::default(),
+                Some(s) => {
+                    let s =
+                        self.doc.root.samplers.get(s.value()).ok_or_else(|| {
+                            missing(format!("texture {index}"), "sampler", s.value())
+                        })?;
+                    sampler(s)
+                }
+            };
+        Ok(TextureRef {
+            texture: self.texture(index, material)?,
+            tex_coord,
+            transform,
+            sampler,
         })
     }
 
@@ -881,6 +1238,14 @@ impl Importer<'_, '_> {
         let image = texture.source.value();
         if let Some(&id) = self.images.get(&image) {
             return Ok(id);
+        }
+        if let Some(uri) = self.doc.root.images.get(image).and_then(|i| i.uri.as_ref())
+            && !uri.starts_with("data:")
+            && escapes_base(uri)
+        {
+            self.scene.warnings.push(format!(
+                "image {image} ({uri}) lies outside the scene file's folder; loaded anyway"
+            ));
         }
         let data = self
             .doc
@@ -1012,8 +1377,30 @@ impl Importer<'_, '_> {
             if mesh.primitives.len() > 1 {
                 name = format!("{name}#{pi}");
             }
+            let tangent_acc = attr(json::mesh::Semantic::Tangents);
             let mut data = MeshData::new(name, positions, normals, uvs, indices);
             data.uv1 = uv1;
+            let mat = self.scene.assets.materials.get(material.0 as usize);
+            if mat.is_some_and(|m| m.textures().any(|(t, _)| t.tex_coord == 1))
+                && data.uv1.is_none()
+            {
+                return Err(SceneError::MissingTexCoord {
+                    mesh: mi,
+                    primitive: pi,
+                    material: material.0 as usize,
+                    set: 1,
+                });
+            }
+            if let Some(normal_map) = mat.and_then(|m| m.normal_texture) {
+                data.tangents = Some(match tangent_acc {
+                    Some(a) => {
+                        let t = doc.vectors::<4>(a, false, &from)?;
+                        same_count(a, t.len())?;
+                        validate_tangents(a, t)?
+                    }
+                    None => generate_tangents(&data, &normal_map),
+                });
+            }
             out.push((self.scene.assets.add_mesh(data), material));
         }
         Ok(out)
