@@ -1739,3 +1739,118 @@ fn image_outside_the_scene_folder_loads_with_a_warning() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+fn scene_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/scenes/{name}.gltf"))
+}
+
+/// The generated textured scenes (assets/scenes/make_textured.py, make_arena.py
+/// --textured): each loads without warnings, with a camera and lights, and has the
+/// material features it exists to show.
+#[test]
+fn textured_scenes_import_cleanly() {
+    use lamplight::scene::{AlphaMode, Wrap};
+    let load_clean = |name: &str| {
+        let scene = load_gltf(&scene_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(scene.warnings.is_empty(), "{name}: {:?}", scene.warnings);
+        assert!(
+            !scene.cameras.is_empty() && !scene.lights.is_empty(),
+            "{name}"
+        );
+        assert!(
+            scene
+                .assets
+                .textures
+                .iter()
+                .all(|t| t.width <= 256 && t.height <= 256)
+        );
+        scene
+    };
+
+    let s = load_clean("textured_normal_plane");
+    let m = &s.assets.materials[0];
+    assert!(m.normal_texture.is_some());
+    let t = s.assets.meshes[0]
+        .tangents
+        .as_ref()
+        .expect("generated tangents");
+    assert!(
+        t.iter()
+            .all(|t| Vec3::from_slice(&t[..3]).abs_diff_eq(Vec3::X, 1e-5) && t[3] == 1.0),
+        "{t:?}"
+    );
+    let LightKind::Directional { .. } = s.lights[0].kind else {
+        panic!()
+    };
+    let to_light = s.lights[0].world.transform_vector3(Vec3::Z).normalize();
+    assert!(to_light.y > 0.1 && to_light.y < 0.35, "grazing: {to_light}");
+
+    let s = load_clean("textured_mr_checker");
+    assert!(
+        s.assets
+            .materials
+            .iter()
+            .all(|m| m.metallic_roughness_texture.is_some())
+    );
+
+    let s = load_clean("textured_alpha_fence");
+    let fence = s
+        .assets
+        .materials
+        .iter()
+        .find(|m| m.name == "fence")
+        .unwrap();
+    assert_eq!(fence.alpha_mode, AlphaMode::Mask { cutoff: 0.5 });
+    assert!(fence.double_sided && fence.base_color_texture.is_some());
+    assert_eq!(s.shadow_lights.len(), 1);
+    let alpha = &s.assets.textures[0].rgba8;
+    assert!(alpha.chunks(4).any(|p| p[3] == 0) && alpha.chunks(4).any(|p| p[3] == 255));
+
+    let s = load_clean("textured_leaf");
+    let leaf = s.instances.iter().find(|i| i.name == "leaf").unwrap();
+    let m = &s.assets.materials[leaf.material.0 as usize];
+    assert!(m.double_sided && matches!(m.alpha_mode, AlphaMode::Mask { .. }));
+    let front = leaf.world.transform_vector3(Vec3::Z);
+    let cam = s.camera().world;
+    let to_cam = cam.w_axis.truncate() - leaf.world.w_axis.truncate();
+    assert!(front.dot(to_cam) < 0.0, "the camera sees the leaf's back");
+
+    let s = load_clean("textured_transform");
+    let refs: Vec<_> = s
+        .assets
+        .materials
+        .iter()
+        .map(|m| m.base_color_texture.unwrap())
+        .collect();
+    assert_eq!(refs.len(), 9);
+    assert!(refs[0].transform.is_identity());
+    assert!(refs[1..8].iter().all(|r| !r.transform.is_identity()));
+    assert_eq!(refs[8].tex_coord, 1, "texCoord override");
+    assert!(refs.iter().all(|r| (r.sampler.wrap_u, r.sampler.wrap_v) == (Wrap::ClampToEdge, Wrap::ClampToEdge)));
+
+    let s = load_clean("arena_textured_256");
+    let plain = load_gltf(&arena_path(256)).unwrap();
+    assert_eq!(s.instances.len(), plain.instances.len());
+    assert_eq!(s.lights.len(), plain.lights.len());
+    assert_eq!(s.camera().world, plain.camera().world);
+    for (a, b) in s.lights.iter().zip(&plain.lights) {
+        assert_eq!((a.kind, a.world), (b.kind, b.world));
+    }
+    for (a, b) in s.instances.iter().zip(&plain.instances) {
+        assert_eq!(a.world, b.world);
+        let (ma, mb) = (
+            &s.assets.meshes[a.mesh.0 as usize],
+            &plain.assets.meshes[b.mesh.0 as usize],
+        );
+        assert_eq!((&ma.positions, &ma.indices), (&mb.positions, &mb.indices));
+        assert!(ma.tangents.is_some());
+    }
+    assert!(
+        s.assets
+            .materials
+            .iter()
+            .all(|m| m.base_color_texture.is_some()
+                && m.normal_texture.is_some()
+                && m.metallic_roughness_texture.is_some())
+    );
+}
