@@ -1854,3 +1854,57 @@ fn textured_scenes_import_cleanly() {
                 && m.metallic_roughness_texture.is_some())
     );
 }
+
+/// Hostile values in the new material fields: each loads or is a typed error.
+#[test]
+fn mutated_materials_never_panic() {
+    let mut b = Builder::default();
+    let prim = quad(&mut b, UPRIGHT_UVS, Some(0), json!({}));
+    let base = b.gltf(json!({
+        "images": [{"uri": data_uri("image/png", &png_2x2())}],
+        "samplers": [{}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "materials": [{"normalTexture": {"index": 0, "extensions": {"KHR_texture_transform": {}}}}],
+        "meshes": [{"primitives": [prim]}],
+        "nodes": [{"mesh": 0}]
+    }));
+    load(&base).unwrap();
+    let tt = "/materials/0/normalTexture/extensions/KHR_texture_transform";
+    let edits: Vec<(String, Value)> = vec![
+        (format!("{tt}/rotation"), json!("x")),
+        (format!("{tt}/rotation"), json!(1e39)),
+        (format!("{tt}/scale"), json!([1e39, 1])),
+        (format!("{tt}/scale"), json!(3)),
+        (format!("{tt}/offset"), json!([1, 2, 3])),
+        (format!("{tt}/texCoord"), json!(-1)),
+        (format!("{tt}/texCoord"), json!(u64::MAX)),
+        (format!("{tt}/texCoord"), json!(1)),
+        (format!("{tt}/texCoord"), json!(7)),
+        (
+            "/materials/0/normalTexture/texCoord".into(),
+            json!(u64::MAX),
+        ),
+        ("/materials/0/normalTexture/scale".into(), json!(-3)),
+        ("/materials/0/normalTexture/index".into(), json!(5)),
+        ("/materials/0/alphaMode".into(), json!("SOMETIMES")),
+        ("/materials/0/alphaCutoff".into(), json!(-1)),
+        (
+            "/materials/0/extensions".into(),
+            json!({"KHR_materials_unlit": 5}),
+        ),
+        ("/samplers/0/wrapS".into(), json!(1)),
+        ("/samplers/0/minFilter".into(), json!(0)),
+        ("/textures/0/sampler".into(), json!(3)),
+        ("/textures/0/source".into(), json!(9)),
+        ("/images/0/uri".into(), json!("data:image/png;base64,AAAA")),
+    ];
+    for (pointer, value) in edits {
+        let mut doc = base.clone();
+        let (parent, key) = pointer.rsplit_once('/').unwrap();
+        doc.pointer_mut(parent)
+            .and_then(Value::as_object_mut)
+            .unwrap_or_else(|| panic!("{pointer}"))
+            .insert(key.to_owned(), value);
+        let _ = load(&doc);
+    }
+}
