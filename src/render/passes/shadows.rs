@@ -961,7 +961,19 @@ impl ShadowPass {
                     buffers: &[Some(wgpu::VertexBufferLayout {
                         array_stride: VERTEX_STRIDE,
                         step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 2 => Float32x2],
+                        // position at 0, uv at 24 (after the normal)
+                        attributes: &[
+                            wgpu::VertexAttribute {
+                                format: wgpu::VertexFormat::Float32x3,
+                                offset: 0,
+                                shader_location: 0,
+                            },
+                            wgpu::VertexAttribute {
+                                format: wgpu::VertexFormat::Float32x2,
+                                offset: 24,
+                                shader_location: 2,
+                            },
+                        ],
                     })],
                 },
                 primitive: wgpu::PrimitiveState::default(),
