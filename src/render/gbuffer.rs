@@ -110,6 +110,15 @@ pub fn unpack_normal_material(p: u32) -> (Vec3, u32) {
     (oct_decode(e), p >> (2 * NORMAL_BITS))
 }
 
+/// A unorm8 channel as the G-buffer's `Rgba8Unorm`/`Rg8Unorm` targets store it (albedo
+/// alpha = occlusion, roughness, metallic): round to the nearest of 256 levels.
+pub fn unorm8(v: f32) -> f32 {
+    (v.clamp(0.0, 1.0) * 255.0).round() / 255.0
+}
+
+/// Largest error of a [`unorm8`] round trip: half a level.
+pub const UNORM8_MAX_ERROR: f32 = 0.5 / 255.0;
+
 /// Worst-case angle between a normal and its round trip, in degrees. Measured by
 /// `tests` below over a dense sphere sampling; the bound is asserted there.
 pub const NORMAL_MAX_ERROR_DEGREES: f32 = 0.12;
@@ -160,6 +169,39 @@ mod tests {
         assert!(
             worst <= NORMAL_MAX_ERROR_DEGREES,
             "worst error {worst}° for unnormalised normals"
+        );
+    }
+
+    /// Every stored surface value together: normal × roughness × metallic × occlusion ×
+    /// material ID through the G-buffer's encodings, with the stated bounds.
+    #[test]
+    fn surface_round_trip_within_bounds() {
+        let (mut normal, mut scalar) = (0.0f32, 0.0f32);
+        let levels: Vec<f32> = (0..=64)
+            .map(|i| i as f32 / 64.0)
+            .chain([0.004, 0.999])
+            .collect();
+        for (k, n) in fibonacci_sphere(4_000).enumerate() {
+            let id = (k * 7) as u32 % MAX_MATERIALS as u32;
+            for &r in &levels {
+                for &m in levels.iter().step_by(4) {
+                    let (back, got_id) = unpack_normal_material(pack_normal_material(n, id));
+                    assert_eq!(got_id, id);
+                    normal = normal.max(n.dot(back).clamp(-1.0, 1.0).acos().to_degrees());
+                    for v in [r, m, 1.0 - r] {
+                        scalar = scalar.max((unorm8(v) - v).abs());
+                    }
+                }
+            }
+        }
+        assert!(normal <= NORMAL_MAX_ERROR_DEGREES, "normal error {normal}°");
+        assert!(
+            scalar <= UNORM8_MAX_ERROR + 1e-7,
+            "roughness/metallic/occlusion error {scalar}"
+        );
+        assert!(
+            scalar > 0.0 && normal > 0.0,
+            "a lossy encoding must show some error"
         );
     }
 
