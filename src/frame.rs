@@ -148,6 +148,9 @@ pub struct ViewSettings {
     /// Count light evaluations (all, and those inside the light's range) into the stats.
     /// Costs a little time, so timed runs leave it off.
     pub count_light_evaluations: bool,
+    /// Forward methods shade the material as evaluated, at full precision, instead of as
+    /// the G-buffer stores it: to measure what the G-buffer's encoding costs.
+    pub exact_surface: bool,
     /// How shadow maps are filtered and how many fit.
     pub shadows: ShadowConfig,
 }
@@ -281,6 +284,7 @@ impl Default for ViewSettings {
             ambient: Vec3::splat(0.03),
             lighting: LightingMethod::Auto,
             count_light_evaluations: false,
+            exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
         }
     }

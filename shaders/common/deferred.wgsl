@@ -25,7 +25,7 @@ fn begin_shading(px: vec2<i32>, frag_xy: vec2<f32>, depth: f32) -> Shading {
     let albedo = textureLoad(albedo_texture, px, 0);
     let packed = textureLoad(normal_material_texture, px, 0).r;
     let rm = textureLoad(surface_texture, px, 0).rg;
-    var sh = shading_from_surface(decode_albedo(albedo.rgb), albedo.a, rm, packed, frag_xy, depth);
+    var sh = shading_from_surface(decode_albedo(albedo.rgb), albedo.a, rm, unpack_normal(packed), unpack_material(packed), frag_xy, depth);
 #if LIGHTMAPS
     apply_baked(&sh, textureLoad(baked_texture, px, 0), packed);
 #endif

@@ -25,10 +25,15 @@ fn forward_shading(in: VertexOut, front: bool) -> Shading {
         discard;
     }
 #endif
-    let albedo = decode_albedo(encode_albedo(s.base.rgb));
-    let q = round(vec3<f32>(s.occlusion, s.roughness, s.metallic) * 255.0) / 255.0;
-    let packed = pack_normal_material(s.normal, in.material);
-    var sh = shading_from_surface(albedo, q.x, q.yz, packed, in.clip.xy, in.clip.z);
+    var albedo = decode_albedo(encode_albedo(s.base.rgb));
+    var q = round(vec3<f32>(s.occlusion, s.roughness, s.metallic) * 255.0) / 255.0;
+    var n = unpack_normal(pack_normal_material(s.normal, in.material));
+    if (view.frame_flags & 2u) != 0u {
+        albedo = clamp(s.base.rgb, vec3<f32>(0.0), vec3<f32>(1.0));
+        q = vec3<f32>(s.occlusion, s.roughness, s.metallic);
+        n = normalize(s.normal);
+    }
+    var sh = shading_from_surface(albedo, q.x, q.yz, n, in.material, in.clip.xy, in.clip.z);
     sh.color += s.emission;
     return sh;
 }

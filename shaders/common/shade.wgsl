@@ -63,13 +63,13 @@ var<private> shading_occlusion: f32 = 1.0;
 
 // The surface at pixel `frag_xy` with reverse-Z `depth` (> 0) as the G-buffer stores it:
 // `albedo` linear base colour, `occlusion`, `rm` perceptual roughness and metallic,
-// `packed` normal and material ID; emission and ambient light already added. An unlit
+// unit normal `n`, `material` ID; emission and ambient light already added. An unlit
 // material's base colour is its radiance (`KHR_materials_unlit`): lights, ambient and
 // emission add nothing to it.
-fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, packed: u32, frag_xy: vec2<f32>, depth: f32) -> Shading {
-    let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
+fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, n: vec3<f32>, material: u32, frag_xy: vec2<f32>, depth: f32) -> Shading {
+    let mat = materials[min(material, view.material_count - 1u)];
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
-    var s = make_surface(albedo, rm.y, rm.x, unpack_normal(packed), normalize(-p));
+    var s = make_surface(albedo, rm.y, rm.x, n, normalize(-p));
     shading_occlusion = occlusion;
     var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * occlusion;
     if mat.params.z > 0.5 {

@@ -15,7 +15,8 @@ struct View {
     projection: vec4<f32>,
     light_count: u32,
     debug_view: u32,
-    // bit 0: the G-buffer has the emission target
+    // bit 0: the G-buffer has the emission target; bit 1: forward passes shade the exact
+    // surface, not its G-buffer encoding
     frame_flags: u32,
     material_count: u32,
     // x: distance to the farthest visible geometry, y: to the nearest (cluster slicing)

@@ -59,6 +59,10 @@ pub struct RenderArgs {
     /// compiling on first use costs it).
     #[arg(long)]
     pub no_warm_up: bool,
+    /// Forward methods shade materials at full precision instead of as the G-buffer
+    /// stores them (what the G-buffer's encoding costs: compare with a deferred render)
+    #[arg(long)]
+    pub exact_surface: bool,
     /// Write the last frame's graph (passes, resources, edges, dropped passes with
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
@@ -187,6 +191,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     app.set_view_settings(ViewSettings {
         debug_view: a.view,
         lighting: a.method,
+        exact_surface: a.exact_surface,
         shadows: ShadowConfig {
             filter: a.shadow_filter,
             taps: a.shadow_taps,

@@ -20,7 +20,8 @@ pub struct ViewUniform {
     pub projection: [f32; 4],
     pub light_count: u32,
     pub debug_view: u32,
-    /// Bit 0: the G-buffer has the emission target.
+    /// Bit 0: the G-buffer has the emission target; bit 1: forward passes shade the
+    /// exact surface (`ViewSettings::exact_surface`).
     pub frame_flags: u32,
     pub material_count: u32,
     pub depth_bounds: [f32; 4],

@@ -250,7 +250,10 @@ impl Renderer {
             ],
         });
         let shadows = ShadowPass::new(device);
-        let scene = SceneGpu::new(device, &ctx.queue);
+        let mut scene = SceneGpu::new(device, &ctx.queue);
+        if ctx.is_cpu() {
+            scene.samplers.anisotropy = super::textures::ANISOTROPY_CPU;
+        }
         let blend = ctx.float32_blendable;
         let vl = &view_layout;
         // Lamplight's own passes, in frame order: one line each.
@@ -716,7 +719,8 @@ impl Renderer {
             self.scene.material_count,
             frame.visible_depth_range(),
         );
-        uniform.frame_flags = frame_has_emission(frame) as u32;
+        uniform.frame_flags =
+            frame_has_emission(frame) as u32 | (frame.view.settings.exact_surface as u32) << 1;
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
         stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;

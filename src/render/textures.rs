@@ -10,8 +10,13 @@ use wgpu::util::DeviceExt;
 /// that fits (and the stats say so). 8192² RGBA8 with mips is 341 MiB.
 pub const MAX_TEXTURE_SIZE: u32 = 8192;
 
-/// Anisotropic filtering of trilinear samplers.
+/// Anisotropic filtering of trilinear samplers on hardware GPUs.
 pub const ANISOTROPY: u16 = 16;
+
+/// On a software (CPU) adapter: every anisotropic tap is a trilinear lookup done in
+/// software, and 16 of them made lavapipe's G-buffer pass 7x slower on the textured
+/// arena at 720p (BENCHMARKS.md). Trilinear only there.
+pub const ANISOTROPY_CPU: u16 = 1;
 
 /// One image on the GPU, viewed as sRGB colour and as linear data.
 #[derive(Debug)]
@@ -165,7 +170,7 @@ pub fn upload(
 }
 
 /// The wgpu sampler of a glTF sampler; trilinear ones filter anisotropically.
-pub fn sampler_descriptor(s: &Sampler) -> wgpu::SamplerDescriptor<'static> {
+pub fn sampler_descriptor(s: &Sampler, anisotropy: u16) -> wgpu::SamplerDescriptor<'static> {
     let address = |w: Wrap| match w {
         Wrap::Repeat => wgpu::AddressMode::Repeat,
         Wrap::MirroredRepeat => wgpu::AddressMode::MirrorRepeat,
@@ -192,22 +197,34 @@ pub fn sampler_descriptor(s: &Sampler) -> wgpu::SamplerDescriptor<'static> {
         mipmap_filter: mip(s.mip_filter),
         // Without mipmaps only level 0 is read.
         lod_max_clamp: if s.mipmaps { 32.0 } else { 0.0 },
-        anisotropy_clamp: if trilinear { ANISOTROPY } else { 1 },
+        anisotropy_clamp: if trilinear { anisotropy } else { 1 },
         ..Default::default()
     }
 }
 
 /// Samplers by glTF sampler, created on first use.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct SamplerCache {
     samplers: HashMap<Sampler, wgpu::Sampler>,
+    /// The anisotropy of trilinear samplers ([`ANISOTROPY`], [`ANISOTROPY_CPU`]).
+    pub anisotropy: u16,
+}
+
+impl Default for SamplerCache {
+    fn default() -> Self {
+        SamplerCache {
+            samplers: HashMap::new(),
+            anisotropy: ANISOTROPY,
+        }
+    }
 }
 
 impl SamplerCache {
     pub fn get(&mut self, device: &wgpu::Device, s: &Sampler) -> &wgpu::Sampler {
+        let anisotropy = self.anisotropy;
         self.samplers
             .entry(*s)
-            .or_insert_with(|| device.create_sampler(&sampler_descriptor(s)))
+            .or_insert_with(|| device.create_sampler(&sampler_descriptor(s, anisotropy)))
     }
 
     /// A sampler [`SamplerCache::get`] created before.
