@@ -136,12 +136,189 @@ impl LightingMethod {
     }
 }
 
+pub use crate::shading::Tonemap;
+
+/// How a view's exposure is chosen: the multiplier applied to scene radiance (in nits,
+/// cd/m²) before the [`Tonemap`].
+///
+/// Photographic exposure uses the saturation-based formula for a sensor of ISO 100:
+/// the largest radiance that does not saturate is `L_max = 1.2 · 2^EV100` (78/(S·q),
+/// S = 100, q = 0.65), so the multiplier is `1 / (1.2 · 2^EV100)` ([`ev100_to_multiplier`]).
+/// EV100 0 is a dim room (L_max 1.2 nits), 15 is a sunny day.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Exposure {
+    /// A plain multiplier (1.0: radiance unchanged).
+    Manual(f32),
+    /// Photographic exposure value at ISO 100.
+    Ev100(f32),
+    /// Metered from the frame's own HDR image ([`AutoExposure`]).
+    Auto(AutoExposure),
+}
+
+/// Auto exposure's metering and adaptation.
+///
+/// The frame's luminance `Y = 0.2126 R + 0.7152 G + 0.0722 B` is averaged
+/// geometrically (the mean of `log2 Y`) over the pixels that see geometry and are not
+/// black (`Y >` [`AutoExposure::MIN_LUMINANCE`]): the background of an open scene
+/// (where the GPU's depth is clear; on the CPU, pixels of exactly
+/// [`crate::shading::BACKGROUND`]) and unlit black do not count. The target
+/// is the exposure that maps that average to `key` (middle grey, 0.18):
+/// `EV100 = log2(Y_avg / (1.2 · key))`, clamped to `[min_ev100, max_ev100]`
+/// ([`AutoExposure::target_ev100`]). A view's first frame takes the target as is, so a
+/// single still is exposed for itself; later frames move towards it exponentially,
+/// `ev += (target - ev) · (1 - exp(-dt · speed))`, with `speed_up` when the image got
+/// brighter (EV rises) and `speed_down` when it got darker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AutoExposure {
+    /// What the average luminance maps to after exposure.
+    pub key: f32,
+    pub min_ev100: f32,
+    pub max_ev100: f32,
+    /// Adaptation rates, per second, towards a brighter and a darker image.
+    pub speed_up: f32,
+    pub speed_down: f32,
+}
+
+impl AutoExposure {
+    pub const DEFAULT: AutoExposure = AutoExposure {
+        key: 0.18,
+        min_ev100: -8.0,
+        max_ev100: 18.0,
+        speed_up: 3.0,
+        speed_down: 1.0,
+    };
+
+    /// Pixels darker than this are left out of the average (in nits).
+    pub const MIN_LUMINANCE: f32 = 1e-5;
+
+    /// The EV100 that maps `average_luminance` (a geometric mean, nits) to `key`.
+    pub fn target_ev100(&self, average_luminance: f32) -> f32 {
+        if !(average_luminance > 0.0) {
+            return self.min_ev100;
+        }
+        (average_luminance / (1.2 * self.key))
+            .log2()
+            .clamp(self.min_ev100, self.max_ev100)
+    }
+
+    /// One adaptation step from `current` towards `target` over `dt` seconds.
+    pub fn adapt(&self, current: f32, target: f32, dt: f32) -> f32 {
+        let speed = if target > current {
+            self.speed_up
+        } else {
+            self.speed_down
+        };
+        current + (target - current) * (1.0 - (-dt.max(0.0) * speed).exp())
+    }
+
+    /// The geometric mean luminance of `pixels` (linear RGB radiance), over those above
+    /// [`AutoExposure::MIN_LUMINANCE`]; 0 when none is.
+    pub fn average_luminance<'a>(pixels: impl IntoIterator<Item = &'a [f32; 3]>) -> f32 {
+        let (mut sum, mut n) = (0.0f64, 0u64);
+        let bg = crate::shading::BACKGROUND;
+        for p in pixels {
+            let c = Vec3::from(*p);
+            let y = luminance(c);
+            if y > Self::MIN_LUMINANCE && (c - bg).abs().max_element() > 1e-6 {
+                sum += y.log2() as f64;
+                n += 1;
+            }
+        }
+        if n == 0 {
+            0.0
+        } else {
+            (sum / n as f64).exp2() as f32
+        }
+    }
+
+    /// The EV100 this metering picks for a still `image` (what the GPU's first frame of
+    /// a view picks for the same radiance).
+    pub fn meter(&self, image: &crate::hdr::HdrImage) -> f32 {
+        self.target_ev100(Self::average_luminance(&image.pixels))
+    }
+}
+
+impl Default for AutoExposure {
+    fn default() -> Self {
+        AutoExposure::DEFAULT
+    }
+}
+
+/// Rec. 709 luminance of linear RGB.
+pub fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
+/// `1 / (1.2 · 2^EV100)`: the multiplier of an EV100 (see [`Exposure`]).
+pub fn ev100_to_multiplier(ev100: f32) -> f32 {
+    1.0 / (1.2 * ev100.exp2())
+}
+
+/// The EV100 whose multiplier is `m`.
+pub fn multiplier_to_ev100(m: f32) -> f32 {
+    (1.0 / (1.2 * m)).log2()
+}
+
+impl Exposure {
+    /// Auto exposure with the default metering.
+    pub const AUTO: Exposure = Exposure::Auto(AutoExposure::DEFAULT);
+
+    pub fn is_auto(&self) -> bool {
+        matches!(self, Exposure::Auto(_))
+    }
+
+    /// The multiplier of a fixed exposure; `None` for auto.
+    pub fn fixed_multiplier(&self) -> Option<f32> {
+        match *self {
+            Exposure::Manual(m) => Some(m),
+            Exposure::Ev100(ev) => Some(ev100_to_multiplier(ev)),
+            Exposure::Auto(_) => None,
+        }
+    }
+
+    /// The multiplier for a still `image` of this view's pre-exposure radiance: fixed
+    /// exposures ignore it, auto meters it ([`AutoExposure::meter`]).
+    pub fn multiplier_for(&self, image: &crate::hdr::HdrImage) -> f32 {
+        match *self {
+            Exposure::Auto(a) => ev100_to_multiplier(a.meter(image)),
+            _ => self.fixed_multiplier().expect("fixed"),
+        }
+    }
+
+    /// `auto`, or a number: an EV100 (the CLI's `--exposure`).
+    pub fn parse_ev100(s: &str) -> Option<Exposure> {
+        if s == "auto" {
+            return Some(Exposure::AUTO);
+        }
+        s.parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .map(Exposure::Ev100)
+    }
+
+    pub fn mode_name(&self) -> &'static str {
+        match self {
+            Exposure::Manual(_) => "manual",
+            Exposure::Ev100(_) => "ev100",
+            Exposure::Auto(_) => "auto",
+        }
+    }
+}
+
+impl Default for Exposure {
+    fn default() -> Self {
+        Exposure::Manual(1.0)
+    }
+}
+
 /// Per-view settings a camera carries.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewSettings {
     pub debug_view: DebugView,
-    /// Multiplies scene radiance before tonemapping.
-    pub exposure: f32,
+    /// What multiplies scene radiance before tonemapping ([`Exposure`]).
+    pub exposure: Exposure,
+    /// The curve from exposed radiance to display values.
+    pub tonemap: Tonemap,
     /// Uniform ambient radiance, applied to the diffuse albedo (a stand-in for indirect light).
     pub ambient: Vec3,
     pub lighting: LightingMethod,
@@ -277,7 +454,8 @@ impl Default for ViewSettings {
     fn default() -> Self {
         ViewSettings {
             debug_view: DebugView::Final,
-            exposure: 1.0,
+            exposure: Exposure::Manual(1.0),
+            tonemap: Tonemap::DEFAULT,
             ambient: Vec3::splat(0.03),
             lighting: LightingMethod::Auto,
             count_light_evaluations: false,
@@ -585,7 +763,8 @@ pub struct FrameLightmaps {
 impl FrameData {
     /// A frame straight from a loaded scene, without an ECS world.
     pub fn from_scene(scene: &Scene, width: u32, height: u32, settings: ViewSettings) -> FrameData {
-        let view = ViewData::from_camera(&scene.camera(), width, height, settings);
+        let aspect = width.max(1) as f32 / height.max(1) as f32;
+        let view = ViewData::from_camera(&scene.camera_for_aspect(aspect), width, height, settings);
         let instances: Vec<InstanceData> = scene
             .instances
             .iter()

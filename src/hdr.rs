@@ -1,7 +1,6 @@
 //! Linear HDR images: what the GPU's lighting pass and the CPU reference produce,
 //! and what the error metrics compare.
 
-use crate::shading::display_rgb8;
 use glam::Vec3;
 use std::path::Path;
 
@@ -44,11 +43,20 @@ impl HdrImage {
         }
     }
 
-    /// Tonemapped and sRGB-encoded exactly like the GPU's tonemap pass.
+    /// Tonemapped (ACES) and sRGB-encoded exactly like the GPU's tonemap pass.
     pub fn to_display(&self, exposure: f32) -> image::RgbaImage {
+        self.to_display_with(exposure, crate::shading::Tonemap::Aces)
+    }
+
+    /// [`HdrImage::to_display`] through `tonemap`.
+    pub fn to_display_with(
+        &self,
+        exposure: f32,
+        tonemap: crate::shading::Tonemap,
+    ) -> image::RgbaImage {
         let mut out = image::RgbaImage::new(self.width, self.height);
         for (px, p) in out.pixels_mut().zip(&self.pixels) {
-            let [r, g, b] = display_rgb8(Vec3::from(*p), exposure);
+            let [r, g, b] = crate::shading::display_rgb8_with(Vec3::from(*p), exposure, tonemap);
             *px = image::Rgba([r, g, b, 255]);
         }
         out

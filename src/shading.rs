@@ -140,6 +140,130 @@ pub fn tonemap_aces(x: Vec3) -> Vec3 {
     ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).clamp(Vec3::ZERO, Vec3::ONE)
 }
 
+/// The curve from exposed linear radiance to linear display values in [0, 1], before
+/// the sRGB transfer. Each has the same formula here and in `shaders/common/color.wgsl`
+/// (`tonemap`, selected by `View::tonemap`, the index in [`Tonemap::ALL`]).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Tonemap {
+    /// Narkowicz's fit of the ACES filmic curve (lamplight's look so far, kept as the
+    /// default so that existing images and baselines do not change).
+    #[default]
+    Aces,
+    /// Troy Sobotka's AgX, the common 6th-order polynomial fit (base look, sRGB
+    /// primaries): desaturates bright colours towards white instead of skewing hue.
+    Agx,
+    /// Khronos PBR Neutral: colours below 0.76 pass unchanged (a base colour of 0.5
+    /// shows as 0.5 under a white light of exposed radiance 1), highlights compress.
+    PbrNeutral,
+    /// No curve: clamped to [0, 1].
+    Clamp,
+}
+
+impl Tonemap {
+    pub const DEFAULT: Tonemap = Tonemap::Aces;
+    pub const ALL: [Tonemap; 4] = [
+        Tonemap::Aces,
+        Tonemap::Agx,
+        Tonemap::PbrNeutral,
+        Tonemap::Clamp,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Tonemap::Aces => "aces",
+            Tonemap::Agx => "agx",
+            Tonemap::PbrNeutral => "pbr-neutral",
+            Tonemap::Clamp => "clamp",
+        }
+    }
+
+    /// A name of [`Tonemap::name`]; `none` is `clamp`.
+    pub fn parse(s: &str) -> Option<Tonemap> {
+        if s == "none" {
+            return Some(Tonemap::Clamp);
+        }
+        Tonemap::ALL.into_iter().find(|t| t.name() == s)
+    }
+
+    /// The index the shaders switch on.
+    pub fn index(self) -> u32 {
+        Tonemap::ALL.iter().position(|t| *t == self).unwrap_or(0) as u32
+    }
+
+    pub fn apply(self, x: Vec3) -> Vec3 {
+        match self {
+            Tonemap::Aces => tonemap_aces(x),
+            Tonemap::Agx => tonemap_agx(x),
+            Tonemap::PbrNeutral => tonemap_pbr_neutral(x),
+            Tonemap::Clamp => x.clamp(Vec3::ZERO, Vec3::ONE),
+        }
+    }
+}
+
+/// AgX: inset to the AgX working space, log2 encoding over [-12.47393, 4.026069] EV
+/// around middle grey, the sigmoid's polynomial fit, outset, and the display's 2.2
+/// power back to linear. Values below the log range map to 0 (the polynomial's small
+/// negative start is clamped), so 0 stays 0.
+pub fn tonemap_agx(x: Vec3) -> Vec3 {
+    const MIN_EV: f32 = -12.473_931;
+    const MAX_EV: f32 = 4.026_069;
+    let inset = glam::Mat3::from_cols_array(&[
+        0.842_479_06,
+        0.042_328_242,
+        0.042_375_655,
+        0.078_433_6,
+        0.878_468_6,
+        0.078_433_6,
+        0.079_223_745,
+        0.079_166_13,
+        0.879_142_97,
+    ]);
+    let outset = glam::Mat3::from_cols_array(&[
+        1.196_879,
+        -0.052_896_852,
+        -0.052_971_635,
+        -0.098_020_88,
+        1.151_903_1,
+        -0.098_043_45,
+        -0.099_029_74,
+        -0.098_961_18,
+        1.151_073_7,
+    ]);
+    let v = inset * x.max(Vec3::ZERO);
+    let v = v.max(Vec3::splat(1e-10)).to_array().map(|c| {
+        let t = ((c.log2().clamp(MIN_EV, MAX_EV)) - MIN_EV) / (MAX_EV - MIN_EV);
+        let t2 = t * t;
+        let t4 = t2 * t2;
+        (15.5 * t4 * t2 - 40.14 * t4 * t + 31.96 * t4 - 6.868 * t2 * t + 0.4298 * t2 + 0.1191 * t
+            - 0.00232)
+            .max(0.0)
+    });
+    let v = outset * Vec3::from(v);
+    v.max(Vec3::ZERO).powf(2.2).min(Vec3::ONE)
+}
+
+/// Khronos PBR Neutral (the reference GLSL of KhronosGroup/ToneMapping).
+pub fn tonemap_pbr_neutral(c: Vec3) -> Vec3 {
+    const START: f32 = 0.8 - 0.04;
+    const DESATURATION: f32 = 0.15;
+    let c = c.max(Vec3::ZERO);
+    let x = c.min_element();
+    let offset = if x < 0.08 { x - 6.25 * x * x } else { 0.04 };
+    let c = c - offset;
+    let peak = c.max_element();
+    if peak < START {
+        return c.min(Vec3::ONE);
+    }
+    let d = 1.0 - START;
+    let new_peak = 1.0 - d * d / (peak + d - START);
+    let c = c * (new_peak / peak);
+    let g = 1.0 - 1.0 / (DESATURATION * (peak - new_peak) + 1.0);
+    c.lerp(Vec3::splat(new_peak), g).min(Vec3::ONE)
+}
+
 pub fn linear_to_srgb(c: f32) -> f32 {
     if c <= 0.003_130_8 {
         c * 12.92
@@ -156,9 +280,14 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
-/// Linear HDR radiance to the 8-bit sRGB value the GPU output holds.
+/// Linear HDR radiance to the 8-bit sRGB value the GPU output holds (ACES).
 pub fn display_rgb8(radiance: Vec3, exposure: f32) -> [u8; 3] {
-    let t = tonemap_aces(radiance * exposure);
+    display_rgb8_with(radiance, exposure, Tonemap::Aces)
+}
+
+/// [`display_rgb8`] through `tonemap`.
+pub fn display_rgb8_with(radiance: Vec3, exposure: f32, tonemap: Tonemap) -> [u8; 3] {
+    let t = tonemap.apply(radiance * exposure);
     [t.x, t.y, t.z].map(|c| (linear_to_srgb(c) * 255.0).round().clamp(0.0, 255.0) as u8)
 }
 
@@ -181,6 +310,28 @@ mod tests {
         let r = s.brdf_cos(Vec3::Z);
         assert!(r.x > 0.96 / PI && r.x < 1.1 / PI, "{r}");
         assert_eq!(s.brdf_cos(-Vec3::Z), Vec3::ZERO);
+    }
+
+    #[test]
+    fn tonemaps_map_zero_to_zero_and_are_monotonic() {
+        for op in Tonemap::ALL {
+            assert_eq!(op.apply(Vec3::ZERO), Vec3::ZERO, "{op:?}");
+            let mut last = Vec3::ZERO;
+            // A grey ramp and each primary, 1e-4 to 1e4 in 1/16 EV steps.
+            for dir in [Vec3::ONE, Vec3::X, Vec3::Y, Vec3::Z] {
+                last = Vec3::ZERO;
+                for i in 0..=16 * 27 {
+                    let x = 1e-4 * (i as f32 / 16.0).exp2();
+                    let y = op.apply(dir * x);
+                    assert!(
+                        y.cmpge(last - 1e-6).all() && y.cmple(Vec3::ONE).all(),
+                        "{op:?} at {x} along {dir}: {y} after {last}"
+                    );
+                    last = y;
+                }
+            }
+            assert!(last.max_element() > 0.9, "{op:?} reaches white: {last}");
+        }
     }
 
     #[test]

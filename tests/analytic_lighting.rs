@@ -109,7 +109,10 @@ fn check(light: LightKind, light_world: Mat4) {
     // The tonemapped 8-bit output matches the CPU tonemap of the expected radiance.
     let mut worst = 0i32;
     for (i, e) in expected.iter().enumerate() {
-        let want = display_rgb8(Vec3::from(*e), frame.view.settings.exposure);
+        let want = display_rgb8(
+            Vec3::from(*e),
+            frame.view.settings.exposure.fixed_multiplier().unwrap(),
+        );
         let got = img.as_raw()[i * 4..i * 4 + 3].to_vec();
         for k in 0..3 {
             worst = worst.max((want[k] as i32 - got[k] as i32).abs());

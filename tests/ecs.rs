@@ -17,7 +17,8 @@ const W: u32 = 640;
 const H: u32 = 360;
 const SETTINGS: ViewSettings = ViewSettings {
     debug_view: DebugView::Normal,
-    exposure: 1.5,
+    exposure: lamplight::frame::Exposure::Manual(1.5),
+    tonemap: lamplight::frame::Tonemap::Aces,
     ambient: Vec3::new(0.01, 0.02, 0.03),
     lighting: lamplight::frame::LightingMethod::DeferredTiled,
     count_light_evaluations: true,
@@ -167,6 +168,7 @@ fn arena() -> Scene {
         yfov: 50f32.to_radians(),
         znear: 0.1,
         aspect: None,
+        exposure: None,
     };
     Scene {
         assets,

@@ -743,7 +743,7 @@ fn gpu_matches_the_reference_without_shadows() {
     let reference = render_reference(&frame, &ReferenceSettings::default(), false).unwrap();
     save_image(
         "reference_arena_64",
-        &reference.to_display(frame.view.settings.exposure),
+        &reference.to_display(frame.view.settings.exposure.fixed_multiplier().unwrap()),
     );
     save_image("reference_arena_64_gpu", &gpu_display);
 
@@ -770,7 +770,7 @@ fn gpu_matches_the_reference_without_shadows() {
         }
         sum / (want.len() / 4 * 3) as f64
     };
-    let exposure = frame.view.settings.exposure;
+    let exposure = frame.view.settings.exposure.fixed_multiplier().unwrap();
     let err = display_error(&reference.to_display(exposure));
     eprintln!(
         "GPU vs reference, arena_64 256x144: mean relative error {:.2e}, max {:.2e} ({} channels; \

@@ -102,7 +102,7 @@ fn rust_mirrors_match_wgsl_layouts() {
             projection,
             light_count,
             debug_view,
-            reserved,
+            tonemap,
             material_count,
             depth_bounds
         ]

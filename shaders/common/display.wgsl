@@ -1,4 +1,4 @@
-// HDR radiance to the output's display colour: exposure, the ACES fit, then sRGB unless
+// HDR radiance to the output's display colour: exposure, the view's tonemap, then sRGB unless
 // the target format encodes it. Shared by the tonemap pass and the lighting passes that
 // write the output directly (`fs_display`, when nothing reads the HDR target). The
 // includer declares `view`.
@@ -21,5 +21,5 @@ fn as_hdr_stores(c: vec3<f32>) -> vec3<f32> {
 }
 
 fn display_color(hdr: vec3<f32>) -> vec3<f32> {
-    return encode_output(tonemap_aces(hdr * view.ambient_exposure.a));
+    return encode_output(tonemap(hdr * view.ambient_exposure.a, view.tonemap));
 }

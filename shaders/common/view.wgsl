@@ -5,7 +5,8 @@ struct View {
     view_from_world: mat4x4<f32>,
     // xyz camera position, w near plane distance
     camera_position: vec4<f32>,
-    // rgb uniform ambient radiance, a exposure
+    // rgb uniform ambient radiance, a exposure multiplier (auto exposure copies its
+    // result here on the GPU before the tonemap)
     ambient_exposure: vec4<f32>,
     // rgb background radiance
     background: vec4<f32>,
@@ -15,7 +16,8 @@ struct View {
     projection: vec4<f32>,
     light_count: u32,
     debug_view: u32,
-    reserved: u32,
+    // the tonemap operator, the index in `Tonemap::ALL`
+    tonemap: u32,
     material_count: u32,
     // x: distance to the farthest visible geometry, y: to the nearest (cluster slicing)
     depth_bounds: vec4<f32>,

@@ -1,4 +1,4 @@
-// HDR radiance to display: exposure, ACES fit, sRGB (by the target format or here).
+// HDR radiance to display: exposure, the view's tonemap, sRGB (by the target format or here).
 #flags HEAT_COUNTS
 #include "common/view.wgsl"
 #include "common/fullscreen.wgsl"
@@ -18,7 +18,7 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     c = heat_color(u32(round(hdr.r)));
 #endif
     if view.debug_view != DEBUG_LIGHT_HEATMAP {
-        c = tonemap_aces(hdr * view.ambient_exposure.a);
+        c = tonemap(hdr * view.ambient_exposure.a, view.tonemap);
     }
     return vec4<f32>(encode_output(c), 1.0);
 }

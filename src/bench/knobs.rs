@@ -92,7 +92,7 @@ knobs! {
     /// display-domain metrics look at the test and the reference image at this exposure.
     exposure: f32 {
         check: |v| positive(*v),
-        apply: |frame, v| frame.view.settings.exposure = v,
+        apply: |frame, v| frame.view.settings.exposure = crate::frame::Exposure::Manual(v),
     }
     /// Uniform ambient radiance, linear RGB ([`crate::frame::ViewSettings::ambient`]).
     ambient: [f32; 3] {

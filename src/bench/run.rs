@@ -351,7 +351,8 @@ pub fn run(
             renderer.keep_hdr(true);
             let counts = renderer.render(&counted)?;
             let hdr = renderer.read_hdr()?;
-            let exposure = frame.view.settings.exposure;
+            // Auto exposure meters the reference, as `lamplight reference` does.
+            let exposure = frame.view.settings.exposure.multiplier_for(&truth);
             let m = metrics::all(&hdr, &truth, exposure).map_err(|source| BenchError::Metric {
                 scene: scene_spec.name.clone(),
                 config: config.name.clone(),

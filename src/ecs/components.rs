@@ -123,6 +123,9 @@ pub struct Camera {
     pub yfov: f32,
     /// Near plane distance; the far plane is at infinity (reverse-Z).
     pub near: f32,
+    /// What the view shows and how: `settings.exposure` is the camera's exposure
+    /// (`spawn_scene` makes it the file's `lamplight_exposure` when it sets one; the
+    /// CLI and the demo make it auto otherwise) and `settings.tonemap` its tonemap.
     pub settings: ViewSettings,
 }
 

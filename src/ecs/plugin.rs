@@ -220,7 +220,12 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
     }
     let has_camera = world.query::<&Camera>().iter(world).next().is_some();
     if !scene.cameras.is_empty() || !has_camera {
-        let camera = scene.camera();
+        let aspect = world
+            .get_resource::<super::components::RenderSize>()
+            .map_or(Scene::DEFAULT_ASPECT, |s| {
+                s.width.max(1) as f32 / s.height.max(1) as f32
+            });
+        let camera = scene.camera_for_aspect(aspect);
         spawned.push(
             world
                 .spawn((
@@ -228,7 +233,12 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
                     Camera {
                         yfov: camera.yfov,
                         near: camera.znear,
-                        ..Camera::default()
+                        // The file's exposure, if it sets one (the CLI and the demo
+                        // auto-expose files that set none).
+                        settings: crate::frame::ViewSettings {
+                            exposure: camera.exposure.unwrap_or_default(),
+                            ..Default::default()
+                        },
                     },
                 ))
                 .id(),

@@ -20,7 +20,8 @@ pub struct ViewUniform {
     pub projection: [f32; 4],
     pub light_count: u32,
     pub debug_view: u32,
-    pub reserved: u32,
+    /// [`crate::shading::Tonemap::index`].
+    pub tonemap: u32,
     pub material_count: u32,
     pub depth_bounds: [f32; 4],
 }
@@ -44,7 +45,11 @@ impl ViewUniform {
             world_from_view: view.world_from_view.to_cols_array_2d(),
             view_from_world: view.view_from_world.to_cols_array_2d(),
             camera_position: view.position().extend(view.near).to_array(),
-            ambient_exposure: s.ambient.extend(s.exposure).to_array(),
+            // Auto exposure's pass overwrites `.w` on the GPU; until then, its last value.
+            ambient_exposure: s
+                .ambient
+                .extend(s.exposure.fixed_multiplier().unwrap_or(1.0))
+                .to_array(),
             background: BACKGROUND.extend(1.0).to_array(),
             size: [
                 view.width as f32,
@@ -60,7 +65,7 @@ impl ViewUniform {
             ],
             light_count,
             debug_view,
-            reserved: 0,
+            tonemap: s.tonemap.index(),
             material_count: material_count.max(1),
             depth_bounds: [far, slice_near, 0.0, 0.0],
         }

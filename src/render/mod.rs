@@ -19,4 +19,4 @@ pub mod timing;
 pub use context::{GpuContext, GpuError};
 pub use headless::HeadlessRenderer;
 pub use renderer::{RenderError, Renderer, ViewId};
-pub use stats::{FrameStats, PassStats, ShadowMapState, ShadowMapStats};
+pub use stats::{ExposureStats, FrameStats, PassStats, ShadowMapState, ShadowMapStats};

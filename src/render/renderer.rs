@@ -11,16 +11,16 @@ use super::graph::pool::TextureKey;
 use super::graph::{self, CompiledGraph, InsertPoint, Node, Resource, TexturePool};
 use super::passes::clustered::{Grid, LightListPass};
 use super::passes::{
-    LightingFlags, debug_view::DebugViewPass, forward::ForwardPass,
-    forward_lists::ForwardListsPass, gbuffer::GBufferPass, lighting::LightingPass,
-    multipass::MultipassPass, shadows::ShadowPass, tonemap::TonemapPass, uniform_entry,
-    volumes::VolumesPass, with_lightmaps,
+    LightingFlags, auto_exposure::AutoExposurePass, debug_view::DebugViewPass,
+    forward::ForwardPass, forward_lists::ForwardListsPass, gbuffer::GBufferPass,
+    lighting::LightingPass, multipass::MultipassPass, shadows::ShadowPass, tonemap::TonemapPass,
+    uniform_entry, volumes::VolumesPass, with_lightmaps,
 };
 use super::scene_gpu::SceneGpu;
-use super::stats::{FrameStats, PassStats};
+use super::stats::{ExposureStats, FrameStats, PassStats};
 use super::targets::{FrameTargets, Target, hdr_key};
 use super::timing::{FrameTimes, GpuTimer};
-use crate::frame::{DebugView, FrameData, LightType, LightingMethod};
+use crate::frame::{DebugView, Exposure, FrameData, LightType, LightingMethod};
 use std::collections::VecDeque;
 use std::time::Instant;
 
@@ -80,6 +80,8 @@ struct ViewState {
     group: Option<(u64, wgpu::BindGroup)>,
     timer: GpuTimer,
     hdr_kept: bool,
+    /// Auto exposure's buffers and adaptation, once the view auto-exposes.
+    exposure: Option<super::passes::auto_exposure::ExposureState>,
     /// The newest GPU timings read back, and how many frames old they are.
     times: Option<FrameTimes>,
     /// Submissions still in flight, oldest first.
@@ -275,6 +277,7 @@ impl Renderer {
                 Stage::Lighting,
                 Box::new(LightListPass::new(device, vl, Grid::Clusters)),
             ),
+            (Stage::Tonemap, Box::new(AutoExposurePass::new(device))),
             (
                 Stage::Tonemap,
                 Box::new(TonemapPass::new(device, vl, output_format)),
@@ -492,6 +495,7 @@ impl Renderer {
             group: None,
             timer: GpuTimer::new(&self.ctx),
             hdr_kept: false,
+            exposure: None,
             times: None,
             in_flight: VecDeque::new(),
         });
@@ -610,8 +614,10 @@ impl Renderer {
             .iter()
             .flatten()
             .any(|d| d.skip.is_none() && d.reads.contains(&Resource::HDR));
+        // Auto exposure meters the HDR image before the tonemap pass exposes it.
         plan.fused = !self.keep_hdr
             && !custom_reads_hdr
+            && !settings.exposure.is_auto()
             && debug == DebugView::Final
             && matches!(
                 method,
@@ -666,6 +672,16 @@ impl Renderer {
                 old.release(&mut self.pool);
             }
             state.targets = Some(FrameTargets::new(&mut self.pool, device, w, h));
+        }
+        if let (true, Exposure::Auto(a)) = (g.runs("auto_exposure"), settings.exposure) {
+            let ex = state
+                .exposure
+                .get_or_insert_with(|| super::passes::auto_exposure::ExposureState::new(device));
+            ex.begin(queue, &a);
+            ex.pending = true;
+        } else if let Some(ex) = &mut state.exposure {
+            // A frame without auto exposure: the next auto frame meters afresh.
+            ex.reset();
         }
         let targets = state.targets.as_mut().expect("created above");
         targets.set_baked(device, has_lightmaps);
@@ -781,6 +797,8 @@ impl Renderer {
                     targets: state.targets.as_ref().expect("created above"),
                     view_layout: &self.view_layout,
                     view_group: &state.group.as_ref().expect("built above").1,
+                    view_buffer: &state.buffer,
+                    exposure: state.exposure.as_ref(),
                     counters: &self.counters,
                     timer: &mut state.timer,
                     stats: &mut stats,
@@ -816,6 +834,29 @@ impl Renderer {
         } else {
             state.in_flight.push_back(index);
         }
+        stats.tonemap = settings.tonemap.name();
+        stats.exposure = match settings.exposure {
+            Exposure::Auto(_) => {
+                let ev100 = match &mut state.exposure {
+                    Some(ex) if wait => ex.read(device),
+                    Some(ex) => ex.ev100,
+                    None => None,
+                };
+                ExposureStats {
+                    mode: "auto",
+                    ev100,
+                    multiplier: ev100.map(crate::frame::ev100_to_multiplier),
+                }
+            }
+            e => {
+                let m = e.fixed_multiplier().expect("fixed");
+                ExposureStats {
+                    mode: e.mode_name(),
+                    ev100: Some(crate::frame::multiplier_to_ev100(m)),
+                    multiplier: Some(m),
+                }
+            }
+        };
         if let Some(t) = state.timer.end_frame(device, wait) {
             state.times = Some(t);
         }

@@ -50,6 +50,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "lighting/volumes.wgsl",
     "lighting/volumes_resolve.wgsl",
     "tonemap/tonemap.wgsl",
+    "tonemap/auto_exposure.wgsl",
     "debug/debug_view.wgsl",
 );
 
@@ -105,6 +106,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
+        super::passes::auto_exposure::VARIANT,
         ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
         ShaderVariant::new("shadows/depth.wgsl", &[]),

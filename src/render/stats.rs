@@ -52,6 +52,18 @@ pub struct IgnoredLightmap {
     pub reason: String,
 }
 
+/// The exposure a frame used.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct ExposureStats {
+    /// `manual`, `ev100` or `auto`.
+    pub mode: &'static str,
+    /// The EV100 the frame was exposed at (see `frame::Exposure`); `None` for an auto
+    /// frame whose result was not read back (frames in flight, before the first read).
+    pub ev100: Option<f32>,
+    /// `1 / (1.2 · 2^ev100)`: what multiplied the radiance before the tonemap.
+    pub multiplier: Option<f32>,
+}
+
 /// Counters and timings of one rendered frame.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct FrameStats {
@@ -59,6 +71,9 @@ pub struct FrameStats {
     pub height: u32,
     pub gbuffer_bytes_per_pixel: u32,
     pub passes: Vec<PassStats>,
+    /// The exposure used, and the tonemap's name (`frame::Tonemap::name`).
+    pub exposure: ExposureStats,
+    pub tonemap: &'static str,
     pub draws: u32,
     pub instances_drawn: u32,
     pub triangles: u64,

@@ -227,6 +227,7 @@ pub fn arena_scene(layout: &ArenaLayout) -> Scene {
         yfov: 60f64.to_radians() as f32,
         znear: 0.1,
         aspect: Some((16.0f64 / 9.0) as f32),
+        exposure: None,
     });
     scene
 }

@@ -706,6 +706,27 @@ fn shadow_extras(extras: Option<&serde_json::value::RawValue>) -> Option<Result<
     }
 }
 
+/// `lamplight_exposure` in a camera's (or its node's) extras: an EV100 number or
+/// `"auto"`; absent is `None`, anything else `Err` with the value, for a warning.
+fn exposure_extras(
+    extras: Option<&serde_json::value::RawValue>,
+) -> Option<Result<crate::frame::Exposure, String>> {
+    let v = extras
+        .and_then(|e| serde_json::from_str::<serde_json::Value>(e.get()).ok())?
+        .get("lamplight_exposure")?
+        .clone();
+    match &v {
+        serde_json::Value::String(s) if s == "auto" => Some(Ok(crate::frame::Exposure::AUTO)),
+        serde_json::Value::Number(n) => match n.as_f64() {
+            Some(ev) if ev.is_finite() && ev.abs() < 64.0 => {
+                Some(Ok(crate::frame::Exposure::Ev100(ev as f32)))
+            }
+            _ => Some(Err(v.to_string())),
+        },
+        _ => Some(Err(v.to_string())),
+    }
+}
+
 fn mode_name(mode: &Checked<json::mesh::Mode>) -> String {
     use json::mesh::Mode::*;
     match mode {
@@ -1058,7 +1079,16 @@ impl Importer<'_, '_> {
             match (&camera.type_, &camera.perspective) {
                 (Checked::Valid(json::camera::Type::Perspective), Some(p)) if p.yfov > 0.0 && p.yfov.is_finite() && p.znear > 0.0 && p.znear.is_finite() => {
                     let aspect = p.aspect_ratio.filter(|a| *a > 0.0 && a.is_finite());
-                    self.scene.cameras.push(SceneCamera { name: cam_name, world, yfov: p.yfov, znear: p.znear, aspect });
+                    // The camera's extras first, then its node's.
+                    let exposure = match exposure_extras(camera.extras.as_deref()).or_else(|| exposure_extras(node.extras.as_deref())) {
+                        Some(Ok(e)) => Some(e),
+                        Some(Err(v)) => {
+                            self.scene.warnings.push(format!("camera {} ({cam_name}): `lamplight_exposure` is {v}, not an EV100 number or \"auto\"; auto exposure", c.value()));
+                            None
+                        }
+                        None => None,
+                    };
+                    self.scene.cameras.push(SceneCamera { name: cam_name, world, yfov: p.yfov, znear: p.znear, aspect, exposure });
                 }
                 (Checked::Valid(json::camera::Type::Orthographic), _) => {
                     self.scene.warnings.push(format!("camera {} ({cam_name}) on node {gi} is orthographic, which is not supported; skipped", c.value()));

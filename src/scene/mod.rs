@@ -187,7 +187,88 @@ pub struct SceneCamera {
     pub yfov: f32,
     pub znear: f32,
     pub aspect: Option<f32>,
+    /// The exposure the file asks for (camera or node extras
+    /// `{"lamplight_exposure": 12.5}`, an EV100, or `"auto"`); `None`: not set (the
+    /// CLI and the demo then auto-expose; `spawn_scene` keeps `ViewSettings`' default).
+    pub exposure: Option<crate::frame::Exposure>,
 }
+
+impl SceneCamera {
+    /// Vertical field of view of [`SceneCamera::framing`].
+    pub const FRAMING_YFOV_DEGREES: f32 = 45.0;
+
+    /// A camera that shows all of `bounds` at `aspect` (width / height): a
+    /// three-quarter view from above and in front (+Z is front, +Y up: 35° to the
+    /// right of the front, 25° above the centre's horizon) looking at the centre, just
+    /// far enough back that every corner of the box falls inside both fields of view
+    /// with a 5% margin, its near plane at half the distance to the nearest corner
+    /// (the projection's far plane is at infinity). Empty bounds give
+    /// [`SceneCamera::default`].
+    pub fn framing(bounds: &Aabb, aspect: f32) -> SceneCamera {
+        if bounds.is_empty() {
+            return SceneCamera::default();
+        }
+        let center = bounds.center();
+        let radius = bounds.half_extent().length().max(1e-3);
+        let yfov = Self::FRAMING_YFOV_DEGREES.to_radians();
+        let aspect = if aspect.is_finite() && aspect > 0.0 {
+            aspect
+        } else {
+            1.0
+        };
+        let (tan_y, tan_x) = ((yfov * 0.5).tan(), (yfov * 0.5).tan() * aspect);
+        let (azimuth, elevation) = (35f32.to_radians(), 25f32.to_radians());
+        let dir = Vec3::new(
+            azimuth.sin() * elevation.cos(),
+            elevation.sin(),
+            azimuth.cos() * elevation.cos(),
+        );
+        let right = Vec3::Y.cross(dir).normalize();
+        let up = dir.cross(right);
+        let corners = (0..8).map(|i| {
+            let pick = |bit: u32, lo: f32, hi: f32| if i & bit == 0 { lo } else { hi };
+            Vec3::new(
+                pick(1, bounds.min.x, bounds.max.x),
+                pick(2, bounds.min.y, bounds.max.y),
+                pick(4, bounds.min.z, bounds.max.z),
+            ) - center
+        });
+        // A corner `c` at depth `distance - c·dir` must satisfy |c·right| ≤ depth·tan_x
+        // and |c·up| ≤ depth·tan_y.
+        let margin = 1.05;
+        let distance = corners
+            .clone()
+            .map(|c| {
+                c.dot(dir) + margin * (c.dot(right).abs() / tan_x).max(c.dot(up).abs() / tan_y)
+            })
+            .fold(radius * 1e-2, f32::max);
+        let nearest = corners
+            .map(|c| distance - c.dot(dir))
+            .fold(f32::INFINITY, f32::min);
+        let eye = center + dir * distance;
+        SceneCamera {
+            name: "default (framing the scene's bounds)".into(),
+            world: Mat4::look_at_rh(eye, center, Vec3::Y).inverse(),
+            yfov,
+            znear: (nearest * 0.5).max(radius * 1e-3),
+            aspect: None,
+            exposure: None,
+        }
+    }
+}
+
+/// The default light rig of a scene without lights ([`Scene::add_default_lights`]):
+/// one directional key light of [`DEFAULT_KEY_ILLUMINANCE`] lux, slightly warm, from
+/// above, in front and to the left (over the shoulder of [`SceneCamera::framing`]'s
+/// camera), plus a uniform, slightly blue ambient of [`DEFAULT_AMBIENT`] nits (the
+/// view's `ambient`, applied to diffuse albedo) as sky fill: a white surface facing
+/// the key shows about 0.95 nits from it and 0.2 from the fill. Absolute values
+/// matter little under auto exposure.
+pub const DEFAULT_KEY_ILLUMINANCE: f32 = 3.0;
+/// See [`DEFAULT_KEY_ILLUMINANCE`].
+pub const DEFAULT_AMBIENT: Vec3 = Vec3::new(0.18, 0.2, 0.24);
+/// Where the default key light comes from (it shines the other way).
+pub const DEFAULT_KEY_FROM: Vec3 = Vec3::new(-0.45, 0.8, 0.4);
 
 impl Default for SceneCamera {
     fn default() -> Self {
@@ -197,6 +278,7 @@ impl Default for SceneCamera {
             yfov: 60f32.to_radians(),
             znear: 0.1,
             aspect: None,
+            exposure: None,
         }
     }
 }
@@ -235,9 +317,90 @@ pub struct Scene {
 pub const DEFAULT_SHADOW_RESOLUTION: u32 = 1024;
 
 impl Scene {
-    /// The first camera, or a default one looking at the origin.
+    /// Aspect [`Scene::camera`] frames for when the scene has no camera.
+    pub const DEFAULT_ASPECT: f32 = 16.0 / 9.0;
+
+    /// The first camera, or one framing the scene's bounds at [`Scene::DEFAULT_ASPECT`].
     pub fn camera(&self) -> SceneCamera {
-        self.cameras.first().cloned().unwrap_or_default()
+        self.camera_for_aspect(Self::DEFAULT_ASPECT)
+    }
+
+    /// The first camera, or [`SceneCamera::framing`] the scene's bounds at `aspect`.
+    pub fn camera_for_aspect(&self, aspect: f32) -> SceneCamera {
+        self.cameras
+            .first()
+            .cloned()
+            .unwrap_or_else(|| SceneCamera::framing(&self.bounds(), aspect))
+    }
+
+    /// Makes the camera named `selector` (or, failing that, at that index) the first
+    /// one, the camera everything renders from. The error lists the cameras.
+    pub fn select_camera(&mut self, selector: &str) -> Result<(), String> {
+        let i = self
+            .cameras
+            .iter()
+            .position(|c| c.name == selector)
+            .or_else(|| {
+                selector
+                    .parse::<usize>()
+                    .ok()
+                    .filter(|&i| i < self.cameras.len())
+            });
+        match i {
+            Some(i) => {
+                let c = self.cameras.remove(i);
+                self.cameras.insert(0, c);
+                Ok(())
+            }
+            None if self.cameras.is_empty() => {
+                Err(format!("no camera `{selector}`: the scene has no cameras"))
+            }
+            None => Err(format!(
+                "no camera `{selector}`; the scene's cameras: {}",
+                self.cameras
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| format!("{i}: `{}`", c.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        }
+    }
+
+    /// Whether the scene brings its own light: a punctual light, or an instance with
+    /// an emissive material (an area light the reference and the baker see).
+    pub fn has_light_sources(&self) -> bool {
+        !self.lights.is_empty()
+            || self.instances.iter().any(|i| {
+                self.assets
+                    .materials
+                    .get(i.material.0 as usize)
+                    .is_some_and(|m| m.emissive.iter().any(|&c| c > 0.0))
+            })
+    }
+
+    /// Adds the default rig's key light (see [`DEFAULT_KEY_ILLUMINANCE`]) to a scene
+    /// without light sources ([`Scene::has_light_sources`]); returns whether it did. The
+    /// caller sets the view's ambient to [`DEFAULT_AMBIENT`].
+    pub fn add_default_lights(&mut self) -> bool {
+        if self.has_light_sources() {
+            return false;
+        }
+        let from = DEFAULT_KEY_FROM.normalize();
+        let up = if from.y.abs() > 0.99 {
+            Vec3::Z
+        } else {
+            Vec3::Y
+        };
+        self.lights.push(SceneLight {
+            name: "default key light".into(),
+            kind: LightKind::Directional {
+                color: Vec3::new(1.0, 0.96, 0.9),
+                illuminance: DEFAULT_KEY_ILLUMINANCE,
+            },
+            world: Mat4::look_at_rh(from, Vec3::ZERO, up).inverse(),
+        });
+        true
     }
 
     /// World-space bounds of every instance.

@@ -64,6 +64,7 @@ pub fn camera_looking_at(eye: Vec3, target: Vec3, yfov_deg: f32) -> SceneCamera 
         yfov: yfov_deg.to_radians(),
         znear: 0.1,
         aspect: None,
+        exposure: None,
     }
 }
 

@@ -35,6 +35,9 @@ impl Resource {
     pub const ACCUMULATION: Resource = Resource("accumulation");
     /// Linear radiance before exposure and tonemapping (`Rgba16Float`).
     pub const HDR: Resource = Resource("hdr");
+    /// The auto-exposure result (a small buffer; the pass also copies it into the view
+    /// uniform, where the tonemap reads it).
+    pub const EXPOSURE: Resource = Resource("exposure");
     /// The output image (display format, after tonemapping): the graph's sink.
     pub const DISPLAY: Resource = Resource("display");
 
@@ -54,6 +57,7 @@ impl Resource {
             Resource::ACCUMULATION => "rgba32float",
             Resource::HDR => "rgba16float",
             Resource::DISPLAY => "output format",
+            Resource::EXPOSURE => "buffer (EV100, multiplier)",
             _ => "custom",
         }
     }

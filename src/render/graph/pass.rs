@@ -162,6 +162,10 @@ pub struct PassContext<'a> {
     pub(crate) targets: &'a FrameTargets,
     pub(crate) view_layout: &'a wgpu::BindGroupLayout,
     pub(crate) view_group: &'a wgpu::BindGroup,
+    /// The buffer behind the view uniform (auto exposure writes its multiplier there).
+    pub(crate) view_buffer: &'a wgpu::Buffer,
+    /// The view's auto-exposure state, in frames that auto-expose.
+    pub(crate) exposure: Option<&'a crate::render::passes::auto_exposure::ExposureState>,
     pub(crate) counters: &'a LightCounters,
     pub(crate) timer: &'a mut GpuTimer,
     pub(crate) stats: &'a mut FrameStats,

@@ -2,6 +2,7 @@
 //! resources it reads and the target it writes.
 
 pub mod accumulate;
+pub mod auto_exposure;
 pub mod clustered;
 pub mod debug_view;
 pub mod forward;

@@ -1,4 +1,6 @@
-//! Exposure and filmic tonemapping from the HDR target to the output.
+//! Exposure and the view's tonemap ([`crate::frame::Tonemap`]) from the HDR target to
+//! the output. Under auto exposure it reads the multiplier the auto-exposure pass
+//! copied into the view uniform.
 
 use super::{display_pipeline, texture_entry};
 use crate::frame::{DebugView, LightingMethod};
@@ -51,6 +53,11 @@ impl Pass for TonemapPass {
     fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
         PassDecl::new()
             .reads([Resource::HDR])
+            .reads(
+                super::auto_exposure::skip(plan)
+                    .is_none()
+                    .then_some(Resource::EXPOSURE),
+            )
             .writes([Resource::DISPLAY])
             .skip_if(plan.lit_skip())
             .skip_if(plan.fused.then(|| {
