@@ -5,7 +5,7 @@
 //! the others move).
 
 use crate::ecs::{RenderOutput, SceneApp, Transform};
-use crate::frame::{LightingMethod, ViewSettings};
+use crate::frame::{Exposure, LightingMethod, Tonemap, ViewSettings};
 use crate::render::surface::SurfaceOutput;
 use crate::render::{GpuContext, HeadlessRenderer};
 use crate::scene::{ArenaLayout, Scene, arena_scene};
@@ -39,6 +39,12 @@ pub struct DemoOptions {
     /// A bake directory of the scene (`lamplight bake`): its lightmaps light the
     /// static instances.
     pub lightmaps: Option<PathBuf>,
+    /// The exposure (`None`: the camera's, else auto, adapting as the view changes).
+    pub exposure: Option<Exposure>,
+    /// The tonemap to start with (T cycles it).
+    pub tonemap: Tonemap,
+    /// Leave a scene without lights unlit instead of using the default rig.
+    pub no_default_lights: bool,
 }
 
 impl Default for DemoOptions {
@@ -52,6 +58,9 @@ impl Default for DemoOptions {
             method: LightingMethod::Auto,
             scene: None,
             lightmaps: None,
+            exposure: None,
+            tonemap: Tonemap::DEFAULT,
+            no_default_lights: false,
         }
     }
 }
@@ -79,11 +88,11 @@ pub enum DemoError {
     Render(#[from] crate::render::RenderError),
 }
 
-const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, Space = pause lights, Esc = quit";
+const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, T = next tonemap, Space = pause lights, Esc = quit";
 
 /// Runs the demo until its window closes (or `frames` have been shown).
 pub fn run(a: DemoOptions) -> Result<(), DemoError> {
-    let scene = match &a.scene {
+    let mut scene = match &a.scene {
         Some(path) => crate::scene::load_gltf(path).map_err(|source| DemoError::Scene {
             path: path.clone(),
             source,
@@ -97,7 +106,17 @@ pub fn run(a: DemoOptions) -> Result<(), DemoError> {
         Some(dir) => Some(crate::bake::load_frame_lightmaps(&scene, dir)?),
         None => None,
     };
-    let scene = &DemoScene { scene, lightmaps };
+    let default_lighting = !a.no_default_lights && scene.add_default_lights();
+    if default_lighting {
+        println!(
+            "the scene has no lights: lit by the default rig (--no-default-lights to turn it off)"
+        );
+    }
+    let scene = &DemoScene {
+        scene,
+        lightmaps,
+        default_lighting,
+    };
     if a.headless {
         return headless(&a, scene, "--headless given");
     }
@@ -118,7 +137,7 @@ pub fn run(a: DemoOptions) -> Result<(), DemoError> {
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
         Box::new(event_loop.owned_display_handle()),
     ));
-    let app = new_app(scene, (1, 1), a.method);
+    let app = new_app(scene, (1, 1), &a);
     let mut demo = Demo::new(a, app, instance);
     event_loop
         .run_app(&mut demo)
@@ -130,23 +149,35 @@ pub fn run(a: DemoOptions) -> Result<(), DemoError> {
 struct DemoScene {
     scene: Scene,
     lightmaps: Option<crate::bake::SceneLightmaps>,
+    /// The scene had no lights and the default rig lights it.
+    default_lighting: bool,
 }
 
 /// The scene with moving lights (all but the baked ones), viewed with `method`.
-fn new_app(s: &DemoScene, (w, h): (u32, u32), method: LightingMethod) -> SceneApp {
+fn new_app(s: &DemoScene, (w, h): (u32, u32), a: &DemoOptions) -> SceneApp {
     let mut app = SceneApp::new(&s.scene, w, h);
     app.set_lightmaps(s.lightmaps.as_ref());
     app.animate_point_lights();
+    let v = app.view_settings();
+    let file_exposure = s.scene.cameras.first().and_then(|c| c.exposure);
     app.set_view_settings(ViewSettings {
-        lighting: method,
-        ..app.view_settings()
+        lighting: a.method,
+        // The flag, else the file's, else auto.
+        exposure: a.exposure.or(file_exposure).unwrap_or(Exposure::AUTO),
+        tonemap: a.tonemap,
+        ambient: if s.default_lighting {
+            crate::scene::DEFAULT_AMBIENT
+        } else {
+            v.ambient
+        },
+        ..v
     });
     app
 }
 
 fn headless(a: &DemoOptions, scene: &DemoScene, why: &str) -> Result<(), DemoError> {
     let ctx = GpuContext::headless()?;
-    let mut app = new_app(scene, a.size, a.method);
+    let mut app = new_app(scene, a.size, a);
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -387,6 +418,17 @@ impl ApplicationHandler for Demo {
                                     ..settings
                                 });
                                 println!("lighting method: {}", lighting.name());
+                            }
+                            KeyCode::KeyT => {
+                                let settings = self.app.view_settings();
+                                let i =
+                                    (settings.tonemap.index() as usize + 1) % Tonemap::ALL.len();
+                                let tonemap = Tonemap::ALL[i];
+                                self.app.set_view_settings(crate::frame::ViewSettings {
+                                    tonemap,
+                                    ..settings
+                                });
+                                println!("tonemap: {}", tonemap.name());
                             }
                             KeyCode::Space => self.paused = !self.paused,
                             _ => {}

@@ -94,6 +94,7 @@ fn render_writes_a_lit_image_and_stats() {
             "tiled_lighting",
             "cluster_assign",
             "clustered_lighting",
+            "auto_exposure",
             "tonemap",
             "debug_view"
         ]
@@ -298,7 +299,8 @@ fn the_frame_graph_is_written_as_dot() {
     let o = bin()
         .arg("render")
         .arg(asset("scenes/arena_64.gltf"))
-        .args(["--size", "64x36", "--out"])
+        // A fixed exposure: auto exposure would read the HDR target, so no fusion.
+        .args(["--size", "64x36", "--exposure", "0", "--out"])
         .arg(dir.join("a.png"))
         .arg("--graph")
         .arg(&dot)
@@ -323,5 +325,165 @@ fn the_frame_graph_is_written_as_dot() {
     assert!(
         text.contains("the lighting pass tonemaps into the"),
         "{text}"
+    );
+}
+
+/// `scene` without its lights (and, with `keep_camera` false, its cameras), as a
+/// self-contained .gltf in `dir`.
+fn stripped(scene: &str, dir: &Path, keep_camera: bool) -> PathBuf {
+    let mut j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(asset(scene)).unwrap()).unwrap();
+    let o = j.as_object_mut().unwrap();
+    o.remove("extensions");
+    o.remove("extensionsUsed");
+    if !keep_camera {
+        o.remove("cameras");
+    }
+    for n in o["nodes"].as_array_mut().unwrap() {
+        let n = n.as_object_mut().unwrap();
+        n.remove("extensions");
+        if !keep_camera {
+            n.remove("camera");
+        }
+    }
+    let out = dir.join("stripped.gltf");
+    std::fs::write(&out, serde_json::to_vec(&j).unwrap()).unwrap();
+    out
+}
+
+fn render_stats(scene: &Path, d: &Path, extra: &[&str]) -> (image::RgbaImage, serde_json::Value) {
+    let (out, stats) = (d.join("a.png"), d.join("s.json"));
+    let o = bin()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--size",
+            "320x180",
+            "--stats",
+            stats.to_str().unwrap(),
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (
+        image::open(&out).unwrap().to_rgba8(),
+        serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap(),
+    )
+}
+
+#[test]
+fn a_scene_without_camera_or_lights_gets_the_default_camera_rig_and_auto_exposure() {
+    let d = scratch("defaults");
+    let scene = stripped("scenes/shadows_spot.gltf", &d, false);
+    let (img, s) = render_stats(&scene, &d, &[]);
+    lamplight::io::write_png(&d.join("look.png"), &img).unwrap();
+    assert_eq!(s["cameras"], serde_json::json!([]));
+    assert_eq!(s["default_camera"], true);
+    assert_eq!(s["default_lighting"], true);
+    assert_eq!(s["lights"], 1, "the default key light");
+    assert_eq!(s["exposure"]["mode"], "auto");
+    assert!(s["exposure"]["ev100"].as_f64().unwrap().is_finite());
+    assert_eq!(s["tonemap"], "aces");
+    // The framing shows the whole scene: the background shows around it (at the
+    // corners of a three-quarter view) but the scene fills much of the image.
+    let bg = *img.get_pixel(0, 0);
+    let scene_px: Vec<&image::Rgba<u8>> = img.pixels().filter(|p| **p != bg).collect();
+    let covered = scene_px.len() as f64 / (320.0 * 180.0);
+    assert!(covered > 0.15 && covered < 0.98, "coverage {covered:.2}");
+    let border = (0..320)
+        .flat_map(|x| [(x, 0), (x, 179)])
+        .chain((0..180).flat_map(|y| [(0, y), (319, y)]))
+        .all(|(x, y)| *img.get_pixel(x, y) == bg);
+    assert!(border, "the scene is cut off at the image border");
+    let luma: Vec<f64> = scene_px
+        .iter()
+        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .collect();
+    let mean = luma.iter().sum::<f64>() / luma.len() as f64;
+    let (_, sd) = luma_stats(&img);
+    assert!(
+        mean > 40.0 && mean < 220.0 && sd > 10.0,
+        "neither black nor white: scene mean {mean:.1}, image sd {sd:.1}"
+    );
+
+    // Without the rig: no lights, only the ambient default, still exposed sensibly.
+    let (_, s) = render_stats(&scene, &d, &["--no-default-lights"]);
+    assert_eq!(s["default_lighting"], false);
+    assert_eq!(s["lights"], 0);
+}
+
+#[test]
+fn camera_exposure_and_tonemap_flags() {
+    let d = scratch("camera-flags");
+    let cornell = asset("scenes/cornell_box.gltf");
+    // The Cornell box brings an emissive light: no default rig; its one camera.
+    let (img, s) = render_stats(&cornell, &d, &["--camera", "0", "--exposure", "-1.5"]);
+    assert_eq!(s["cameras"], serde_json::json!(["camera"]));
+    assert_eq!(s["camera"], "camera");
+    assert_eq!(s["default_lighting"], false);
+    assert_eq!(s["exposure"]["mode"], "ev100");
+    assert_eq!(s["exposure"]["ev100"], -1.5);
+    let (mean, _) = luma_stats(&img);
+    assert!(mean > 10.0 && mean < 245.0, "mean {mean}");
+    let (_, s) = render_stats(
+        &cornell,
+        &d,
+        &["--camera", "camera", "--tonemap", "pbr-neutral"],
+    );
+    assert_eq!(s["tonemap"], "pbr-neutral");
+    assert_eq!(s["exposure"]["mode"], "auto");
+
+    let o = bin()
+        .args(["render", cornell.to_str().unwrap(), "--out"])
+        .arg(d.join("x.png"))
+        .args(["--camera", "overhead"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("overhead") && err.contains("0: `camera`"),
+        "{err}"
+    );
+    let o = bin()
+        .args(["render", cornell.to_str().unwrap(), "--out"])
+        .arg(d.join("x.png"))
+        .args(["--tonemap", "filmic"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("aces, agx, pbr-neutral, clamp"), "{err}");
+}
+
+#[test]
+fn gltf_camera_extras_set_the_exposure() {
+    let d = scratch("extras");
+    let mut j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(asset("scenes/cornell_box.gltf")).unwrap()).unwrap();
+    j["cameras"][0]["extras"] = serde_json::json!({"lamplight_exposure": 2.5});
+    let scene = d.join("exposed.gltf");
+    std::fs::write(&scene, serde_json::to_vec(&j).unwrap()).unwrap();
+    let (_, s) = render_stats(&scene, &d, &[]);
+    assert_eq!(s["exposure"]["mode"], "ev100");
+    assert_eq!(s["exposure"]["ev100"], 2.5);
+    // The flag wins over the file.
+    let (_, s) = render_stats(&scene, &d, &["--exposure", "auto"]);
+    assert_eq!(s["exposure"]["mode"], "auto");
+    j["cameras"][0]["extras"] = serde_json::json!({"lamplight_exposure": "bright"});
+    std::fs::write(&scene, serde_json::to_vec(&j).unwrap()).unwrap();
+    let o = bin()
+        .args(["render", scene.to_str().unwrap(), "--out"])
+        .arg(d.join("x.png"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("`lamplight_exposure` is \"bright\""),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
     );
 }

@@ -1,8 +1,8 @@
 //! `lamplight demo`: the arena demo's options on the command line.
 
-use super::{CliError, parse_method, parse_size};
+use super::{CliError, parse_exposure, parse_method, parse_size, parse_tonemap};
 use lamplight::demo::{DemoError, DemoOptions};
-use lamplight::frame::LightingMethod;
+use lamplight::frame::{Exposure, LightingMethod, Tonemap};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -33,6 +33,15 @@ pub struct DemoArgs {
     /// light from the lightmaps, and its baked lights stay where the bake saw them.
     #[arg(long, requires = "scene")]
     pub lightmaps: Option<PathBuf>,
+    /// An EV100 or `auto` (adapts over time) [default: the camera's, else auto].
+    #[arg(long, value_parser = parse_exposure, allow_hyphen_values = true)]
+    pub exposure: Option<Exposure>,
+    /// aces | agx | pbr-neutral | clamp (T cycles them).
+    #[arg(long, default_value = "aces", value_parser = parse_tonemap)]
+    pub tonemap: Tonemap,
+    /// Leave a `--scene` without lights unlit instead of using the default rig.
+    #[arg(long)]
+    pub no_default_lights: bool,
 }
 
 pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
@@ -46,6 +55,9 @@ pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
             method: a.method,
             scene: a.scene,
             lightmaps: a.lightmaps,
+            exposure: a.exposure,
+            tonemap: a.tonemap,
+            no_default_lights: a.no_default_lights,
         },
         None => DemoOptions::default(),
     };

@@ -9,7 +9,7 @@ mod reference;
 mod render;
 
 use clap::{Parser, Subcommand};
-use lamplight::frame::{DebugView, LightingMethod};
+use lamplight::frame::{DebugView, Exposure, LightingMethod, Tonemap};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
@@ -124,6 +124,66 @@ pub fn parse_view(s: &str) -> Result<DebugView, String> {
 }
 
 /// Median of a non-empty list.
+/// `--exposure`: an EV100 number or `auto`.
+pub fn parse_exposure(s: &str) -> Result<Exposure, String> {
+    Exposure::parse_ev100(s)
+        .ok_or_else(|| format!("`{s}` is neither an EV100 number (e.g. 12.5) nor `auto`"))
+}
+
+/// `--tonemap`: a [`Tonemap`] name.
+pub fn parse_tonemap(s: &str) -> Result<Tonemap, String> {
+    Tonemap::parse(s).ok_or_else(|| {
+        format!(
+            "unknown tonemap `{s}`; one of: {} (none = clamp)",
+            Tonemap::ALL.map(|t| t.name()).join(", ")
+        )
+    })
+}
+
+/// What `render` and `reference` do to a loaded scene before drawing it: pick the
+/// camera, light a scene without lights with the default rig.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SceneDefaults {
+    /// The scene's cameras, in file order.
+    pub cameras: Vec<String>,
+    /// The camera drawn from.
+    pub camera: String,
+    /// The scene has no camera: the view frames its bounds (`SceneCamera::framing`).
+    pub default_camera: bool,
+    /// The scene has no lights: the default rig lights it (`scene::DEFAULT_KEY_ILLUMINANCE`).
+    pub default_lighting: bool,
+}
+
+impl SceneDefaults {
+    pub fn apply(
+        scene: &mut lamplight::scene::Scene,
+        camera: Option<&str>,
+        no_default_lights: bool,
+        aspect: f32,
+    ) -> Result<SceneDefaults, CliError> {
+        let cameras = scene.cameras.iter().map(|c| c.name.clone()).collect();
+        if let Some(sel) = camera {
+            scene.select_camera(sel).map_err(CliError::Invalid)?;
+        }
+        let default_lighting = !no_default_lights && scene.add_default_lights();
+        Ok(SceneDefaults {
+            cameras,
+            camera: scene.camera_for_aspect(aspect).name,
+            default_camera: scene.cameras.is_empty(),
+            default_lighting,
+        })
+    }
+
+    /// The view's ambient under the default rig.
+    pub fn ambient(&self, ambient: glam::Vec3) -> glam::Vec3 {
+        if self.default_lighting {
+            lamplight::scene::DEFAULT_AMBIENT
+        } else {
+            ambient
+        }
+    }
+}
+
 pub fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();

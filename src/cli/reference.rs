@@ -1,7 +1,7 @@
 //! `lamplight reference`: a glTF scene ray traced on the CPU to an HDR EXR.
 
-use super::{CliError, parse_size};
-use lamplight::frame::{FrameData, ViewSettings};
+use super::{CliError, SceneDefaults, parse_exposure, parse_size, parse_tonemap};
+use lamplight::frame::{Exposure, FrameData, Tonemap, ViewSettings};
 use lamplight::reference::{Effects, ReferenceSettings, render_reference_in};
 use lamplight::trace::TraceScene;
 use std::path::PathBuf;
@@ -35,17 +35,47 @@ pub struct ReferenceArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// The preview's exposure, as `render --exposure`: an EV100 or `auto` (metered from
+    /// this image with the GPU's formula). [default: the camera's, else auto]
+    #[arg(long, value_parser = parse_exposure, allow_hyphen_values = true)]
+    pub exposure: Option<Exposure>,
+    /// The preview's tonemap: aces | agx | pbr-neutral | clamp.
+    #[arg(long, default_value = "aces", value_parser = parse_tonemap)]
+    pub tonemap: Tonemap,
+    /// As `render --camera`.
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// As `render --no-default-lights`.
+    #[arg(long)]
+    pub no_default_lights: bool,
 }
 
 pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
-    let scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene {
+    let mut scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene {
         path: a.scene.clone(),
         source,
     })?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, ViewSettings::default());
+    let defaults = SceneDefaults::apply(
+        &mut scene,
+        a.camera.as_deref(),
+        a.no_default_lights,
+        a.size.0 as f32 / a.size.1.max(1) as f32,
+    )?;
+    // The same view settings `render` gives the ECS camera.
+    let base = ViewSettings::default();
+    let view = ViewSettings {
+        exposure: a
+            .exposure
+            .or_else(|| scene.cameras.first().and_then(|c| c.exposure))
+            .unwrap_or(Exposure::AUTO),
+        tonemap: a.tonemap,
+        ambient: defaults.ambient(base.ambient),
+        ..base
+    };
+    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, view);
     let settings = ReferenceSettings {
         spp: a.spp,
         seed: a.seed,
@@ -62,7 +92,9 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
     hdr.save_exr(&a.out)
         .map_err(|e| CliError::Invalid(e.to_string()))?;
     if let Some(path) = &a.preview {
-        let png = hdr.to_display(frame.view.settings.exposure);
+        // Auto exposure meters the reference's own HDR image with the GPU's formula.
+        let s = &frame.view.settings;
+        let png = hdr.to_display_with(s.exposure.multiplier_for(&hdr), s.tonemap);
         lamplight::io::write_png(path, &png).map_err(|source| CliError::Write {
             path: path.clone(),
             source,

@@ -1,12 +1,15 @@
 //! `lamplight render`: a glTF scene, headless, to PNG and optional stats JSON.
 
-use super::{CliError, median, parse_method, parse_size, parse_view};
+use super::{
+    CliError, SceneDefaults, median, parse_exposure, parse_method, parse_size, parse_tonemap,
+    parse_view,
+};
 use lamplight::ecs::{RenderOutput, SceneApp};
 use lamplight::frame::{
-    DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter, ShadowSettings,
-    ViewSettings,
+    DebugView, Exposure, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter,
+    ShadowSettings, Tonemap, ViewSettings,
 };
-use lamplight::render::{FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
+use lamplight::render::{ExposureStats, FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -63,6 +66,20 @@ pub struct RenderArgs {
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
     pub graph: Option<PathBuf>,
+    /// An EV100 (exposure value at ISO 100: multiplier 1 / (1.2 * 2^EV100)) or `auto`
+    /// (metered from the frame: its average luminance maps to 0.18). [default: the
+    /// camera's `lamplight_exposure` extras, else auto]
+    #[arg(long, value_parser = parse_exposure, allow_hyphen_values = true)]
+    pub exposure: Option<Exposure>,
+    /// aces | agx | pbr-neutral | clamp (none)
+    #[arg(long, default_value = "aces", value_parser = parse_tonemap)]
+    pub tonemap: Tonemap,
+    /// Draw from the camera of this name, or at this index in the file's order.
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Leave a scene without lights unlit instead of lighting it with the default rig.
+    #[arg(long)]
+    pub no_default_lights: bool,
 }
 
 fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
@@ -106,6 +123,12 @@ struct RenderReport {
     width: u32,
     height: u32,
     view: &'static str,
+    /// Cameras, the one drawn from, and whether the default camera or lights stood in.
+    #[serde(flatten)]
+    scene_defaults: SceneDefaults,
+    /// The last frame's exposure (EV100, multiplier, mode) and tonemap.
+    exposure: ExposureStats,
+    tonemap: &'static str,
     /// The bake directory the frame was lit with.
     #[serde(skip_serializing_if = "Option::is_none")]
     lightmaps: Option<String>,
@@ -157,13 +180,19 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.frames == 0 {
         return Err(CliError::Invalid("--frames must be at least 1".into()));
     }
-    let scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene {
+    let mut scene = lamplight::scene::load_gltf(&a.scene).map_err(|source| CliError::Scene {
         path: a.scene.clone(),
         source,
     })?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
+    let defaults = SceneDefaults::apply(
+        &mut scene,
+        a.camera.as_deref(),
+        a.no_default_lights,
+        a.size.0 as f32 / a.size.1.max(1) as f32,
+    )?;
     let lightmaps = match &a.lightmaps {
         Some(dir) => {
             Some(lamplight::bake::load_frame_lightmaps(&scene, dir)?.with_filter(a.lightmap_filter))
@@ -183,6 +212,15 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             ..ShadowConfig::DEFAULT
         },
         ..app.view_settings()
+    });
+    let s = app.view_settings();
+    // The flag, else the file's, else auto.
+    let file_exposure = scene.cameras.first().and_then(|c| c.exposure);
+    app.set_view_settings(ViewSettings {
+        exposure: a.exposure.or(file_exposure).unwrap_or(Exposure::AUTO),
+        tonemap: a.tonemap,
+        ambient: defaults.ambient(s.ambient),
+        ..s
     });
     if a.shadows > 0 {
         app.set_shadows(Some(ShadowSettings::on(a.shadows)));
@@ -284,6 +322,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         width: a.size.0,
         height: a.size.1,
         view: a.view.name(),
+        scene_defaults: defaults,
+        exposure: last.exposure.clone(),
+        tonemap: last.tonemap,
         lightmaps: a.lightmaps.as_ref().map(|d| d.display().to_string()),
         lightmapped_instances: last.lightmapped_instances,
         lightmaps_ignored: last.lightmaps_ignored.clone(),
@@ -337,8 +378,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         ),
         _ => String::new(),
     };
+    let exposure = match report.exposure.ev100 {
+        Some(ev) => format!(", EV100 {ev:.2} ({})", report.exposure.mode),
+        None => String::new(),
+    };
     println!(
-        "{}: {}x{} `{}` via {} on {}: median {:.2} ms over {} frames ({} draws, {} lights{evals}) -> {}",
+        "{}: {}x{} `{}` via {} on {}: median {:.2} ms over {} frames ({} draws, {} lights{evals}{exposure}) -> {}",
         a.scene.display(),
         a.size.0,
         a.size.1,
