@@ -1,7 +1,7 @@
 // Auto exposure: the geometric mean luminance of the HDR image, the EV100 that maps it
 // to the key value, adapted from the last frame's. Mirrors `frame::AutoExposure`.
-// One workgroup strides over every pixel (coalesced rows), then reduces in shared
-// memory; thread 0 writes the state the renderer copies into the view uniform.
+// Each invocation of the first pass sums an 8×8 block into `partials`; one workgroup
+// then sums those and writes the state the renderer copies into the view uniform.
 
 struct Params {
     key: f32,
@@ -29,24 +29,49 @@ struct State {
 // Reverse-Z: 0 where no geometry was drawn (the background does not count).
 @group(0) @binding(3) var depth_texture: texture_depth_2d;
 
-const THREADS: u32 = 256u;
-var<workgroup> log_sums: array<f32, 256>;
-var<workgroup> counts: array<u32, 256>;
+// Per 8×8 block of pixels: the sum of log2 luminance and the count of pixels metered.
+@group(0) @binding(4) var<storage, read_write> partials: array<vec2<f32>>;
 
+const THREADS: u32 = 256u;
+const BLOCK: u32 = 8u;
+var<workgroup> log_sums: array<f32, 256>;
+var<workgroup> counts: array<f32, 256>;
+
+// Pass 1: each invocation meters one 8×8 block on its own (no shared memory and no
+// barriers, which are costly on CPU drivers) and writes its partial.
+@compute @workgroup_size(8, 8)
+fn cs_tiles(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let size = textureDimensions(hdr_texture);
+    let blocks = (size + vec2<u32>(BLOCK - 1u)) / BLOCK;
+    if gid.x >= blocks.x || gid.y >= blocks.y {
+        return;
+    }
+    let origin = gid.xy * BLOCK;
+    let end = min(origin + vec2<u32>(BLOCK), size);
+    var sum = 0.0;
+    var count = 0.0;
+    for (var y = origin.y; y < end.y; y++) {
+        for (var x = origin.x; x < end.x; x++) {
+            let p = vec2<u32>(x, y);
+            let l = dot(textureLoad(hdr_texture, p, 0).rgb, vec3<f32>(0.2126, 0.7152, 0.0722));
+            if l > params.min_luminance && textureLoad(depth_texture, p, 0) > 0.0 {
+                sum += log2(l);
+                count += 1.0;
+            }
+        }
+    }
+    partials[gid.y * blocks.x + gid.x] = vec2<f32>(sum, count);
+}
+
+// Pass 2: one workgroup sums the tiles, then meters and adapts.
 @compute @workgroup_size(256)
 fn cs(@builtin(local_invocation_index) li: u32) {
-    let size = textureDimensions(hdr_texture);
-    let n = size.x * size.y;
+    let n = arrayLength(&partials);
     var sum = 0.0;
-    var count = 0u;
+    var count = 0.0;
     for (var i = li; i < n; i += THREADS) {
-        let p = vec2<u32>(i % size.x, i / size.x);
-        let c = textureLoad(hdr_texture, p, 0).rgb;
-        let y = dot(c, vec3<f32>(0.2126, 0.7152, 0.0722));
-        if y > params.min_luminance && textureLoad(depth_texture, p, 0) > 0.0 {
-            sum += log2(y);
-            count += 1u;
-        }
+        sum += partials[i].x;
+        count += partials[i].y;
     }
     log_sums[li] = sum;
     counts[li] = count;
@@ -61,8 +86,8 @@ fn cs(@builtin(local_invocation_index) li: u32) {
     if li == 0u {
         var average = 0.0;
         var target_ev = params.min_ev100;
-        if counts[0] > 0u {
-            average = exp2(log_sums[0] / f32(counts[0]));
+        if counts[0] > 0.0 {
+            average = exp2(log_sums[0] / counts[0]);
             target_ev = clamp(log2(average / (1.2 * params.key)), params.min_ev100, params.max_ev100);
         }
         var ev = target_ev;

@@ -677,7 +677,7 @@ impl Renderer {
             let ex = state
                 .exposure
                 .get_or_insert_with(|| super::passes::auto_exposure::ExposureState::new(device));
-            ex.begin(queue, &a);
+            ex.begin(device, queue, &a, (w, h));
             ex.pending = true;
         } else if let Some(ex) = &mut state.exposure {
             // A frame without auto exposure: the next auto frame meters afresh.

@@ -38,6 +38,8 @@ pub struct ExposureState {
     params: wgpu::Buffer,
     state: wgpu::Buffer,
     readback: wgpu::Buffer,
+    /// Per-block partial sums (8×8 pixels each), for the block count it was made for.
+    partials: Option<(u64, wgpu::Buffer)>,
     /// When this view last ran auto exposure (None: the next frame resets).
     last: Option<Instant>,
     /// The last EV100 read back.
@@ -69,6 +71,7 @@ impl ExposureState {
                 STATE_BYTES,
                 U::MAP_READ | U::COPY_DST,
             ),
+            partials: None,
             last: None,
             ev100: None,
             pending: false,
@@ -80,8 +83,26 @@ impl ExposureState {
         self.last = None;
     }
 
-    /// Writes this frame's parameters (the time since the view's last auto frame).
-    pub(crate) fn begin(&mut self, queue: &wgpu::Queue, a: &AutoExposure) {
+    /// Writes this frame's parameters (the time since the view's last auto frame) and
+    /// sizes the tile buffer for a `width`×`height` image.
+    pub(crate) fn begin(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        a: &AutoExposure,
+        (width, height): (u32, u32),
+    ) {
+        let b = blocks(width, height);
+        let n = b.0 as u64 * b.1 as u64;
+        if self.partials.as_ref().is_none_or(|(m, _)| *m != n) {
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("auto exposure tiles"),
+                size: n.max(1) * 8,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            });
+            self.partials = Some((n, buffer));
+        }
         let now = Instant::now();
         let (dt, reset) = match self.last {
             Some(t) => ((now - t).as_secs_f32(), 0),
@@ -122,6 +143,11 @@ impl ExposureState {
     }
 }
 
+/// 8×8-pixel blocks of the first pass (one invocation, one partial each).
+fn blocks(width: u32, height: u32) -> (u32, u32) {
+    (width.div_ceil(8).max(1), height.div_ceil(8).max(1))
+}
+
 /// Why auto exposure does not run in `plan`'s frame, if it does not. The tonemap pass
 /// reads [`Resource::EXPOSURE`] exactly when this is `None`.
 pub(crate) fn skip(plan: &FramePlan<'_>) -> Option<String> {
@@ -138,7 +164,9 @@ pub(crate) fn skip(plan: &FramePlan<'_>) -> Option<String> {
 
 #[derive(Debug)]
 pub struct AutoExposurePass {
-    pipeline: wgpu::ComputePipeline,
+    /// The per-block pass, then the final reduction.
+    tiles: wgpu::ComputePipeline,
+    reduce: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
 }
 
@@ -152,10 +180,26 @@ impl AutoExposurePass {
                 super::uniform_entry(1),
                 super::storage_rw_entry(2, compute),
                 super::texture_entry(3, wgpu::TextureSampleType::Depth),
+                super::storage_rw_entry(4, compute),
             ],
         });
-        let pipeline = super::compute_pipeline(device, &VARIANT, &[&layout]);
-        AutoExposurePass { pipeline, layout }
+        let module = crate::render::shader_lib::create_module(device, &VARIANT);
+        let pipeline_layout = super::pipeline_layout(device, VARIANT.path, &[&layout]);
+        let pipeline = |entry| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(VARIANT.path),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        AutoExposurePass {
+            tiles: pipeline("cs_tiles"),
+            reduce: pipeline("cs"),
+            layout,
+        }
     }
 }
 
@@ -173,6 +217,9 @@ impl Pass for AutoExposurePass {
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
         let Some(state) = cx.exposure else {
+            return;
+        };
+        let Some((_, partials)) = &state.partials else {
             return;
         };
         let group = cx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -195,6 +242,10 @@ impl Pass for AutoExposurePass {
                     binding: 3,
                     resource: wgpu::BindingResource::TextureView(&cx.targets.depth.view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: partials.as_entire_binding(),
+                },
             ],
         });
         let ts = cx.timer.compute_pass_writes("auto_exposure");
@@ -203,8 +254,11 @@ impl Pass for AutoExposurePass {
                 label: Some("auto exposure"),
                 timestamp_writes: ts,
             });
-            pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &group, &[]);
+            let (bx, by) = blocks(cx.targets.width, cx.targets.height);
+            pass.set_pipeline(&self.tiles);
+            pass.dispatch_workgroups(bx.div_ceil(8), by.div_ceil(8), 1);
+            pass.set_pipeline(&self.reduce);
             pass.dispatch_workgroups(1, 1, 1);
         }
         // The multiplier into `View::ambient_exposure.a`, before the tonemap reads it.
