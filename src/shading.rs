@@ -316,21 +316,30 @@ mod tests {
     fn tonemaps_map_zero_to_zero_and_are_monotonic() {
         for op in Tonemap::ALL {
             assert_eq!(op.apply(Vec3::ZERO), Vec3::ZERO, "{op:?}");
-            let mut last = Vec3::ZERO;
-            // A grey ramp and each primary, 1e-4 to 1e4 in 1/16 EV steps.
+            // 1e-4 to 1e4 in 1/16 EV steps: a grey ramp rises in every channel; along
+            // each primary the displayed luminance rises (AgX lets a saturated
+            // primary's own channel dip by < 1e-3 as it desaturates towards white).
+            let luma = |c: Vec3| c.dot(Vec3::new(0.2126, 0.7152, 0.0722));
             for dir in [Vec3::ONE, Vec3::X, Vec3::Y, Vec3::Z] {
-                last = Vec3::ZERO;
+                let mut last = Vec3::ZERO;
                 for i in 0..=16 * 27 {
                     let x = 1e-4 * (i as f32 / 16.0).exp2();
                     let y = op.apply(dir * x);
+                    let rises = if dir == Vec3::ONE {
+                        y.cmpge(last - 1e-6).all()
+                    } else {
+                        luma(y) >= luma(last) - 1e-6 && y.cmpge(last - 1e-3).all()
+                    };
                     assert!(
-                        y.cmpge(last - 1e-6).all() && y.cmple(Vec3::ONE).all(),
+                        rises && y.cmple(Vec3::ONE).all() && y.cmpge(Vec3::ZERO).all(),
                         "{op:?} at {x} along {dir}: {y} after {last}"
                     );
                     last = y;
                 }
+                if dir == Vec3::ONE {
+                    assert!(last.min_element() > 0.9, "{op:?} reaches white: {last}");
+                }
             }
-            assert!(last.max_element() > 0.9, "{op:?} reaches white: {last}");
         }
     }
 
