@@ -220,3 +220,78 @@ fn auto_exposure_meters_like_the_cpu_formula_and_holds_still_frames() {
     assert_eq!(s.exposure.ev100, Some(3.0));
     assert!((s.exposure.multiplier.unwrap() - 1.0 / (1.2 * 8.0)).abs() < 1e-6);
 }
+
+#[test]
+fn the_default_camera_frames_every_corner_for_any_aspect() {
+    use lamplight::frame::ViewData;
+    use lamplight::math::Aabb;
+    use lamplight::scene::SceneCamera;
+    let boxes = [
+        Aabb {
+            min: Vec3::new(-32.0, 0.0, -32.0),
+            max: Vec3::new(32.0, 3.0, 32.0),
+        },
+        Aabb {
+            min: Vec3::new(0.0, 0.0, 0.0),
+            max: Vec3::new(0.556, 0.549, 0.56),
+        },
+        Aabb {
+            min: Vec3::new(-1.0, -20.0, 4.0),
+            max: Vec3::new(1.0, 20.0, 5.0),
+        },
+    ];
+    for b in boxes {
+        for (w, h) in [(1280u32, 720u32), (720, 1280), (512, 512), (1800, 600)] {
+            let aspect = w as f32 / h as f32;
+            let cam = SceneCamera::framing(&b, aspect);
+            let view = ViewData::from_camera(&cam, w, h, ViewSettings::default());
+            let m = view.clip_from_world();
+            let mut widest = 0f32;
+            for i in 0..8 {
+                let pick = |bit: u32, lo: f32, hi: f32| if i & bit == 0 { lo } else { hi };
+                let c = Vec3::new(
+                    pick(1, b.min.x, b.max.x),
+                    pick(2, b.min.y, b.max.y),
+                    pick(4, b.min.z, b.max.z),
+                );
+                let depth = -(view.view_from_world.transform_point3(c).z);
+                let clip = m * c.extend(1.0);
+                let ndc = clip.truncate() / clip.w;
+                assert!(
+                    depth > cam.znear && ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0,
+                    "{b:?} at {w}x{h}: corner {c} at {ndc} (depth {depth}, near {})",
+                    cam.znear
+                );
+                widest = widest.max(ndc.x.abs()).max(ndc.y.abs());
+            }
+            // Tight: the box is not a speck in the middle.
+            assert!(widest > 0.85, "{b:?} at {w}x{h}: widest corner at {widest}");
+            // Looking down from above and in front.
+            let eye = view.position();
+            assert!(eye.y > b.center().y && eye.z > b.center().z && eye.x > b.center().x);
+        }
+    }
+}
+
+#[test]
+fn the_default_rig_lights_only_scenes_without_light_sources() {
+    let (light, world) = point(10.0, 1.0);
+    let mut lit = plane_scene(white(), light, world);
+    assert!(!lit.add_default_lights(), "a punctual light");
+    lit.lights.clear();
+    assert!(lit.add_default_lights());
+    assert!(matches!(
+        lit.lights[0].kind,
+        LightKind::Directional { illuminance, .. } if illuminance == lamplight::scene::DEFAULT_KEY_ILLUMINANCE
+    ));
+    let mut glowing = plane_scene(
+        Material {
+            emissive: [1.0, 1.0, 1.0],
+            ..white()
+        },
+        light,
+        world,
+    );
+    glowing.lights.clear();
+    assert!(!glowing.add_default_lights(), "an emissive surface");
+}
