@@ -37,9 +37,13 @@ fn flip_against(
         gpu.pixels.iter().all(|p| p.iter().all(|c| c.is_finite())),
         "{name}: non-finite pixel"
     );
-    lamplight::metrics::flip(&gpu, truth, test.view.settings.exposure)
-        .unwrap()
-        .mean
+    lamplight::metrics::flip(
+        &gpu,
+        truth,
+        test.view.settings.exposure.fixed_multiplier().unwrap(),
+    )
+    .unwrap()
+    .mean
 }
 
 /// `jitter`: the reference box-filters each pixel (16 samples); without, it samples the
@@ -66,7 +70,7 @@ fn check(name: &str, jitter: bool, break_feature: impl Fn(&mut Scene)) {
     .unwrap();
     save_image(
         &format!("{name}_reference"),
-        &truth.to_display(frame.view.settings.exposure),
+        &truth.to_display(frame.view.settings.exposure.fixed_multiplier().unwrap()),
     );
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);

@@ -102,9 +102,10 @@ fn rust_mirrors_match_wgsl_layouts() {
             projection,
             light_count,
             debug_view,
-            frame_flags,
+            tonemap,
             material_count,
-            depth_bounds
+            depth_bounds,
+            flags
         ]
     );
     assert_layout!(

@@ -28,7 +28,7 @@ fn forward_shading(in: VertexOut, front: bool) -> Shading {
     var albedo = decode_albedo(encode_albedo(s.base.rgb));
     var q = round(vec3<f32>(s.occlusion, s.roughness, s.metallic) * 255.0) / 255.0;
     var n = unpack_normal(pack_normal_material(s.normal, in.material));
-    if (view.frame_flags & 2u) != 0u {
+    if (view.flags.x & 2u) != 0u {
         albedo = clamp(s.base.rgb, vec3<f32>(0.0), vec3<f32>(1.0));
         q = vec3<f32>(s.occlusion, s.roughness, s.metallic);
         n = normalize(s.normal);

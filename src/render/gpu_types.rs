@@ -20,11 +20,13 @@ pub struct ViewUniform {
     pub projection: [f32; 4],
     pub light_count: u32,
     pub debug_view: u32,
-    /// Bit 0: the G-buffer has the emission target; bit 1: forward passes shade the
-    /// exact surface (`ViewSettings::exact_surface`).
-    pub frame_flags: u32,
+    /// [`crate::shading::Tonemap::index`].
+    pub tonemap: u32,
     pub material_count: u32,
     pub depth_bounds: [f32; 4],
+    /// x: bit 0 the G-buffer has the emission target; bit 1 forward passes shade the
+    /// exact surface (`ViewSettings::exact_surface`).
+    pub flags: [u32; 4],
 }
 
 pub use crate::shading::BACKGROUND;
@@ -46,7 +48,11 @@ impl ViewUniform {
             world_from_view: view.world_from_view.to_cols_array_2d(),
             view_from_world: view.view_from_world.to_cols_array_2d(),
             camera_position: view.position().extend(view.near).to_array(),
-            ambient_exposure: s.ambient.extend(s.exposure).to_array(),
+            // Auto exposure's pass overwrites `.w` on the GPU; until then, its last value.
+            ambient_exposure: s
+                .ambient
+                .extend(s.exposure.fixed_multiplier().unwrap_or(1.0))
+                .to_array(),
             background: BACKGROUND.extend(1.0).to_array(),
             size: [
                 view.width as f32,
@@ -62,9 +68,10 @@ impl ViewUniform {
             ],
             light_count,
             debug_view,
-            frame_flags: 0,
+            tonemap: s.tonemap.index(),
             material_count: material_count.max(1),
             depth_bounds: [far, slice_near, 0.0, 0.0],
+            flags: [0; 4],
         }
     }
 }
