@@ -29,6 +29,15 @@ fn material() -> Material {
     }
 }
 
+/// The material as the G-buffer stores it: roughness and metallic in 8 bits.
+fn stored_material(m: &Material) -> Material {
+    Material {
+        roughness: lamplight::render::gbuffer::unorm8(m.roughness),
+        metallic: lamplight::render::gbuffer::unorm8(m.metallic),
+        ..m.clone()
+    }
+}
+
 /// The G-buffer stores albedo as 8-bit sRGB; drivers may round or truncate, so
 /// predictions are made for the 8-bit code below (`step = 0`) and above (`step = 1`).
 fn stored_albedo(mat: &Material, step: f32) -> Vec3 {
@@ -88,7 +97,7 @@ fn render(light: LightKind, light_world: Mat4) -> (FrameData, Vec<[f32; 3]>, ima
 fn check(light: LightKind, light_world: Mat4) {
     let (frame, gpu, img) = render(light, light_world);
     save_image(&format!("analytic_{}", light_name(&light)), &img);
-    let m = material();
+    let m = stored_material(&material());
     let expected = expected_radiance(&frame, &m, Vec3::from_slice(&m.base_color[..3]), 1.0);
     let (lo, hi) = (
         expected_radiance(&frame, &m, stored_albedo(&m, 0.0), 1.0),

@@ -70,7 +70,7 @@ fn render_writes_a_lit_image_and_stats() {
     ] {
         assert!(s.get(key).is_some(), "stats lack `{key}`: {s}");
     }
-    assert_eq!(s["gbuffer_bytes_per_pixel"], 12);
+    assert_eq!(s["gbuffer_bytes_per_pixel"], 14);
     assert!(s["frame_ms"].as_f64().unwrap() > 0.0);
     let passes = s["passes"].as_array().unwrap();
     let names: Vec<&str> = passes.iter().map(|p| p["name"].as_str().unwrap()).collect();
@@ -313,7 +313,7 @@ fn the_frame_graph_is_written_as_dot() {
     assert!(
         text.contains(
             "\"gbuffer\" -> \"clustered\" \
-             [label=\"gbuffer.albedo\\ngbuffer.normal_material\\ngbuffer.depth\"]"
+             [label=\"gbuffer.albedo\\ngbuffer.normal_material\\ngbuffer.surface\\ngbuffer.depth\"]"
         ),
         "{text}"
     );

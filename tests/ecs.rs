@@ -22,6 +22,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     ambient: Vec3::new(0.01, 0.02, 0.03),
     lighting: lamplight::frame::LightingMethod::DeferredTiled,
     count_light_evaluations: true,
+    exact_surface: false,
     shadows: lamplight::frame::ShadowConfig::DEFAULT,
 };
 

@@ -190,8 +190,9 @@ fn only_frames_that_use_hdr_hold_an_hdr_target() {
     let hdr_bytes = 64 * 48 * 8;
     let mut r = HeadlessRenderer::new(&ctx);
     let fused = r.render(&frame).unwrap();
-    // Albedo, normal + material, depth: the lighting tonemaps into the output.
-    assert_eq!(fused.target_bytes, 64 * 48 * 12, "{:?}", fused.passes);
+    // Albedo, normal + material, surface, depth: the lighting tonemaps into the output.
+    let gbuffer = lamplight::render::gbuffer::BYTES_PER_PIXEL as u64;
+    assert_eq!(fused.target_bytes, 64 * 48 * gbuffer, "{:?}", fused.passes);
     r.keep_hdr(true);
     let kept = r.render(&frame).unwrap();
     assert_eq!(kept.target_bytes, fused.target_bytes + hdr_bytes);

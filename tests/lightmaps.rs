@@ -141,8 +141,8 @@ fn lightmapped_plane_matches_live_lighting_and_the_cpu_preview() {
     save_image("lightmaps_plane_baked", &baked.to_display(1.0));
     assert_eq!(stats.method, "deferred-naive", "{}", stats.method_reason);
     assert!(stats.pass("gbuffer_baked").unwrap().ran);
-    assert_eq!(stats.gbuffer_bytes_per_pixel, 20);
-    assert_eq!(live_stats.gbuffer_bytes_per_pixel, 12);
+    assert_eq!(stats.gbuffer_bytes_per_pixel, 22);
+    assert_eq!(live_stats.gbuffer_bytes_per_pixel, 14);
     assert_eq!(stats.draws, 1);
     assert_eq!(stats.triangles, 2);
 
@@ -321,7 +321,7 @@ fn no_lightmaps_renders_exactly_as_before_and_says_the_baked_target_was_skipped(
         skip.reason.as_deref().unwrap().contains("no lightmaps"),
         "{skip:?}"
     );
-    assert_eq!(stats.gbuffer_bytes_per_pixel, 12);
+    assert_eq!(stats.gbuffer_bytes_per_pixel, 14);
     // A renderer that drew lightmaps before draws the plain frame bit for bit as a fresh one.
     let mut used = HeadlessRenderer::new(&ctx);
     let (with, _) = render(&mut used, &lm.apply(plain.clone()));
@@ -544,7 +544,7 @@ fn render_command_takes_lightmaps_and_reports_bad_ones() {
         String::from_utf8_lossy(&run.stderr)
     );
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
-    assert_eq!(s["gbuffer_bytes_per_pixel"], 20);
+    assert_eq!(s["gbuffer_bytes_per_pixel"], 22);
     assert_eq!(s["lightmapped_instances"], 8);
 
     // The demo shows the same scene from its bake.

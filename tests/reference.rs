@@ -859,6 +859,7 @@ fn camera_above(scene: &mut Scene, height: f32, yfov_deg: f32) {
         yfov: yfov_deg.to_radians(),
         znear: 0.1,
         aspect: None,
+        exposure: None,
     });
 }
 

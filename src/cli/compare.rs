@@ -110,6 +110,11 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
     if wants(MetricKind::Psnr) {
         let p = metrics::psnr_display(&td, &rd).map_err(metric_error)?;
         println!("  PSNR    {:.2} dB  (display MSE {:.4})", p.db, p.mse);
+        let (worst, over) = channel_error(&td, &rd);
+        println!(
+            "  max channel error {worst}/255  ({:.4}% of pixels off by more than 2/255)",
+            over * 100.0
+        );
         heatmap.get_or_insert(("PSNR squared error, scaled to its maximum", p.error_map));
     }
     if wants(MetricKind::Relmse) {
@@ -146,4 +151,17 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
         );
     }
     Ok(())
+}
+
+/// The largest 8-bit channel difference between two display images, and the fraction of
+/// pixels with a channel off by more than 2 levels.
+fn channel_error(a: &image::RgbaImage, b: &image::RgbaImage) -> (u8, f64) {
+    let mut worst = 0u8;
+    let mut over = 0usize;
+    for (p, q) in a.pixels().zip(b.pixels()) {
+        let d = (0..3).map(|k| p[k].abs_diff(q[k])).max().unwrap_or(0);
+        worst = worst.max(d);
+        over += (d > 2) as usize;
+    }
+    (worst, over as f64 / a.pixels().len().max(1) as f64)
 }

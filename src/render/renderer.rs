@@ -571,6 +571,12 @@ impl Renderer {
                 super::gbuffer::BYTES_PER_PIXEL_LIGHTMAPS
             } else {
                 super::gbuffer::BYTES_PER_PIXEL
+            } + if frame_has_emission(frame) {
+                super::gbuffer::EMISSION_FORMAT
+                    .block_copy_size(None)
+                    .unwrap_or(8)
+            } else {
+                0
             },
             lights: frame.lights.len() as u32,
             method: method.name(),

@@ -370,14 +370,18 @@ impl Scene {
     }
 
     /// Whether the scene brings its own light: a punctual light, or an instance with
-    /// an emissive material (an area light the reference and the baker see).
+    /// a uniformly emissive material (an area light such as a ceiling panel, which the
+    /// reference and the baker see). Emissive *textures* are details (a helmet's
+    /// displays), not lighting: a scene lit only by those gets the default rig.
     pub fn has_light_sources(&self) -> bool {
         !self.lights.is_empty()
             || self.instances.iter().any(|i| {
                 self.assets
                     .materials
                     .get(i.material.0 as usize)
-                    .is_some_and(|m| m.emissive.iter().any(|&c| c > 0.0))
+                    .is_some_and(|m| {
+                        m.emissive_texture.is_none() && m.emissive.iter().any(|&c| c > 0.0)
+                    })
             })
     }
 
