@@ -143,17 +143,24 @@ fn alpha_mask_matches_the_reference() {
 }
 
 /// Forward and deferred shade textured surfaces the same: the forward passes quantise
-/// what they evaluate exactly as the G-buffer stores it.
+/// what they evaluate exactly as the G-buffer stores it. The leaf is alpha-tested and
+/// double-sided: forward passes must not write the depth of its holes.
 #[test]
 fn forward_and_deferred_agree_on_textured_materials() {
+    agree("arena_textured_256");
+    agree("textured_leaf");
+}
+
+fn agree(name: &str) {
     use lamplight::frame::LightingMethod;
-    let scene = scene("arena_textured_256");
+    let scene = scene(name);
     let ctx = gpu();
     let mut r = HeadlessRenderer::new(&ctx);
     let mut images = Vec::new();
     for method in [
         LightingMethod::DeferredNaive,
         LightingMethod::ForwardNaive,
+        LightingMethod::ForwardMultipass,
         LightingMethod::DeferredClustered,
     ] {
         let f = FrameData::from_scene(
@@ -176,7 +183,10 @@ fn forward_and_deferred_agree_on_textured_materials() {
             .map(|(a, b)| a.abs_diff(*b))
             .max()
             .unwrap();
-        assert!(worst <= 2, "forward and deferred differ by {worst}/255");
+        assert!(
+            worst <= 2,
+            "{name}: forward and deferred differ by {worst}/255"
+        );
     }
     let lit = images[0]
         .pixels()

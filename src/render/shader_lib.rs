@@ -348,9 +348,12 @@ pub fn create_module(device: &wgpu::Device, variant: &ShaderVariant) -> wgpu::Sh
             String::new()
         }
     };
+    // Alpha-tested variants discard: a depth test forced before the shader would write
+    // the depth of the holes too.
     if !device
         .features()
         .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
+        || variant.flags.contains(&"ALPHA_MASK")
     {
         source = source.replace(" @early_depth_test(force)", "");
     }
