@@ -305,9 +305,26 @@ impl SceneGpu {
         if !same_store {
             let prev = self.assets.as_deref();
             // An append-only store that grew keeps its uploaded prefix; anything else starts over.
+            // (Checked entry by entry: a different scene with more entries is not a
+            // continuation of this one.)
             let keeps_prefix = prev.is_some_and(|p| {
-                p.meshes.len() <= frame.assets.meshes.len()
-                    && p.textures.len() <= frame.assets.textures.len()
+                let next = &frame.assets;
+                p.meshes.len() <= next.meshes.len()
+                    && p.textures.len() <= next.textures.len()
+                    && p.meshes.iter().zip(&next.meshes).all(|(a, b)| {
+                        a.name == b.name
+                            && a.indices.len() == b.indices.len()
+                            && a.positions.first() == b.positions.first()
+                            && a.positions.len() == b.positions.len()
+                    })
+                    && p.textures.iter().zip(&next.textures).all(|(a, b)| {
+                        (a.name.as_str(), a.width, a.height) == (b.name.as_str(), b.width, b.height)
+                            && a.rgba8.len() == b.rgba8.len()
+                            && a.rgba8
+                                .iter()
+                                .step_by(4099)
+                                .eq(b.rgba8.iter().step_by(4099))
+                    })
             });
             if !keeps_prefix {
                 self.meshes.clear();
