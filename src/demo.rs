@@ -159,11 +159,9 @@ fn new_app(s: &DemoScene, (w, h): (u32, u32), a: &DemoOptions) -> SceneApp {
     app.set_lightmaps(s.lightmaps.as_ref());
     app.animate_point_lights();
     let v = app.view_settings();
-    let file_exposure = s.scene.cameras.first().and_then(|c| c.exposure);
     app.set_view_settings(ViewSettings {
         lighting: a.method,
-        // The flag, else the file's, else auto.
-        exposure: a.exposure.or(file_exposure).unwrap_or(Exposure::AUTO),
+        exposure: s.scene.exposure_or(a.exposure),
         tonemap: a.tonemap,
         ambient: if s.default_lighting {
             crate::scene::DEFAULT_AMBIENT

@@ -124,6 +124,25 @@ pub fn parse_view(s: &str) -> Result<DebugView, String> {
 }
 
 /// Median of a non-empty list.
+/// How `render` and `reference` look at a scene: exposure, tonemap, camera, default lights.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LookArgs {
+    /// An EV100 (exposure value at ISO 100: multiplier 1 / (1.2 * 2^EV100)) or `auto`
+    /// (metered from the frame: its average luminance maps to 0.18). [default: the
+    /// camera's `lamplight_exposure` extras, else auto]
+    #[arg(long, value_parser = parse_exposure, allow_hyphen_values = true)]
+    pub exposure: Option<Exposure>,
+    /// aces | agx | pbr-neutral | clamp (none)
+    #[arg(long, default_value = "aces", value_parser = parse_tonemap)]
+    pub tonemap: Tonemap,
+    /// Draw from the camera of this name, or at this index in the file's order.
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Leave a scene without lights unlit instead of lighting it with the default rig.
+    #[arg(long)]
+    pub no_default_lights: bool,
+}
+
 /// `--exposure`: an EV100 number or `auto`.
 pub fn parse_exposure(s: &str) -> Result<Exposure, String> {
     Exposure::parse_ev100(s)

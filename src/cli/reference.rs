@@ -1,7 +1,7 @@
 //! `lamplight reference`: a glTF scene ray traced on the CPU to an HDR EXR.
 
-use super::{CliError, SceneDefaults, parse_exposure, parse_size, parse_tonemap};
-use lamplight::frame::{Exposure, FrameData, Tonemap, ViewSettings};
+use super::{CliError, SceneDefaults, parse_size};
+use lamplight::frame::{FrameData, ViewSettings};
 use lamplight::reference::{Effects, ReferenceSettings, render_reference_in};
 use lamplight::trace::TraceScene;
 use std::path::PathBuf;
@@ -35,19 +35,10 @@ pub struct ReferenceArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// The preview's exposure, as `render --exposure`: an EV100 or `auto` (metered from
-    /// this image with the GPU's formula). [default: the camera's, else auto]
-    #[arg(long, value_parser = parse_exposure, allow_hyphen_values = true)]
-    pub exposure: Option<Exposure>,
-    /// The preview's tonemap: aces | agx | pbr-neutral | clamp.
-    #[arg(long, default_value = "aces", value_parser = parse_tonemap)]
-    pub tonemap: Tonemap,
-    /// As `render --camera`.
-    #[arg(long)]
-    pub camera: Option<String>,
-    /// As `render --no-default-lights`.
-    #[arg(long)]
-    pub no_default_lights: bool,
+    /// As `render`; the exposure and tonemap are the preview's (auto exposure meters
+    /// this image with the GPU's formula).
+    #[command(flatten)]
+    pub look: super::LookArgs,
 }
 
 pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
@@ -60,18 +51,15 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
     }
     let defaults = SceneDefaults::apply(
         &mut scene,
-        a.camera.as_deref(),
-        a.no_default_lights,
+        a.look.camera.as_deref(),
+        a.look.no_default_lights,
         a.size.0 as f32 / a.size.1.max(1) as f32,
     )?;
     // The same view settings `render` gives the ECS camera.
     let base = ViewSettings::default();
     let view = ViewSettings {
-        exposure: a
-            .exposure
-            .or_else(|| scene.cameras.first().and_then(|c| c.exposure))
-            .unwrap_or(Exposure::AUTO),
-        tonemap: a.tonemap,
+        exposure: scene.exposure_or(a.look.exposure),
+        tonemap: a.look.tonemap,
         ambient: defaults.ambient(base.ambient),
         ..base
     };

@@ -1,13 +1,10 @@
 //! `lamplight render`: a glTF scene, headless, to PNG and optional stats JSON.
 
-use super::{
-    CliError, SceneDefaults, median, parse_exposure, parse_method, parse_size, parse_tonemap,
-    parse_view,
-};
+use super::{CliError, SceneDefaults, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
 use lamplight::frame::{
-    DebugView, Exposure, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter,
-    ShadowSettings, Tonemap, ViewSettings,
+    DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter, ShadowSettings,
+    ViewSettings,
 };
 use lamplight::render::{ExposureStats, FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
 use serde::Serialize;
@@ -70,20 +67,8 @@ pub struct RenderArgs {
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
     pub graph: Option<PathBuf>,
-    /// An EV100 (exposure value at ISO 100: multiplier 1 / (1.2 * 2^EV100)) or `auto`
-    /// (metered from the frame: its average luminance maps to 0.18). [default: the
-    /// camera's `lamplight_exposure` extras, else auto]
-    #[arg(long, value_parser = parse_exposure, allow_hyphen_values = true)]
-    pub exposure: Option<Exposure>,
-    /// aces | agx | pbr-neutral | clamp (none)
-    #[arg(long, default_value = "aces", value_parser = parse_tonemap)]
-    pub tonemap: Tonemap,
-    /// Draw from the camera of this name, or at this index in the file's order.
-    #[arg(long)]
-    pub camera: Option<String>,
-    /// Leave a scene without lights unlit instead of lighting it with the default rig.
-    #[arg(long)]
-    pub no_default_lights: bool,
+    #[command(flatten)]
+    pub look: super::LookArgs,
 }
 
 fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
@@ -204,8 +189,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     }
     let defaults = SceneDefaults::apply(
         &mut scene,
-        a.camera.as_deref(),
-        a.no_default_lights,
+        a.look.camera.as_deref(),
+        a.look.no_default_lights,
         a.size.0 as f32 / a.size.1.max(1) as f32,
     )?;
     let lightmaps = match &a.lightmaps {
@@ -230,11 +215,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         ..app.view_settings()
     });
     let s = app.view_settings();
-    // The flag, else the file's, else auto.
-    let file_exposure = scene.cameras.first().and_then(|c| c.exposure);
     app.set_view_settings(ViewSettings {
-        exposure: a.exposure.or(file_exposure).unwrap_or(Exposure::AUTO),
-        tonemap: a.tonemap,
+        exposure: scene.exposure_or(a.look.exposure),
+        tonemap: a.look.tonemap,
         ambient: defaults.ambient(s.ambient),
         ..s
     });

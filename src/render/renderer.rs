@@ -564,6 +564,7 @@ impl Renderer {
         self.ctx.errors.take();
         let (method, method_reason) = self.choose_method(frame);
         let has_lightmaps = frame.lightmaps.is_some();
+        let has_emission = frame_has_emission(frame);
         let mut stats = FrameStats {
             width: w,
             height: h,
@@ -571,7 +572,7 @@ impl Renderer {
                 super::gbuffer::BYTES_PER_PIXEL_LIGHTMAPS
             } else {
                 super::gbuffer::BYTES_PER_PIXEL
-            } + if frame_has_emission(frame) {
+            } + if has_emission {
                 super::gbuffer::EMISSION_FORMAT
                     .block_copy_size(None)
                     .unwrap_or(8)
@@ -694,7 +695,7 @@ impl Renderer {
         }
         let targets = state.targets.as_mut().expect("created above");
         targets.set_baked(device, has_lightmaps);
-        targets.set_emission(device, frame_has_emission(frame));
+        targets.set_emission(device, has_emission);
         let uses = |r: Resource| {
             g.order.iter().any(|&i| {
                 let d = &g.nodes[i].decl;
@@ -718,21 +719,7 @@ impl Renderer {
         stats.upload_bytes = self.scene.sync(device, queue, frame);
         stats.texture_upload_ms = self.scene.texture_upload_ms - uploaded_ms;
         stats.texture_bytes = self.scene.texture_bytes;
-        stats.material_warnings = self.scene.texture_notes.clone();
-        stats.material_warnings.extend(
-            frame
-                .assets
-                .materials
-                .iter()
-                .filter(|m| m.alpha_mode == crate::scene::AlphaMode::Blend)
-                .map(|m| {
-                    format!(
-                        "material {:?} is alphaMode BLEND: drawn as MASK with cutoff 0.5 \
-                         (no transparency pass yet)",
-                        m.name
-                    )
-                }),
-        );
+        stats.material_warnings = self.scene.material_warnings();
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
         let mut uniform = ViewUniform::new(
@@ -741,8 +728,7 @@ impl Renderer {
             self.scene.material_count,
             frame.visible_depth_range(),
         );
-        uniform.flags[0] =
-            frame_has_emission(frame) as u32 | (frame.view.settings.exact_surface as u32) << 1;
+        uniform.flags[0] = has_emission as u32 | (frame.view.settings.exact_surface as u32) << 1;
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
         stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;

@@ -132,6 +132,9 @@ pub struct SceneGpu {
     pub white: wgpu::TextureView,
     /// Per material: how its draws are pipelined.
     pub material_kinds: Vec<MaterialKind>,
+    /// Which [`kind_index`](super::passes::kind_index) values the materials use (the
+    /// first always: draws of missing materials).
+    pub kinds_used: [bool; 3],
     /// Per material: its five texture slots (base colour, metallic-roughness, normal,
     /// occlusion, emissive) as (view, sampler) indices, `None` where unbound.
     pub material_slots: Vec<[Option<(usize, bool, crate::scene::Sampler)>; 5]>,
@@ -143,6 +146,8 @@ pub struct SceneGpu {
     pub texture_upload_ms: f64,
     /// Textures that were reduced or replaced at upload, and why.
     pub texture_notes: Vec<String>,
+    /// Materials drawn otherwise than they ask (`BLEND` as a mask), and how.
+    pub material_notes: Vec<String>,
     pub instances: GrowableBuffer,
     pub lights: GrowableBuffer,
     /// The shading fields (the first 64 bytes) of the first
@@ -253,12 +258,14 @@ impl SceneGpu {
             textures: Vec::new(),
             white,
             material_kinds: Vec::new(),
+            kinds_used: [true, false, false],
             material_slots: Vec::new(),
             material_maps: None,
             samplers: SamplerCache::default(),
             texture_bytes: 0,
             texture_upload_ms: 0.0,
             texture_notes: Vec::new(),
+            material_notes: Vec::new(),
             instances: GrowableBuffer::new(
                 device,
                 "instances",
@@ -286,6 +293,16 @@ impl SceneGpu {
             instance_key: None,
             light_key: None,
         }
+    }
+
+    /// What the frame stats report as `material_warnings`: reduced textures and
+    /// materials drawn otherwise than they ask.
+    pub fn material_warnings(&self) -> Vec<String> {
+        self.texture_notes
+            .iter()
+            .chain(&self.material_notes)
+            .cloned()
+            .collect()
     }
 
     /// Instances drawn with their lightmap since the last [`SceneGpu::sync`].
@@ -422,6 +439,23 @@ impl SceneGpu {
                 .iter()
                 .map(MaterialKind::of)
                 .collect();
+            self.material_notes = frame
+                .assets
+                .materials
+                .iter()
+                .filter(|m| m.alpha_mode == crate::scene::AlphaMode::Blend)
+                .map(|m| {
+                    format!(
+                        "material {:?} is alphaMode BLEND: drawn as MASK with cutoff 0.5 \
+                         (no transparency pass yet)",
+                        m.name
+                    )
+                })
+                .collect();
+            self.kinds_used = [true, false, false];
+            for &k in &self.material_kinds {
+                self.kinds_used[super::passes::kind_index(k)] = true;
+            }
             self.material_slots = frame
                 .assets
                 .materials

@@ -1077,51 +1077,52 @@ impl Importer<'_, '_> {
         let m = &doc.root.materials[i];
         let pbr = &m.pbr_metallic_roughness;
         let at = format!("/materials/{i}");
-        let base_color_texture = match &pbr.base_color_texture {
-            Some(t) => Some(self.texture_ref(
-                i,
-                &format!("{at}/pbrMetallicRoughness/baseColorTexture"),
-                t.index.value(),
-                t.tex_coord,
-            )?),
-            None => None,
-        };
-        let metallic_roughness_texture = match &pbr.metallic_roughness_texture {
-            Some(t) => Some(self.texture_ref(
-                i,
-                &format!("{at}/pbrMetallicRoughness/metallicRoughnessTexture"),
-                t.index.value(),
-                t.tex_coord,
-            )?),
-            None => None,
-        };
-        let normal_texture = match &m.normal_texture {
-            Some(t) => Some(self.texture_ref(
-                i,
-                &format!("{at}/normalTexture"),
-                t.index.value(),
-                t.tex_coord,
-            )?),
-            None => None,
-        };
-        let occlusion_texture = match &m.occlusion_texture {
-            Some(t) => Some(self.texture_ref(
-                i,
-                &format!("{at}/occlusionTexture"),
-                t.index.value(),
-                t.tex_coord,
-            )?),
-            None => None,
-        };
-        let emissive_texture = match &m.emissive_texture {
-            Some(t) => Some(self.texture_ref(
-                i,
-                &format!("{at}/emissiveTexture"),
-                t.index.value(),
-                t.tex_coord,
-            )?),
-            None => None,
-        };
+        // Each slot's JSON path (for its KHR_texture_transform), image and UV set.
+        let slots = [
+            (
+                "pbrMetallicRoughness/baseColorTexture",
+                pbr.base_color_texture
+                    .as_ref()
+                    .map(|t| (t.index.value(), t.tex_coord)),
+            ),
+            (
+                "pbrMetallicRoughness/metallicRoughnessTexture",
+                pbr.metallic_roughness_texture
+                    .as_ref()
+                    .map(|t| (t.index.value(), t.tex_coord)),
+            ),
+            (
+                "normalTexture",
+                m.normal_texture
+                    .as_ref()
+                    .map(|t| (t.index.value(), t.tex_coord)),
+            ),
+            (
+                "occlusionTexture",
+                m.occlusion_texture
+                    .as_ref()
+                    .map(|t| (t.index.value(), t.tex_coord)),
+            ),
+            (
+                "emissiveTexture",
+                m.emissive_texture
+                    .as_ref()
+                    .map(|t| (t.index.value(), t.tex_coord)),
+            ),
+        ];
+        let mut refs = [None; 5];
+        for (r, (path, slot)) in refs.iter_mut().zip(slots) {
+            if let Some((index, tex_coord)) = slot {
+                *r = Some(self.texture_ref(i, &format!("{at}/{path}"), index, tex_coord)?);
+            }
+        }
+        let [
+            base_color_texture,
+            metallic_roughness_texture,
+            normal_texture,
+            occlusion_texture,
+            emissive_texture,
+        ] = refs;
         let raw = self.doc.raw;
         let strength = raw
             .pointer(&format!(

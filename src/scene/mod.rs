@@ -327,6 +327,14 @@ impl Scene {
         self.camera_for_aspect(Self::DEFAULT_ASPECT)
     }
 
+    /// The exposure a viewer of the scene uses: `requested`, else the first camera's
+    /// (glTF extras `lamplight_exposure`), else auto.
+    pub fn exposure_or(&self, requested: Option<crate::frame::Exposure>) -> crate::frame::Exposure {
+        requested
+            .or_else(|| self.cameras.first().and_then(|c| c.exposure))
+            .unwrap_or(crate::frame::Exposure::AUTO)
+    }
+
     /// The first camera, or [`SceneCamera::framing`] the scene's bounds at `aspect`.
     pub fn camera_for_aspect(&self, aspect: f32) -> SceneCamera {
         self.cameras

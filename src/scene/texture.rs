@@ -447,34 +447,15 @@ mod tests {
         assert!((s.occlusion - 0.6).abs() < 1e-6);
         assert!((s.emissive - Vec3::new(4.0, 0.0, 4.0)).length() < 1e-5);
         assert!(s.unlit);
-        let full = Material {
-            occlusion_strength: 1.0,
-            ..m.clone()
-        };
-        let s = evaluate(
-            &full,
-            &textures,
-            Vec2::ZERO,
-            Vec2::ZERO,
-            Vec3::Y,
-            None,
-            true,
-        );
-        assert!((s.occlusion - 0.2).abs() < 1e-6);
-        let none = Material {
-            occlusion_strength: 0.0,
-            ..m.clone()
-        };
-        let s = evaluate(
-            &none,
-            &textures,
-            Vec2::ZERO,
-            Vec2::ZERO,
-            Vec3::Y,
-            None,
-            true,
-        );
-        assert_eq!(s.occlusion, 1.0);
+        // Strength 1: the texel itself; strength 0: no occlusion.
+        for (strength, want) in [(1.0, 0.2), (0.0, 1.0)] {
+            let m = Material {
+                occlusion_strength: strength,
+                ..m.clone()
+            };
+            let s = evaluate(&m, &textures, Vec2::ZERO, Vec2::ZERO, Vec3::Y, None, true);
+            assert!((s.occlusion - want).abs() < 1e-6, "strength {strength}");
+        }
     }
 
     #[test]

@@ -3,8 +3,8 @@
 //! data as the G-buffer pass; the shading is `common/shade.wgsl`, shared with deferred.
 
 use super::gbuffer::{
-    INSTANCE_VERTEX_BUFFER, base_color_sampler, depth_state, draw_instances, instance_pipelines,
-    kind_pipelines, material_groups, material_layout, prepare_kinds,
+    INSTANCE_VERTEX_BUFFER, base_color_sampler, depth_state, draw_instances, for_kind,
+    instance_pipelines, kind_table, material_groups, material_layout, prepare_kinds,
 };
 use super::{Variants, buffer_entry, storage_entry, storage_rw_entry};
 use crate::frame::LightingMethod;
@@ -201,7 +201,9 @@ impl ForwardPass {
         );
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
-        prepare_kinds(&mut self.pipelines, cx.scene, cx.plan.flags, |f| {
+        let flags = cx.plan.flags;
+        let key = |kind| super::with_flags(flags, kind);
+        prepare_kinds(&mut self.pipelines, cx.scene, key, |f| {
             instance_pipelines(
                 cx.device,
                 &ShaderVariant::new(PATH, f),
@@ -220,12 +222,12 @@ impl ForwardPass {
             timestamps,
         );
         let groups = self.bindings.bind(&mut pass, cx.view_group);
-        let (built, flags) = (&self.pipelines, cx.plan.flags);
+        let table = kind_table(&self.pipelines, cx.scene, key);
         draw_instances(
             &mut pass,
             cx.scene,
             &cx.scene.draws,
-            |k| kind_pipelines(built, flags, k),
+            |k| for_kind(&table, k),
             groups,
         );
     }

@@ -9,7 +9,7 @@
 
 use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::gbuffer::{
-    depth_state, draw_instances, instance_pipelines, kind_pipelines, prepare_kinds,
+    depth_state, draw_instances, for_kind, instance_pipelines, kind_table, prepare_kinds,
 };
 use super::{Variants, lighting_flag_sets};
 use crate::frame::FrameData;
@@ -302,7 +302,8 @@ impl ForwardListsPass {
                 continue;
             }
             let flags = list_flags(v, lighting);
-            prepare_kinds(&mut self.pipelines, cx.scene, flags, |f| {
+            let key = |kind| super::with_flags(flags, kind);
+            prepare_kinds(&mut self.pipelines, cx.scene, key, |f| {
                 instance_pipelines(
                     cx.device,
                     &ShaderVariant::new(PATH, f),
@@ -311,12 +312,12 @@ impl ForwardListsPass {
                     depth_state(wgpu::CompareFunction::Greater, true),
                 )
             });
-            let built = &self.pipelines;
+            let table = kind_table(&self.pipelines, cx.scene, key);
             draw_instances(
                 &mut pass,
                 cx.scene,
                 &self.draws[range.clone()],
-                |k| kind_pipelines(built, flags, k),
+                |k| for_kind(&table, k),
                 groups,
             );
         }

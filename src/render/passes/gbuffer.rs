@@ -19,12 +19,12 @@ use crate::render::textures::MATERIAL_MAPS_SIZE;
 /// The G-buffer shader.
 pub const PATH: &str = "gbuffer/gbuffer.wgsl";
 
-/// The G-buffer pass's flag combinations: per material kind ([`kind_flags`]), plain, with
+/// The G-buffer pass's flag combinations: per material kind ([`KIND_FLAGS`](super::KIND_FLAGS)), plain, with
 /// the baked target (`LIGHTMAPS`), lightmapped (`LIGHTMAPPED`, bilinear or `BICUBIC`), each
 /// with and without the emission target (`EMISSION`).
 pub fn variants() -> Vec<ShaderVariant> {
     let mut v = Vec::new();
-    for kind in [&[][..], &["MAPS"], &["MAPS", "ALPHA_MASK"]] {
+    for kind in super::KIND_FLAGS {
         for extra in [
             &[][..],
             &["LIGHTMAPS"],
@@ -299,32 +299,41 @@ pub(crate) fn draw_instances<'p>(
     }
 }
 
-/// Builds, on first use, the pipelines of `flags` for every material kind `scene` draws
-/// (`flags` plus [`kind_flags`](super::kind_flags)); [`kind_pipelines`] then finds them.
+/// The variant keys of the material kinds `scene` draws, by
+/// [`kind_index`](super::kind_index): `key` turns a kind's flags into its variant's.
+fn kind_keys(
+    scene: &SceneGpu,
+    key: impl Fn(&'static [&'static str]) -> &'static [&'static str],
+) -> [Option<&'static [&'static str]>; 3] {
+    std::array::from_fn(|i| scene.kinds_used[i].then(|| key(super::KIND_FLAGS[i])))
+}
+
+/// Builds, on first use, the pipelines of every material kind `scene` draws (see
+/// [`kind_keys`]); [`kind_table`] then finds them.
 pub(crate) fn prepare_kinds<P>(
     variants: &mut super::Variants<P>,
     scene: &SceneGpu,
-    flags: &'static [&'static str],
+    key: impl Fn(&'static [&'static str]) -> &'static [&'static str],
     mut build: impl FnMut(&'static [&'static str]) -> P,
 ) {
-    let kinds: std::collections::HashSet<&'static [&'static str]> = scene
-        .material_kinds
-        .iter()
-        .map(|k| super::kind_flags(*k))
-        .chain([&[][..]])
-        .collect();
-    for kind in kinds {
-        variants.get(super::with_flags(flags, kind), &mut build);
+    for k in kind_keys(scene, key).into_iter().flatten() {
+        variants.get(k, &mut build);
     }
 }
 
-/// The pipelines [`prepare_kinds`] built for draws of `kind` under `flags`.
-pub(crate) fn kind_pipelines<'a, P>(
+/// The pipelines [`prepare_kinds`] built, by [`kind_index`](super::kind_index), looked up
+/// once per pass rather than per draw.
+pub(crate) fn kind_table<'a, P>(
     variants: &'a super::Variants<P>,
-    flags: &'static [&'static str],
-    kind: MaterialKind,
-) -> &'a P {
-    variants.built(super::with_flags(flags, super::kind_flags(kind)))
+    scene: &SceneGpu,
+    key: impl Fn(&'static [&'static str]) -> &'static [&'static str],
+) -> [Option<&'a P>; 3] {
+    kind_keys(scene, key).map(|k| k.map(|k| variants.built(k)))
+}
+
+/// The entry of `table` for draws of `kind`.
+pub(crate) fn for_kind<'a, P>(table: &[Option<&'a P>; 3], kind: MaterialKind) -> &'a P {
+    table[super::kind_index(kind)].expect("kind_table covers every kind the scene draws")
 }
 
 #[derive(Debug)]
@@ -522,19 +531,15 @@ impl GBufferPass {
         let lightmapped_flags =
             super::with_flags(super::with_flags(&[], lightmapped_flags), emission);
         // Build every pipeline this frame draws with before the pass borrows them.
-        let kinds: std::collections::HashSet<MaterialKind> = cx
-            .scene
-            .material_kinds
-            .iter()
-            .copied()
-            .chain([MaterialKind::default()])
-            .collect();
-        let flags_of =
-            |kind, extra: &[&'static str]| super::with_flags(super::kind_flags(kind), extra);
-        for &kind in &kinds {
-            self.pipelines(cx.device, flags_of(kind, lm_flags));
-            if lightmaps && !cx.scene.lightmap_draws.is_empty() {
-                self.pipelines(cx.device, flags_of(kind, lightmapped_flags));
+        let unbaked_key = |kind| super::with_flags(kind, lm_flags);
+        let lightmapped_key = |kind| super::with_flags(kind, lightmapped_flags);
+        let lightmapped = lightmaps && !cx.scene.lightmap_draws.is_empty();
+        for k in kind_keys(cx.scene, unbaked_key).into_iter().flatten() {
+            self.pipelines(cx.device, k);
+        }
+        if lightmapped {
+            for k in kind_keys(cx.scene, lightmapped_key).into_iter().flatten() {
+                self.pipelines(cx.device, k);
             }
         }
         let clear = |view| {
@@ -572,17 +577,20 @@ impl GBufferPass {
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
         pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
         let groups = &self.material_groups.as_ref().expect("prepared").1;
-        let built = &self.pipelines;
+        let unbaked = kind_table(&self.pipelines, cx.scene, unbaked_key);
         draw_instances(
             &mut pass,
             cx.scene,
             &cx.scene.draws,
-            |kind| built.built(flags_of(kind, lm_flags)),
+            |kind| for_kind(&unbaked, kind),
             groups,
         );
-        let (Some(vertices), Some(lm)) = (&cx.scene.lightmap_vertices, &self.lightmaps) else {
+        let (true, Some(vertices), Some(lm)) =
+            (lightmapped, &cx.scene.lightmap_vertices, &self.lightmaps)
+        else {
             return;
         };
+        let baked = kind_table(&self.pipelines, cx.scene, lightmapped_key);
         let Some((_, atlas_groups)) = &lm.atlas_groups else {
             return;
         };
@@ -597,8 +605,7 @@ impl GBufferPass {
                 .get(d.material as usize)
                 .copied()
                 .unwrap_or_default();
-            let pipelines = built.built(flags_of(kind, lightmapped_flags));
-            pass.set_pipeline(pipelines.get(d.mirrored, kind.double_sided));
+            pass.set_pipeline(for_kind(&baked, kind).get(d.mirrored, kind.double_sided));
             if let Some(g) = groups.get(d.material as usize) {
                 pass.set_bind_group(2, g, &[]);
             }

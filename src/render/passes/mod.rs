@@ -145,13 +145,17 @@ pub fn with_flags(
         .or_insert_with(|| Box::leak(key.into_boxed_slice()))
 }
 
-/// The flags an instance pipeline adds for draws of a material kind: none for untextured
-/// materials, `MAPS` for textured ones, and `ALPHA_MASK` too for alpha-tested ones.
-pub fn kind_flags(kind: crate::render::scene_gpu::MaterialKind) -> &'static [&'static str] {
+/// The flags an instance pipeline adds for draws of each material kind, by
+/// [`kind_index`]: none for untextured materials, `MAPS` for textured ones, and
+/// `ALPHA_MASK` too for alpha-tested ones.
+pub const KIND_FLAGS: [&[&str]; 3] = [&[], &["MAPS"], &["MAPS", "ALPHA_MASK"]];
+
+/// Which of [`KIND_FLAGS`] draws of `kind` use.
+pub fn kind_index(kind: crate::render::scene_gpu::MaterialKind) -> usize {
     match (kind.maps, kind.masked) {
-        (false, _) => &[],
-        (true, false) => &["MAPS"],
-        (true, true) => &["MAPS", "ALPHA_MASK"],
+        (false, _) => 0,
+        (true, false) => 1,
+        (true, true) => 2,
     }
 }
 

@@ -12,7 +12,7 @@ use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
 use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
 use super::forward_lists::{ListInputs, drawable, frame_lists, push_draw};
 use super::gbuffer::{
-    depth_state, draw_instances, instance_pipelines, kind_pipelines, prepare_kinds,
+    depth_state, draw_instances, for_kind, instance_pipelines, kind_table, prepare_kinds,
 };
 use crate::frame::FrameData;
 use crate::frame::LightingMethod;
@@ -265,11 +265,12 @@ impl MultipassPass {
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
         let flags = cx.plan.flags;
-        prepare_kinds(&mut self.pipelines, cx.scene, flags, |f| {
+        let key = |kind| super::with_flags(flags, kind);
+        prepare_kinds(&mut self.pipelines, cx.scene, key, |f| {
             Self::build(cx.device, &layouts, format, f)
         });
-        let built = &self.pipelines;
-        let p = |k| kind_pipelines(built, flags, k);
+        let table = kind_table(&self.pipelines, cx.scene, key);
+        let p = |k| for_kind(&table, k);
 
         let ts = cx.timer.pass_writes("depth_prepass");
         {
