@@ -428,6 +428,17 @@ impl ApplicationHandler for Demo {
                                 });
                                 println!("tonemap: {}", tonemap.name());
                             }
+                            KeyCode::KeyG => {
+                                let settings = self.app.view_settings();
+                                let all = crate::frame::AntiAliasing::ALL;
+                                let i = all.iter().position(|a| *a == settings.anti_aliasing);
+                                let anti_aliasing = all[(i.unwrap_or(0) + 1) % all.len()];
+                                self.app.set_view_settings(crate::frame::ViewSettings {
+                                    anti_aliasing,
+                                    ..settings
+                                });
+                                println!("anti-aliasing: {}", anti_aliasing.name());
+                            }
                             KeyCode::Space => self.paused = !self.paused,
                             _ => {}
                         }

@@ -330,6 +330,49 @@ pub struct ViewSettings {
     pub exact_surface: bool,
     /// How shadow maps are filtered and how many fit.
     pub shadows: ShadowConfig,
+    /// Post-process anti-aliasing of the display image, after tonemapping.
+    pub anti_aliasing: AntiAliasing,
+}
+
+/// Anti-aliasing of the tonemapped display image (the `antialias` pass).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum AntiAliasing {
+    #[default]
+    Off,
+    /// FXAA 3.11-style: one pass, a luma edge search along the local gradient.
+    Fxaa,
+    /// Morphological AA (Reshetov 2009, as three GPU passes after Jimenez et al. 2011):
+    /// luma edges, a search for each edge's run and the crossing edges at its ends, the
+    /// area under the reconstructed silhouette, a blend with the neighbours.
+    Mlaa,
+    /// SMAA 1x (Jimenez et al. 2012): MLAA's passes with local contrast adaptation in
+    /// the edge detection, diagonal patterns and sharp-corner preservation.
+    Smaa,
+}
+
+impl AntiAliasing {
+    pub const ALL: [AntiAliasing; 4] = [
+        AntiAliasing::Off,
+        AntiAliasing::Fxaa,
+        AntiAliasing::Mlaa,
+        AntiAliasing::Smaa,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AntiAliasing::Off => "off",
+            AntiAliasing::Fxaa => "fxaa",
+            AntiAliasing::Mlaa => "mlaa",
+            AntiAliasing::Smaa => "smaa",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<AntiAliasing> {
+        AntiAliasing::ALL.into_iter().find(|v| v.name() == s)
+    }
 }
 
 /// How a shadow map is filtered.
@@ -464,6 +507,7 @@ impl Default for ViewSettings {
             count_light_evaluations: false,
             exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
+            anti_aliasing: AntiAliasing::Off,
         }
     }
 }

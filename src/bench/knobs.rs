@@ -114,6 +114,11 @@ knobs! {
             frame.lights_generation = frame.lights_generation.wrapping_add(1 << 40);
         },
     }
+    /// Anti-aliasing of the display image: `off`, `fxaa`, `mlaa` or `smaa`.
+    aa: crate::frame::AntiAliasing {
+        check: |_v| Ok(()),
+        apply: |frame, v| frame.view.settings.anti_aliasing = v,
+    }
     /// Shadow filter: `off`, `hard`, `pcf`, `pcss` or `auto` (PCSS for lights with a radius).
     shadow_filter: ShadowFilter {
         check: |_v| Ok(()),

@@ -3,8 +3,8 @@
 use super::{CliError, SceneDefaults, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
 use lamplight::frame::{
-    DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter, ShadowSettings,
-    ViewSettings,
+    AntiAliasing, DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter,
+    ShadowSettings, ViewSettings,
 };
 use lamplight::render::{ExposureStats, FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
 use serde::Serialize;
@@ -67,8 +67,33 @@ pub struct RenderArgs {
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
     pub graph: Option<PathBuf>,
+    /// Anti-aliasing of the display image: off | fxaa | mlaa | smaa
+    #[arg(long, default_value = "off", value_parser = parse_aa)]
+    pub aa: AntiAliasing,
+    /// Supersampling ground truth: render N (4, 16 or 64) samples per pixel on a grid,
+    /// at sqrt(N) times the size, and box-filter down in linear light.
+    #[arg(long, default_value_t = 1, value_parser = parse_ssaa)]
+    pub ssaa: u32,
     #[command(flatten)]
     pub look: super::LookArgs,
+}
+
+fn parse_aa(s: &str) -> Result<AntiAliasing, String> {
+    AntiAliasing::parse(s).ok_or_else(|| {
+        format!(
+            "unknown anti-aliasing `{s}`; one of: {}",
+            AntiAliasing::ALL.map(|v| v.name()).join(", ")
+        )
+    })
+}
+
+fn parse_ssaa(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(n @ (1 | 4 | 16 | 64)) => Ok(n),
+        _ => Err(format!(
+            "--ssaa takes 1, 4, 16 or 64 (a square grid), not `{s}`"
+        )),
+    }
 }
 
 fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
@@ -112,6 +137,9 @@ struct RenderReport {
     width: u32,
     height: u32,
     view: &'static str,
+    anti_aliasing: &'static str,
+    /// Samples per pixel the image was supersampled with (1: none).
+    ssaa: u32,
     /// Cameras, the one drawn from, and whether the default camera or lights stood in.
     #[serde(flatten)]
     scene_defaults: SceneDefaults,
@@ -201,8 +229,10 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     };
     let ctx = GpuContext::headless()?;
     // The same path a game takes: the plugin's systems extract the frame, its render system draws it.
-    let mut app = SceneApp::new(&scene, a.size.0, a.size.1);
+    let k = a.ssaa.isqrt();
+    let mut app = SceneApp::new(&scene, a.size.0 * k, a.size.1 * k);
     app.set_view_settings(ViewSettings {
+        anti_aliasing: a.aa,
         debug_view: a.view,
         lighting: a.method,
         exact_surface: a.exact_surface,
@@ -291,6 +321,11 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             source,
         })?;
     }
+    let image = if k > 1 {
+        lamplight::metrics::box_downsample(&image, k)
+    } else {
+        image
+    };
     lamplight::io::write_png(&a.out, &image).map_err(|source| CliError::Write {
         path: a.out.clone(),
         source,
@@ -327,6 +362,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         width: a.size.0,
         height: a.size.1,
         view: a.view.name(),
+        anti_aliasing: a.aa.name(),
+        ssaa: a.ssaa,
         scene_defaults: defaults,
         exposure: last.exposure.clone(),
         tonemap: last.tonemap,

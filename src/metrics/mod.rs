@@ -225,6 +225,37 @@ pub fn flip(
     flip_display(&test.to_display(exposure), &reference.to_display(exposure))
 }
 
+/// `image` box-filtered down by `k` in each direction (its size a multiple of `k`),
+/// averaging in linear light: `render --ssaa` turns a frame at `k` times the size
+/// into supersampled ground truth.
+pub fn box_downsample(image: &image::RgbaImage, k: u32) -> image::RgbaImage {
+    use crate::shading::{linear_to_srgb, srgb_to_linear};
+    let (w, h) = (image.width() / k, image.height() / k);
+    let lut: Vec<f32> = (0..=255u8)
+        .map(|v| srgb_to_linear(v as f32 / 255.0))
+        .collect();
+    image::RgbaImage::from_fn(w, h, |x, y| {
+        let mut sum = [0.0f32; 4];
+        for j in 0..k {
+            for i in 0..k {
+                let p = image.get_pixel(x * k + i, y * k + j).0;
+                for c in 0..3 {
+                    sum[c] += lut[p[c] as usize];
+                }
+                sum[3] += p[3] as f32 / 255.0;
+            }
+        }
+        let n = (k * k) as f32;
+        let encode = |v: f32| (v * 255.0).round().clamp(0.0, 255.0) as u8;
+        image::Rgba([
+            encode(linear_to_srgb(sum[0] / n)),
+            encode(linear_to_srgb(sum[1] / n)),
+            encode(linear_to_srgb(sum[2] / n)),
+            encode(sum[3] / n),
+        ])
+    })
+}
+
 /// ꟻLIP of two 8-bit sRGB display images (alpha ignored), e.g. two PNGs.
 pub fn flip_display(
     test: &image::RgbaImage,

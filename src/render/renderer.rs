@@ -286,6 +286,13 @@ impl Renderer {
                 Box::new(TonemapPass::new(device, vl, output_format)),
             ),
             (
+                Stage::Tonemap,
+                Box::new(super::passes::antialias::AntiAliasPass::new(
+                    device,
+                    output_format,
+                )),
+            ),
+            (
                 Stage::Display,
                 Box::new(DebugViewPass::new(device, vl, output_format)),
             ),
@@ -518,6 +525,22 @@ impl Renderer {
         if let Some((m, r)) = lightmap_fallback(frame, method) {
             method = m;
             reason = r;
+        }
+        // lavapipe ends a shader invocation's loops after 65,535 iterations in all, and
+        // the cluster assignment walks a light's tiles (and their slices) in one
+        // invocation: past that many clusters a screen-filling light would be cut short.
+        let clusters = Grid::Clusters.lists(frame.view.width, frame.view.height).0;
+        if method == LightingMethod::DeferredClustered
+            && self.ctx.is_cpu()
+            && clusters > super::passes::clustered::CPU_LOOP_LIMIT
+        {
+            reason = format!(
+                "{clusters} clusters at {}×{} exceed what one invocation of the cluster \
+                 assignment may loop over on a CPU adapter (65,535 iterations); \
+                 deferred-tiled shades instead",
+                frame.view.width, frame.view.height
+            );
+            method = LightingMethod::DeferredTiled;
         }
         let grid = match method {
             LightingMethod::DeferredTiled => Some(Grid::Tiles),

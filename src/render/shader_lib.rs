@@ -50,6 +50,9 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "lighting/volumes.wgsl",
     "lighting/volumes_resolve.wgsl",
     "tonemap/tonemap.wgsl",
+    "post/fxaa.wgsl",
+    "common/luma.wgsl",
+    "post/mlaa.wgsl",
     "tonemap/auto_exposure.wgsl",
     "debug/debug_view.wgsl",
 );
@@ -108,6 +111,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
     ];
     v.extend(super::passes::gbuffer::variants());
+    v.extend(super::passes::antialias::variants());
     for path in LIGHTING_SHADERS {
         for flags in super::passes::lighting_flag_sets(None) {
             v.push(ShaderVariant::new(path, flags));

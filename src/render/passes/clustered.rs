@@ -26,6 +26,9 @@ pub const CLUSTER_TILE: u32 = 16;
 pub const CLUSTER_SLICES: u32 = 4;
 /// Lights a cluster lists before it falls back to every light.
 pub const CLUSTER_CAPACITY: u32 = 256;
+/// Loop iterations lavapipe allows one shader invocation, all loops together: on a CPU
+/// adapter, frames with more clusters than this use tiled culling instead.
+pub const CPU_LOOP_LIMIT: u32 = 65_535;
 
 /// Why a frame with shadow maps runs its light-list shading's SHADOWS variant on every
 /// tile, or None when it runs it only on the tiles the culling flags as reached by a

@@ -2,6 +2,7 @@
 //! resources it reads and the target it writes.
 
 pub mod accumulate;
+pub mod antialias;
 pub mod auto_exposure;
 pub mod clustered;
 pub mod debug_view;
@@ -651,7 +652,7 @@ pub(crate) fn begin_overwrite<'e>(
 }
 
 /// A full-screen triangle in `pass`, groups 0 and 1, with a stencil reference.
-fn draw_fullscreen_with(
+pub(crate) fn draw_fullscreen_with(
     pass: &mut wgpu::RenderPass<'_>,
     pipeline: &wgpu::RenderPipeline,
     groups: [&wgpu::BindGroup; 2],
