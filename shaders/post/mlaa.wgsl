@@ -5,7 +5,8 @@
 //
 // 1. `fs_edges`: r = an edge on the pixel's left side, g = on its top side, where the
 //    luma step across it exceeds a threshold.
-// 2. `fs_weights`: for each edge a pixel owns, the run of edge pixels it belongs to (a
+//    Only pixels with an edge are written, and marked in the stencil.
+// 2. `fs_weights` (on marked pixels only): for each edge a pixel owns, the run of edge pixels it belongs to (a
 //    search left/right or up/down, ended by the run's end or a crossing edge), the
 //    crossing edges at the two ends (which side of the edge the shape turns to), and
 //    from them the silhouette MLAA reconstructs: lines from half a pixel across the
@@ -56,8 +57,10 @@ fn fs_edges(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     var edges = step(vec2<f32>(THRESHOLD), delta);
     // No edge on the image border.
     edges *= vec2<f32>(vec2<bool>(p.x > 0, p.y > 0));
+    // Pixels without an edge keep the cleared 0 and leave the stencil unmarked, so
+    // the weights pass skips them.
     if edges.x + edges.y == 0.0 {
-        return vec4<f32>(0.0);
+        discard;
     }
 #if SMAA
     let right = luma(p + vec2<i32>(1, 0));
@@ -68,6 +71,9 @@ fn fs_edges(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let far = abs(vec2<f32>(left - left2, top - top2));
     let largest = max(max(near.x, near.y), max(far.x, far.y));
     edges *= step(vec2<f32>(LOCAL_CONTRAST * largest), delta);
+    if edges.x + edges.y == 0.0 {
+        discard;
+    }
 #endif
     return vec4<f32>(edges, 0.0, 1.0);
 }

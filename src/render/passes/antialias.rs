@@ -34,6 +34,8 @@ struct Intermediate {
     size: (u32, u32),
     edges: wgpu::TextureView,
     weights: wgpu::TextureView,
+    /// Marks the pixels with an edge: the weights pass runs behind its early test.
+    stencil: wgpu::TextureView,
 }
 
 #[derive(Debug)]
@@ -97,6 +99,7 @@ impl AntiAliasPass {
         entry: &str,
         layouts: &[&wgpu::BindGroupLayout],
         format: wgpu::TextureFormat,
+        depth_stencil: Option<wgpu::DepthStencilState>,
     ) -> wgpu::RenderPipeline {
         // Sampling an sRGB-format display image returns linear values.
         let constants = [(
@@ -115,7 +118,7 @@ impl AntiAliasPass {
                 buffers: &[],
             },
             primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
+            depth_stencil,
             multisample: wgpu::MultisampleState::default(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
@@ -137,11 +140,27 @@ impl AntiAliasPass {
         view_layout: &wgpu::BindGroupLayout,
         variant: &ShaderVariant,
     ) -> Morphological {
+        use super::shadow_stencil::{face, stencil_equal, stencil_state};
         let layouts = [view_layout, &self.pair_layout];
+        let mark = stencil_state(
+            face(
+                wgpu::CompareFunction::Always,
+                wgpu::StencilOperation::Replace,
+            ),
+            0xff,
+        );
+        let (v, l) = (variant, &layouts);
         Morphological {
-            edges: self.pipeline(device, variant, "fs_edges", &layouts, EDGES_FORMAT),
-            weights: self.pipeline(device, variant, "fs_weights", &layouts, WEIGHTS_FORMAT),
-            blend: self.pipeline(device, variant, "fs_blend", &layouts, self.output),
+            edges: self.pipeline(device, v, "fs_edges", l, EDGES_FORMAT, Some(mark)),
+            weights: self.pipeline(
+                device,
+                v,
+                "fs_weights",
+                l,
+                WEIGHTS_FORMAT,
+                Some(stencil_equal()),
+            ),
+            blend: self.pipeline(device, v, "fs_blend", l, self.output, None),
         }
     }
 
@@ -170,6 +189,7 @@ impl AntiAliasPass {
                 size,
                 edges: make("aa edges", EDGES_FORMAT),
                 weights: make("aa weights", WEIGHTS_FORMAT),
+                stencil: make("aa stencil", super::shadow_stencil::STENCIL_FORMAT),
             });
         }
         self.intermediate.as_ref().expect("made above")
@@ -212,7 +232,7 @@ impl Pass for AntiAliasPass {
         if mode == AntiAliasing::Fxaa {
             if self.fxaa.is_none() {
                 let layouts = [cx.view_layout, &self.fxaa_layout];
-                self.fxaa = Some(self.pipeline(device, &FXAA, "fs", &layouts, self.output));
+                self.fxaa = Some(self.pipeline(device, &FXAA, "fs", &layouts, self.output, None));
             }
             let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("fxaa"),
@@ -282,10 +302,40 @@ impl Pass for AntiAliasPass {
                 output,
             ),
         ];
-        for (label, pipeline, group, target) in &steps {
+        // Edges clear and mark the stencil, weights test it, the blend writes every pixel.
+        let stencil_ops = [
+            Some(Some(wgpu::Operations {
+                load: wgpu::LoadOp::Clear(0),
+                store: wgpu::StoreOp::Store,
+            })),
+            Some(None),
+            None,
+        ];
+        for ((label, pipeline, group, target), ops) in steps.iter().zip(stencil_ops) {
             let timestamps = cx.timer.pass_writes(label);
-            let mut pass = super::begin_overwrite(cx.encoder, label, target, None, timestamps);
-            super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], None);
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(label),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: ops.map(|stencil_ops| {
+                    wgpu::RenderPassDepthStencilAttachment {
+                        view: &t.stencil,
+                        depth_ops: None,
+                        stencil_ops,
+                    }
+                }),
+                timestamp_writes: timestamps,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], Some(1));
         }
     }
 }

@@ -18,7 +18,10 @@ pub const STENCIL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Stencil8;
 /// The value the marks write.
 pub const MARKED: u32 = 1;
 
-fn face(compare: wgpu::CompareFunction, pass_op: wgpu::StencilOperation) -> wgpu::StencilFaceState {
+pub(crate) fn face(
+    compare: wgpu::CompareFunction,
+    pass_op: wgpu::StencilOperation,
+) -> wgpu::StencilFaceState {
     wgpu::StencilFaceState {
         compare,
         fail_op: wgpu::StencilOperation::Keep,
@@ -27,7 +30,10 @@ fn face(compare: wgpu::CompareFunction, pass_op: wgpu::StencilOperation) -> wgpu
     }
 }
 
-fn stencil_state(face: wgpu::StencilFaceState, write_mask: u32) -> wgpu::DepthStencilState {
+pub(crate) fn stencil_state(
+    face: wgpu::StencilFaceState,
+    write_mask: u32,
+) -> wgpu::DepthStencilState {
     wgpu::DepthStencilState {
         format: STENCIL_FORMAT,
         depth_write_enabled: None,
