@@ -96,6 +96,7 @@ fn render_writes_a_lit_image_and_stats() {
             "clustered_lighting",
             "auto_exposure",
             "tonemap",
+            "antialias",
             "debug_view"
         ]
     );

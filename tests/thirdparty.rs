@@ -22,8 +22,11 @@ const SAMPLES: &[&str] = &[
 #[test]
 fn third_party_samples_render_lit() {
     let ctx = common::gpu();
-    let mut r = HeadlessRenderer::new(&ctx);
     for sample in SAMPLES {
+        // A renderer per file, as each is opened by a new user: auto exposure adapts over
+        // wall-clock time from the previous view's exposure, so a shared renderer would make
+        // each file's brightness depend on the one before it and on the machine's speed.
+        let mut r = HeadlessRenderer::new(&ctx);
         let path = format!("{}/assets/thirdparty/{sample}", env!("CARGO_MANIFEST_DIR"));
         let mut scene = lamplight::scene::load_gltf(std::path::Path::new(&path))
             .unwrap_or_else(|e| panic!("{sample}: {e}"));

@@ -155,6 +155,7 @@ mod tests {
                 "ambient",
                 "method",
                 "shadow_resolution",
+                "aa",
                 "shadow_filter",
                 "shadow_taps",
                 "shadow_cache"
