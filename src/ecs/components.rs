@@ -5,7 +5,7 @@
 //! [`LightVolume`]) are inserted automatically as required components and kept up to date
 //! by the systems in [`LamplightSet::Bounds`](super::LamplightSet::Bounds).
 
-use crate::frame::{FrameData, FrameLightmaps, ViewSettings};
+use crate::frame::{Exposure, FrameData, FrameLightmaps, ShadowConfig, ShadowFilter, ViewSettings};
 use crate::math::Aabb;
 use crate::scene::{Assets, LightKind, MaterialId, MeshId};
 use bevy_ecs::prelude::*;
@@ -130,18 +130,88 @@ pub struct Camera {
 }
 
 impl Default for Camera {
+    /// 60° field of view, near plane 0.1, and the optional features off: no shadows and
+    /// exposure 1.0 unless the entity has [`CameraShadows`] or [`CameraExposure`].
     fn default() -> Self {
         Camera {
             yfov: 60f32.to_radians(),
             near: 0.1,
-            settings: ViewSettings::default(),
+            settings: ViewSettings {
+                shadows: ShadowConfig {
+                    filter: ShadowFilter::Off,
+                    ..ShadowConfig::DEFAULT
+                },
+                exposure: Exposure::Manual(1.0),
+                ..ViewSettings::default()
+            },
         }
+    }
+}
+
+impl Camera {
+    /// The view settings the camera renders with: [`Camera::settings`] with the parts
+    /// its feature components own replaced by theirs.
+    pub fn effective_settings(
+        &self,
+        shadows: Option<&CameraShadows>,
+        exposure: Option<&CameraExposure>,
+    ) -> ViewSettings {
+        let mut s = self.settings;
+        if let Some(sh) = shadows {
+            s.shadows = sh.0;
+        }
+        if let Some(e) = exposure {
+            s.exposure = e.0;
+        }
+        s
+    }
+}
+
+/// Camera feature: shadow maps, filtered and budgeted by the [`ShadowConfig`]. A camera
+/// without it shows no shadows when spawned as [`Camera::default()`] (the feature
+/// components replace their part of [`Camera::settings`]). Lights still need
+/// [`CastsShadows`].
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[require(Camera)]
+pub struct CameraShadows(pub ShadowConfig);
+
+impl Default for CameraShadows {
+    fn default() -> Self {
+        CameraShadows(ShadowConfig::DEFAULT)
+    }
+}
+
+/// Camera feature: exposure before tonemapping ([`Exposure::Auto`] meters the frame).
+/// Without it a [`Camera::default()`] renders at exposure 1.0.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[require(Camera)]
+pub struct CameraExposure(pub Exposure);
+
+impl Default for CameraExposure {
+    fn default() -> Self {
+        CameraExposure(Exposure::Auto(Default::default()))
+    }
+}
+
+/// Whether an entity is drawn (a mesh) or shines (a light). Required by meshes and
+/// lights, visible by default; a hidden entity keeps its components and costs nothing
+/// in the frame. Removing the component makes the entity visible again.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Visibility {
+    #[default]
+    Visible,
+    Hidden,
+}
+
+impl Visibility {
+    pub fn is_visible(v: Option<&Visibility>) -> bool {
+        v != Some(&Visibility::Hidden)
     }
 }
 
 /// The mesh an entity draws, an index into the [`AssetStore`]; drawn only together with a [`MaterialHandle`].
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[require(Transform, WorldBounds)]
+#[require(Transform, Visibility, WorldBounds)]
 pub struct MeshHandle(pub MeshId);
 
 /// The material an entity's mesh is drawn with, an index into the [`AssetStore`].
@@ -150,7 +220,7 @@ pub struct MaterialHandle(pub MaterialId);
 
 /// An omnidirectional light at the entity's position (colour in linear RGB, intensity in candela).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
-#[require(Transform, LightVolume)]
+#[require(Transform, Visibility, LightVolume)]
 pub struct PointLight {
     pub color: Vec3,
     pub intensity: f32,
@@ -162,7 +232,7 @@ pub struct PointLight {
 
 /// A cone light shining down the entity's local -Z (angles in radians from the axis, `inner < outer <= pi/2`).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
-#[require(Transform, LightVolume)]
+#[require(Transform, Visibility, LightVolume)]
 pub struct SpotLight {
     pub color: Vec3,
     pub intensity: f32,
@@ -179,7 +249,7 @@ pub struct CastsShadows(pub crate::frame::ShadowSettings);
 
 /// A light at infinity shining down the entity's local -Z (illuminance in lux); only the rotation matters.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
-#[require(Transform)]
+#[require(Transform, Visibility)]
 pub struct DirectionalLight {
     pub color: Vec3,
     pub illuminance: f32,

@@ -4,7 +4,9 @@
 use super::bounds::light_kind;
 use super::components::*;
 use super::light_lists::LightListState;
-use super::visibility::{InstanceFilter, VisibleEntities, pick_camera, view_data};
+use super::visibility::{
+    CameraFeatures, InstanceFilter, VisibleEntities, pick_camera, view_data_with,
+};
 use crate::frame::{FrameData, InstanceData, LightData};
 use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
@@ -144,34 +146,45 @@ pub fn release_previous_frame(mut frame: ResMut<ExtractedFrame>) {
     frame.0 = None;
 }
 
+/// An instance entity's extracted data.
+type InstanceItem<'a> = (
+    Entity,
+    &'a Transform,
+    &'a MeshHandle,
+    &'a MaterialHandle,
+    &'a WorldBounds,
+    Option<&'a Lightmapped>,
+    Option<&'a Visibility>,
+);
+
 /// Brings the instance table up to date: removes entities that stopped being instances
-/// (despawned or lost a required component) and rewrites only those whose [`Transform`],
-/// [`MeshHandle`], [`MaterialHandle`] or [`WorldBounds`] changed to a different value.
+/// (despawned, lost a required component, or [`Visibility::Hidden`]) and rewrites only
+/// those whose [`Transform`], [`MeshHandle`], [`MaterialHandle`], [`WorldBounds`],
+/// [`Lightmapped`] or [`Visibility`] changed to a different value.
 #[allow(clippy::type_complexity)]
 pub fn extract_instances(
     changed: Query<
+        InstanceItem,
         (
-            Entity,
-            &Transform,
-            &MeshHandle,
-            &MaterialHandle,
-            &WorldBounds,
-            Option<&Lightmapped>,
+            InstanceFilter,
+            Or<(
+                Changed<Transform>,
+                Changed<MeshHandle>,
+                Changed<MaterialHandle>,
+                Changed<WorldBounds>,
+                Changed<Lightmapped>,
+                Changed<Visibility>,
+            )>,
         ),
-        Or<(
-            Changed<Transform>,
-            Changed<MeshHandle>,
-            Changed<MaterialHandle>,
-            Changed<WorldBounds>,
-            Changed<Lightmapped>,
-        )>,
     >,
+    all: Query<InstanceItem, InstanceFilter>,
     members: Query<(), InstanceFilter>,
     mut removed: (
         RemovedComponents<Transform>,
         RemovedComponents<MeshHandle>,
         RemovedComponents<MaterialHandle>,
         RemovedComponents<Lightmapped>,
+        RemovedComponents<Visibility>,
     ),
     mut table: ResMut<SlotTable<InstanceData>>,
     mut stats: ResMut<EcsStats>,
@@ -188,20 +201,17 @@ pub fn extract_instances(
         }
     }
     let mut updated = 0;
-    // Members that lost their lightmap.
-    let unmapped: Vec<Entity> = removed.3.read().collect();
-    for entity in unmapped {
-        if let Some(&inst) = table.get(entity) {
-            updated += table.upsert(
-                entity,
-                InstanceData {
-                    lightmap: None,
-                    ..inst
-                },
-            ) as usize;
+    // Members that lost their lightmap or their visibility (absent = visible) are
+    // written again from their current components.
+    let again: Vec<Entity> = removed.3.read().chain(removed.4.read()).collect();
+    let again = again.into_iter().filter_map(|e| all.get(e).ok());
+    for (entity, transform, mesh, material, bounds, lightmap, visibility) in
+        changed.iter().chain(again)
+    {
+        if !Visibility::is_visible(visibility) {
+            table.remove(entity);
+            continue;
         }
-    }
-    for (entity, transform, mesh, material, bounds, lightmap) in &changed {
         let instance = InstanceData {
             world: transform.to_matrix(),
             mesh: mesh.0,
@@ -214,18 +224,21 @@ pub fn extract_instances(
     stats.instances_updated = updated;
 }
 
-/// A light entity's extracted data: its light, transform, [`CastsShadows`] and [`BakedLight`].
+/// A light entity's extracted data: its light, transform, [`CastsShadows`],
+/// [`BakedLight`] and [`Visibility`].
 type LightItem<'a> = (
     Entity,
     &'a Transform,
     AnyOf<(&'a PointLight, &'a SpotLight, &'a DirectionalLight)>,
     Option<&'a CastsShadows>,
     Has<BakedLight>,
+    Option<&'a Visibility>,
 );
 
-/// Brings the light table up to date: removes entities that stopped being lights and
-/// rewrites only those whose [`Transform`], light component, [`CastsShadows`] or
-/// [`BakedLight`] changed to a different value (or lost one of the last two).
+/// Brings the light table up to date: removes entities that stopped being lights or are
+/// [`Visibility::Hidden`], and rewrites only those whose [`Transform`], light component,
+/// [`CastsShadows`], [`BakedLight`] or [`Visibility`] changed to a different value (or
+/// lost one of the last three).
 #[allow(clippy::type_complexity)]
 pub fn extract_lights(
     changed: Query<
@@ -237,12 +250,14 @@ pub fn extract_lights(
             Changed<DirectionalLight>,
             Changed<CastsShadows>,
             Changed<BakedLight>,
+            Changed<Visibility>,
         )>,
     >,
     lights: Query<LightItem>,
     mut lost: (
         RemovedComponents<CastsShadows>,
         RemovedComponents<BakedLight>,
+        RemovedComponents<Visibility>,
     ),
     members: Query<
         (),
@@ -272,11 +287,20 @@ pub fn extract_lights(
         }
     }
     let mut updated = 0;
-    let lost: Vec<Entity> = lost.0.read().chain(lost.1.read()).collect();
+    let lost: Vec<Entity> = lost
+        .0
+        .read()
+        .chain(lost.1.read())
+        .chain(lost.2.read())
+        .collect();
     let again = lost.iter().filter_map(|&e| lights.get(e).ok());
-    for (entity, transform, (point, spot, directional), shadows, baked) in
+    for (entity, transform, (point, spot, directional), shadows, baked, visibility) in
         changed.iter().chain(again)
     {
+        if !Visibility::is_visible(visibility) {
+            table.remove(entity);
+            continue;
+        }
         // AnyOf guarantees one of the three.
         let Some(kind) = light_kind(point, spot, directional) else {
             continue;
@@ -305,7 +329,7 @@ pub struct VisibleSlots {
 pub fn build_frame(
     assets: Res<AssetStore>,
     size: Res<RenderSize>,
-    cameras: Query<(Entity, &Transform, &Camera), Without<ImageView>>,
+    cameras: Query<(Entity, &Transform, &Camera, CameraFeatures), Without<ImageView>>,
     visible: Res<VisibleEntities>,
     mut instances: ResMut<SlotTable<InstanceData>>,
     mut lights: ResMut<SlotTable<LightData>>,
@@ -328,21 +352,20 @@ pub fn build_frame(
         slots.layout_version = Some(instances.layout_version());
     }
     stats.visible = slots.indices.len();
-    frame.0 =
-        pick_camera(cameras.iter().map(|(e, t, c)| (e, (t, c)))).map(|(_, (transform, camera))| {
-            FrameData {
-                view: view_data(transform, camera, *size),
-                assets: assets.0.clone(),
-                instances: instances.values().clone(),
-                instances_generation: instances.generation(),
-                visible: slots.indices.clone(),
-                lights: lights.values().clone(),
-                lights_generation: lights.generation(),
-                object_lights: light_lists.builder().shared(),
-                object_lights_generation: light_lists.builder().generation(),
-                lightmaps: lightmaps.0.clone(),
-            }
-        });
+    frame.0 = pick_camera(cameras.iter().map(|(e, t, c, f)| (e, (t, c, f)))).map(
+        |(_, (transform, camera, features))| FrameData {
+            view: view_data_with(transform, camera, features, *size),
+            assets: assets.0.clone(),
+            instances: instances.values().clone(),
+            instances_generation: instances.generation(),
+            visible: slots.indices.clone(),
+            lights: lights.values().clone(),
+            lights_generation: lights.generation(),
+            object_lights: light_lists.builder().shared(),
+            object_lights_generation: light_lists.builder().generation(),
+            lightmaps: lightmaps.0.clone(),
+        },
+    );
 }
 
 /// Builds the frames of the [`ImageView`] cameras from the same tables as the main
@@ -350,7 +373,7 @@ pub fn build_frame(
 #[allow(clippy::too_many_arguments)]
 pub fn build_views(
     assets: Res<AssetStore>,
-    cameras: Query<(Entity, &Transform, &Camera, &ImageView)>,
+    cameras: Query<(Entity, &Transform, &Camera, &ImageView, CameraFeatures)>,
     instances: Res<SlotTable<InstanceData>>,
     lights: Res<SlotTable<LightData>>,
     light_lists: Res<LightListState>,
@@ -358,15 +381,15 @@ pub fn build_views(
     mut views: ResMut<ExtractedViews>,
 ) {
     let mut list: Vec<_> = cameras.iter().collect();
-    list.sort_by_key(|(e, _, _, v)| (v.order, *e));
+    list.sort_by_key(|(e, _, _, v, _)| (v.order, *e));
     views.0 = list
         .into_iter()
-        .map(|(e, transform, camera, v)| {
+        .map(|(e, transform, camera, v, features)| {
             let size = RenderSize {
                 width: v.width,
                 height: v.height,
             };
-            let view = view_data(transform, camera, size);
+            let view = view_data_with(transform, camera, features, size);
             let frustum = view.frustum();
             let visible: Vec<u32> = instances
                 .values()

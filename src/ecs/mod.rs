@@ -7,6 +7,8 @@
 //! detection, so an entity that does not change costs nothing after its first frame.
 //! See [`LamplightPlugin`] for setup.
 
+#[cfg(feature = "bevy_app")]
+mod app;
 mod bounds;
 mod components;
 mod extract;
@@ -18,20 +20,30 @@ mod visibility;
 
 use bevy_ecs::schedule::SystemSet;
 
+#[cfg(feature = "bevy_app")]
+pub use app::{
+    ArgsError, FrameTime, HeadlessRun, Input, KeyCode, LamplightPluginIn, LamplightWindowPlugin,
+    MouseButton, RunMode, run_headless, run_window,
+};
 pub use bounds::{light_volume, update_light_volumes, update_world_bounds};
 pub use components::{
-    AssetStore, BakedLight, Camera, CastsShadows, DirectionalLight, EcsStats, ExtractedFrame,
-    ExtractedViews, ImageView, LightVolume, Lightmapped, LoadedLightmaps, MaterialHandle,
-    MeshHandle, PointLight, RenderSize, SpotLight, Transform, WorldBounds,
+    AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows, DirectionalLight,
+    EcsStats, ExtractedFrame, ExtractedViews, ImageView, LightVolume, Lightmapped, LoadedLightmaps,
+    MaterialHandle, MeshHandle, PointLight, RenderSize, SpotLight, Transform, Visibility,
+    WorldBounds,
 };
 pub use extract::{
     SlotTable, build_frame, build_views, extract_instances, extract_lights, release_previous_frame,
 };
 pub use light_lists::{LightListState, update_light_lists};
 pub use plugin::{LamplightPlugin, spawn_scene};
-pub use render::{LastFrameStats, RenderOutput, ViewImage, ViewImages, render_frame};
+pub use render::{
+    FrameRendered, LastFrameStats, RenderOutput, ViewImage, ViewImages, render_frame,
+};
 pub use scene_app::{MovingLight, SceneApp};
-pub use visibility::{InstanceFilter, VisibleEntities, update_visibility, view_data};
+pub use visibility::{
+    CameraFeatures, InstanceFilter, VisibleEntities, update_visibility, view_data, view_data_with,
+};
 
 /// The phases of a lamplight frame, configured to run in this order.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -54,9 +66,12 @@ pub enum LamplightSet {
 /// Everything a lamplight user needs: `use lamplight::ecs::prelude::*;`.
 pub mod prelude {
     pub use super::{
-        AssetStore, BakedLight, Camera, CastsShadows, DirectionalLight, EcsStats, ExtractedFrame,
-        ExtractedViews, ImageView, LamplightPlugin, LamplightSet, LastFrameStats, LightVolume,
-        Lightmapped, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderOutput,
-        RenderSize, SceneApp, SpotLight, Transform, VisibleEntities, WorldBounds, spawn_scene,
+        AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows,
+        DirectionalLight, EcsStats, ExtractedFrame, ExtractedViews, FrameRendered, ImageView,
+        LamplightPlugin, LamplightSet, LastFrameStats, LightVolume, Lightmapped, LoadedLightmaps,
+        MaterialHandle, MeshHandle, PointLight, RenderOutput, RenderSize, SceneApp, SpotLight,
+        Transform, Visibility, VisibleEntities, WorldBounds, spawn_scene,
     };
+    #[cfg(feature = "bevy_app")]
+    pub use super::{FrameTime, Input, KeyCode, LamplightWindowPlugin, MouseButton, RunMode};
 }

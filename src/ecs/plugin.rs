@@ -54,10 +54,11 @@ use std::sync::Arc;
 /// The systems rely on running every time the schedule runs (so do not put run conditions
 /// on the lamplight sets): despawn notifications are only kept for two runs.
 ///
-/// In a `bevy_app` `App`, split the two halves:
-/// `LamplightPlugin.init_resources(app.world_mut())` and
-/// `app.edit_schedule(Update, |schedule| LamplightPlugin.configure(schedule))`
-/// (or wrap those two calls in your own `bevy_app::Plugin`).
+/// With `bevy_app` (feature `bevy_app`, on by default) it is a `Plugin`:
+/// `App::new().add_plugins(LamplightPlugin)` puts the systems in `PostUpdate`
+/// ([`LamplightPlugin::in_schedule`] names another schedule), and the App clears the
+/// trackers. `LamplightWindowPlugin` then runs the App in a window or headless; see
+/// `docs/plugin.md`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct LamplightPlugin;
 

@@ -25,6 +25,15 @@ pub struct LastFrameStats {
     pub error: Option<RenderError>,
 }
 
+/// Sent after each frame the [`RenderOutput`] drew, with its stats, when the world has
+/// `Messages<FrameRendered>` (the `bevy_app` plugin adds them; a bare `World` that wants
+/// them calls `World::init_resource::<Messages<FrameRendered>>` and updates them itself).
+/// [`LastFrameStats`] holds the same stats as a resource.
+#[derive(Message, Clone, Debug)]
+pub struct FrameRendered {
+    pub stats: FrameStats,
+}
+
 /// The image of an [`ImageView`](super::ImageView) camera: a texture in the
 /// renderer's output format, and how its last frame went.
 #[derive(Debug)]
@@ -101,6 +110,7 @@ pub fn render_frame(
     views: Res<ExtractedViews>,
     mut images: ResMut<ViewImages>,
     mut last: ResMut<LastFrameStats>,
+    messages: Option<ResMut<Messages<FrameRendered>>>,
 ) {
     let Some(mut output) = output else { return };
     if !views.0.is_empty() {
@@ -132,5 +142,12 @@ pub fn render_frame(
             Presented::Skipped(why) => last.skipped = Some(why),
             Presented::Failed(e) => last.error = Some(e),
         },
+    }
+    if let (Some(mut messages), Some(stats), None, None) =
+        (messages, &last.stats, last.skipped, &last.error)
+    {
+        messages.write(FrameRendered {
+            stats: stats.clone(),
+        });
     }
 }

@@ -21,15 +21,32 @@ pub(crate) fn pick_camera<C, I: Iterator<Item = (Entity, C)>>(cameras: I) -> Opt
     cameras.min_by_key(|(e, _)| *e)
 }
 
-/// The view of a camera entity rendered at `size`.
+/// The view of a camera entity rendered at `size`, with [`Camera::settings`] as they are
+/// (see [`view_data_with`] for the feature components).
 pub fn view_data(transform: &Transform, camera: &Camera, size: RenderSize) -> ViewData {
+    view_data_with(transform, camera, (None, None), size)
+}
+
+/// A camera's feature components ([`CameraShadows`], [`CameraExposure`]), as queried.
+pub type CameraFeatures = (
+    Option<&'static CameraShadows>,
+    Option<&'static CameraExposure>,
+);
+
+/// The view of a camera entity with its feature components, rendered at `size`.
+pub fn view_data_with(
+    transform: &Transform,
+    camera: &Camera,
+    (shadows, exposure): (Option<&CameraShadows>, Option<&CameraExposure>),
+    size: RenderSize,
+) -> ViewData {
     ViewData::new(
         transform.to_matrix(),
         camera.yfov,
         camera.near,
         size.width,
         size.height,
-        camera.settings,
+        camera.effective_settings(shadows, exposure),
     )
 }
 
