@@ -18,7 +18,9 @@
 //! Steps: [`uv`] (lightmap UVs, packing), [`raster`] (texels), [`transport`] (light),
 //! [`post`] (fill, denoise, dilate, stitch), [`manifest`] (the index); writing is
 //! atomic and content-hashed ([`bake_to_dir`]), shares merge ([`merge_dir`]).
+//! [`build_step`] runs a bake from a game's `build.rs`.
 
+mod build_step;
 pub mod lookup;
 pub mod manifest;
 mod merge;
@@ -48,6 +50,7 @@ use std::time::Instant;
 use transport::{Emitter, Transport};
 use uv::{InstanceGeometry, Layout};
 
+pub use build_step::{BuildStepError, BuildStepReport, bake_if_changed, build_step, scene_inputs};
 pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
 pub use merge::{MergeError, MergeOptions, merge_dir, merge_dir_with};
 pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
