@@ -16,6 +16,16 @@ pub enum RenderOutput {
     Window(Box<SurfaceOutput>),
 }
 
+impl RenderOutput {
+    /// The renderer behind the output (to add a game's own pass, for example).
+    pub fn renderer_mut(&mut self) -> &mut Renderer {
+        match self {
+            RenderOutput::Headless(r) => &mut r.renderer,
+            RenderOutput::Window(s) => &mut s.renderer,
+        }
+    }
+}
+
 /// Statistics of the last rendered frame, or why nothing was drawn.
 #[derive(Resource, Debug, Default)]
 pub struct LastFrameStats {

@@ -52,6 +52,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "tonemap/tonemap.wgsl",
     "tonemap/auto_exposure.wgsl",
     "debug/debug_view.wgsl",
+    "hud/hud.wgsl",
 );
 
 /// A shader entry file plus the flags that select its variant.
@@ -106,6 +107,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/depth.wgsl", &[]),
         ShaderVariant::new("shadows/depth.wgsl", &["ALPHA_MASK"]),
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
+        super::passes::hud::VARIANT,
     ];
     v.extend(super::passes::gbuffer::variants());
     for path in LIGHTING_SHADERS {

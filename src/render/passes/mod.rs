@@ -8,6 +8,7 @@ pub mod debug_view;
 pub mod forward;
 pub mod forward_lists;
 pub mod gbuffer;
+pub mod hud;
 pub mod lighting;
 pub mod multipass;
 pub mod shadow_stencil;
