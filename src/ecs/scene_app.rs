@@ -34,6 +34,36 @@ fn animate_lights(time: Res<AnimationTime>, mut lights: Query<(&MovingLight, &mu
     }
 }
 
+/// Lights a spawned scene with a bake of it: `instances` and `lights` are the entities
+/// [`spawn_scene`] returned for the scene's instances and lights, in scene order. Marks
+/// the lightmapped instances [`Lightmapped`] and the baked lights [`BakedLight`] and
+/// makes the lightmaps the [`LoadedLightmaps`]; `None` removes all three again.
+pub fn apply_lightmaps(
+    world: &mut World,
+    instances: &[Entity],
+    lights: &[Entity],
+    lightmaps: Option<&SceneLightmaps>,
+) {
+    for (i, &e) in instances.iter().enumerate() {
+        match lightmaps.and_then(|l| l.entry_of_instance.get(i).copied().flatten()) {
+            Some(k) => {
+                world.entity_mut(e).insert(Lightmapped(k));
+            }
+            None => {
+                world.entity_mut(e).remove::<Lightmapped>();
+            }
+        }
+    }
+    for (i, &e) in lights.iter().enumerate() {
+        if lightmaps.is_some_and(|l| l.baked_lights.contains(&i)) {
+            world.entity_mut(e).insert(BakedLight);
+        } else {
+            world.entity_mut(e).remove::<BakedLight>();
+        }
+    }
+    world.insert_resource(LoadedLightmaps(lightmaps.map(|l| l.lightmaps.clone())));
+}
+
 /// A minimal game: one world, one schedule, one scene.
 pub struct SceneApp {
     pub world: World,
@@ -75,25 +105,7 @@ impl SceneApp {
     /// lightmapped instances [`Lightmapped`] and its baked lights [`BakedLight`], and
     /// makes the lightmaps the [`LoadedLightmaps`]. `None` removes them again.
     pub fn set_lightmaps(&mut self, lightmaps: Option<&SceneLightmaps>) {
-        for (i, &e) in self.instances.iter().enumerate() {
-            match lightmaps.and_then(|l| l.entry_of_instance.get(i).copied().flatten()) {
-                Some(k) => {
-                    self.world.entity_mut(e).insert(Lightmapped(k));
-                }
-                None => {
-                    self.world.entity_mut(e).remove::<Lightmapped>();
-                }
-            }
-        }
-        for (i, &e) in self.lights.iter().enumerate() {
-            if lightmaps.is_some_and(|l| l.baked_lights.contains(&i)) {
-                self.world.entity_mut(e).insert(BakedLight);
-            } else {
-                self.world.entity_mut(e).remove::<BakedLight>();
-            }
-        }
-        self.world
-            .insert_resource(LoadedLightmaps(lightmaps.map(|l| l.lightmaps.clone())));
+        apply_lightmaps(&mut self.world, &self.instances, &self.lights, lightmaps);
     }
 
     /// Makes every point light move on its own orbit as time advances, except the
