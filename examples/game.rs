@@ -425,7 +425,7 @@ fn update_hud(
     lights: Query<(Has<Torch>, Has<Lantern>, Has<Shot>), With<PointLight>>,
     spots: Query<(), With<SpotLight>>,
 ) {
-    let ms = time.delta * 1e3;
+    let ms = time.real_delta * 1e3;
     state.smoothed_ms = if state.smoothed_ms == 0.0 {
         ms
     } else {

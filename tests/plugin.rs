@@ -313,3 +313,18 @@ fn runner_arguments_are_checked() {
             .contains("--fast")
     );
 }
+
+#[test]
+fn docs_plugin_md_shows_the_minimal_game_as_it_is() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("docs/plugin.md")).unwrap();
+    let example = std::fs::read_to_string(root.join("examples/minimal_game.rs")).unwrap();
+    let start = doc.find("```rust\n").expect("a rust block") + "```rust\n".len();
+    let block = &doc[start..start + doc[start..].find("```").unwrap()];
+    let code = &example[example.find("use bevy_app").unwrap()..];
+    assert_eq!(
+        block, code,
+        "docs/plugin.md's minimal game differs from the example"
+    );
+    assert!(example.lines().count() <= 40);
+}

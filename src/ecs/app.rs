@@ -69,8 +69,12 @@ fn build(app: &mut App, schedule: InternedScheduleLabel) {
 /// Time as the runner advances it, once per frame before the update.
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameTime {
-    /// Seconds since the previous frame (the fixed step when headless).
+    /// Seconds since the previous frame, at most 0.25 so a stall does not throw things
+    /// across the world (the fixed step when headless).
     pub delta: f32,
+    /// Seconds since the previous frame, not capped: for frame-time displays (headless:
+    /// how long the previous frame's update took).
+    pub real_delta: f32,
     /// Seconds since the first frame.
     pub elapsed: f32,
     /// Frames started so far, this one included.
@@ -327,16 +331,20 @@ pub fn run_headless(mut app: App, run: HeadlessRun) -> AppExit {
     let size = *app.world().resource::<RenderSize>();
     let mut records = Vec::new();
     let mut previous: Vec<glam::Vec3> = Vec::new();
+    let mut last_ms = 0.0;
     for frame in 1..=run.frames.max(1) {
         {
             let mut t = app.world_mut().resource_mut::<FrameTime>();
             t.delta = run.step;
+            // What the previous frame took here (there is no display to pace it).
+            t.real_delta = last_ms as f32 / 1e3;
             t.elapsed = (frame - 1) as f32 * run.step;
             t.frame = frame;
         }
         let started = Instant::now();
         app.update();
         let update_ms = started.elapsed().as_secs_f64() * 1e3;
+        last_ms = update_ms;
         if let Some(e) = app.world().resource::<LastFrameStats>().error.clone() {
             return fail("frame failed", e);
         }
@@ -503,7 +511,8 @@ impl WindowRunner {
         let now = Instant::now();
         {
             let mut t = self.app.world_mut().resource_mut::<FrameTime>();
-            t.delta = (now - self.last).as_secs_f32().min(0.25);
+            t.real_delta = (now - self.last).as_secs_f32();
+            t.delta = t.real_delta.min(0.25);
             t.elapsed = (now - self.start).as_secs_f32();
             t.frame += 1;
         }

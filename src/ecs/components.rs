@@ -230,6 +230,18 @@ pub struct PointLight {
     pub radius: f32,
 }
 
+impl PointLight {
+    /// A point light of `intensity` candela reaching to `range`, with no emitter radius.
+    pub fn new(color: Vec3, intensity: f32, range: f32) -> PointLight {
+        PointLight {
+            color,
+            intensity,
+            range,
+            radius: 0.0,
+        }
+    }
+}
+
 /// A cone light shining down the entity's local -Z (angles in radians from the axis, `inner < outer <= pi/2`).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 #[require(Transform, Visibility, LightVolume)]
