@@ -16,6 +16,16 @@ pub enum RenderOutput {
     Window(Box<SurfaceOutput>),
 }
 
+impl RenderOutput {
+    /// The renderer behind the output (to add a game's own pass, for example).
+    pub fn renderer_mut(&mut self) -> &mut Renderer {
+        match self {
+            RenderOutput::Headless(r) => &mut r.renderer,
+            RenderOutput::Window(s) => &mut s.renderer,
+        }
+    }
+}
+
 /// Statistics of the last rendered frame, or why nothing was drawn.
 #[derive(Resource, Debug, Default)]
 pub struct LastFrameStats {
@@ -23,6 +33,15 @@ pub struct LastFrameStats {
     pub skipped: Option<&'static str>,
     /// Why the last frame failed, when it did.
     pub error: Option<RenderError>,
+}
+
+/// Sent after each frame the [`RenderOutput`] drew, with its stats, when the world has
+/// `Messages<FrameRendered>` (the `bevy_app` plugin adds them; a bare `World` that wants
+/// them calls `World::init_resource::<Messages<FrameRendered>>` and updates them itself).
+/// [`LastFrameStats`] holds the same stats as a resource.
+#[derive(Message, Clone, Debug)]
+pub struct FrameRendered {
+    pub stats: FrameStats,
 }
 
 /// The image of an [`ImageView`](super::ImageView) camera: a texture in the
@@ -101,6 +120,7 @@ pub fn render_frame(
     views: Res<ExtractedViews>,
     mut images: ResMut<ViewImages>,
     mut last: ResMut<LastFrameStats>,
+    messages: Option<ResMut<Messages<FrameRendered>>>,
 ) {
     let Some(mut output) = output else { return };
     if !views.0.is_empty() {
@@ -132,5 +152,12 @@ pub fn render_frame(
             Presented::Skipped(why) => last.skipped = Some(why),
             Presented::Failed(e) => last.error = Some(e),
         },
+    }
+    if let (Some(mut messages), Some(stats), None, None) =
+        (messages, &last.stats, last.skipped, &last.error)
+    {
+        messages.write(FrameRendered {
+            stats: stats.clone(),
+        });
     }
 }

@@ -55,6 +55,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "post/mlaa.wgsl",
     "tonemap/auto_exposure.wgsl",
     "debug/debug_view.wgsl",
+    "hud/hud.wgsl",
 );
 
 /// A shader entry file plus the flags that select its variant.
@@ -109,6 +110,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/depth.wgsl", &[]),
         ShaderVariant::new("shadows/depth.wgsl", &["ALPHA_MASK"]),
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
+        super::passes::hud::VARIANT,
     ];
     v.extend(super::passes::gbuffer::variants());
     v.extend(super::passes::antialias::variants());
