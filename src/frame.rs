@@ -330,6 +330,39 @@ pub struct ViewSettings {
     pub exact_surface: bool,
     /// How shadow maps are filtered and how many fit.
     pub shadows: ShadowConfig,
+    /// How blended (`alphaMode: BLEND`) surfaces are composited.
+    pub transparency: Transparency,
+}
+
+/// How the transparency pass composites blended surfaces over the lit opaque image.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transparency {
+    /// Whole instances sorted back to front by the distance of their bounds' centre,
+    /// blended in that order (premultiplied alpha): exact unless objects interpenetrate
+    /// or overlap out of centre order.
+    #[default]
+    Sorted,
+    /// Weighted blended order-independent transparency (McGuire & Bavoil 2013): no
+    /// sort, an approximation of the order wherever layers overlap.
+    Oit,
+}
+
+impl Transparency {
+    pub const ALL: [Transparency; 2] = [Transparency::Sorted, Transparency::Oit];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Transparency::Sorted => "sorted",
+            Transparency::Oit => "oit",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Transparency> {
+        Transparency::ALL.into_iter().find(|v| v.name() == s)
+    }
 }
 
 /// How a shadow map is filtered.
@@ -464,6 +497,7 @@ impl Default for ViewSettings {
             count_light_evaluations: false,
             exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
+            transparency: Transparency::Sorted,
         }
     }
 }

@@ -1,8 +1,10 @@
 // Light-evaluation counters (flag COUNT) and the heat-map colour (flag HEATMAP).
-// `counters` holds two 64-bit sums as (lo, hi) pairs: evaluated, then useful.
+// `counters` holds two 64-bit sums as (lo, hi) pairs: evaluated, then useful; the
+// opaque passes' first, then (from `counter_base` 4) the transparency pass's.
 #flags COUNT
 #if COUNT
-@group(1) @binding(5) var<storage, read_write> counters: array<atomic<u32>, 4>;
+@group(1) @binding(5) var<storage, read_write> counters: array<atomic<u32>, 8>;
+var<private> counter_base: u32 = 0u;
 
 fn add64(lo: u32, v: u32) {
     if v == 0u {
@@ -18,8 +20,8 @@ fn add64(lo: u32, v: u32) {
 // Once per pixel: how many lights were evaluated, and how many of them reached the pixel.
 fn flush_counts(evaluated: u32, useful: u32) {
 #if COUNT
-    add64(0u, evaluated);
-    add64(2u, useful);
+    add64(counter_base, evaluated);
+    add64(counter_base + 2u, useful);
 #endif
 }
 

@@ -25,6 +25,11 @@ fn forward_shading(in: VertexOut, front: bool) -> Shading {
         discard;
     }
 #endif
+    return surface_shading(s, in);
+}
+
+// `forward_shading` of an evaluated surface (the transparency pass also needs its alpha).
+fn surface_shading(s: SurfaceSample, in: VertexOut) -> Shading {
     var albedo = decode_albedo(encode_albedo(s.base.rgb));
     var q = round(vec3<f32>(s.occlusion, s.roughness, s.metallic) * 255.0) / 255.0;
     var n = unpack_normal(pack_normal_material(s.normal, in.material));

@@ -66,8 +66,8 @@ struct VertexOut {
 #if LIGHTMAPPED
     @location(4) lightmap_uv: vec2<f32>,
 #endif
-    // The material's base colour (one material per draw, so flat): rgb linear, a 1 when
-    // a base colour texture multiplies it. Looked up per vertex rather than per fragment.
+    // The material's base colour factor (one material per draw, so flat): rgb linear, a
+    // its alpha. Looked up per vertex rather than per fragment.
     @location(5) @interpolate(flat) base_color: vec4<f32>,
     // `encode_albedo(base_color.rgb)`, packed as the G-buffer's Rgba8Unorm stores it
     // (exact: the encoding rounds to k / 255): what it stores for untextured materials.
@@ -100,7 +100,7 @@ fn vs(v: VertexIn) -> VertexOut {
     out.lightmap_uv = v.lightmap_uv;
 #endif
     let mat = materials[v.ids.x];
-    out.base_color = vec4<f32>(mat.base_color.rgb, mat.params.y);
+    out.base_color = mat.base_color;
     out.albedo = pack4x8unorm(vec4<f32>(encode_albedo(mat.base_color.rgb), 1.0));
     out.roughness_metallic = pack4x8unorm(vec4<f32>(mat.emissive_roughness.a, mat.params.x, 0.0, 0.0));
 #if MAPS
@@ -185,7 +185,7 @@ fn instance_surface(in: VertexOut, front: bool) -> SurfaceSample {
 #else
 fn instance_surface(in: VertexOut, front: bool) -> SurfaceSample {
     let rm = unpack4x8unorm(in.roughness_metallic);
-    return SurfaceSample(vec4<f32>(in.base_color.rgb, 1.0), instance_normal(in, front), rm.x, rm.y, 1.0, vec3<f32>(0.0));
+    return SurfaceSample(in.base_color, instance_normal(in, front), rm.x, rm.y, 1.0, vec3<f32>(0.0));
 }
 #endif
 

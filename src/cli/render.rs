@@ -4,7 +4,7 @@ use super::{CliError, SceneDefaults, median, parse_method, parse_size, parse_vie
 use lamplight::ecs::{RenderOutput, SceneApp};
 use lamplight::frame::{
     DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter, ShadowSettings,
-    ViewSettings,
+    Transparency, ViewSettings,
 };
 use lamplight::render::{ExposureStats, FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
 use serde::Serialize;
@@ -67,6 +67,10 @@ pub struct RenderArgs {
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
     pub graph: Option<PathBuf>,
+    /// How blended (alphaMode BLEND) surfaces are composited: sorted (back to front by
+    /// instance) | oit (weighted blended order-independent transparency)
+    #[arg(long, default_value = "sorted", value_parser = parse_transparency)]
+    pub transparency: Transparency,
     #[command(flatten)]
     pub look: super::LookArgs,
 }
@@ -76,6 +80,15 @@ fn parse_shadow_filter(s: &str) -> Result<ShadowFilter, String> {
         format!(
             "unknown shadow filter `{s}`; one of: {}",
             ShadowFilter::ALL.map(|v| v.name()).join(", ")
+        )
+    })
+}
+
+fn parse_transparency(s: &str) -> Result<Transparency, String> {
+    Transparency::parse(s).ok_or_else(|| {
+        format!(
+            "unknown transparency mode `{s}`; one of: {}",
+            Transparency::ALL.map(|v| v.name()).join(", ")
         )
     })
 }
@@ -160,8 +173,7 @@ struct RenderReport {
     /// Problems met loading the scene (ignored optional extensions, ...).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     scene_warnings: Vec<String>,
-    /// Where the frame draws materials otherwise than they ask (BLEND as MASK, reduced
-    /// textures).
+    /// Where the frame draws materials otherwise than they ask (reduced textures).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     material_warnings: Vec<String>,
     /// Wall time of the warm-up that compiled the pipelines before the first frame
@@ -174,6 +186,8 @@ struct RenderReport {
     /// Every shadow map: rendered, reused or skipped with the reason (first and last frame).
     shadow_maps_first_frame: Vec<ShadowMapStats>,
     shadow_maps_last_frame: Vec<ShadowMapStats>,
+    /// The transparency pass of the last frame (light evaluations from the counted one).
+    transparency: lamplight::render::stats::TransparencyStats,
 }
 
 pub fn run(a: RenderArgs) -> Result<(), CliError> {
@@ -206,6 +220,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         debug_view: a.view,
         lighting: a.method,
         exact_surface: a.exact_surface,
+        transparency: a.transparency,
         shadows: ShadowConfig {
             filter: a.shadow_filter,
             taps: a.shadow_taps,
@@ -378,6 +393,11 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         second_frame_ms: second.wall_ms,
         shadow_maps_first_frame: first.shadow_maps.clone(),
         shadow_maps_last_frame: last.shadow_maps.clone(),
+        transparency: lamplight::render::stats::TransparencyStats {
+            light_evaluations: counted.transparency.light_evaluations,
+            useful_light_evaluations: counted.transparency.useful_light_evaluations,
+            ..last.transparency.clone()
+        },
     };
     let evals = match (report.light_evaluations, report.useful_light_evaluations) {
         (Some(e), Some(u)) => format!(

@@ -1,5 +1,6 @@
 //! Light-evaluation counters written by the lighting shaders' `COUNT` variants:
-//! two 64-bit sums (evaluated, useful) kept as lo/hi `u32` pairs.
+//! two 64-bit sums (evaluated, useful) kept as lo/hi `u32` pairs, for the opaque
+//! lighting and then for the transparency pass.
 
 #[derive(Debug)]
 pub struct LightCounters {
@@ -7,7 +8,7 @@ pub struct LightCounters {
     readback: wgpu::Buffer,
 }
 
-const SIZE: u64 = 16;
+const SIZE: u64 = 32;
 
 impl LightCounters {
     pub fn new(device: &wgpu::Device) -> LightCounters {
@@ -37,18 +38,21 @@ impl LightCounters {
         encoder.copy_buffer_to_buffer(&self.buffer, 0, &self.readback, 0, SIZE);
     }
 
-    /// (evaluated, useful) after the frame's submission completed.
+    /// (evaluated, useful) of the opaque lighting after the frame's submission completed.
     pub fn read(&self, device: &wgpu::Device) -> Option<(u64, u64)> {
+        self.read_all(device).map(|c| c[0])
+    }
+
+    /// (evaluated, useful) of the opaque lighting, then of the transparency pass.
+    pub fn read_all(&self, device: &wgpu::Device) -> Option<[(u64, u64); 2]> {
         let slice = self.readback.slice(..);
         slice.map_async(wgpu::MapMode::Read, |_| {});
         device.poll(wgpu::PollType::wait_indefinitely()).ok()?;
         let v = {
             let data = slice.get_mapped_range().ok()?;
             let w: &[u32] = bytemuck::cast_slice(&data);
-            (
-                w[0] as u64 | (w[1] as u64) << 32,
-                w[2] as u64 | (w[3] as u64) << 32,
-            )
+            let pair = |k: usize| w[k] as u64 | (w[k + 1] as u64) << 32;
+            [(pair(0), pair(2)), (pair(4), pair(6))]
         };
         self.readback.unmap();
         Some(v)

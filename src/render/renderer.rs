@@ -14,7 +14,7 @@ use super::passes::{
     LightingFlags, auto_exposure::AutoExposurePass, debug_view::DebugViewPass,
     forward::ForwardPass, forward_lists::ForwardListsPass, gbuffer::GBufferPass,
     lighting::LightingPass, multipass::MultipassPass, shadows::ShadowPass, tonemap::TonemapPass,
-    uniform_entry, volumes::VolumesPass, with_lightmaps,
+    transparent::TransparentPass, uniform_entry, volumes::VolumesPass, with_lightmaps,
 };
 use super::scene_gpu::SceneGpu;
 use super::stats::{ExposureStats, FrameStats, PassStats};
@@ -280,6 +280,7 @@ impl Renderer {
                 Stage::Lighting,
                 Box::new(LightListPass::new(device, vl, Grid::Clusters)),
             ),
+            (Stage::Lighting, Box::new(TransparentPass::new(device, vl))),
             (Stage::Tonemap, Box::new(AutoExposurePass::new(device))),
             (
                 Stage::Tonemap,
@@ -624,9 +625,11 @@ impl Renderer {
             .iter()
             .flatten()
             .any(|d| d.skip.is_none() && d.reads.contains(&Resource::HDR));
-        // Auto exposure meters the HDR image before the tonemap pass exposes it.
+        // Auto exposure meters the HDR image before the tonemap pass exposes it; blended
+        // surfaces are drawn onto it after the lighting.
         plan.fused = !self.keep_hdr
             && !custom_reads_hdr
+            && !super::passes::transparent::frame_has_transparent(frame)
             && !settings.exposure.is_auto()
             && debug == DebugView::Final
             && matches!(
@@ -794,8 +797,9 @@ impl Renderer {
                 state.group = Some((version, group));
             }
             let decl = &g.nodes[i].decl;
-            let rewrites_hdr =
-                decl.reads.contains(&Resource::HDR) && decl.writes.contains(&Resource::HDR);
+            let rewrites_hdr = decl.reads.contains(&Resource::HDR)
+                && decl.writes.contains(&Resource::HDR)
+                && !decl.in_place;
             let hdr_out = rewrites_hdr.then(|| self.pool.acquire(device, "hdr", hdr_key(w, h)));
             {
                 let display = decl.writes.contains(&Resource::DISPLAY).then(|| {
@@ -891,9 +895,13 @@ impl Renderer {
             return Err(e);
         }
         if count {
-            if let Some((evaluated, useful)) = self.counters.read(device) {
+            if let Some([(evaluated, useful), transparent]) = self.counters.read_all(device) {
                 stats.light_evaluations = Some(evaluated);
                 stats.useful_light_evaluations = Some(useful);
+                if g.runs("transparent") {
+                    stats.transparency.light_evaluations = Some(transparent.0);
+                    stats.transparency.useful_light_evaluations = Some(transparent.1);
+                }
             }
         }
         let times = state.times.as_ref();

@@ -146,8 +146,6 @@ pub struct SceneGpu {
     pub texture_upload_ms: f64,
     /// Textures that were reduced or replaced at upload, and why.
     pub texture_notes: Vec<String>,
-    /// Materials drawn otherwise than they ask (`BLEND` as a mask), and how.
-    pub material_notes: Vec<String>,
     pub instances: GrowableBuffer,
     pub lights: GrowableBuffer,
     /// The shading fields (the first 64 bytes) of the first
@@ -196,15 +194,20 @@ pub struct MaterialKind {
     pub masked: bool,
     /// Both faces drawn (no culling).
     pub double_sided: bool,
+    /// `alphaMode: BLEND`: drawn by the transparency pass only, never into the
+    /// G-buffer or a shadow map.
+    pub blended: bool,
 }
 
 impl MaterialKind {
     pub fn of(m: &crate::scene::Material) -> MaterialKind {
         let masked = m.alpha_cutoff().is_some();
+        let blended = m.is_blended();
         MaterialKind {
             maps: m.is_textured() || masked,
             masked,
             double_sided: m.double_sided,
+            blended,
         }
     }
 }
@@ -265,7 +268,6 @@ impl SceneGpu {
             texture_bytes: 0,
             texture_upload_ms: 0.0,
             texture_notes: Vec::new(),
-            material_notes: Vec::new(),
             instances: GrowableBuffer::new(
                 device,
                 "instances",
@@ -295,14 +297,10 @@ impl SceneGpu {
         }
     }
 
-    /// What the frame stats report as `material_warnings`: reduced textures and
-    /// materials drawn otherwise than they ask.
+    /// What the frame stats report as `material_warnings`: textures reduced or replaced
+    /// at upload.
     pub fn material_warnings(&self) -> Vec<String> {
-        self.texture_notes
-            .iter()
-            .chain(&self.material_notes)
-            .cloned()
-            .collect()
+        self.texture_notes.clone()
     }
 
     /// Instances drawn with their lightmap since the last [`SceneGpu::sync`].
@@ -439,22 +437,9 @@ impl SceneGpu {
                 .iter()
                 .map(MaterialKind::of)
                 .collect();
-            self.material_notes = frame
-                .assets
-                .materials
-                .iter()
-                .filter(|m| m.alpha_mode == crate::scene::AlphaMode::Blend)
-                .map(|m| {
-                    format!(
-                        "material {:?} is alphaMode BLEND: drawn as MASK with cutoff 0.5 \
-                         (no transparency pass yet)",
-                        m.name
-                    )
-                })
-                .collect();
             self.kinds_used = [true, false, false];
-            for &k in &self.material_kinds {
-                self.kinds_used[super::passes::kind_index(k)] = true;
+            for k in self.material_kinds.iter().filter(|k| !k.blended) {
+                self.kinds_used[super::passes::kind_index(*k)] = true;
             }
             self.material_slots = frame
                 .assets
@@ -589,11 +574,22 @@ impl SceneGpu {
             for &(i, r) in self.lightmap_layout.as_ref().map_or(&[][..], |l| &l.1[..]) {
                 ranges[i] = Some(r);
             }
+            let blended = |i: u32| {
+                let m = frame.instances[i as usize]
+                    .material
+                    .0
+                    .min(self.material_count.saturating_sub(1));
+                self.material_kinds
+                    .get(m as usize)
+                    .is_some_and(|k| k.blended)
+            };
+            // Blended instances are the transparency pass's, which keeps its own table.
             let mut order: Vec<u32> = frame
                 .visible
                 .iter()
                 .copied()
                 .filter(|&i| (frame.instances[i as usize].mesh.0 as usize) < self.meshes.len())
+                .filter(|&i| !blended(i))
                 .collect();
             order.sort_by_key(|&i| {
                 let inst = &frame.instances[i as usize];

@@ -52,6 +52,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "tonemap/tonemap.wgsl",
     "tonemap/auto_exposure.wgsl",
     "debug/debug_view.wgsl",
+    "transparent/transparent.wgsl",
+    "transparent/oit_composite.wgsl",
 );
 
 /// A shader entry file plus the flags that select its variant.
@@ -108,6 +110,22 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
     ];
     v.extend(super::passes::gbuffer::variants());
+    v.push(ShaderVariant::new(
+        super::passes::transparent::COMPOSITE_PATH,
+        &[],
+    ));
+    for lighting in 0..super::passes::lighting_flag_sets(None).len() {
+        for list in 0..super::passes::forward_lists::VARIANTS {
+            for mode in crate::frame::Transparency::ALL {
+                for maps in [false, true] {
+                    v.push(ShaderVariant::new(
+                        super::passes::transparent::PATH,
+                        super::passes::transparent::flags(lighting, list, mode, maps),
+                    ));
+                }
+            }
+        }
+    }
     for path in LIGHTING_SHADERS {
         for flags in super::passes::lighting_flag_sets(None) {
             v.push(ShaderVariant::new(path, flags));

@@ -114,6 +114,28 @@ pub struct FrameStats {
     /// What the renderer draws differently from what the materials ask: alpha-blended
     /// materials drawn as masks, textures reduced or replaced at upload.
     pub material_warnings: Vec<String>,
+    /// What the transparency pass drew (all zero when it did not run).
+    pub transparency: TransparencyStats,
+}
+
+/// The transparency pass's work in one frame.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TransparencyStats {
+    /// `sorted` or `oit` (`frame::Transparency::name`).
+    pub mode: &'static str,
+    /// Blended instances drawn, instanced draws issued for them, and pipeline changes
+    /// between those draws (sorted instances share one pipeline per face culling).
+    pub instances: u32,
+    pub draws: u32,
+    pub pipeline_switches: u32,
+    /// The light-list variant the frame's transparent draws share (its capacity, or
+    /// `any`), and the longest list among them.
+    pub list_variant: &'static str,
+    pub longest_list: u32,
+    /// Light evaluations of transparent fragments (fragment × light pairs tested, and
+    /// those inside the light's range), when counting was on.
+    pub light_evaluations: Option<u64>,
+    pub useful_light_evaluations: Option<u64>,
 }
 
 impl FrameStats {

@@ -143,8 +143,9 @@ pub enum AlphaMode {
     Opaque,
     /// Fragments whose alpha (factor times texture) is below `cutoff` are discarded.
     Mask { cutoff: f32 },
-    /// Blended. Until a transparency pass exists the renderer draws these as
-    /// `Mask { cutoff: 0.5 }` and says so in the frame stats.
+    /// Blended over what lies behind: the renderer draws these in its forward
+    /// transparency pass (`render::passes::transparent`), the reference composites them
+    /// along camera rays. They cast no shadows and let every other ray through.
     Blend,
 }
 
@@ -220,13 +221,17 @@ impl Material {
         self.textures().next().is_some()
     }
 
-    /// The alpha cutoff fragments are tested against, if any (`Blend` draws as a 0.5 mask).
+    /// The alpha cutoff fragments are tested against, if any (only `Mask` has one).
     pub fn alpha_cutoff(&self) -> Option<f32> {
         match self.alpha_mode {
-            AlphaMode::Opaque => None,
             AlphaMode::Mask { cutoff } => Some(cutoff),
-            AlphaMode::Blend => Some(0.5),
+            AlphaMode::Opaque | AlphaMode::Blend => None,
         }
+    }
+
+    /// `alphaMode: BLEND`: drawn by the transparency pass, not into the G-buffer.
+    pub fn is_blended(&self) -> bool {
+        self.alpha_mode == AlphaMode::Blend
     }
 }
 

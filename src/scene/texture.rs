@@ -23,7 +23,9 @@
 //! - **Emission** is towards the viewer: a back face emits only when the material is
 //!   double-sided.
 //! - **Alpha** is `base_color.a * texel.a`; a masked material discards the point when
-//!   `alpha < cutoff` (`Blend` as a 0.5 mask, see [`Material::alpha_cutoff`]).
+//!   `alpha < cutoff`. A `Blend` material is cut out for every ray that asks
+//!   [`is_cut_out`]: it casts no shadow and bounces nothing; the reference composites
+//!   it along camera rays instead (`reference::integrator`).
 
 use super::{Filter, Material, Sampler, TextureData, TextureRef, Wrap};
 use crate::shading::srgb_to_linear;
@@ -160,8 +162,11 @@ pub fn alpha(material: &Material, textures: &[TextureData], uv0: Vec2, uv1: Vec2
 }
 
 /// Whether the alpha test discards this point (`alpha < cutoff`); never for opaque
-/// materials.
+/// materials, always for blended ones (see the module docs).
 pub fn is_cut_out(material: &Material, textures: &[TextureData], uv0: Vec2, uv1: Vec2) -> bool {
+    if material.is_blended() {
+        return true;
+    }
     match material.alpha_cutoff() {
         None => false,
         Some(cutoff) => alpha(material, textures, uv0, uv1) < cutoff,
@@ -581,10 +586,11 @@ mod tests {
         assert!(!is_cut_out(&m, &t, solid, solid));
         m.base_color[3] = 0.25;
         assert!(is_cut_out(&m, &t, solid, solid));
-        m.alpha_mode = AlphaMode::Blend; // a 0.5 mask
+        m.alpha_mode = AlphaMode::Blend; // transparent to rays that do not composite
         m.base_color[3] = 0.6;
-        assert!(!is_cut_out(&m, &t, solid, solid));
+        assert!(is_cut_out(&m, &t, solid, solid));
         assert!(is_cut_out(&m, &t, hole, hole));
+        m.alpha_mode = AlphaMode::Mask { cutoff: 0.5 };
         // Missing texture: the factor alone.
         m.base_color_texture = Some(tex_ref(5));
         assert!(!is_cut_out(&m, &t, hole, hole));

@@ -141,7 +141,8 @@ pub struct MaterialFlags {
 }
 
 impl MaterialFlags {
-    /// From the material table: alpha-tested when the material has an alpha cutoff,
+    /// From the material table: alpha-tested when the material has an alpha cutoff or
+    /// blends (the filter decides whether the ray stops there),
     /// single-sided unless double-sided. Out-of-range ids use the last material (as
     /// the GPU clamps them); an empty table means opaque and single-sided.
     pub fn of(assets: &Assets, material: u32) -> MaterialFlags {
@@ -151,7 +152,7 @@ impl MaterialFlags {
             .or(assets.materials.last())
         {
             Some(m) => MaterialFlags {
-                alpha_tested: m.alpha_cutoff().is_some(),
+                alpha_tested: m.alpha_cutoff().is_some() || m.is_blended(),
                 single_sided: !m.double_sided,
             },
             None => MaterialFlags {

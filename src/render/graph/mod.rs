@@ -80,6 +80,9 @@ pub struct PassDecl {
     /// each with its own reason when it does not run although the pass does.
     pub subpasses: Vec<(&'static str, Option<String>)>,
     pub skip: Option<String>,
+    /// The pass blends onto the HDR image it reads rather than writing a new one, so it
+    /// gets no second HDR texture.
+    pub in_place: bool,
 }
 
 impl PassDecl {
@@ -94,6 +97,12 @@ impl PassDecl {
 
     pub fn writes(mut self, w: impl IntoIterator<Item = Resource>) -> Self {
         self.writes.extend(w);
+        self
+    }
+
+    /// See [`PassDecl::in_place`].
+    pub fn in_place(mut self) -> Self {
+        self.in_place = true;
         self
     }
 

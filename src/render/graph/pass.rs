@@ -88,7 +88,7 @@ impl FramePlan<'_> {
         })
     }
 
-    fn shadow_reads(&self) -> Option<Resource> {
+    pub(crate) fn shadow_reads(&self) -> Option<Resource> {
         self.flags
             .contains(&"SHADOWS")
             .then_some(Resource::SHADOW_MAPS)

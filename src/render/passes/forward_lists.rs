@@ -65,7 +65,8 @@ pub(crate) fn frame_lists<'a>(
     }
 }
 
-/// The visible instances the scene can draw: (instance index, clamped material, mirrored).
+/// The visible opaque instances the scene can draw: (instance index, clamped material,
+/// mirrored). Blended ones are the transparency pass's.
 pub(crate) fn drawable(
     frame: &FrameData,
     mesh_count: usize,
@@ -76,13 +77,14 @@ pub(crate) fn drawable(
         .iter()
         .filter_map(|&i| {
             let inst = &frame.instances[i as usize];
-            ((inst.mesh.0 as usize) < mesh_count).then(|| {
-                (
-                    i,
-                    inst.material.0.min(material_count.saturating_sub(1)),
-                    inst.world.determinant() < 0.0,
-                )
-            })
+            let material = inst.material.0.min(material_count.saturating_sub(1));
+            let blended = frame
+                .assets
+                .materials
+                .get(material as usize)
+                .is_some_and(|m| m.is_blended());
+            ((inst.mesh.0 as usize) < mesh_count && !blended)
+                .then(|| (i, material, inst.world.determinant() < 0.0))
         })
         .collect()
 }

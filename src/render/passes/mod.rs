@@ -13,6 +13,7 @@ pub mod multipass;
 pub mod shadow_stencil;
 pub mod shadows;
 pub mod tonemap;
+pub mod transparent;
 pub mod volumes;
 
 use super::counters::LightCounters;

@@ -779,8 +779,20 @@ impl ShadowPass {
                 .then_some(m)
         };
         if self.casters_key != Some(key) {
+            // Blended instances cast no shadow (the reference's shadow rays pass them).
+            let blended = |i: usize| {
+                let m = cx.plan.frame.instances[i]
+                    .material
+                    .0
+                    .min(cx.scene.material_count.saturating_sub(1));
+                cx.scene
+                    .material_kinds
+                    .get(m as usize)
+                    .is_some_and(|k| k.blended)
+            };
             let mut order: Vec<usize> = (0..cx.plan.frame.instances.len())
                 .filter(|&i| (cx.plan.frame.instances[i].mesh.0 as usize) < cx.scene.meshes.len())
+                .filter(|&i| !blended(i))
                 .collect();
             order.sort_by_key(|&i| (masked_material(i), cx.plan.frame.instances[i].mesh.0, i));
             self.caster_draws.clear();
