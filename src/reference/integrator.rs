@@ -4,13 +4,19 @@
 //! every vertex ([`crate::scene::texture`]): an unlit vertex adds its base colour and
 //! ends the path; the material's occlusion scales the ambient term and everything the
 //! path gathers past the vertex (indirect light), never direct light or emission.
+//!
+//! Blended (`alphaMode: BLEND`) surfaces are composited along the camera ray in ray
+//! order, front to back: each adds alpha × its emission, direct light and ambient term
+//! (no bounce is traced from it) to what the ray carries, and the ray goes on through
+//! it with its throughput times (1 − alpha). Every other ray passes them (they cast no
+//! shadow), as the GPU draws them in its transparency pass and not into shadow maps.
 
-use super::material::MaterialTable;
+use super::material::{Composited, MaterialTable};
 use super::sampling::{Rng, cosine_hemisphere, ggx_half_vector, uniform_cone};
 use super::{Effects, MAX_SPECULAR_BOUNCES, ReferenceSettings};
 use crate::frame::{FrameData, LightData, LightType};
 use crate::shading::{BACKGROUND, SphereLightView, Surface, light_incidence};
-use crate::trace::{Ray, SurfaceHit, TraceScene, offset_ray_origin};
+use crate::trace::{HitFilter, Ray, SurfaceHit, TraceScene, offset_ray_origin};
 use glam::Vec3;
 use std::cmp::Ordering;
 use std::f32::consts::PI;
@@ -26,6 +32,8 @@ pub struct Counters {
 const RR_START: u32 = 3;
 /// The largest survival probability, so paths of albedo 1 end too.
 const RR_MAX_SURVIVAL: f32 = 0.95;
+/// Blended layers a camera ray composites before it ignores further ones.
+const MAX_BLEND_LAYERS: u32 = 64;
 
 pub struct Integrator<'a> {
     scene: &'a TraceScene,
@@ -100,11 +108,19 @@ impl<'a> Integrator<'a> {
             0
         };
         let mut bounces = 0u32;
+        let composited = Composited(&self.materials);
+        let mut layers = 0u32;
         loop {
             c.rays += 1;
-            // Camera rays skip what the G-buffer pass culls or discards; later rays only
-            // what the alpha test cuts out.
-            let filter = if bounces == 0 {
+            // Camera rays skip what the G-buffer pass culls or discards and stop at
+            // blended surfaces (until MAX_BLEND_LAYERS); later rays skip only what the
+            // alpha test cuts out, and blended surfaces.
+            let filter = if bounces == 0 && layers < MAX_BLEND_LAYERS {
+                HitFilter {
+                    cull_back_faces: true,
+                    cut_out: Some(&composited),
+                }
+            } else if bounces == 0 {
                 self.materials.camera_filter()
             } else {
                 self.materials.secondary_filter()
@@ -120,6 +136,16 @@ impl<'a> Integrator<'a> {
             };
             let sh = self.scene.surface(&ray, &hit);
             let m = self.materials.evaluate(&sh);
+            if bounces == 0 && self.materials.get(sh.material).is_blended() {
+                let alpha = m.alpha.clamp(0.0, 1.0);
+                if alpha > 0.0 {
+                    radiance += beta * alpha * self.blended_radiance(&m, &ray, &sh, rng, c);
+                }
+                beta *= 1.0 - alpha;
+                layers += 1;
+                ray = Ray::new(leave(&sh, ray.dir), ray.dir);
+                continue;
+            }
             if m.unlit {
                 radiance += beta * m.base_color;
                 break;
@@ -186,6 +212,38 @@ impl<'a> Integrator<'a> {
             ray = Ray::new(leave(&sh, dir), dir);
         }
         radiance
+    }
+
+    /// What a blended surface shows before its alpha: its base colour when unlit, else
+    /// emission, direct light and the ambient term (AO applied when that effect is on).
+    fn blended_radiance(
+        &self,
+        m: &crate::scene::texture::SurfaceSample,
+        ray: &Ray,
+        sh: &SurfaceHit,
+        rng: &mut Rng,
+        c: &mut Counters,
+    ) -> Vec3 {
+        if m.unlit {
+            return m.base_color;
+        }
+        let bsdf = Bsdf {
+            surface: Surface::new(
+                m.base_color,
+                m.metallic,
+                m.roughness,
+                m.normal,
+                -ray.dir.normalize(),
+            ),
+            lambert: self.diffuse_only,
+        };
+        let mut ambient = bsdf.surface.diffuse_color * self.ambient * m.occlusion;
+        if let Some(r) = self.effects.ambient_occlusion
+            && ambient != Vec3::ZERO
+        {
+            ambient *= self.ao_visibility(sh, m.normal, r, rng, c);
+        }
+        m.emissive + self.direct(&bsdf, sh, rng, c) + ambient
     }
 
     /// Light from every light source towards the viewer at this vertex.

@@ -1,7 +1,8 @@
 //! The material table as the reference and the baker shade with it: every material
 //! evaluated at a hit through [`crate::scene::texture::evaluate`], and the any-hit
 //! filters of their rays (alpha cut-outs; camera rays also skip single-sided back
-//! faces, which the GPU culls).
+//! faces, which the GPU culls). Blended surfaces let every ray through except a
+//! compositing camera ray ([`Composited`]), which stops at them.
 
 use crate::scene::texture::{self, SurfaceSample};
 use crate::scene::{Assets, Material, TextureData};
@@ -71,6 +72,16 @@ impl<'a> MaterialTable<'a> {
             cull_back_faces: true,
             cut_out: Some(self),
         }
+    }
+}
+
+/// The cut-out test of camera rays that composite blended surfaces: those stop the ray
+/// (the integrator blends them and goes on); alpha masks still cut out.
+pub struct Composited<'t, 'a>(pub &'t MaterialTable<'a>);
+
+impl CutOut for Composited<'_, '_> {
+    fn is_cut_out(&self, hit: &SurfaceHit) -> bool {
+        !self.0.get(hit.material).is_blended() && self.0.is_cut_out(hit)
     }
 }
 
