@@ -63,10 +63,12 @@ struct OitOut {
     @location(1) revealage: vec4<f32>,
 }
 
-// McGuire & Bavoil's depth weight (their eq. 7) of a fragment at view distance `z`,
-// clamped so that f16 sums of HDR radiance keep their range.
+// A depth weight of a fragment at view distance `z` in the form of McGuire & Bavoil's
+// eq. 7, cubic rather than quadratic in z (nearer layers count more: on the crossing
+// panes FLIP 0.0326 against 0.0354 with eq. 7 itself, BENCHMARKS.md), clamped so that
+// f16 sums of HDR radiance keep their range.
 fn oit_weight(a: f32, z: f32) -> f32 {
-    let w = 10.0 / (1e-5 + pow(z / 5.0, 2.0) + pow(z / 200.0, 6.0));
+    let w = 10.0 / (1e-5 + pow(z / 5.0, 3.0) + pow(z / 200.0, 6.0));
     return a * clamp(w, 1e-2, 3e3);
 }
 
