@@ -94,10 +94,18 @@ fn render_writes_a_lit_image_and_stats() {
             "tiled_lighting",
             "cluster_assign",
             "clustered_lighting",
+            "transparent",
             "auto_exposure",
             "tonemap",
             "debug_view"
         ]
+    );
+    assert!(
+        s["passes"][17]["reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("no visible blended")),
+        "{}",
+        s["passes"][17]
     );
     let pass = |n: &str| passes.iter().find(|p| p["name"] == n).unwrap();
     // `auto` picks clustered for 64 local lights; the other methods' passes say why they did not run.

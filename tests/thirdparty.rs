@@ -22,8 +22,12 @@ const SAMPLES: &[&str] = &[
 #[test]
 fn third_party_samples_render_lit() {
     let ctx = common::gpu();
-    let mut r = HeadlessRenderer::new(&ctx);
     for sample in SAMPLES {
+        // A renderer per file, as `scripts/render-samples` runs a process per file: one
+        // renderer's view would carry its adapted auto exposure from the last file into
+        // the next (timing-dependent: a sunlit file before the dim Cornell box left it
+        // black or lit depending on the machine's speed).
+        let mut r = HeadlessRenderer::new(&ctx);
         let path = format!("{}/assets/thirdparty/{sample}", env!("CARGO_MANIFEST_DIR"));
         let mut scene = lamplight::scene::load_gltf(std::path::Path::new(&path))
             .unwrap_or_else(|e| panic!("{sample}: {e}"));

@@ -342,6 +342,15 @@ fn the_glass_scenes_shade_their_panes_alike_whichever_opaque_method_ran() {
                 method.name()
             );
         }
+        // The comparison sees the crossing panes blended in another order.
+        if name == "glass_crossing.gltf" {
+            let (_, oit, _) = render(
+                &mut r,
+                &scene,
+                settings(LightingMethod::DeferredNaive, Transparency::Oit),
+            );
+            assert!(max_channel_difference(&oit, &naive) > 2, "OIT looks sorted");
+        }
     }
 }
 
