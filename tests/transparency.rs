@@ -4,9 +4,9 @@
 
 mod common;
 
-use common::{add, camera_looking_at, compare_bracket, gpu, save_image};
+use common::{add, camera_looking_at, compare_bracket, gpu, save_image, unit_box};
 use glam::{Mat4, Quat, Vec3};
-use lamplight::frame::{FrameData, LightingMethod, Transparency, ViewSettings};
+use lamplight::frame::{FrameData, LightingMethod, ShadowSettings, Transparency, ViewSettings};
 use lamplight::render::HeadlessRenderer;
 use lamplight::scene::{AlphaMode, LightKind, Material, MeshData, Scene, SceneLight};
 
@@ -513,5 +513,88 @@ fn a_thousand_small_quads_are_a_handful_of_draws_without_pipeline_switches() {
             );
             save_image("transparency_thousand_quads", &img);
         }
+    }
+}
+
+/// [`render`] of `scene` with every light casting shadows.
+fn render_shadowed(
+    r: &mut HeadlessRenderer,
+    scene: &Scene,
+    s: ViewSettings,
+) -> (Vec<[f32; 3]>, image::RgbaImage) {
+    let mut frame = FrameData::from_scene(scene, W, H, s);
+    for l in std::sync::Arc::make_mut(&mut frame.lights) {
+        l.shadows = ShadowSettings::on(512);
+    }
+    r.keep_hdr(true);
+    r.render(&frame).expect("render");
+    (
+        r.read_hdr().expect("hdr").pixels,
+        r.read_image().expect("image"),
+    )
+}
+
+#[test]
+fn shadows_fall_on_a_pane_as_on_its_opaque_self_and_the_pane_casts_none() {
+    let mut r = HeadlessRenderer::new(&gpu());
+    let with_blocker = |pane: Option<Material>| {
+        let mut s = wall_scene(pane);
+        // A box between the light and the pane's upper right.
+        add(
+            &mut s,
+            unit_box(),
+            lit([0.5, 0.5, 0.5]),
+            Mat4::from_translation(Vec3::new(0.5, 0.6, 1.1)) * Mat4::from_scale(Vec3::splat(0.35)),
+        );
+        s
+    };
+    let (colour, alpha) = ([0.3, 0.8, 0.4], 0.5);
+    let opaque_pane = Material {
+        alpha_mode: AlphaMode::Opaque,
+        ..glass(colour, alpha)
+    };
+    for method in [
+        LightingMethod::DeferredNaive,
+        LightingMethod::DeferredClustered,
+    ] {
+        let s = settings(method, Transparency::Sorted);
+        let (background, _) = render_shadowed(&mut r, &with_blocker(None), s);
+        let (opaque, _) = render_shadowed(&mut r, &with_blocker(Some(opaque_pane.clone())), s);
+        let (blended, img) = render_shadowed(&mut r, &with_blocker(Some(glass(colour, alpha))), s);
+        save_image(
+            &format!("transparency_shadowed_pane_{}", method.name()),
+            &img,
+        );
+        let (unshadowed, _, _) = render(&mut r, &with_blocker(Some(glass(colour, alpha))), s);
+        // Pane pixels, from unshadowed renders (the opaque pane shadows the wall): the
+        // opaque pane's shading, shadow included, blended over the wall behind it, which
+        // the blended pane does not shadow.
+        let (plain_wall, _, _) = render(&mut r, &with_blocker(None), s);
+        let (plain_pane, _, _) = render(&mut r, &with_blocker(Some(opaque_pane.clone())), s);
+        let pane: Vec<bool> = plain_wall
+            .iter()
+            .zip(&plain_pane)
+            .map(|(b, p)| b != p)
+            .collect();
+        let expected: Vec<[f32; 3]> = (0..background.len())
+            .map(|i| {
+                if pane[i] {
+                    blend(alpha, &opaque[i], &background[i])
+                } else {
+                    background[i]
+                }
+            })
+            .collect();
+        let c = compare_bracket(&blended, &expected, &expected, 3e-3, 2e-4);
+        assert_eq!(c.failures, 0, "{}: {c:?}", method.name());
+        // The blocker's shadow does reach the pane: some pane pixels are darker with shadows.
+        let darker = (0..blended.len())
+            .filter(|&i| pane[i] && blended[i][1] < 0.8 * unshadowed[i][1])
+            .count();
+        assert!(
+            darker > 50,
+            "{}: {darker} shadowed pane pixels",
+            method.name()
+        );
     }
 }

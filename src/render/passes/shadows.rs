@@ -151,14 +151,21 @@ fn rows(a: DVec4, b: DVec4, c: DVec4, d: DVec4) -> DMat4 {
     DMat4::from_cols(a, b, c, d).transpose()
 }
 
-/// Per light: instance indices whose bounds meet the light's volume, hashed with their
-/// transforms and meshes; `None` when there is none.
+/// Whether instance `i` casts shadows: blended (`alphaMode: BLEND`) ones do not.
+fn casts(frame: &FrameData, i: usize) -> bool {
+    let mats = &frame.assets.materials;
+    let m = (frame.instances[i].material.0 as usize).min(mats.len().saturating_sub(1));
+    !mats.get(m).is_some_and(|m| m.is_blended())
+}
+
+/// Per light: indices of the casting instances whose bounds meet the light's volume,
+/// hashed with their transforms and meshes; `None` when there is none.
 fn casters_hash(frame: &FrameData, light: &LightData) -> Option<u64> {
     let sphere = light.bounding_sphere();
     let mut h = DefaultHasher::new();
     let mut any = false;
     for (i, inst) in frame.instances.iter().enumerate() {
-        if inst.bounds.is_empty() {
+        if inst.bounds.is_empty() || !casts(frame, i) {
             continue;
         }
         if let Some((c, r)) = sphere {
@@ -181,7 +188,8 @@ fn frustum_has_caster(frame: &FrameData, clip_from_world: &DMat4) -> bool {
     frame
         .instances
         .iter()
-        .any(|i| !i.bounds.is_empty() && f.intersects_aabb(&i.bounds))
+        .enumerate()
+        .any(|(k, i)| !i.bounds.is_empty() && casts(frame, k) && f.intersects_aabb(&i.bounds))
 }
 
 /// On-screen importance of a light's volume: about its angular size from the camera.
@@ -340,8 +348,9 @@ fn light_maps(
     let nearest = frame
         .instances
         .iter()
-        .filter(|i| !i.bounds.is_empty())
-        .map(|i| {
+        .enumerate()
+        .filter(|&(k, i)| !i.bounds.is_empty() && casts(frame, k))
+        .map(|(_, i)| {
             light
                 .position
                 .clamp(i.bounds.min, i.bounds.max)
@@ -469,9 +478,9 @@ fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade>
     let (right, up) = basis(fwd);
     // Depth extent along the light: every caster's bounds.
     let mut zmin = f64::INFINITY;
-    for i in frame.instances.iter() {
+    for (k, i) in frame.instances.iter().enumerate() {
         let b = &i.bounds;
-        if b.is_empty() {
+        if b.is_empty() || !casts(frame, k) {
             continue;
         }
         for c in 0..8 {
