@@ -332,6 +332,8 @@ pub struct ViewSettings {
     pub shadows: ShadowConfig,
     /// Post-process anti-aliasing of the display image, after tonemapping.
     pub anti_aliasing: AntiAliasing,
+    /// How blended (`alphaMode: BLEND`) surfaces are composited.
+    pub transparency: Transparency,
 }
 
 /// Anti-aliasing of the tonemapped display image (the `antialias` pass).
@@ -372,6 +374,37 @@ impl AntiAliasing {
 
     pub fn parse(s: &str) -> Option<AntiAliasing> {
         AntiAliasing::ALL.into_iter().find(|v| v.name() == s)
+    }
+}
+
+/// How the transparency pass composites blended surfaces over the lit opaque image.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transparency {
+    /// Whole instances sorted back to front by the distance of their bounds' centre,
+    /// blended in that order (premultiplied alpha): exact unless objects interpenetrate
+    /// or overlap out of centre order.
+    #[default]
+    Sorted,
+    /// Weighted blended order-independent transparency (McGuire & Bavoil 2013): no
+    /// sort, an approximation of the order wherever layers overlap.
+    Oit,
+}
+
+impl Transparency {
+    pub const ALL: [Transparency; 2] = [Transparency::Sorted, Transparency::Oit];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Transparency::Sorted => "sorted",
+            Transparency::Oit => "oit",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Transparency> {
+        Transparency::ALL.into_iter().find(|v| v.name() == s)
     }
 }
 
@@ -508,6 +541,7 @@ impl Default for ViewSettings {
             exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
             anti_aliasing: AntiAliasing::Off,
+            transparency: Transparency::Sorted,
         }
     }
 }

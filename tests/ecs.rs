@@ -25,6 +25,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     exact_surface: false,
     shadows: lamplight::frame::ShadowConfig::DEFAULT,
     anti_aliasing: lamplight::frame::AntiAliasing::Off,
+    transparency: lamplight::frame::Transparency::Oit,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {

@@ -56,6 +56,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "tonemap/auto_exposure.wgsl",
     "debug/debug_view.wgsl",
     "hud/hud.wgsl",
+    "transparent/transparent.wgsl",
+    "transparent/oit_composite.wgsl",
 );
 
 /// A shader entry file plus the flags that select its variant.
@@ -114,6 +116,22 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     ];
     v.extend(super::passes::gbuffer::variants());
     v.extend(super::passes::antialias::variants());
+    v.push(ShaderVariant::new(
+        super::passes::transparent::COMPOSITE_PATH,
+        &[],
+    ));
+    for lighting in 0..super::passes::lighting_flag_sets(None).len() {
+        for list in 0..super::passes::forward_lists::VARIANTS {
+            for mode in crate::frame::Transparency::ALL {
+                for maps in [false, true] {
+                    v.push(ShaderVariant::new(
+                        super::passes::transparent::PATH,
+                        super::passes::transparent::flags(lighting, list, mode, maps),
+                    ));
+                }
+            }
+        }
+    }
     for path in LIGHTING_SHADERS {
         for flags in super::passes::lighting_flag_sets(None) {
             v.push(ShaderVariant::new(path, flags));
