@@ -8,6 +8,7 @@ pub mod bench;
 pub mod demo;
 pub mod ecs;
 pub mod frame;
+pub mod fuzz;
 pub mod hdr;
 pub mod io;
 pub mod lights;

@@ -4,7 +4,12 @@ mod cli;
 
 use clap::Parser;
 
+/// Counts allocations only while `lamplight fuzz` measures a case.
+#[global_allocator]
+static ALLOC: lamplight::fuzz::PeakAlloc = lamplight::fuzz::PeakAlloc;
+
 fn main() {
+    lamplight::fuzz::PeakAlloc::installed();
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
         // Mesa's software driver warns without it; a private temp dir is harmless.
         // SAFETY: single-threaded at this point, before any other thread starts.

@@ -5,6 +5,7 @@ mod bake_bench;
 mod bench;
 mod compare;
 mod demo;
+mod fuzz;
 mod reference;
 mod render;
 
@@ -44,6 +45,9 @@ pub enum Command {
     BakeBench(bake_bench::BakeBenchArgs),
     /// Time renderer configurations and measure their error against a reference (TOML spec).
     Bench(bench::BenchArgs),
+    /// Mutation-fuzz the glTF loader from the scenes in a folder; non-zero exit on a
+    /// panic, hang or runaway allocation.
+    Fuzz(fuzz::FuzzArgs),
 }
 
 /// Why a command failed.
@@ -80,6 +84,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Demo(a)) => demo::run(Some(a)),
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::Fuzz(a)) => fuzz::run_fuzz(a),
         Some(Command::Bake(a)) => bake::run(a),
         Some(Command::BakeMerge(a)) => bake::run_merge(a),
         Some(Command::BakeStatus(a)) => bake::run_status(a),

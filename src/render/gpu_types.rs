@@ -177,13 +177,35 @@ pub struct GpuInstance {
 
 impl GpuInstance {
     pub fn new(world: &Mat4, material: u32) -> GpuInstance {
-        let n = Mat3::from_mat4(*world).inverse().transpose();
+        let n = normal_matrix(&Mat3::from_mat4(*world));
         let col = |v: Vec3| [v.x, v.y, v.z, 0.0];
         GpuInstance {
             world_from_object: world.to_cols_array_2d(),
             normal_from_object: [col(n.x_axis), col(n.y_axis), col(n.z_axis)],
             ids: [material, 0, 0, 0],
         }
+    }
+}
+
+/// The matrix that takes object-space normals to world space: `M⁻ᵀ`, or for a
+/// (nearly) singular `M` the cofactor matrix
+/// (`det · M⁻ᵀ`) with the sign of the determinant, scaled to a largest entry of 1. Unlike
+/// `M⁻ᵀ` it stays finite for a singular `M` (a zero scale on one axis keeps the normals of
+/// the faces that remain), and the shaders normalise the result anyway.
+pub fn normal_matrix(m: &Mat3) -> Mat3 {
+    let inv = m.inverse().transpose();
+    if inv.is_finite() && inv.abs().to_cols_array().iter().all(|c| *c < 1e18) {
+        return inv; // the usual case, bit for bit as before
+    }
+    let (x, y, z) = (m.x_axis, m.y_axis, m.z_axis);
+    let cof = Mat3::from_cols(y.cross(z), z.cross(x), x.cross(y));
+    let det = m.determinant();
+    let cof = if det < 0.0 { -cof } else { cof };
+    let scale = cof.abs().to_cols_array().into_iter().fold(0.0f32, f32::max);
+    if scale.is_finite() && scale > 0.0 {
+        cof * (1.0 / scale)
+    } else {
+        Mat3::IDENTITY
     }
 }
 

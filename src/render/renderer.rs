@@ -554,6 +554,8 @@ impl Renderer {
         output: &wgpu::TextureView,
     ) -> Result<FrameStats, RenderError> {
         let start = Instant::now();
+        let (sanitized, ignored_entities) = super::sanitize::sanitize_frame(frame);
+        let frame = &sanitized;
         let (w, h) = (frame.view.width, frame.view.height);
         if let Some(why) = self.ctx.errors.lost() {
             return Err(RenderError::DeviceLost(why));
@@ -582,6 +584,7 @@ impl Renderer {
             lights: frame.lights.len() as u32,
             method: method.name(),
             method_reason,
+            ignored_entities,
             ..Default::default()
         };
         let settings = &frame.view.settings;

@@ -114,6 +114,9 @@ pub struct FrameStats {
     /// What the renderer draws differently from what the materials ask: alpha-blended
     /// materials drawn as masks, textures reduced or replaced at upload.
     pub material_warnings: Vec<String>,
+    /// Instances, lights and view settings the renderer ignored or clamped because
+    /// their numbers cannot be drawn (NaN or infinite transforms, zero or NaN ranges…).
+    pub ignored_entities: Vec<super::sanitize::IgnoredEntity>,
 }
 
 impl FrameStats {

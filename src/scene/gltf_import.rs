@@ -28,8 +28,12 @@ const SUPPORTED_EXTENSIONS: &[&str] = &[
 /// Largest image width or height accepted (larger is an [`SceneError::Image`]).
 const MAX_IMAGE_SIZE: u32 = 16384;
 
-/// Largest element count accepted for an accessor without a buffer view (zeros plus sparse values).
-const MAX_VIEWLESS_COUNT: u64 = 1 << 24;
+/// Bound on decoded bytes per encoded byte of an image (deflate's limit is about 1032).
+const MAX_IMAGE_EXPANSION: u64 = 1100;
+
+/// Largest size in bytes accepted for an accessor without a buffer view (zeros plus
+/// sparse values): such an accessor's count is backed by no data at all.
+const MAX_VIEWLESS_BYTES: u64 = 64 << 20;
 
 /// Why a glTF file could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -112,6 +116,31 @@ pub enum SceneError {
     },
     #[error("too many materials: {count} needed, the limit is {limit}")]
     TooManyMaterials { count: usize, limit: usize },
+}
+
+impl SceneError {
+    /// The variant's name, e.g. `"BufferTooShort"`: a stable key for counting errors.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            SceneError::Io { .. } => "Io",
+            SceneError::Parse(_) => "Parse",
+            SceneError::UnsupportedVersion(_) => "UnsupportedVersion",
+            SceneError::UnsupportedRequiredExtension(_) => "UnsupportedRequiredExtension",
+            SceneError::MissingReference { .. } => "MissingReference",
+            SceneError::MissingBuffer { .. } => "MissingBuffer",
+            SceneError::InvalidDataUri { .. } => "InvalidDataUri",
+            SceneError::BufferTooShort { .. } => "BufferTooShort",
+            SceneError::InvalidAccessor { .. } => "InvalidAccessor",
+            SceneError::MissingPositions { .. } => "MissingPositions",
+            SceneError::IndexOutOfRange { .. } => "IndexOutOfRange",
+            SceneError::NonFinitePosition { .. } => "NonFinitePosition",
+            SceneError::UnsupportedPrimitiveMode { .. } => "UnsupportedPrimitiveMode",
+            SceneError::NonFiniteTransform { .. } => "NonFiniteTransform",
+            SceneError::Image { .. } => "Image",
+            SceneError::MissingTexCoord { .. } => "MissingTexCoord",
+            SceneError::TooManyMaterials { .. } => "TooManyMaterials",
+        }
+    }
 }
 
 /// Loads a `.gltf` or `.glb` file; external buffers and images resolve against its directory.
@@ -529,8 +558,11 @@ impl Doc<'_> {
                 }
                 out
             }
-            None if count > MAX_VIEWLESS_COUNT => {
-                return Err(invalid(format!("{count} elements without a buffer view")));
+            None if count.saturating_mul(elem) > MAX_VIEWLESS_BYTES => {
+                return Err(invalid(format!(
+                    "{count} elements without a buffer view (over {} MiB of zeros)",
+                    MAX_VIEWLESS_BYTES >> 20
+                )));
             }
             None => vec![0; (count * elem) as usize],
         };
@@ -717,9 +749,25 @@ impl Doc<'_> {
         // A 16384 x 16384 16-bit RGBA image decodes to 2 GiB before it becomes RGBA8.
         limits.max_alloc = Some(MAX_IMAGE_SIZE as u64 * MAX_IMAGE_SIZE as u64 * 8);
         reader.limits(limits);
+        use image::ImageDecoder;
+        let decoder = reader.into_decoder().map_err(|e| fail(e.to_string()))?;
+        // A header can declare any size; the pixels must come from the data that follows,
+        // and neither deflate nor baseline JPEG expands more than ~1032:1, so a larger
+        // claim is a truncated or forged file: refused before its buffer is allocated.
+        let (w, h) = decoder.dimensions();
+        let pixels = w as u64 * h as u64;
+        let decoded = pixels * (decoder.color_type().bytes_per_pixel() as u64).max(4);
+        let possible = bytes.len() as u64 * MAX_IMAGE_EXPANSION + (1 << 20);
+        if decoded > possible {
+            return Err(fail(format!(
+                "the header declares {w} x {h} pixels ({} MiB decoded), more than its {} bytes \
+                 of data can hold",
+                decoded >> 20,
+                bytes.len()
+            )));
+        }
         // `into_rgba8` moves an RGBA8 image's pixels instead of copying them.
-        let rgba = reader
-            .decode()
+        let rgba = image::DynamicImage::from_decoder(decoder)
             .map_err(|e| fail(e.to_string()))?
             .into_rgba8();
         let name = json_image
