@@ -330,6 +330,9 @@ pub struct ViewSettings {
     pub exact_surface: bool,
     /// How shadow maps are filtered and how many fit.
     pub shadows: ShadowConfig,
+    /// Count the HDR target's NaN and infinite pixels on the GPU into the stats
+    /// (`nonfinite_pixels`); the frame then waits for the GPU. A debugging aid.
+    pub count_nonfinite: bool,
 }
 
 /// How a shadow map is filtered.
@@ -464,6 +467,7 @@ impl Default for ViewSettings {
             count_light_evaluations: false,
             exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
+            count_nonfinite: false,
         }
     }
 }

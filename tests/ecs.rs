@@ -24,6 +24,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     count_light_evaluations: true,
     exact_surface: false,
     shadows: lamplight::frame::ShadowConfig::DEFAULT,
+    count_nonfinite: false,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {

@@ -109,6 +109,8 @@ pub struct Renderer {
     /// Every other pass, in frame order, with its [`slot_key`].
     passes: Vec<(u32, Box<dyn Pass>)>,
     counters: LightCounters,
+    /// Shared with the `nonfinite_count` pass.
+    nonfinite_counter: super::passes::nonfinite_count::NonfiniteCounter,
     scene: SceneGpu,
     views: Vec<ViewState>,
     /// The view [`Self::targets`] and [`Self::hdr_kept`] describe.
@@ -258,6 +260,8 @@ impl Renderer {
         }
         let blend = ctx.float32_blendable;
         let vl = &view_layout;
+        let nonfinite = super::passes::nonfinite_count::NonfiniteCountPass::new(device);
+        let nonfinite_counter = nonfinite.counter.clone();
         // Lamplight's own passes, in frame order: one line each.
         let builtin: Vec<(Stage, Box<dyn Pass>)> = vec![
             (Stage::Lighting, Box::new(GBufferPass::new(device, vl))),
@@ -280,6 +284,7 @@ impl Renderer {
                 Stage::Lighting,
                 Box::new(LightListPass::new(device, vl, Grid::Clusters)),
             ),
+            (Stage::Tonemap, Box::new(nonfinite)),
             (Stage::Tonemap, Box::new(AutoExposurePass::new(device))),
             (
                 Stage::Tonemap,
@@ -296,6 +301,7 @@ impl Renderer {
                 .map(|(stage, p)| (slot_key(stage, false), p))
                 .collect(),
             counters: LightCounters::new(device),
+            nonfinite_counter,
             scene,
             views: Vec::new(),
             last_view: 0,
@@ -630,6 +636,7 @@ impl Renderer {
         // Auto exposure meters the HDR image before the tonemap pass exposes it.
         plan.fused = !self.keep_hdr
             && !custom_reads_hdr
+            && !settings.count_nonfinite
             && !settings.exposure.is_auto()
             && debug == DebugView::Final
             && matches!(
@@ -648,7 +655,7 @@ impl Renderer {
             decl: d.take().unwrap_or_else(|| p.declare(&plan)),
             custom: is_custom(*k),
         }));
-        let g = graph::compile(nodes, &[Resource::DISPLAY]);
+        let g = graph::compile(nodes, &[Resource::DISPLAY, Resource::NONFINITE_COUNT]);
         let vi = self.view_index(view);
         self.last_view = vi;
         self.views[vi].hdr_kept = w > 0
@@ -847,7 +854,8 @@ impl Renderer {
         }
         state.timer.resolve(&mut encoder);
         let index = queue.submit([encoder.finish()]);
-        let wait = self.frames_in_flight == 0 || count;
+        let count_nonfinite = g.runs("nonfinite_count");
+        let wait = self.frames_in_flight == 0 || count || count_nonfinite;
         if wait {
             self.ctx.wait_idle();
         } else {
@@ -892,6 +900,9 @@ impl Renderer {
         if let Some(e) = RenderError::from_faults(faults) {
             self.graph = Some(g);
             return Err(e);
+        }
+        if count_nonfinite {
+            stats.nonfinite_pixels = self.nonfinite_counter.read(device);
         }
         if count {
             if let Some((evaluated, useful)) = self.counters.read(device) {

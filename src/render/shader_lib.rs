@@ -51,6 +51,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "lighting/volumes_resolve.wgsl",
     "tonemap/tonemap.wgsl",
     "tonemap/auto_exposure.wgsl",
+    "debug/nonfinite_count.wgsl",
     "debug/debug_view.wgsl",
 );
 
@@ -101,6 +102,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
         super::passes::auto_exposure::VARIANT,
+        super::passes::nonfinite_count::VARIANT,
         ShaderVariant::new("lighting/volumes_resolve.wgsl", &[]),
         ShaderVariant::new("debug/debug_view.wgsl", &[]),
         ShaderVariant::new("shadows/depth.wgsl", &[]),

@@ -117,6 +117,9 @@ pub struct FrameStats {
     /// Instances, lights and view settings the renderer ignored or clamped because
     /// their numbers cannot be drawn (NaN or infinite transforms, zero or NaN ranges…).
     pub ignored_entities: Vec<super::sanitize::IgnoredEntity>,
+    /// HDR pixels holding a NaN or an infinity, counted on the GPU when
+    /// `ViewSettings::count_nonfinite` asked (and the frame is lit).
+    pub nonfinite_pixels: Option<u64>,
 }
 
 impl FrameStats {

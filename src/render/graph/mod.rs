@@ -39,6 +39,8 @@ impl Resource {
     /// The auto-exposure result (a small buffer; the pass also copies it into the view
     /// uniform, where the tonemap reads it).
     pub const EXPOSURE: Resource = Resource("exposure");
+    /// The count of NaN and infinite HDR pixels (`passes::nonfinite_count`).
+    pub const NONFINITE_COUNT: Resource = Resource("nonfinite_count");
     /// The output image (display format, after tonemapping): the graph's sink.
     pub const DISPLAY: Resource = Resource("display");
 
@@ -65,6 +67,7 @@ impl Resource {
             Resource::HDR => "rgba16float",
             Resource::DISPLAY => "output format",
             Resource::EXPOSURE => "buffer (EV100, multiplier)",
+            Resource::NONFINITE_COUNT => "buffer (u32 count)",
             _ => "custom",
         }
     }

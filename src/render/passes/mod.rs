@@ -10,6 +10,7 @@ pub mod forward_lists;
 pub mod gbuffer;
 pub mod lighting;
 pub mod multipass;
+pub mod nonfinite_count;
 pub mod shadow_stencil;
 pub mod shadows;
 pub mod tonemap;
