@@ -45,6 +45,10 @@ pub struct DemoOptions {
     pub tonemap: Tonemap,
     /// Leave a scene without lights unlit instead of using the default rig.
     pub no_default_lights: bool,
+    /// Run the headless soak for this many seconds instead ([`crate::soak`]).
+    pub soak: Option<f64>,
+    /// Where the soak's per-second curve goes (CSV; a `.json` summary beside it).
+    pub soak_out: PathBuf,
 }
 
 impl Default for DemoOptions {
@@ -61,6 +65,8 @@ impl Default for DemoOptions {
             exposure: None,
             tonemap: Tonemap::DEFAULT,
             no_default_lights: false,
+            soak: None,
+            soak_out: PathBuf::from("out/soak.csv"),
         }
     }
 }
@@ -86,6 +92,8 @@ pub enum DemoError {
     Lightmaps(#[from] crate::bake::LightmapError),
     #[error(transparent)]
     Render(#[from] crate::render::RenderError),
+    #[error("soak failed: {0}")]
+    Soak(String),
 }
 
 const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, T = next tonemap, Space = pause lights, Esc = quit";
@@ -117,6 +125,9 @@ pub fn run(a: DemoOptions) -> Result<(), DemoError> {
         lightmaps,
         default_lighting,
     };
+    if let Some(seconds) = a.soak {
+        return soak(&a, scene, seconds);
+    }
     if a.headless {
         return headless(&a, scene, "--headless given");
     }
@@ -171,6 +182,54 @@ fn new_app(s: &DemoScene, (w, h): (u32, u32), a: &DemoOptions) -> SceneApp {
         ..v
     });
     app
+}
+
+fn soak(a: &DemoOptions, scene: &DemoScene, seconds: f64) -> Result<(), DemoError> {
+    let ctx = GpuContext::headless()?;
+    let mut app = new_app(scene, a.size, a);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    let options = crate::soak::SoakOptions {
+        duration: std::time::Duration::from_secs_f64(seconds.max(1.0)),
+        csv: a.soak_out.clone(),
+        max_rss_slope_mib_per_min: crate::soak::MAX_RSS_SLOPE_MIB_PER_MIN,
+        max_gpu_slope_mib_per_min: crate::soak::MAX_GPU_SLOPE_MIB_PER_MIN,
+    };
+    let report = crate::soak::run(&mut app, &scene.scene, &options);
+    let write = |path: PathBuf, bytes: &[u8]| {
+        crate::io::write_atomic(&path, bytes).map_err(|source| DemoError::Write { path, source })
+    };
+    write(a.soak_out.clone(), crate::soak::csv(&report).as_bytes())?;
+    write(
+        a.soak_out.with_extension("json"),
+        serde_json::to_string_pretty(&report)
+            .unwrap_or_default()
+            .as_bytes(),
+    )?;
+    let last = report.samples.last();
+    println!(
+        "soak: {} frames in {:.0} s on {}; {} entities spawned, {} despawned, {} resizes; \
+         RSS {:.1} MiB at the end, {:+.2} MiB/min over the second half; GPU allocator {} MiB, \
+         {:+.2} MiB/min; renderer pools {:+.2} MiB/min; curve in {}",
+        report.frames,
+        last.map_or(0.0, |s| s.t_s),
+        ctx.adapter_name(),
+        report.spawned,
+        report.despawned,
+        report.resizes,
+        last.map_or(0.0, |s| s.rss_mib),
+        report.rss_slope_mib_per_min,
+        last.and_then(|s| s.gpu_allocated_mib)
+            .map_or("n/a".into(), |g| format!("{g:.1}")),
+        report.gpu_slope_mib_per_min,
+        report.renderer_slope_mib_per_min,
+        a.soak_out.display()
+    );
+    match report.failure {
+        Some(why) => Err(DemoError::Soak(why)),
+        None => Ok(()),
+    }
 }
 
 fn headless(a: &DemoOptions, scene: &DemoScene, why: &str) -> Result<(), DemoError> {

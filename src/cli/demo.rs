@@ -42,6 +42,13 @@ pub struct DemoArgs {
     /// Leave a `--scene` without lights unlit instead of using the default rig.
     #[arg(long)]
     pub no_default_lights: bool,
+    /// Headless soak for this many seconds: lights and objects spawned and despawned
+    /// every frame, resizes, methods and views cycled; fails on an error or memory growth.
+    #[arg(long, value_name = "SECONDS")]
+    pub soak: Option<f64>,
+    /// The soak's per-second curve (CSV; a JSON summary is written beside it).
+    #[arg(long, default_value = "out/soak.csv")]
+    pub soak_out: PathBuf,
 }
 
 pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
@@ -58,6 +65,8 @@ pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
             exposure: a.exposure,
             tonemap: a.tonemap,
             no_default_lights: a.no_default_lights,
+            soak: a.soak,
+            soak_out: a.soak_out,
         },
         None => DemoOptions::default(),
     };
@@ -68,5 +77,6 @@ pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
         DemoError::Scene { path, source } => CliError::Scene { path, source },
         DemoError::Lightmaps(e) => CliError::Lightmaps(e),
         DemoError::Render(e) => CliError::Render(e),
+        DemoError::Soak(why) => CliError::Invalid(format!("soak failed: {why}")),
     })
 }
