@@ -94,6 +94,7 @@ fn render_writes_a_lit_image_and_stats() {
             "tiled_lighting",
             "cluster_assign",
             "clustered_lighting",
+            "nonfinite_count",
             "auto_exposure",
             "tonemap",
             "debug_view"

@@ -625,19 +625,18 @@ fn maps_are_skipped_with_their_reason() {
         stats.shadow_maps
     );
 
-    // Invalid lights are skipped and shade no NaN.
+    // Invalid lights are ignored before shadows are planned (a warning in the stats),
+    // get no map, and shade no NaN.
     let mut f = frame(&scene, view(ShadowFilter::Auto), ShadowSettings::on(0));
     Arc::make_mut(&mut f.lights)[0].direction = Vec3::NAN;
     let stats = r.render(&f).unwrap();
     assert!(
-        stats.shadow_maps[0]
-            .reason
-            .as_deref()
-            .unwrap()
-            .contains("invalid"),
+        stats.ignored_entities.iter().any(|w| w.index == 0
+            && w.reason == lamplight::render::sanitize::SanitizeReason::NonFiniteTransform),
         "{:?}",
-        stats.shadow_maps
+        stats.ignored_entities
     );
+    assert!(stats.shadow_maps.is_empty(), "{:?}", stats.shadow_maps);
     assert!(
         r.read_hdr()
             .unwrap()
