@@ -334,6 +334,9 @@ pub struct ViewSettings {
     pub anti_aliasing: AntiAliasing,
     /// How blended (`alphaMode: BLEND`) surfaces are composited.
     pub transparency: Transparency,
+    /// Count the HDR target's NaN and infinite pixels on the GPU into the stats
+    /// (`nonfinite_pixels`); the frame then waits for the GPU. A debugging aid.
+    pub count_nonfinite: bool,
 }
 
 /// Anti-aliasing of the tonemapped display image (the `antialias` pass).
@@ -542,6 +545,7 @@ impl Default for ViewSettings {
             shadows: ShadowConfig::DEFAULT,
             anti_aliasing: AntiAliasing::Off,
             transparency: Transparency::Sorted,
+            count_nonfinite: false,
         }
     }
 }

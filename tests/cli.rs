@@ -95,6 +95,7 @@ fn render_writes_a_lit_image_and_stats() {
             "cluster_assign",
             "clustered_lighting",
             "transparent",
+            "nonfinite_count",
             "auto_exposure",
             "tonemap",
             "antialias",

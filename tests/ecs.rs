@@ -26,6 +26,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     shadows: lamplight::frame::ShadowConfig::DEFAULT,
     anti_aliasing: lamplight::frame::AntiAliasing::Off,
     transparency: lamplight::frame::Transparency::Oit,
+    count_nonfinite: false,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {

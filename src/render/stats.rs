@@ -116,6 +116,12 @@ pub struct FrameStats {
     pub material_warnings: Vec<String>,
     /// What the transparency pass drew (all zero when it did not run).
     pub transparency: TransparencyStats,
+    /// Instances, lights and view settings the renderer ignored or clamped because
+    /// their numbers cannot be drawn (NaN or infinite transforms, zero or NaN ranges…).
+    pub ignored_entities: Vec<super::sanitize::IgnoredEntity>,
+    /// HDR pixels holding a NaN or an infinity, counted on the GPU when
+    /// `ViewSettings::count_nonfinite` asked (and the frame is lit).
+    pub nonfinite_pixels: Option<u64>,
 }
 
 /// The transparency pass's work in one frame.

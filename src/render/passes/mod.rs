@@ -12,6 +12,7 @@ pub mod gbuffer;
 pub mod hud;
 pub mod lighting;
 pub mod multipass;
+pub mod nonfinite_count;
 pub mod shadow_stencil;
 pub mod shadows;
 pub mod tonemap;
