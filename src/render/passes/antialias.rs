@@ -3,11 +3,11 @@
 //! the display image the tonemap pass (or a fused lighting pass) wrote and writes the
 //! next one, so a game's passes after tonemapping see the anti-aliased image.
 
-use super::{create_module, pipeline_layout};
 use crate::frame::AntiAliasing;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
 use crate::render::shader_lib::ShaderVariant;
+use crate::render::targets::Target;
 
 pub const FXAA: ShaderVariant = ShaderVariant::new("post/fxaa.wgsl", &[]);
 pub const MLAA: ShaderVariant = ShaderVariant::new("post/mlaa.wgsl", &[]);
@@ -32,10 +32,10 @@ struct Morphological {
 #[derive(Debug)]
 struct Intermediate {
     size: (u32, u32),
-    edges: wgpu::TextureView,
-    weights: wgpu::TextureView,
+    edges: Target,
+    weights: Target,
     /// Marks the pixels with an edge: the weights pass runs behind its early test.
-    stencil: wgpu::TextureView,
+    stencil: Target,
 }
 
 #[derive(Debug)]
@@ -106,32 +106,15 @@ impl AntiAliasPass {
             "DISPLAY_LINEAR",
             if self.output.is_srgb() { 1.0 } else { 0.0 },
         )];
-        let module = create_module(device, variant);
-        let layout = pipeline_layout(device, variant.path, layouts);
-        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(variant.path),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("fullscreen_vs"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
+        super::fullscreen_pipeline_with(
+            device,
+            variant,
+            layouts,
+            format,
+            entry,
             depth_stencil,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
-                    ..Default::default()
-                },
-                targets: &[Some(format.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        })
+            &constants,
+        )
     }
 
     fn morphological(
@@ -166,25 +149,9 @@ impl AntiAliasPass {
 
     fn intermediate(&mut self, device: &wgpu::Device, size: (u32, u32)) -> &Intermediate {
         if self.intermediate.as_ref().is_none_or(|t| t.size != size) {
-            let make = |label, format| {
-                device
-                    .create_texture(&wgpu::TextureDescriptor {
-                        label: Some(label),
-                        size: wgpu::Extent3d {
-                            width: size.0,
-                            height: size.1,
-                            depth_or_array_layers: 1,
-                        },
-                        mip_level_count: 1,
-                        sample_count: 1,
-                        dimension: wgpu::TextureDimension::D2,
-                        format,
-                        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                            | wgpu::TextureUsages::TEXTURE_BINDING,
-                        view_formats: &[],
-                    })
-                    .create_view(&Default::default())
-            };
+            let usage =
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
+            let make = |label, format| Target::new(device, label, format, size.0, size.1, usage);
             self.intermediate = Some(Intermediate {
                 size,
                 edges: make("aa edges", EDGES_FORMAT),
@@ -287,18 +254,18 @@ impl Pass for AntiAliasPass {
                 "aa_edges",
                 &p.edges,
                 pair("aa edges", input, input),
-                &t.edges,
+                &t.edges.view,
             ),
             (
                 "aa_weights",
                 &p.weights,
-                pair("aa weights", &t.edges, input),
-                &t.weights,
+                pair("aa weights", &t.edges.view, input),
+                &t.weights.view,
             ),
             (
                 "aa_blend",
                 &p.blend,
-                pair("aa blend", &t.weights, input),
+                pair("aa blend", &t.weights.view, input),
                 output,
             ),
         ];
@@ -326,7 +293,7 @@ impl Pass for AntiAliasPass {
                 })],
                 depth_stencil_attachment: ops.map(|stencil_ops| {
                     wgpu::RenderPassDepthStencilAttachment {
-                        view: &t.stencil,
+                        view: &t.stencil.view,
                         depth_ops: None,
                         stencil_ops,
                     }

@@ -477,6 +477,28 @@ fn fullscreen_pipeline_entry(
 ) -> wgpu::RenderPipeline {
     let encode_srgb = [("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 })];
     let constants: &[(&str, f64)] = if display { &encode_srgb } else { &[] };
+    fullscreen_pipeline_with(
+        device,
+        variant,
+        layouts,
+        format,
+        entry,
+        test.state(),
+        constants,
+    )
+}
+
+/// A full-screen triangle's pipeline: fragment entry `entry` writing `format`, behind
+/// `depth_stencil`, with pipeline-overridable `constants`.
+pub(crate) fn fullscreen_pipeline_with(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    format: wgpu::TextureFormat,
+    entry: &str,
+    depth_stencil: Option<wgpu::DepthStencilState>,
+    constants: &[(&str, f64)],
+) -> wgpu::RenderPipeline {
     let module = create_module(device, variant);
     let layout = pipeline_layout(device, variant.path, layouts);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -489,7 +511,7 @@ fn fullscreen_pipeline_entry(
             buffers: &[],
         },
         primitive: wgpu::PrimitiveState::default(),
-        depth_stencil: test.state(),
+        depth_stencil,
         multisample: wgpu::MultisampleState::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,

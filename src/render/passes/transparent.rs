@@ -31,7 +31,7 @@ use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{Draw, GrowableBuffer, MaterialKind, SceneGpu};
 use crate::render::shader_lib::{ShaderVariant, create_module};
-use crate::render::targets::HDR_FORMAT;
+use crate::render::targets::{HDR_FORMAT, Target};
 
 pub const PATH: &str = "transparent/transparent.wgsl";
 pub const COMPOSITE_PATH: &str = "transparent/oit_composite.wgsl";
@@ -147,8 +147,8 @@ pub struct TransparentPass {
 #[derive(Debug)]
 struct OitTargets {
     size: (u32, u32),
-    accumulation: wgpu::TextureView,
-    revealage: wgpu::TextureView,
+    accumulation: Target,
+    revealage: Target,
     group: wgpu::BindGroup,
 }
 
@@ -269,25 +269,8 @@ impl TransparentPass {
         if self.oit.as_ref().is_some_and(|o| o.size == size) {
             return;
         }
-        let target = |label, format| {
-            device
-                .create_texture(&wgpu::TextureDescriptor {
-                    label: Some(label),
-                    size: wgpu::Extent3d {
-                        width: size.0,
-                        height: size.1,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                        | wgpu::TextureUsages::TEXTURE_BINDING,
-                    view_formats: &[],
-                })
-                .create_view(&Default::default())
-        };
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
+        let target = |label, format| Target::new(device, label, format, size.0, size.1, usage);
         let accumulation = target("oit accumulation", ACCUMULATION_FORMAT);
         let revealage = target("oit revealage", REVEALAGE_FORMAT);
         let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -296,11 +279,11 @@ impl TransparentPass {
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&accumulation),
+                    resource: wgpu::BindingResource::TextureView(&accumulation.view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&revealage),
+                    resource: wgpu::BindingResource::TextureView(&revealage.view),
                 },
             ],
         });
@@ -399,8 +382,8 @@ impl TransparentPass {
                     cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                         label: Some(name),
                         color_attachments: &[
-                            attachment(&o.accumulation, wgpu::Color::TRANSPARENT),
-                            attachment(&o.revealage, wgpu::Color::WHITE),
+                            attachment(&o.accumulation.view, wgpu::Color::TRANSPARENT),
+                            attachment(&o.revealage.view, wgpu::Color::WHITE),
                         ],
                         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                             view: &cx.targets.depth.view,
