@@ -31,16 +31,20 @@ pub enum DebugView {
     MaterialId,
     /// Lights evaluated per pixel, as a heat map (black 0, blue few, red/white many).
     LightHeatmap,
+    /// The screen-space ambient occlusion buffer, grey (white: unoccluded); white
+    /// everywhere when the `ssao` pass does not run.
+    Ao,
 }
 
 impl DebugView {
-    pub const ALL: [DebugView; 6] = [
+    pub const ALL: [DebugView; 7] = [
         DebugView::Final,
         DebugView::Albedo,
         DebugView::Normal,
         DebugView::Depth,
         DebugView::MaterialId,
         DebugView::LightHeatmap,
+        DebugView::Ao,
     ];
 
     pub fn name(self) -> &'static str {
@@ -51,6 +55,7 @@ impl DebugView {
             DebugView::Depth => "depth",
             DebugView::MaterialId => "material-id",
             DebugView::LightHeatmap => "light-heatmap",
+            DebugView::Ao => "ao",
         }
     }
 
@@ -337,6 +342,172 @@ pub struct ViewSettings {
     /// Count the HDR target's NaN and infinite pixels on the GPU into the stats
     /// (`nonfinite_pixels`); the frame then waits for the GPU. A debugging aid.
     pub count_nonfinite: bool,
+    /// Screen-space ambient occlusion of the ambient and baked light.
+    pub ambient_occlusion: AmbientOcclusion,
+}
+
+/// Ambient occlusion, as lamplight defines it for both the screen-space pass and the
+/// reference renderer: at a surface point `p` with normal `n`,
+///
+/// `AO(p) = 1/π ∫_{n·ω>0} V_R(p, ω) (n·ω) dω`,
+///
+/// the cosine-weighted fraction of the hemisphere whose rays leave `p` without meeting
+/// a surface within the distance `R` ([`AmbientOcclusion::radius`]). 1 is unoccluded.
+/// It multiplies the material's own occlusion on the ambient stand-in and the baked
+/// light, never direct light.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AmbientOcclusion {
+    pub mode: AoMode,
+    /// `R` in metres (world space, projected to the screen per pixel).
+    pub radius: f32,
+    pub quality: AoQuality,
+    /// Exponent on the visibility: 1 is the definition above, larger darkens.
+    pub intensity: f32,
+}
+
+impl AmbientOcclusion {
+    pub const DEFAULT: AmbientOcclusion = AmbientOcclusion {
+        mode: AoMode::Off,
+        radius: 1.0,
+        quality: AoQuality::High,
+        intensity: 1.0,
+    };
+
+    /// SSAO at `radius` and `quality`, intensity 1; an error names a radius that is not a
+    /// positive finite number.
+    pub fn ssao(radius: f32, quality: AoQuality) -> Result<AmbientOcclusion, AoError> {
+        AmbientOcclusion {
+            mode: AoMode::Ssao,
+            radius,
+            quality,
+            intensity: 1.0,
+        }
+        .validated()
+    }
+
+    /// `self`, or what makes it unusable.
+    pub fn validated(self) -> Result<AmbientOcclusion, AoError> {
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(AoError::Radius(self.radius));
+        }
+        if !(self.intensity.is_finite() && self.intensity > 0.0) {
+            return Err(AoError::Intensity(self.intensity));
+        }
+        Ok(self)
+    }
+}
+
+impl Default for AmbientOcclusion {
+    fn default() -> Self {
+        AmbientOcclusion::DEFAULT
+    }
+}
+
+/// Why an [`AmbientOcclusion`] setting cannot be used.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AoError {
+    #[error("ambient occlusion radius must be a positive number of metres, not {0}")]
+    Radius(f32),
+    #[error("ambient occlusion intensity must be a positive number, not {0}")]
+    Intensity(f32),
+    #[error("unknown ambient occlusion {what} `{given}`; one of: {options}")]
+    Unknown {
+        what: &'static str,
+        given: String,
+        options: String,
+    },
+}
+
+/// Whether ambient occlusion is computed.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum AoMode {
+    #[default]
+    Off,
+    /// Horizon-based screen-space AO from the depth buffer and G-buffer normals
+    /// (GTAO, after XeGTAO), with a depth- and normal-aware denoise.
+    Ssao,
+}
+
+impl AoMode {
+    pub const ALL: [AoMode; 2] = [AoMode::Off, AoMode::Ssao];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AoMode::Off => "off",
+            AoMode::Ssao => "ssao",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<AoMode, AoError> {
+        AoMode::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| AoError::Unknown {
+                what: "mode",
+                given: s.into(),
+                options: AoMode::ALL.map(|v| v.name()).join(", "),
+            })
+    }
+}
+
+/// The SSAO preset: screen-space slices (directions) per pixel × depth samples per
+/// side of each slice.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum AoQuality {
+    /// 1 slice × 2 steps.
+    Low,
+    /// 2 slices × 3 steps.
+    Medium,
+    /// 3 slices × 4 steps.
+    #[default]
+    High,
+    /// 6 slices × 6 steps.
+    Ultra,
+}
+
+impl AoQuality {
+    pub const ALL: [AoQuality; 4] = [
+        AoQuality::Low,
+        AoQuality::Medium,
+        AoQuality::High,
+        AoQuality::Ultra,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AoQuality::Low => "low",
+            AoQuality::Medium => "medium",
+            AoQuality::High => "high",
+            AoQuality::Ultra => "ultra",
+        }
+    }
+
+    /// (slices, steps per side).
+    pub fn slices_steps(self) -> (u32, u32) {
+        match self {
+            AoQuality::Low => (1, 2),
+            AoQuality::Medium => (2, 3),
+            AoQuality::High => (3, 4),
+            AoQuality::Ultra => (6, 6),
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<AoQuality, AoError> {
+        AoQuality::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| AoError::Unknown {
+                what: "quality",
+                given: s.into(),
+                options: AoQuality::ALL.map(|v| v.name()).join(", "),
+            })
+    }
 }
 
 /// Anti-aliasing of the tonemapped display image (the `antialias` pass).
@@ -546,6 +717,7 @@ impl Default for ViewSettings {
             anti_aliasing: AntiAliasing::Off,
             transparency: Transparency::Sorted,
             count_nonfinite: false,
+            ambient_occlusion: AmbientOcclusion::DEFAULT,
         }
     }
 }

@@ -27,6 +27,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     anti_aliasing: lamplight::frame::AntiAliasing::Off,
     transparency: lamplight::frame::Transparency::Oit,
     count_nonfinite: false,
+    ambient_occlusion: lamplight::frame::AmbientOcclusion::DEFAULT,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {

@@ -11,6 +11,9 @@
 // Emitted radiance of textured emitters; a black 1×1 stand-in unless `view.flags.x`
 // says the G-buffer has the target.
 @group(1) @binding(11) var emission_texture: texture_2d<f32>;
+// Screen-space ambient occlusion (`passes::ssao`); a stand-in unless `view.flags.x`
+// bit 2 says the frame computed it.
+@group(1) @binding(12) var ao_texture: texture_2d<f32>;
 // A uniform buffer: SIMD drivers gather from uniform buffers faster than from storage
 // (lavapipe's lighting pass: about 5 ms of 40 at 720p).
 @group(1) @binding(3) var<uniform> materials: array<Material, MATERIAL_CAPACITY>;
@@ -25,6 +28,9 @@ fn begin_shading(px: vec2<i32>, frag_xy: vec2<f32>, depth: f32) -> Shading {
     let albedo = textureLoad(albedo_texture, px, 0);
     let packed = textureLoad(normal_material_texture, px, 0).r;
     let rm = textureLoad(surface_texture, px, 0).rg;
+    if (view.flags.x & 4u) != 0u {
+        screen_occlusion = textureLoad(ao_texture, px, 0).r;
+    }
     var sh = shading_from_surface(decode_albedo(albedo.rgb), albedo.a, rm, unpack_normal(packed), unpack_material(packed), frag_xy, depth);
 #if LIGHTMAPS
     apply_baked(&sh, textureLoad(baked_texture, px, 0), packed);

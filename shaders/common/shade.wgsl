@@ -60,6 +60,9 @@ struct Shading {
 // here and the baked light in `apply_baked`. A private variable, so `Shading` stays as
 // other features extend it.
 var<private> shading_occlusion: f32 = 1.0;
+// Screen-space ambient occlusion of the pixel (1: none), set by the deferred passes
+// before `shading_from_surface`; it multiplies the material's occlusion.
+var<private> screen_occlusion: f32 = 1.0;
 
 // The surface at pixel `frag_xy` with reverse-Z `depth` (> 0) as the G-buffer stores it:
 // `albedo` linear base colour, `occlusion`, `rm` perceptual roughness and metallic,
@@ -70,8 +73,8 @@ fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, n: vec
     let mat = materials[min(material, view.material_count - 1u)];
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
     var s = make_surface(albedo, rm.y, rm.x, n, normalize(-p));
-    shading_occlusion = occlusion;
-    var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * occlusion;
+    shading_occlusion = occlusion * screen_occlusion;
+    var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * shading_occlusion;
     if mat.params.z > 0.5 {
         color = albedo;
         s.diffuse_color = vec3<f32>(0.0);

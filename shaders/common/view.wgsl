@@ -22,7 +22,7 @@ struct View {
     // x: distance to the farthest visible geometry, y: to the nearest (cluster slicing)
     depth_bounds: vec4<f32>,
     // x bit 0: the G-buffer has the emission target; bit 1: forward passes shade the exact
-    // surface, not its G-buffer encoding
+    // surface, not its G-buffer encoding; bit 2: the frame computed screen-space AO
     flags: vec4<u32>,
 }
 
@@ -36,6 +36,7 @@ const DEBUG_NORMAL: u32 = 2u;
 const DEBUG_DEPTH: u32 = 3u;
 const DEBUG_MATERIAL_ID: u32 = 4u;
 const DEBUG_LIGHT_HEATMAP: u32 = 5u;
+const DEBUG_AO: u32 = 6u;
 
 // View-space position of a pixel centre from its reverse-Z, infinite-far depth (depth > 0).
 fn view_position_from_depth(view: View, pixel: vec2<f32>, depth: f32) -> vec3<f32> {

@@ -8,6 +8,8 @@
 @group(1) @binding(0) var albedo_texture: texture_2d<f32>;
 @group(1) @binding(1) var normal_material_texture: texture_2d<u32>;
 @group(1) @binding(2) var depth_texture: texture_2d<f32>;
+// Screen-space AO; a stand-in unless `view.flags.x` bit 2 says the frame computed it.
+@group(1) @binding(3) var ao_texture: texture_2d<f32>;
 
 fn hash_color(id: u32) -> vec3<f32> {
     var h = id * 0x9E3779B9u;
@@ -35,6 +37,14 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
                 // distance in metres on a log scale: white at the camera, black from 256 m
                 let dist = view.camera_position.w / depth;
                 display = vec3<f32>(1.0 - clamp(log2(1.0 + dist) / 8.0, 0.0, 1.0));
+            }
+            case DEBUG_AO: {
+                // the visibility itself as the grey level (`reference --aov ao` alike)
+                var visibility = 1.0;
+                if (view.flags.x & 4u) != 0u {
+                    visibility = textureLoad(ao_texture, px, 0).r;
+                }
+                display = vec3<f32>(visibility);
             }
             default: {
                 display = hash_color(unpack_material(packed));

@@ -16,6 +16,9 @@ pub enum MetricKind {
     Flip,
     Psnr,
     Relmse,
+    /// Mean absolute error of one-channel images (`render --view ao`, `reference --aov
+    /// ao`): PNG values as stored (code/255, not sRGB-decoded), EXR channel values.
+    Mae,
 }
 
 #[derive(clap::Args, Debug)]
@@ -24,7 +27,7 @@ pub struct CompareArgs {
     pub test: PathBuf,
     /// The reference image (.exr or .png).
     pub reference: PathBuf,
-    /// One metric; all three without it.
+    /// One metric; FLIP, PSNR and relMSE without it.
     #[arg(long, value_enum)]
     pub metric: Option<MetricKind>,
     /// Write the per-pixel error as a magma heatmap PNG (ꟻLIP's map unless --metric says
@@ -60,6 +63,21 @@ impl Input {
         Ok(Input { linear, display })
     }
 
+    /// The values as stored: an EXR's, or a PNG's codes / 255.
+    fn stored(&self) -> HdrImage {
+        match &self.display {
+            None => self.linear.clone(),
+            Some(png) => HdrImage {
+                width: png.width(),
+                height: png.height(),
+                pixels: png
+                    .pixels()
+                    .map(|p| [0, 1, 2].map(|c| p[c] as f32 / 255.0))
+                    .collect(),
+            },
+        }
+    }
+
     fn display(&self, exposure: f32) -> image::RgbaImage {
         self.display
             .clone()
@@ -85,6 +103,27 @@ pub fn run(a: CompareArgs) -> Result<(), CliError> {
     let both_exr = test.display.is_none() && reference.display.is_none();
     let mixed = test.display.is_none() != reference.display.is_none();
 
+    if a.metric == Some(MetricKind::Mae) {
+        let m = metrics::mae(&test.stored(), &reference.stored()).map_err(metric_error)?;
+        println!(
+            "{} vs reference {} ({}x{}, one channel)",
+            a.test.display(),
+            a.reference.display(),
+            test.linear.width,
+            test.linear.height,
+        );
+        println!(
+            "  MAE     {:.5}  (covered pixels {:.5} over {}; max {:.4})",
+            m.mean, m.covered_mean, m.covered_pixels, m.max
+        );
+        if let Some(path) = &a.heatmap {
+            metrics::heatmap_png(&m.error_map, path).map_err(|source| CliError::Write {
+                path: path.clone(),
+                source,
+            })?;
+        }
+        return Ok(());
+    }
     let wants = |m: MetricKind| a.metric.is_none_or(|w| w == m);
     let exposure_note = if test.display.is_none() || reference.display.is_none() {
         format!(", EXR tonemapped at exposure {}", a.exposure)

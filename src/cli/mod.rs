@@ -75,6 +75,8 @@ pub enum CliError {
     Invalid(String),
     #[error("window: {0}")]
     Window(String),
+    #[error(transparent)]
+    AmbientOcclusion(#[from] lamplight::frame::AoError),
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
@@ -117,6 +119,46 @@ pub fn parse_method(s: &str) -> Result<LightingMethod, String> {
             LightingMethod::ALL.map(|v| v.name()).join(", ")
         )
     })
+}
+
+/// `--ao`, `--ao-radius`, `--ao-quality`, `--ao-intensity` (`render`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct AoArgs {
+    /// Screen-space ambient occlusion of the ambient and baked light: off | ssao
+    #[arg(long = "ao", default_value = "off", value_parser = parse_ao_mode)]
+    pub mode: lamplight::frame::AoMode,
+    /// Distance in metres within which geometry occludes
+    #[arg(long, default_value_t = lamplight::frame::AmbientOcclusion::DEFAULT.radius, allow_negative_numbers = true)]
+    pub ao_radius: f32,
+    /// SSAO preset (slices × steps per side): low 1×2 | medium 2×3 | high 3×4 | ultra 6×6
+    #[arg(long, default_value = "high", value_parser = parse_ao_quality)]
+    pub ao_quality: lamplight::frame::AoQuality,
+    /// Exponent on the AO visibility (1: as defined, larger darkens)
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub ao_intensity: f32,
+}
+
+impl AoArgs {
+    /// The settings, or the typed error naming a bad radius or intensity.
+    pub fn settings(
+        &self,
+    ) -> Result<lamplight::frame::AmbientOcclusion, lamplight::frame::AoError> {
+        lamplight::frame::AmbientOcclusion {
+            mode: self.mode,
+            radius: self.ao_radius,
+            quality: self.ao_quality,
+            intensity: self.ao_intensity,
+        }
+        .validated()
+    }
+}
+
+fn parse_ao_mode(s: &str) -> Result<lamplight::frame::AoMode, String> {
+    lamplight::frame::AoMode::parse(s).map_err(|e| e.to_string())
+}
+
+pub fn parse_ao_quality(s: &str) -> Result<lamplight::frame::AoQuality, String> {
+    lamplight::frame::AoQuality::parse(s).map_err(|e| e.to_string())
 }
 
 pub fn parse_view(s: &str) -> Result<DebugView, String> {

@@ -32,6 +32,16 @@ pub struct ReferenceArgs {
     /// Also write the tonemapped image as PNG (the GPU's exposure and tonemap).
     #[arg(long)]
     pub preview: Option<PathBuf>,
+    /// An arbitrary output variable instead of radiance: `ao`, the ambient occlusion of
+    /// each pixel's centre within `--ao-radius` (the definition on
+    /// `frame::AmbientOcclusion`), `--spp` cosine-weighted rays each, as grey (a PNG
+    /// stores visibility × 255 as `render --view ao` does; an EXR the value). 0 where no
+    /// surface is seen.
+    #[arg(long, value_parser = ["ao"])]
+    pub aov: Option<String>,
+    /// The radius of `--aov ao`, metres.
+    #[arg(long, default_value_t = lamplight::frame::AmbientOcclusion::DEFAULT.radius, allow_negative_numbers = true)]
+    pub ao_radius: f32,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -75,6 +85,9 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
         eprintln!("note: ao has no effect with gi > 0 (the paths gather the occluded ambient)");
     }
     let trace = TraceScene::build(&frame);
+    if a.aov.is_some() {
+        return write_ao_aov(&a, &trace, &frame);
+    }
     let (hdr, stats) = render_reference_in(&trace, &frame, &settings, !a.quiet)
         .map_err(|e| CliError::Invalid(e.to_string()))?;
     hdr.save_exr(&a.out)
@@ -106,6 +119,47 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
         } else {
             String::new()
         },
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// `--aov ao`: the AO image, grey, to PNG or EXR.
+fn write_ao_aov(a: &ReferenceArgs, trace: &TraceScene, frame: &FrameData) -> Result<(), CliError> {
+    let t = std::time::Instant::now();
+    let ao = lamplight::reference::render_ao_aov(trace, frame, a.ao_radius, a.spp, a.seed)
+        .map_err(|e| CliError::Invalid(e.to_string()))?;
+    let (w, h) = a.size;
+    let is_exr = a
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if is_exr {
+        let img = lamplight::hdr::HdrImage {
+            width: w,
+            height: h,
+            pixels: ao.iter().map(|&v| [v; 3]).collect(),
+        };
+        img.save_exr(&a.out)
+            .map_err(|e| CliError::Invalid(e.to_string()))?;
+    } else {
+        let img = image::RgbaImage::from_fn(w, h, |x, y| {
+            let v = (ao[(y * w + x) as usize].clamp(0.0, 1.0) * 255.0).round() as u8;
+            image::Rgba([v, v, v, 255])
+        });
+        lamplight::io::write_png(&a.out, &img).map_err(|source| CliError::Write {
+            path: a.out.clone(),
+            source,
+        })?;
+    }
+    println!(
+        "{}: {}x{} ambient occlusion AOV, radius {} m, {} rays per pixel: {:.2} s -> {}",
+        a.scene.display(),
+        w,
+        h,
+        a.ao_radius,
+        a.spp,
+        t.elapsed().as_secs_f64(),
         a.out.display()
     );
     Ok(())

@@ -20,7 +20,7 @@ pub struct RenderArgs {
     /// Output size.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// final | albedo | normal | depth | material-id
+    /// final | albedo | normal | depth | material-id | light-heatmap | ao
     #[arg(long, default_value = "final", value_parser = parse_view)]
     pub view: DebugView,
     /// forward-naive | forward-lists | forward-multipass | deferred-naive | deferred-volumes |
@@ -78,6 +78,8 @@ pub struct RenderArgs {
     /// instance) | oit (weighted blended order-independent transparency)
     #[arg(long, default_value = "sorted", value_parser = parse_transparency)]
     pub transparency: Transparency,
+    #[command(flatten)]
+    pub ao: super::AoArgs,
     #[command(flatten)]
     pub look: super::LookArgs,
 }
@@ -151,6 +153,8 @@ struct RenderReport {
     height: u32,
     view: &'static str,
     anti_aliasing: &'static str,
+    /// The ambient occlusion the frame ran (mode `off` also when the pass skipped).
+    ambient_occlusion: lamplight::render::stats::AoStats,
     /// Samples per pixel the image was supersampled with (1: none).
     ssaa: u32,
     /// Cameras, the one drawn from, and whether the default camera or lights stood in.
@@ -251,6 +255,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         lighting: a.method,
         exact_surface: a.exact_surface,
         transparency: a.transparency,
+        ambient_occlusion: a.ao.settings()?,
         shadows: ShadowConfig {
             filter: a.shadow_filter,
             taps: a.shadow_taps,
@@ -378,6 +383,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         height: a.size.1,
         view: a.view.name(),
         anti_aliasing: a.aa.name(),
+        ambient_occlusion: last.ambient_occlusion.clone(),
         ssaa: a.ssaa,
         scene_defaults: defaults,
         exposure: last.exposure.clone(),

@@ -7,6 +7,7 @@
 //! | [`flip`] | display: both images through [`HdrImage::to_display`] at the same exposure (LDR-ꟻLIP) | 0 | ꟻLIP error, 0..1 per pixel |
 //! | [`psnr`] | display: the same 8-bit sRGB images, all three channels | +∞ dB | dB, peak 255 |
 //! | [`relmse`] | linear HDR radiance, before exposure and tonemapping | 0 | `mean((t - r)² / (r² + ε))`, ε = [`RELMSE_EPSILON`] |
+//! | [`mae`] | one-channel (grey) values as stored, e.g. ambient occlusion 0..1 | 0 | `mean(abs(t - r))` |
 //!
 //! ꟻLIP is computed by NVIDIA's reference implementation (the `nv-flip` crate, the bindings
 //! wgpu's own tests use) at [`FLIP_PIXELS_PER_DEGREE`], its default viewing condition (a 0.7 m
@@ -78,6 +79,8 @@ pub enum MetricError {
     },
     #[error("the {image} image has {pixels} pixel(s) with NaN or infinite values")]
     NonFinite { image: Which, pixels: usize },
+    #[error("the {image} image is not one-channel: {pixels} pixel(s) differ between channels")]
+    NotGrey { image: Which, pixels: usize },
 }
 
 /// Per-pixel error, row-major, top row first.
@@ -350,6 +353,59 @@ pub fn relmse(test: &HdrImage, reference: &HdrImage) -> Result<RelMseResult, Met
     let values = per_pixel.into_iter().map(|v| v as f32).collect();
     Ok(RelMseResult {
         value,
+        error_map: ErrorMap::new(test.width, test.height, values, None),
+    })
+}
+
+/// Mean absolute error of one-channel images.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaeResult {
+    /// `mean(abs(t - r))` over every pixel.
+    pub mean: f64,
+    /// The same over the pixels where the reference is above 0 (in an AO image, where
+    /// a surface was seen: the sky is 0 in both and would dilute the mean).
+    pub covered_mean: f64,
+    pub covered_pixels: usize,
+    pub max: f64,
+    /// Per-pixel absolute error.
+    pub error_map: ErrorMap,
+}
+
+/// Mean absolute error of two one-channel images, channel 0 of each pixel as stored
+/// (the channels of a pixel must agree: a colour image is a [`MetricError::NotGrey`]).
+pub fn mae(test: &HdrImage, reference: &HdrImage) -> Result<MaeResult, MetricError> {
+    check(test, reference)?;
+    for (image, img) in [(Which::Test, test), (Which::Reference, reference)] {
+        let pixels = img
+            .pixels
+            .iter()
+            .filter(|p| (p[0] - p[1]).abs() > 1e-6 || (p[0] - p[2]).abs() > 1e-6)
+            .count();
+        if pixels > 0 {
+            return Err(MetricError::NotGrey { image, pixels });
+        }
+    }
+    let values: Vec<f32> = test
+        .pixels
+        .iter()
+        .zip(&reference.pixels)
+        .map(|(t, r)| (t[0] - r[0]).abs())
+        .collect();
+    let covered: Vec<f64> = values
+        .iter()
+        .zip(&reference.pixels)
+        .filter(|(_, r)| r[0] > 0.0)
+        .map(|(v, _)| *v as f64)
+        .collect();
+    Ok(MaeResult {
+        mean: mean(values.iter().map(|&v| v as f64)),
+        covered_mean: if covered.is_empty() {
+            0.0
+        } else {
+            mean(covered.iter().copied())
+        },
+        covered_pixels: covered.len(),
+        max: values.iter().copied().fold(0.0, f32::max) as f64,
         error_map: ErrorMap::new(test.width, test.height, values, None),
     })
 }

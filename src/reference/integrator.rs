@@ -334,6 +334,31 @@ impl<'a> Integrator<'a> {
         f * sl.emitted * (2.0 * PI * one_minus_cos_max)
     }
 
+    /// The ambient occlusion AOV of pixel (x, y) at its centre: the mean of `rays`
+    /// [`Integrator::ao_visibility`] samples at the surface the G-buffer would hold
+    /// there (its shading normal), or `None` where the camera ray meets nothing.
+    pub fn ao_aov(
+        &self,
+        x: u32,
+        y: u32,
+        r: f32,
+        rays: u32,
+        rng: &mut Rng,
+        c: &mut Counters,
+    ) -> Option<f32> {
+        let ray = self.camera_ray(x as f32 + 0.5, y as f32 + 0.5);
+        c.rays += 1;
+        let hit = self
+            .scene
+            .intersect_with(&ray, &self.materials.camera_filter())?;
+        let sh = self.scene.surface(&ray, &hit);
+        let n = self.materials.evaluate(&sh).normal;
+        let seen = (0..rays)
+            .map(|_| self.ao_visibility(&sh, n, r, rng, c))
+            .sum::<f32>();
+        Some(seen / rays.max(1) as f32)
+    }
+
     /// One cosine-weighted ray: 1 when nothing is hit within `r`, else 0.
     fn ao_visibility(
         &self,

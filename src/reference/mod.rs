@@ -236,6 +236,41 @@ pub fn render_reference_with_stats(
     Ok((img, stats))
 }
 
+/// The ambient occlusion AOV ([`crate::frame::AmbientOcclusion`]'s definition, radius
+/// `r`) of every pixel at its centre, by `spp` cosine-weighted rays each, row-major;
+/// 0 where no surface is seen (as `render --view ao` shows the sky).
+pub fn render_ao_aov(
+    scene: &TraceScene,
+    frame: &FrameData,
+    r: f32,
+    spp: u32,
+    seed: u64,
+) -> Result<Vec<f32>, ReferenceError> {
+    let settings = ReferenceSettings {
+        spp,
+        seed,
+        ..ReferenceSettings::default()
+    };
+    validate(frame, &settings)?;
+    if !(r.is_finite() && r > 0.0) {
+        return Err(ReferenceError::AoRadius(r));
+    }
+    let integrator = Integrator::new(scene, frame, &settings);
+    let width = frame.view.width as usize;
+    let mut out = vec![0.0f32; width * frame.view.height as usize];
+    out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        let mut counters = integrator::Counters::default();
+        for (x, v) in row.iter_mut().enumerate() {
+            let pixel = (y * width + x) as u64;
+            let mut rng = sampling::Rng::for_sample(seed, pixel, 0);
+            *v = integrator
+                .ao_aov(x as u32, y as u32, r, spp, &mut rng, &mut counters)
+                .unwrap_or(0.0);
+        }
+    });
+    Ok(out)
+}
+
 /// [`render_reference`] with a BVH built beforehand from the same frame.
 pub fn render_reference_in(
     scene: &TraceScene,

@@ -265,6 +265,10 @@ impl Renderer {
         // Lamplight's own passes, in frame order: one line each.
         let builtin: Vec<(Stage, Box<dyn Pass>)> = vec![
             (Stage::Lighting, Box::new(GBufferPass::new(device, vl))),
+            (
+                Stage::Lighting,
+                Box::new(super::passes::ssao::SsaoPass::new(device, vl)),
+            ),
             (Stage::Lighting, Box::new(ForwardPass::new(device, vl))),
             (Stage::Lighting, Box::new(ForwardListsPass::new(device, vl))),
             (
@@ -732,6 +736,18 @@ impl Renderer {
         let targets = state.targets.as_mut().expect("created above");
         targets.set_baked(device, has_lightmaps);
         targets.set_emission(device, has_emission);
+        let has_ao = g.runs("ssao");
+        targets.set_ao(device, has_ao);
+        let ao = &settings.ambient_occlusion;
+        let (slices, steps) = ao.quality.slices_steps();
+        stats.ambient_occlusion = super::stats::AoStats {
+            mode: if has_ao { ao.mode.name() } else { "off" },
+            preset: ao.quality.name(),
+            slices,
+            steps,
+            resolution: "half",
+            radius: ao.radius,
+        };
         let uses = |r: Resource| {
             g.order.iter().any(|&i| {
                 let d = &g.nodes[i].decl;
@@ -764,7 +780,9 @@ impl Renderer {
             self.scene.material_count,
             frame.visible_depth_range(),
         );
-        uniform.flags[0] = has_emission as u32 | (frame.view.settings.exact_surface as u32) << 1;
+        uniform.flags[0] = has_emission as u32
+            | (frame.view.settings.exact_surface as u32) << 1
+            | (has_ao as u32) << 2;
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
         stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;

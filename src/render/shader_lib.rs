@@ -57,6 +57,10 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "debug/nonfinite_count.wgsl",
     "debug/debug_view.wgsl",
     "hud/hud.wgsl",
+    "ssao/inputs.wgsl",
+    "ssao/gtao.wgsl",
+    "ssao/denoise.wgsl",
+    "ssao/upsample.wgsl",
     "transparent/transparent.wgsl",
     "transparent/oit_composite.wgsl",
 );
@@ -118,6 +122,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     ];
     v.extend(super::passes::gbuffer::variants());
     v.extend(super::passes::antialias::variants());
+    v.extend(super::passes::ssao::variants());
     v.push(ShaderVariant::new(
         super::passes::transparent::COMPOSITE_PATH,
         &[],

@@ -64,6 +64,20 @@ pub struct ExposureStats {
     pub multiplier: Option<f32>,
 }
 
+/// The ambient occlusion a frame computed.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct AoStats {
+    /// `off` (also when the `ssao` pass skipped: see its reason) or `ssao`.
+    pub mode: &'static str,
+    /// The preset, and its slices × steps per side.
+    pub preset: &'static str,
+    pub slices: u32,
+    pub steps: u32,
+    /// `half`: the horizon search and denoise run at half the frame's width and height.
+    pub resolution: &'static str,
+    pub radius: f32,
+}
+
 /// Counters and timings of one rendered frame.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct FrameStats {
@@ -74,6 +88,7 @@ pub struct FrameStats {
     /// The exposure used, and the tonemap's name (`frame::Tonemap::name`).
     pub exposure: ExposureStats,
     pub tonemap: &'static str,
+    pub ambient_occlusion: AoStats,
     pub draws: u32,
     pub instances_drawn: u32,
     pub triangles: u64,

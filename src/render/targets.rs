@@ -88,6 +88,9 @@ pub struct FrameTargets {
     /// The G-buffer's emission target (`gbuffer::EMISSION_FORMAT`), only while frames
     /// draw materials with emissive textures: their emitted radiance.
     pub emission: Option<Target>,
+    /// The denoised ambient occlusion (`passes::ssao::AO_FORMAT`), only while frames run
+    /// the `ssao` pass.
+    pub ao: Option<Target>,
     /// 1×1 stand-in bound where a lighting layout names the baked target but the frame
     /// has none (the shader variant without `LIGHTMAPS` never reads it).
     baked_placeholder: Target,
@@ -142,6 +145,7 @@ impl FrameTargets {
             hdr: None,
             baked: None,
             emission: None,
+            ao: None,
             baked_placeholder: Target::new(
                 device,
                 "gbuffer.baked (placeholder)",
@@ -215,6 +219,7 @@ impl FrameTargets {
             .chain(self.shadow_stencil)
             .chain(self.baked)
             .chain(self.emission)
+            .chain(self.ao)
         {
             pool.release(t);
         }
@@ -233,6 +238,7 @@ impl FrameTargets {
         .chain(&self.shadow_stencil)
         .chain(&self.baked)
         .chain(&self.emission)
+        .chain(&self.ao)
         .map(Target::bytes)
         .sum()
     }
@@ -284,6 +290,31 @@ impl FrameTargets {
             )
         });
         true
+    }
+
+    /// Creates or drops the ambient occlusion target; true when it changed.
+    pub fn set_ao(&mut self, device: &wgpu::Device, on: bool) -> bool {
+        if on == self.ao.is_some() {
+            return false;
+        }
+        self.id = next_id();
+        self.ao = on.then(|| {
+            Target::new(
+                device,
+                "ambient occlusion",
+                super::passes::ssao::AO_FORMAT,
+                self.width,
+                self.height,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            )
+        });
+        true
+    }
+
+    /// The ambient occlusion target, or a placeholder the shaders do not read (the view
+    /// uniform's flag says whether the frame has AO).
+    pub fn ao_view(&self) -> &wgpu::TextureView {
+        &self.ao.as_ref().unwrap_or(&self.baked_placeholder).view
     }
 
     /// The emission target, or a black placeholder when the frame has none.

@@ -30,6 +30,8 @@ impl Resource {
     pub const DEPTH: Resource = Resource("gbuffer.depth");
     /// The G-buffer's baked (lightmap) target, in frames with lightmaps.
     pub const BAKED: Resource = Resource("gbuffer.baked");
+    /// Screen-space ambient occlusion (`passes::ssao`), in frames that compute it.
+    pub const AO: Resource = Resource("ao");
     pub const LIGHT_LISTS: Resource = Resource("light_lists");
     pub const SHADOW_STENCIL: Resource = Resource("shadow_stencil");
     /// The f32 accumulation target the additive methods resolve from.
@@ -61,6 +63,7 @@ impl Resource {
             Resource::NORMAL_MATERIAL => "rgba32uint (normal, material id)",
             Resource::DEPTH => "depth32float",
             Resource::BAKED => "rgba16float (lightmap)",
+            Resource::AO => "r8 (ambient occlusion)",
             Resource::LIGHT_LISTS => "storage buffers",
             Resource::SHADOW_STENCIL => "stencil8",
             Resource::ACCUMULATION => "rgba32float",

@@ -101,6 +101,11 @@ impl FramePlan<'_> {
             .reads(Resource::GBUFFER)
             .reads(self.frame.lightmaps.is_some().then_some(Resource::BAKED))
             .reads(self.shadow_reads())
+            .reads(
+                crate::render::passes::ssao::skip(self)
+                    .is_none()
+                    .then_some(Resource::AO),
+            )
     }
 
     /// A forward method's pass: it rasterises into HDR and depth itself.

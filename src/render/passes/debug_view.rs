@@ -1,4 +1,5 @@
-//! Shows a G-buffer channel (albedo, normal, depth, material ID) on the output.
+//! Shows a G-buffer channel (albedo, normal, depth, material ID) or the ambient
+//! occlusion on the output.
 
 use super::{display_pipeline, gbuffer_read_entries};
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
@@ -23,7 +24,14 @@ impl DebugViewPass {
     ) -> DebugViewPass {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("debug_view"),
-            entries: &gbuffer_read_entries(),
+            entries: &[
+                gbuffer_read_entries().as_slice(),
+                &[super::texture_entry(
+                    3,
+                    wgpu::TextureSampleType::Float { filterable: false },
+                )],
+            ]
+            .concat(),
         });
         let pipeline = display_pipeline(device, &VARIANT, &[view_layout, &layout], output);
         DebugViewPass {
@@ -43,6 +51,10 @@ impl Pass for DebugViewPass {
         let debug = plan.debug_view();
         PassDecl::new()
             .reads(Resource::GBUFFER)
+            .reads(
+                (debug == crate::frame::DebugView::Ao && super::ssao::skip(plan).is_none())
+                    .then_some(Resource::AO),
+            )
             .writes([Resource::DISPLAY])
             .skip_if(
                 plan.lit
@@ -69,6 +81,10 @@ impl Pass for DebugViewPass {
                     wgpu::BindGroupEntry {
                         binding: 2,
                         resource: tv(&targets.depth.view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: tv(targets.ao_view()),
                     },
                 ],
             })

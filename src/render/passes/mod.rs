@@ -15,6 +15,7 @@ pub mod multipass;
 pub mod nonfinite_count;
 pub mod shadow_stencil;
 pub mod shadows;
+pub mod ssao;
 pub mod tonemap;
 pub mod transparent;
 pub mod volumes;
@@ -203,10 +204,11 @@ impl<P> Variants<P> {
     }
 }
 
-/// Layout entries 0..=5, 8 and 10 shared by every deferred lighting method: the G-buffer
+/// Layout entries 0..=5, 8 and 10..=12 shared by every deferred lighting method: the G-buffer
 /// (10: its surface target), the material table, the lights, the counters, and (8) the
 /// G-buffer's baked target, which
-/// only `LIGHTMAPS` variants read (a 1×1 placeholder is bound otherwise).
+/// only `LIGHTMAPS` variants read (a 1×1 placeholder is bound otherwise), 11 emission
+/// and 12 ambient occlusion (placeholders when the frame has none).
 pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::BindGroupLayoutEntry> {
     let mut e: Vec<wgpu::BindGroupLayoutEntry> = gbuffer_read_entries().into();
     for t in &mut e {
@@ -220,7 +222,7 @@ pub(crate) fn deferred_entries(visibility: wgpu::ShaderStages) -> Vec<wgpu::Bind
     let mut baked = texture_entry(8, wgpu::TextureSampleType::Float { filterable: false });
     baked.visibility = visibility;
     e.push(baked);
-    for binding in [10, 11] {
+    for binding in [10, 11, 12] {
         let mut t = texture_entry(
             binding,
             wgpu::TextureSampleType::Float { filterable: false },
@@ -273,6 +275,10 @@ pub(crate) fn deferred_bindings<'a>(
         wgpu::BindGroupEntry {
             binding: 11,
             resource: tv(targets.emission_view()),
+        },
+        wgpu::BindGroupEntry {
+            binding: 12,
+            resource: tv(targets.ao_view()),
         },
     ]
 }

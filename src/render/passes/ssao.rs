@@ -1,0 +1,252 @@
+//! Screen-space ambient occlusion ([`crate::frame::AmbientOcclusion`]): a GTAO horizon
+//! search at half resolution from the G-buffer's full-resolution depth and normal
+//! (`shaders/ssao/gtao.wgsl`), a bilateral (tangent-plane distance) denoise at half
+//! resolution (`denoise.wgsl`), and a depth-aware upsample (`upsample.wgsl`) into the
+//! AO target, which the deferred lighting multiplies into the occlusion of the ambient
+//! and baked light only.
+
+use crate::frame::{AmbientOcclusion, AoMode, DebugView, FrameData};
+use crate::render::graph::pass::{FramePlan, Pass, PassContext};
+use crate::render::graph::{BindGroupCache, PassDecl, Resource};
+use crate::render::shader_lib::ShaderVariant;
+use crate::render::targets::Target;
+use bytemuck::{Pod, Zeroable};
+
+pub const GTAO: ShaderVariant = ShaderVariant::new("ssao/gtao.wgsl", &[]);
+pub const DENOISE: ShaderVariant = ShaderVariant::new("ssao/denoise.wgsl", &[]);
+pub const UPSAMPLE: ShaderVariant = ShaderVariant::new("ssao/upsample.wgsl", &[]);
+
+/// The AO image the lighting reads: visibility in [0, 1].
+pub const AO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
+/// The half-resolution images: visibility and the depth of the pixel each texel
+/// stands for.
+const HALF_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg32Float;
+
+/// The fraction of the radius over which a sample's occlusion fades out (ending at R).
+const FALLOFF: f32 = 0.1;
+
+/// Every variant the pass builds, for the shader validation test.
+pub fn variants() -> [ShaderVariant; 3] {
+    [GTAO, DENOISE, UPSAMPLE]
+}
+
+/// Mirrors `AoParams` in `shaders/ssao/inputs.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct AoParams {
+    pub radius: f32,
+    pub falloff: f32,
+    pub intensity: f32,
+    pub pad0: f32,
+    pub slices: u32,
+    pub steps: u32,
+    pub pad1: [u32; 2],
+}
+
+impl AoParams {
+    pub fn new(ao: &AmbientOcclusion) -> AoParams {
+        let (slices, steps) = ao.quality.slices_steps();
+        AoParams {
+            radius: ao.radius,
+            falloff: ao.radius * FALLOFF,
+            intensity: ao.intensity,
+            pad0: 0.0,
+            slices,
+            steps,
+            pad1: [0; 2],
+        }
+    }
+}
+
+/// Why the pass does not run this frame, if it does not. The `ao` debug view runs it
+/// whenever AO is on; a lit frame needs a deferred method and something to attenuate.
+pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
+    let frame = plan.frame;
+    let ao = &frame.view.settings.ambient_occlusion;
+    if ao.mode == AoMode::Off {
+        return Some("ambient occlusion is off".into());
+    }
+    if let Err(e) = ao.validated() {
+        return Some(e.to_string());
+    }
+    if plan.debug_view() == DebugView::Ao {
+        return None;
+    }
+    plan.lit_skip().or_else(|| {
+        if !plan.method.is_deferred() {
+            Some(format!(
+                "lighting method {} has no G-buffer normals to occlude from",
+                plan.method.name()
+            ))
+        } else if !has_ambient(frame) {
+            Some("nothing for AO to attenuate: no ambient light and no lightmaps".into())
+        } else {
+            None
+        }
+    })
+}
+
+/// The frame has light AO attenuates: ambient radiance or lightmaps.
+pub fn has_ambient(frame: &FrameData) -> bool {
+    frame.lightmaps.is_some() || frame.view.settings.ambient.max_element() > 0.0
+}
+
+#[derive(Debug)]
+pub struct SsaoPass {
+    layout: wgpu::BindGroupLayout,
+    gtao: wgpu::RenderPipeline,
+    denoise: wgpu::RenderPipeline,
+    upsample: wgpu::RenderPipeline,
+    params: wgpu::Buffer,
+    /// The half-resolution images: the noisy horizon search, and denoised.
+    half: Option<[Target; 2]>,
+    /// The three steps' groups, by the targets' and the half images' ids.
+    groups: BindGroupCache<(u64, u64), [wgpu::BindGroup; 3]>,
+}
+
+impl SsaoPass {
+    pub fn new(device: &wgpu::Device, view_layout: &wgpu::BindGroupLayout) -> SsaoPass {
+        let float = wgpu::TextureSampleType::Float { filterable: false };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ssao"),
+            entries: &[
+                super::texture_entry(0, float),
+                super::texture_entry(1, wgpu::TextureSampleType::Uint),
+                super::uniform_entry(2),
+                super::texture_entry(3, float),
+            ],
+        });
+        let layouts = [view_layout, &layout];
+        let build = |variant: &ShaderVariant, format, test: super::PixelTest| {
+            super::fullscreen_pipeline_with(
+                device,
+                variant,
+                &layouts,
+                format,
+                "fs",
+                test.state(),
+                &[],
+            )
+        };
+        use super::PixelTest::{Every, Geometry};
+        SsaoPass {
+            gtao: build(&GTAO, HALF_FORMAT, Every),
+            denoise: build(&DENOISE, HALF_FORMAT, Every),
+            upsample: build(&UPSAMPLE, AO_FORMAT, Geometry),
+            layout,
+            params: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ssao params"),
+                size: size_of::<AoParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            half: None,
+            groups: BindGroupCache::default(),
+        }
+    }
+}
+
+impl Pass for SsaoPass {
+    fn name(&self) -> &'static str {
+        "ssao"
+    }
+
+    fn declare(&self, plan: &FramePlan<'_>) -> PassDecl {
+        PassDecl::new()
+            .reads([Resource::DEPTH, Resource::NORMAL_MATERIAL])
+            .writes([Resource::AO])
+            .skip_if(skip(plan))
+            .subpass("ssao_gtao")
+            .subpass("ssao_denoise")
+            .subpass("ssao_upsample")
+    }
+
+    fn record(&mut self, cx: &mut PassContext<'_>) {
+        let (device, targets) = (cx.device, cx.targets);
+        let Some(ao) = &targets.ao else {
+            return;
+        };
+        let params = AoParams::new(&cx.plan.frame.view.settings.ambient_occlusion);
+        cx.queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        let size = (targets.width.div_ceil(2), targets.height.div_ceil(2));
+        if self
+            .half
+            .as_ref()
+            .is_none_or(|[t, _]| (t.texture.width(), t.texture.height()) != size)
+        {
+            let make = |label| {
+                Target::new(
+                    device,
+                    label,
+                    HALF_FORMAT,
+                    size.0,
+                    size.1,
+                    wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                )
+            };
+            self.half = Some([make("ssao (raw)"), make("ssao (denoised)")]);
+        }
+        let [raw, denoised] = self.half.as_ref().expect("made above");
+        let (layout, params) = (&self.layout, &self.params);
+        let group = |input: &wgpu::TextureView| {
+            let tv = wgpu::BindingResource::TextureView;
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("ssao"),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: tv(&targets.depth.view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: tv(&targets.normal_material.view),
+                    },
+                    super::buffer_entry(2, params),
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: tv(input),
+                    },
+                ],
+            })
+        };
+        let groups = self.groups.get((targets.id, raw.id), || {
+            [
+                group(&denoised.view),
+                group(&raw.view),
+                group(&denoised.view),
+            ]
+        });
+        let steps = [
+            ("ssao_gtao", &self.gtao, &raw.view, false),
+            ("ssao_denoise", &self.denoise, &denoised.view, false),
+            ("ssao_upsample", &self.upsample, &ao.view, true),
+        ];
+        for ((label, pipeline, out, tested), bind) in steps.into_iter().zip(groups) {
+            let timestamps = cx.timer.pass_writes(label);
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(label),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: out,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        // the sky, which the upsample's depth test leaves out, is unoccluded
+                        load: wgpu::LoadOp::Clear(wgpu::Color::WHITE),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: tested.then(|| wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.depth.view,
+                    depth_ops: None,
+                    stencil_ops: None,
+                }),
+                timestamp_writes: timestamps,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, bind], None);
+        }
+    }
+}
