@@ -49,8 +49,9 @@ fn visibility(px: vec2<i32>, h: vec2<i32>, depth: f32) -> f32 {
         var cos_pos = low_pos;
         var cos_neg = low_neg;
         for (var j = 0u; j < steps; j += 1u) {
-            var t = (f32(j) + noise.y) / f32(steps);
-            t = t * t;
+            // linear spacing: finer near the centre (t²) undersamples foreshortened
+            // occluders (a ceiling seen from below) and measured worse against the reference
+            let t = (f32(j) + noise.y) / f32(steps);
             // at least one half-resolution texel (2 pixels) from the centre
             let offset = omega * mix(2.0, max(radius_px, 2.0), t);
             for (var side = 0u; side < 2u; side += 1u) {
