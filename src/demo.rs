@@ -498,6 +498,19 @@ impl ApplicationHandler for Demo {
                                 });
                                 println!("anti-aliasing: {}", anti_aliasing.name());
                             }
+                            KeyCode::KeyO => {
+                                let settings = self.app.view_settings();
+                                let mut ao = settings.ambient_occlusion;
+                                ao.mode = match ao.mode {
+                                    crate::frame::AoMode::Off => crate::frame::AoMode::Ssao,
+                                    crate::frame::AoMode::Ssao => crate::frame::AoMode::Off,
+                                };
+                                self.app.set_view_settings(crate::frame::ViewSettings {
+                                    ambient_occlusion: ao,
+                                    ..settings
+                                });
+                                println!("ambient occlusion: {}", ao.mode.name());
+                            }
                             KeyCode::Space => self.paused = !self.paused,
                             _ => {}
                         }

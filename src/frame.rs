@@ -356,6 +356,7 @@ pub struct ViewSettings {
 /// It multiplies the material's own occlusion on the ambient stand-in and the baked
 /// light, never direct light.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct AmbientOcclusion {
     pub mode: AoMode,
     /// `R` in metres (world space, projected to the screen per pixel).

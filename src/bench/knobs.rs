@@ -119,6 +119,12 @@ knobs! {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.anti_aliasing = v,
     }
+    /// Ambient occlusion: `mode` (`off`, `ssao`), `radius` (m), `quality` (`low` ..
+    /// `ultra`), `intensity`, as `ViewSettings::ambient_occlusion`.
+    ao: crate::frame::AmbientOcclusion {
+        check: |v| v.validated().map(|_| ()).map_err(|e| e.to_string()),
+        apply: |frame, v| frame.view.settings.ambient_occlusion = v,
+    }
     /// Shadow filter: `off`, `hard`, `pcf`, `pcss` or `auto` (PCSS for lights with a radius).
     shadow_filter: ShadowFilter {
         check: |_v| Ok(()),
@@ -156,6 +162,7 @@ mod tests {
                 "method",
                 "shadow_resolution",
                 "aa",
+                "ao",
                 "shadow_filter",
                 "shadow_taps",
                 "shadow_cache"
