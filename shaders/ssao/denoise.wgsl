@@ -3,7 +3,7 @@
 // surface), each tap weighted by how close it lies to the pixel's tangent plane: taps
 // across a silhouette drop out. No normal weight: AO is continuous across a crease,
 // and lavapipe pays for every tap's normal decode. Writes (visibility, depth).
-#include "ssao/inputs.wgsl"
+#include "common/ao_inputs.wgsl"
 
 @fragment
 fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {

@@ -8,7 +8,7 @@
 // whose depth and normal it reads, and it samples the full-resolution depth. A 4×4
 // texel pattern rotates the slices and offsets the steps; the denoise pass averages
 // the pattern out. Writes (visibility, the pixel's depth) for the denoise and upsample.
-#include "ssao/inputs.wgsl"
+#include "common/ao_inputs.wgsl"
 
 fn interleaved(px: vec2<i32>) -> vec2<f32> {
     // 4×4 Bayer order for the slice rotation, a different permutation for the steps

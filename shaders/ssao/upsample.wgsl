@@ -2,7 +2,7 @@
 // texels around the pixel, bilinear weights times how alike their depth is to the
 // pixel's (relative), the intensity exponent last. Geometry pixels only (early depth
 // test); the sky keeps the clear value 1.
-#include "ssao/inputs.wgsl"
+#include "common/ao_inputs.wgsl"
 
 @fragment @early_depth_test(force)
 fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {

@@ -57,7 +57,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "debug/nonfinite_count.wgsl",
     "debug/debug_view.wgsl",
     "hud/hud.wgsl",
-    "ssao/inputs.wgsl",
+    "common/ao_inputs.wgsl",
     "ssao/gtao.wgsl",
     "ssao/denoise.wgsl",
     "ssao/upsample.wgsl",

@@ -30,7 +30,7 @@ pub fn variants() -> [ShaderVariant; 3] {
     [GTAO, DENOISE, UPSAMPLE]
 }
 
-/// Mirrors `AoParams` in `shaders/ssao/inputs.wgsl`.
+/// Mirrors `AoParams` in `shaders/common/ao_inputs.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct AoParams {
