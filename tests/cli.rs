@@ -106,11 +106,11 @@ fn render_writes_a_lit_image_and_stats() {
         ]
     );
     assert!(
-        s["passes"][17]["reason"]
+        s["passes"][20]["reason"]
             .as_str()
             .is_some_and(|r| r.contains("no visible blended")),
         "{}",
-        s["passes"][17]
+        s["passes"][20]
     );
     let pass = |n: &str| passes.iter().find(|p| p["name"] == n).unwrap();
     // `auto` picks clustered for 64 local lights; the other methods' passes say why they did not run.
