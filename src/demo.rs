@@ -49,6 +49,10 @@ pub struct DemoOptions {
     pub soak: Option<f64>,
     /// Where the soak's per-second curve goes (CSV; a `.json` summary beside it).
     pub soak_out: PathBuf,
+    /// An equirectangular HDR environment map (sky and image-based light), and its
+    /// intensity multiplier.
+    pub environment: Option<PathBuf>,
+    pub environment_intensity: f32,
 }
 
 impl Default for DemoOptions {
@@ -67,6 +71,8 @@ impl Default for DemoOptions {
             no_default_lights: false,
             soak: None,
             soak_out: PathBuf::from("out/soak.csv"),
+            environment: None,
+            environment_intensity: 1.0,
         }
     }
 }
@@ -94,6 +100,8 @@ pub enum DemoError {
     Render(#[from] crate::render::RenderError),
     #[error("soak failed: {0}")]
     Soak(String),
+    #[error(transparent)]
+    Environment(#[from] crate::environment::EnvironmentError),
 }
 
 const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, T = next tonemap, Space = pause lights, Esc = quit";
@@ -120,10 +128,21 @@ pub fn run(a: DemoOptions) -> Result<(), DemoError> {
             "the scene has no lights: lit by the default rig (--no-default-lights to turn it off)"
         );
     }
+    let environment = match &a.environment {
+        Some(path) => {
+            let env = crate::environment::Environment::load(path, a.environment_intensity)?;
+            for w in env.warnings() {
+                eprintln!("warning: {w}");
+            }
+            Some(env.shared())
+        }
+        None => None,
+    };
     let scene = &DemoScene {
         scene,
         lightmaps,
         default_lighting,
+        environment,
     };
     if let Some(seconds) = a.soak {
         return soak(&a, scene, seconds);
@@ -162,12 +181,14 @@ struct DemoScene {
     lightmaps: Option<crate::bake::SceneLightmaps>,
     /// The scene had no lights and the default rig lights it.
     default_lighting: bool,
+    environment: Option<std::sync::Arc<crate::environment::Environment>>,
 }
 
 /// The scene with moving lights (all but the baked ones), viewed with `method`.
 fn new_app(s: &DemoScene, (w, h): (u32, u32), a: &DemoOptions) -> SceneApp {
     let mut app = SceneApp::new(&s.scene, w, h);
     app.set_lightmaps(s.lightmaps.as_ref());
+    app.set_environment(s.environment.clone());
     app.animate_point_lights();
     let v = app.view_settings();
     app.set_view_settings(ViewSettings {

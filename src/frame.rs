@@ -803,6 +803,8 @@ pub struct FrameData {
     pub object_lights_generation: u64,
     /// Baked light for the instances whose [`InstanceData::lightmap`] is set.
     pub lightmaps: Option<Arc<FrameLightmaps>>,
+    /// The sky and image-based light; `None`: the uniform ambient and background.
+    pub environment: Option<Arc<crate::environment::Environment>>,
 }
 
 /// One lightmap atlas: linear irradiance E (W/m², rgb; a unused), row-major from the
@@ -884,6 +886,7 @@ impl FrameData {
             object_lights: builder.shared(),
             object_lights_generation: next_generation(),
             lightmaps: None,
+            environment: None,
         }
     }
 
@@ -913,6 +916,15 @@ impl FrameData {
         self.lights = Arc::new(lights);
         self.lights_generation = next_generation();
         self.lightmaps = Some(lightmaps);
+        self
+    }
+
+    /// This frame lit by `environment` (or by the uniform ambient again with `None`).
+    pub fn with_environment(
+        mut self,
+        environment: Option<Arc<crate::environment::Environment>>,
+    ) -> FrameData {
+        self.environment = environment;
         self
     }
 

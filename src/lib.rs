@@ -7,6 +7,7 @@ pub mod bake;
 pub mod bench;
 pub mod demo;
 pub mod ecs;
+pub mod environment;
 pub mod frame;
 pub mod fuzz;
 pub mod hdr;

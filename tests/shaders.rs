@@ -144,6 +144,16 @@ fn rust_mirrors_match_wgsl_layouts() {
         GpuMaterial,
         [base_color, emissive_roughness, params]
     );
+    let environment = module(&ShaderVariant::new(
+        "lighting/deferred.wgsl",
+        &["ENVIRONMENT"],
+    ));
+    assert_layout!(
+        environment,
+        "EnvironmentUniform",
+        lamplight::render::passes::environment::EnvironmentUniform,
+        [sh, params]
+    );
     let gbuffer = module(&ShaderVariant::new("gbuffer/gbuffer.wgsl", &[]));
     assert_layout!(
         gbuffer,

@@ -1,7 +1,7 @@
 // Shading shared by every lighting method, forward and deferred: a `Shading` built from a
 // surface (albedo, packed normal + material ID, pixel position and depth), the per-light
 // step, and the value written out. The includer declares `view`, `materials` and `lights`.
-#flags HEATMAP LIGHTMAPS LIGHT_UBO NO_LIGHTS POINT_LIGHTS_ONLY SHADOWS
+#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO NO_LIGHTS POINT_LIGHTS_ONLY SHADOWS
 #include "common/view.wgsl"
 #include "common/material.wgsl"
 #include "common/gbuffer.wgsl"
@@ -10,6 +10,9 @@
 #include "common/counters.wgsl"
 #if SHADOWS
 #include "common/shadows.wgsl"
+#endif
+#if ENVIRONMENT
+#include "common/environment.wgsl"
 #endif
 
 // Light `i`'s shading fields, one at a time so that drivers with real branches load
@@ -71,7 +74,12 @@ fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, n: vec
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
     var s = make_surface(albedo, rm.y, rm.x, n, normalize(-p));
     shading_occlusion = occlusion;
+#if ENVIRONMENT
+    // The environment's image-based light replaces the uniform ambient stand-in.
+    var color = mat.emissive_roughness.rgb + environment_light(s, occlusion);
+#else
     var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * occlusion;
+#endif
     if mat.params.z > 0.5 {
         color = albedo;
         s.diffuse_color = vec3<f32>(0.0);
@@ -212,6 +220,11 @@ fn apply_baked(sh: ptr<function, Shading>, baked: vec4<f32>, packed: u32) {
     shading_lightmapped = true;
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
     (*sh).color = mat.emissive_roughness.rgb + (*sh).s.diffuse_color * baked.rgb / PI * shading_occlusion;
+#if ENVIRONMENT
+    // The lightmap holds the diffuse light; the environment adds its specular.
+    let s = (*sh).s;
+    (*sh).color += environment_specular(s, environment_specular_albedo(s), shading_occlusion);
+#endif
 }
 #endif
 
@@ -234,6 +247,21 @@ fn additive_output(sh: Shading) -> vec4<f32> {
     return vec4<f32>(f32(sh.evaluated), 0.0, 0.0, 1.0);
 #else
     return vec4<f32>(sh.color, 1.0);
+#endif
+}
+
+// What a pixel without geometry at `frag` shows: the environment along the pixel's ray
+// when the frame has one, otherwise the uniform background.
+fn sky(frag: vec2<f32>) -> vec4<f32> {
+#if ENVIRONMENT
+#if HEATMAP
+    return background();
+#else
+    let d = normalize((view.world_from_view * vec4<f32>(view_ray(view, frag), 0.0)).xyz);
+    return vec4<f32>(environment_sky(d), 1.0);
+#endif
+#else
+    return background();
 #endif
 }
 

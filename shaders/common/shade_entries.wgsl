@@ -17,11 +17,11 @@ fn fs_display(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
 // The sky: what `shade_pixel` returns where the G-buffer holds no geometry, drawn there
 // by its own early depth test so that the entry points above run on geometry only.
 @fragment @early_depth_test(force)
-fn fs_sky() -> @location(0) vec4<f32> {
-    return background();
+fn fs_sky(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return sky(frag.xy);
 }
 
 @fragment @early_depth_test(force)
-fn fs_sky_display() -> @location(0) vec4<f32> {
-    return vec4<f32>(display_color(as_hdr_stores(background().rgb)), 1.0);
+fn fs_sky_display(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(display_color(as_hdr_stores(sky(frag.xy).rgb)), 1.0);
 }

@@ -14,7 +14,7 @@ fn base_fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let px = vec2<i32>(frag.xy);
     let depth = textureLoad(depth_texture, px, 0).r;
     if depth <= 0.0 {
-        return background();
+        return sky(frag.xy);
     }
     var sh = begin_shading(px, frag.xy, depth);
     let n = volume_lights[0];

@@ -49,6 +49,12 @@ pub struct DemoArgs {
     /// The soak's per-second curve (CSV; a JSON summary is written beside it).
     #[arg(long, default_value = "out/soak.csv")]
     pub soak_out: PathBuf,
+    /// An equirectangular (2:1) HDR environment map, .hdr or .exr: sky and image-based light.
+    #[arg(long)]
+    pub environment: Option<PathBuf>,
+    /// Multiplies the environment's radiance.
+    #[arg(long, default_value_t = 1.0, requires = "environment")]
+    pub environment_intensity: f32,
 }
 
 pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
@@ -67,6 +73,8 @@ pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
             no_default_lights: a.no_default_lights,
             soak: a.soak,
             soak_out: a.soak_out,
+            environment: a.environment,
+            environment_intensity: a.environment_intensity,
         },
         None => DemoOptions::default(),
     };
@@ -78,5 +86,6 @@ pub fn run(a: Option<DemoArgs>) -> Result<(), CliError> {
         DemoError::Lightmaps(e) => CliError::Lightmaps(e),
         DemoError::Render(e) => CliError::Render(e),
         DemoError::Soak(why) => CliError::Invalid(format!("soak failed: {why}")),
+        DemoError::Environment(e) => CliError::Environment(e),
     })
 }

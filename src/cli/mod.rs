@@ -71,6 +71,8 @@ pub enum CliError {
     Render(#[from] lamplight::render::RenderError),
     #[error(transparent)]
     Bake(#[from] lamplight::bake::BakeError),
+    #[error(transparent)]
+    Environment(#[from] lamplight::environment::EnvironmentError),
     #[error("{0}")]
     Invalid(String),
     #[error("window: {0}")]
@@ -146,6 +148,30 @@ pub struct LookArgs {
     /// Leave a scene without lights unlit instead of lighting it with the default rig.
     #[arg(long)]
     pub no_default_lights: bool,
+    /// An equirectangular (2:1) HDR environment map, .hdr or .exr: the sky, and the
+    /// image-based light (diffuse and specular) that replaces the uniform ambient.
+    #[arg(long)]
+    pub environment: Option<PathBuf>,
+    /// Multiplies the environment's radiance.
+    #[arg(long, default_value_t = 1.0, requires = "environment")]
+    pub environment_intensity: f32,
+}
+
+impl LookArgs {
+    /// The `--environment` map, loaded and checked; its warnings (clamped texels) go
+    /// to stderr.
+    pub fn load_environment(
+        &self,
+    ) -> Result<Option<std::sync::Arc<lamplight::environment::Environment>>, CliError> {
+        let Some(path) = &self.environment else {
+            return Ok(None);
+        };
+        let env = lamplight::environment::Environment::load(path, self.environment_intensity)?;
+        for w in env.warnings() {
+            eprintln!("warning: {w}");
+        }
+        Ok(Some(env.shared()))
+    }
 }
 
 /// `--exposure`: an EV100 number or `auto`.

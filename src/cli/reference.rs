@@ -63,7 +63,8 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
         ambient: defaults.ambient(base.ambient),
         ..base
     };
-    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, view);
+    let frame = FrameData::from_scene(&scene, a.size.0, a.size.1, view)
+        .with_environment(a.look.load_environment()?);
     let settings = ReferenceSettings {
         spp: a.spp,
         seed: a.seed,

@@ -185,6 +185,8 @@ struct RenderReport {
     method: &'static str,
     method_reason: String,
     shader_specialisations: Vec<String>,
+    /// The environment map (source, sizes, prefilter time), or why there is none.
+    environment: lamplight::render::passes::environment::EnvironmentStats,
     /// Pixel × light pairs the lighting evaluated (one extra, counted frame).
     light_evaluations: Option<u64>,
     /// Those inside the light's range.
@@ -241,6 +243,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         }
         None => None,
     };
+    let environment = a.look.load_environment()?;
     let ctx = GpuContext::headless()?;
     // The same path a game takes: the plugin's systems extract the frame, its render system draws it.
     let k = a.ssaa.isqrt();
@@ -270,6 +273,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         app.set_shadows(Some(ShadowSettings::on(a.shadows)));
     }
     app.set_lightmaps(lightmaps.as_ref());
+    app.set_environment(environment);
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -414,6 +418,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         method: last.method,
         method_reason: last.method_reason.clone(),
         shader_specialisations: last.shader_specialisations.clone(),
+        environment: last.environment.clone(),
         light_evaluations: counted.light_evaluations,
         useful_light_evaluations: counted.useful_light_evaluations,
         // The warm-up uploads the scene, on the first frame's behalf.

@@ -327,6 +327,11 @@ pub struct BakedLight;
 #[derive(Resource, Clone, Debug, Default)]
 pub struct LoadedLightmaps(pub Option<Arc<FrameLightmaps>>);
 
+/// The environment map every extracted frame carries: the sky and its image-based
+/// light (`crate::environment::Environment::load`); `None`: uniform ambient light.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct LoadedEnvironment(pub Option<Arc<crate::environment::Environment>>);
+
 /// The shared, append-only meshes, materials and textures that [`MeshHandle`] and [`MaterialHandle`] index.
 #[derive(Resource, Clone, Debug, Default)]
 pub struct AssetStore(pub Arc<Assets>);

@@ -335,6 +335,7 @@ pub fn build_frame(
     mut lights: ResMut<SlotTable<LightData>>,
     light_lists: Res<LightListState>,
     lightmaps: Res<LoadedLightmaps>,
+    environment: Res<LoadedEnvironment>,
     mut frame: ResMut<ExtractedFrame>,
     mut stats: ResMut<EcsStats>,
     mut slots: Local<VisibleSlots>,
@@ -364,6 +365,7 @@ pub fn build_frame(
             object_lights: light_lists.builder().shared(),
             object_lights_generation: light_lists.builder().generation(),
             lightmaps: lightmaps.0.clone(),
+            environment: environment.0.clone(),
         },
     );
 }
@@ -378,6 +380,7 @@ pub fn build_views(
     lights: Res<SlotTable<LightData>>,
     light_lists: Res<LightListState>,
     lightmaps: Res<LoadedLightmaps>,
+    environment: Res<LoadedEnvironment>,
     mut views: ResMut<ExtractedViews>,
 ) {
     let mut list: Vec<_> = cameras.iter().collect();
@@ -409,6 +412,7 @@ pub fn build_views(
                 object_lights: light_lists.builder().shared(),
                 object_lights_generation: light_lists.builder().generation(),
                 lightmaps: lightmaps.0.clone(),
+                environment: environment.0.clone(),
             };
             (e, frame)
         })

@@ -28,9 +28,9 @@ pub use app::{
 pub use bounds::{light_volume, update_light_volumes, update_world_bounds};
 pub use components::{
     AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows, DirectionalLight,
-    EcsStats, ExtractedFrame, ExtractedViews, ImageView, LightVolume, Lightmapped, LoadedLightmaps,
-    MaterialHandle, MeshHandle, PointLight, RenderSize, SpotLight, Transform, Visibility,
-    WorldBounds,
+    EcsStats, ExtractedFrame, ExtractedViews, ImageView, LightVolume, Lightmapped,
+    LoadedEnvironment, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderSize,
+    SpotLight, Transform, Visibility, WorldBounds,
 };
 pub use extract::{
     SlotTable, build_frame, build_views, extract_instances, extract_lights, release_previous_frame,
@@ -68,9 +68,9 @@ pub mod prelude {
     pub use super::{
         AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows,
         DirectionalLight, EcsStats, ExtractedFrame, ExtractedViews, FrameRendered, ImageView,
-        LamplightPlugin, LamplightSet, LastFrameStats, LightVolume, Lightmapped, LoadedLightmaps,
-        MaterialHandle, MeshHandle, PointLight, RenderOutput, RenderSize, SceneApp, SpotLight,
-        Transform, Visibility, VisibleEntities, WorldBounds, spawn_scene,
+        LamplightPlugin, LamplightSet, LastFrameStats, LightVolume, Lightmapped, LoadedEnvironment,
+        LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderOutput, RenderSize,
+        SceneApp, SpotLight, Transform, Visibility, VisibleEntities, WorldBounds, spawn_scene,
     };
     #[cfg(feature = "bevy_app")]
     pub use super::{FrameTime, Input, KeyCode, LamplightWindowPlugin, MouseButton, RunMode};

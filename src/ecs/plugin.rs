@@ -83,6 +83,7 @@ impl LamplightPlugin {
         world.init_resource::<LightListState>();
         world.init_resource::<LastFrameStats>();
         world.init_resource::<LoadedLightmaps>();
+        world.init_resource::<LoadedEnvironment>();
     }
 
     /// Orders `Bounds → Visibility → Extract → Render`, with `LightLists` inside `Extract`

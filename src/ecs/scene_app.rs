@@ -3,7 +3,7 @@
 
 use super::components::{
     BakedLight, Camera, CastsShadows, DirectionalLight, ExtractedFrame, Lightmapped,
-    LoadedLightmaps, PointLight, RenderSize, SpotLight, Transform,
+    LoadedEnvironment, LoadedLightmaps, PointLight, RenderSize, SpotLight, Transform,
 };
 use super::plugin::{LamplightPlugin, spawn_scene};
 use super::render::{LastFrameStats, RenderOutput};
@@ -106,6 +106,15 @@ impl SceneApp {
     /// makes the lightmaps the [`LoadedLightmaps`]. `None` removes them again.
     pub fn set_lightmaps(&mut self, lightmaps: Option<&SceneLightmaps>) {
         apply_lightmaps(&mut self.world, &self.instances, &self.lights, lightmaps);
+    }
+
+    /// Lights the scene with `environment` (the [`LoadedEnvironment`] resource): its
+    /// sky and image-based light; `None`: the uniform ambient again.
+    pub fn set_environment(
+        &mut self,
+        environment: Option<std::sync::Arc<crate::environment::Environment>>,
+    ) {
+        self.world.insert_resource(LoadedEnvironment(environment));
     }
 
     /// Makes every point light move on its own orbit as time advances, except the

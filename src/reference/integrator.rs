@@ -127,10 +127,10 @@ impl<'a> Integrator<'a> {
             };
             let Some(hit) = self.scene.intersect_with(&ray, &filter) else {
                 radiance += beta
-                    * if bounces == 0 {
-                        BACKGROUND
-                    } else {
-                        self.ambient
+                    * match &self.frame.environment {
+                        Some(env) => env.radiance(ray.dir.normalize()),
+                        None if bounces == 0 => BACKGROUND,
+                        None => self.ambient,
                     };
                 break;
             };
@@ -158,13 +158,17 @@ impl<'a> Integrator<'a> {
             radiance += beta * m.emissive;
             radiance += beta * self.direct(&bsdf, &sh, rng, c);
             if e.indirect_bounces == 0 {
-                let mut ambient = bsdf.surface.diffuse_color * self.ambient * m.occlusion;
-                if let Some(r) = e.ambient_occlusion
-                    && ambient != Vec3::ZERO
-                {
-                    ambient *= self.ao_visibility(&sh, m.normal, r, rng, c);
+                radiance += beta * self.ambient_term(&bsdf, &m, &sh, rng, c);
+            }
+            if specular_left == 0
+                && let Some(env) = &self.frame.environment
+            {
+                // The GPU's specular image-based light: the environment along one
+                // GGX-sampled direction, unoccluded (reflections off).
+                let (l, w) = sample_specular(&bsdf.surface, rng);
+                if w != Vec3::ZERO && w.is_finite() && !self.diffuse_only {
+                    radiance += beta * w * env.radiance(l.normalize()) * m.occlusion;
                 }
-                radiance += beta * ambient;
             }
 
             // Continue along one lobe, chosen in proportion to its rough weight.
@@ -237,13 +241,48 @@ impl<'a> Integrator<'a> {
             ),
             lambert: self.diffuse_only,
         };
-        let mut ambient = bsdf.surface.diffuse_color * self.ambient * m.occlusion;
+        m.emissive + self.direct(&bsdf, sh, rng, c) + self.ambient_term(&bsdf, m, sh, rng, c)
+    }
+
+    /// The ambient term of a vertex whose paths gather no diffuse light: the uniform
+    /// `diffuse_color * ambient`, or with an environment map the environment along one
+    /// cosine-sampled direction (an unbiased estimate of the diffuse irradiance the GPU
+    /// takes from SH9), times the material's occlusion; AO's visibility applies when
+    /// that effect is on, and with reflections on (the ray-traced ground truth) the
+    /// direction must also escape the scene.
+    fn ambient_term(
+        &self,
+        bsdf: &Bsdf,
+        m: &crate::scene::texture::SurfaceSample,
+        sh: &SurfaceHit,
+        rng: &mut Rng,
+        c: &mut Counters,
+    ) -> Vec3 {
+        let mut ambient = match &self.frame.environment {
+            None => bsdf.surface.diffuse_color * self.ambient * m.occlusion,
+            Some(_) if bsdf.surface.diffuse_color == Vec3::ZERO => Vec3::ZERO,
+            Some(env) => {
+                let d = cosine_hemisphere(m.normal, rng.next_f32(), rng.next_f32());
+                let escapes = !self.effects.reflections || {
+                    c.rays += 1;
+                    !self.scene.occluded_with(
+                        &Ray::new(leave(sh, d), d),
+                        &self.materials.secondary_filter(),
+                    )
+                };
+                if escapes {
+                    bsdf.surface.diffuse_color * env.radiance(d) * m.occlusion
+                } else {
+                    Vec3::ZERO
+                }
+            }
+        };
         if let Some(r) = self.effects.ambient_occlusion
             && ambient != Vec3::ZERO
         {
             ambient *= self.ao_visibility(sh, m.normal, r, rng, c);
         }
-        m.emissive + self.direct(&bsdf, sh, rng, c) + ambient
+        ambient
     }
 
     /// Light from every light source towards the viewer at this vertex.

@@ -246,11 +246,14 @@ pub fn render_reference_in(
     validate(frame, settings)?;
     let start = Instant::now();
     let (width, height) = (frame.view.width, frame.view.height);
-    let spp = if settings.pixel_jitter || settings.effects.is_stochastic() {
-        settings.spp
-    } else {
-        1
-    };
+    // An environment map is sampled by random directions.
+    let spp =
+        if settings.pixel_jitter || settings.effects.is_stochastic() || frame.environment.is_some()
+        {
+            settings.spp
+        } else {
+            1
+        };
     let integrator = Integrator::new(scene, frame, settings);
     let bar = progress_bar(progress, height);
     let rays = AtomicU64::new(0);

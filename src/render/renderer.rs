@@ -77,7 +77,7 @@ struct ViewState {
     targets: Option<FrameTargets>,
     buffer: wgpu::Buffer,
     /// The view uniform and the shadow resources, by the shadow pass's version.
-    group: Option<(u64, wgpu::BindGroup)>,
+    group: Option<((u64, u64), wgpu::BindGroup)>,
     timer: GpuTimer,
     hdr_kept: bool,
     /// Auto exposure's buffers and adaptation, once the view auto-exposes.
@@ -106,6 +106,8 @@ pub struct Renderer {
     output_format: wgpu::TextureFormat,
     view_layout: wgpu::BindGroupLayout,
     shadows: ShadowPass,
+    /// The environment map's prefiltered cube, SH and BRDF table (group 0, 16–19).
+    environment: super::passes::environment::EnvironmentGpu,
     /// Every other pass, in frame order, with its [`slot_key`].
     passes: Vec<(u32, Box<dyn Pass>)>,
     counters: LightCounters,
@@ -216,6 +218,7 @@ impl Renderer {
     pub fn new(ctx: &GpuContext, output_format: wgpu::TextureFormat) -> Renderer {
         let device = &ctx.device;
         let fragment = wgpu::ShaderStages::FRAGMENT;
+        let env_entries = super::passes::environment::view_layout_entries();
         let view_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("view"),
             // The view, then the shadow maps the SHADOWS variants sample.
@@ -251,6 +254,12 @@ impl Renderer {
                 // Also read by the light-list culling, which flags the tiles that
                 // shadow-mapped lights reach.
                 super::passes::storage_entry(5, fragment | wgpu::ShaderStages::COMPUTE),
+                // The environment (`ENVIRONMENT` variants): 16 uniform, 17 cube,
+                // 18 sampler, 19 BRDF table.
+                env_entries[0],
+                env_entries[1],
+                env_entries[2],
+                env_entries[3],
             ],
         });
         let shadows = ShadowPass::new(device);
@@ -319,6 +328,7 @@ impl Renderer {
             graph: None,
             view_layout,
             shadows,
+            environment: super::passes::environment::EnvironmentGpu::new(device, &ctx.queue),
             output_format,
             ctx: ctx.clone(),
         }
@@ -359,7 +369,9 @@ impl Renderer {
         view_buffer: &wgpu::Buffer,
         shadows: &ShadowPass,
         scene: &SceneGpu,
+        environment: &super::passes::environment::EnvironmentGpu,
     ) -> wgpu::BindGroup {
+        let [e16, e17, e18, e19] = environment.bindings();
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("view"),
             layout,
@@ -388,6 +400,10 @@ impl Renderer {
                     binding: 5,
                     resource: shadows.light_shadows.buffer.as_entire_binding(),
                 },
+                e16,
+                e17,
+                e18,
+                e19,
             ],
         })
     }
@@ -631,6 +647,10 @@ impl Renderer {
             .with(LightingFlags::LIGHT_UBO, light_ubo)
             .with(LightingFlags::POINT_LIGHTS_ONLY, point_lights_only)
             .with(LightingFlags::NO_LIGHTS, frame.lights.is_empty())
+            .with(
+                LightingFlags::ENVIRONMENT,
+                frame.environment.is_some() && debug == DebugView::Final,
+            )
             .names();
         if has_lightmaps && method.is_deferred() {
             flags = with_lightmaps(flags);
@@ -708,6 +728,22 @@ impl Renderer {
 
         let device = &self.ctx.device;
         let queue = &self.ctx.queue;
+        let lit_environment = frame
+            .environment
+            .as_deref()
+            .filter(|_| flags.contains(&"ENVIRONMENT"));
+        stats.environment = self.environment.prepare(device, queue, lit_environment);
+        if frame.environment.is_some() && lit_environment.is_none() {
+            stats.environment.reason = Some(format!(
+                "debug view `{}` shows no environment light",
+                debug.name()
+            ));
+        }
+        if lit_environment.is_some() {
+            stats
+                .shader_specialisations
+                .push("ENVIRONMENT: image-based light and sky from the environment map".into());
+        }
         let state = &mut self.views[vi];
         if state
             .targets
@@ -818,7 +854,7 @@ impl Renderer {
             if let Some(k) = display_write[i] {
                 ldr[k] = Some(self.pool.acquire(device, "display (intermediate)", ldr_key));
             }
-            let version = self.shadows.version;
+            let version = (self.shadows.version, self.environment.version);
             if state.group.as_ref().is_none_or(|(v, _)| *v != version) {
                 let group = Self::view_group(
                     device,
@@ -826,6 +862,7 @@ impl Renderer {
                     &state.buffer,
                     &self.shadows,
                     &self.scene,
+                    &self.environment,
                 );
                 state.group = Some((version, group));
             }

@@ -59,6 +59,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "hud/hud.wgsl",
     "transparent/transparent.wgsl",
     "transparent/oit_composite.wgsl",
+    "common/environment.wgsl",
+    "environment/prefilter.wgsl",
 );
 
 /// A shader entry file plus the flags that select its variant.
@@ -115,6 +117,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/depth.wgsl", &["ALPHA_MASK"]),
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
         super::passes::hud::VARIANT,
+        super::passes::environment::PREFILTER,
     ];
     v.extend(super::passes::gbuffer::variants());
     v.extend(super::passes::antialias::variants());

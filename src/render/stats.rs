@@ -122,6 +122,8 @@ pub struct FrameStats {
     /// HDR pixels holding a NaN or an infinity, counted on the GPU when
     /// `ViewSettings::count_nonfinite` asked (and the frame is lit).
     pub nonfinite_pixels: Option<u64>,
+    /// The environment map: its size and prefilter time, or why the frame has none.
+    pub environment: super::passes::environment::EnvironmentStats,
 }
 
 /// The transparency pass's work in one frame.

@@ -6,6 +6,7 @@ pub mod antialias;
 pub mod auto_exposure;
 pub mod clustered;
 pub mod debug_view;
+pub mod environment;
 pub mod forward;
 pub mod forward_lists;
 pub mod gbuffer;
@@ -38,13 +39,16 @@ use std::collections::HashMap;
 /// - `NO_LIGHTS`: no light loop at all, for frames without lights. lavapipe runs a
 ///   loop's first iteration even when no pixel enters it, which for the every-light
 ///   loop is four masked light evaluations per pixel.
-pub const LIGHTING_FLAG_BITS: [&str; 6] = [
+/// - `ENVIRONMENT`: image-based light and the sky from the frame's environment map
+///   (`common/environment.wgsl`); frames without one build none of that code.
+pub const LIGHTING_FLAG_BITS: [&str; 7] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
     "LIGHT_UBO",
     "POINT_LIGHTS_ONLY",
     "NO_LIGHTS",
+    "ENVIRONMENT",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
@@ -59,6 +63,7 @@ impl LightingFlags {
     pub const LIGHT_UBO: LightingFlags = LightingFlags(1 << 3);
     pub const POINT_LIGHTS_ONLY: LightingFlags = LightingFlags(1 << 4);
     pub const NO_LIGHTS: LightingFlags = LightingFlags(1 << 5);
+    pub const ENVIRONMENT: LightingFlags = LightingFlags(1 << 6);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
