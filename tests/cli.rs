@@ -224,6 +224,24 @@ fn bad_inputs_fail_with_a_named_error_and_write_nothing() {
             ],
             "--frames",
         ),
+        (
+            vec![
+                "render".into(),
+                asset("scenes/arena_0.gltf").display().to_string(),
+                "--environment".into(),
+                d.join("missing.hdr").display().to_string(),
+            ],
+            "missing.hdr",
+        ),
+        (
+            vec![
+                "reference".into(),
+                asset("scenes/arena_0.gltf").display().to_string(),
+                "--environment".into(),
+                asset("scenes/make_arena.py").display().to_string(),
+            ],
+            "use .hdr or .exr",
+        ),
     ];
     for (args, needle) in cases {
         let out = d.join("never.png");

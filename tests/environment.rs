@@ -308,3 +308,64 @@ fn bad_environment_files_are_typed_errors() {
     assert!(hdr.pixels.iter().flatten().all(|c| c.is_finite()));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The reference samples the same environment (escaping rays, the diffuse term along
+/// cosine-sampled directions, the specular along GGX-sampled ones), so without the
+/// GPU's multiple-scattering compensation (which the reference's single-scattering BRDF
+/// lacks) each sphere's mean agrees; a wrong environment does not.
+#[test]
+fn reference_sees_the_same_environment() {
+    let env_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/env/sky.hdr");
+    let env = || {
+        Environment::load(&env_path, 1.0)
+            .unwrap()
+            .with_compensation(false)
+    };
+    let scene = furnace_scene();
+    let f = frame(&scene, Some(env()));
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let gpu_means = sphere_means(&f, &render(&mut r, &f, "environment_gpu_vs_reference"));
+    let settings = lamplight::reference::ReferenceSettings {
+        spp: 16,
+        ..Default::default()
+    };
+    let truth = lamplight::reference::render_reference(&f, &settings, false).unwrap();
+    save_image("environment_reference", &truth.to_display(1.0));
+    let truth_means = sphere_means(&f, &truth);
+    let worst = |a: &[[Vec3; 6]; 2], b: &[[Vec3; 6]; 2]| {
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .map(|(a, b)| ((*a - *b).abs() / b.max(Vec3::splat(1e-3))).max_element())
+            .fold(0.0f32, f32::max)
+    };
+    let err = worst(&gpu_means, &truth_means);
+    eprintln!("GPU {gpu_means:?}\nreference {truth_means:?}\nworst relative difference {err}");
+    assert!(err < 0.07, "GPU and reference disagree by {err}");
+    // The sky itself matches too.
+    let (a, b) = (
+        hdr_corner(&render(&mut r, &f, "environment_gpu_sky")),
+        hdr_corner(&truth),
+    );
+    assert!(((a - b).abs() / b).max_element() < 0.03, "{a} {b}");
+    // The same reference against a GPU frame under a 20 % dimmer sky fails.
+    let dim = frame(
+        &scene,
+        Some(
+            Environment::load(&env_path, 0.8)
+                .unwrap()
+                .with_compensation(false),
+        ),
+    );
+    let dim_means = sphere_means(&dim, &render(&mut r, &dim, "environment_gpu_dim"));
+    assert!(worst(&dim_means, &truth_means) > 0.07);
+}
+
+fn hdr_corner(img: &HdrImage) -> Vec3 {
+    (0..8)
+        .flat_map(|y| (0..8).map(move |x| (x, y)))
+        .map(|(x, y)| img.get(x, y))
+        .sum::<Vec3>()
+        / 64.0
+}

@@ -1,6 +1,7 @@
 """Writes assets/env/sky.hdr: a small procedural equirectangular sky (Radiance RGBE,
 flat/uncompressed scanlines), 256x128. Blue zenith to a bright horizon, a warm soft sun
-disc of ~10 degrees (broad enough that path tracing converges), a grey-brown ground with a
+disc of 10 degrees radius, radiance 6 (broad and dim enough that the reference's
+BSDF-sampled escaping rays converge without fireflies), a grey-brown ground with a
 checker of darker tiles (a visible pattern in mirror reflections). Python stdlib only."""
 import math, os, struct
 
@@ -29,10 +30,10 @@ def radiance(d):
         tile = (int(math.degrees(phi + math.pi) / 20) + int(math.degrees(math.asin(-y)) / 20)) % 2
         g = 0.35 if tile else 0.18
         sky = [g, g * 0.85, g * 0.7]
-    if ang < 5.0:
-        sky = [s + 40.0 * v for s, v in zip(sky, (1.0, 0.9, 0.75))]
-    elif ang < 20.0:
-        k = 2.0 * math.exp(-(ang - 5.0) / 4.0)
+    if ang < 10.0:
+        sky = [s + 6.0 * v for s, v in zip(sky, (1.0, 0.9, 0.75))]
+    elif ang < 30.0:
+        k = 1.5 * math.exp(-(ang - 10.0) / 6.0)
         sky = [s + k * v for s, v in zip(sky, (1.0, 0.85, 0.6))]
     return sky
 

@@ -271,7 +271,16 @@ impl<'a> Integrator<'a> {
                     )
                 };
                 if escapes {
-                    bsdf.surface.diffuse_color * env.radiance(d) * m.occlusion
+                    // The BRDF's diffuse lobe is weighted by 1 - F(v.h) (`shading::brdf`).
+                    let s = &bsdf.surface;
+                    let h = (s.v + d).normalize_or_zero();
+                    let fresnel = s.f0 + (Vec3::ONE - s.f0) * (1.0 - s.v.dot(h).max(0.0)).powi(5);
+                    let weight = if self.diffuse_only {
+                        Vec3::ONE
+                    } else {
+                        Vec3::ONE - fresnel
+                    };
+                    s.diffuse_color * weight * env.radiance(d) * m.occlusion
                 } else {
                     Vec3::ZERO
                 }
