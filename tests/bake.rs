@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{add, plane, save_image, two_boxes, unit_box};
+use common::{add, plane, save_image, sphere, two_boxes, unit_box};
 use glam::{Mat4, Quat, Vec2, Vec3};
 use lamplight::bake::{
     BakeError, BakeReport, BakeSettings, Lightmaps, Selection, Tile, bake, bake_to_dir,
@@ -302,26 +302,6 @@ fn results_do_not_depend_on_the_thread_count() {
     let (one, two) = (run(1), run(3));
     assert_eq!(one.atlases, two.atlases);
     assert!(one.atlases[0].pixels.iter().any(|p| p[0] > 0.0));
-}
-
-fn sphere(rings: u32, segs: u32) -> MeshData {
-    let (mut pos, mut idx) = (Vec::new(), Vec::new());
-    for r in 0..=rings {
-        let th = std::f32::consts::PI * r as f32 / rings as f32;
-        for k in 0..=segs {
-            let ph = 2.0 * std::f32::consts::PI * k as f32 / segs as f32;
-            pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
-        }
-    }
-    for r in 0..rings {
-        for k in 0..segs {
-            let a = r * (segs + 1) + k;
-            let b = a + segs + 1;
-            idx.extend([a, a + 1, b, a + 1, b + 1, b]);
-        }
-    }
-    let nrm = pos.clone();
-    MeshData::new("sphere", pos, Some(nrm), None, idx)
 }
 
 #[test]

@@ -11,7 +11,7 @@ use lamplight::environment::{Environment, EnvironmentError};
 use lamplight::frame::{Exposure, FrameData, ViewSettings};
 use lamplight::hdr::HdrImage;
 use lamplight::render::HeadlessRenderer;
-use lamplight::scene::{Material, MeshData, Scene};
+use lamplight::scene::{Material, Scene};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -21,26 +21,6 @@ const H: u32 = 160;
 const ROUGHNESS: [f32; 6] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0];
 /// How far the furnace may be from the environment (issue #19: 2 %).
 const FURNACE_TOLERANCE: f32 = 0.02;
-
-fn sphere(rings: u32, segs: u32) -> MeshData {
-    let (mut pos, mut idx) = (Vec::new(), Vec::new());
-    for r in 0..=rings {
-        let th = std::f32::consts::PI * r as f32 / rings as f32;
-        for k in 0..=segs {
-            let ph = 2.0 * std::f32::consts::PI * k as f32 / segs as f32;
-            pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
-        }
-    }
-    for r in 0..rings {
-        for k in 0..segs {
-            let a = r * (segs + 1) + k;
-            let b = a + segs + 1;
-            idx.extend([a, a + 1, b, a + 1, b + 1, b]);
-        }
-    }
-    let nrm = pos.clone();
-    MeshData::new("sphere", pos, Some(nrm), None, idx)
-}
 
 fn centre(row: usize, i: usize) -> Vec3 {
     Vec3::new(-5.0 + 2.0 * i as f32, 1.1 - 2.2 * row as f32, 0.0)

@@ -145,27 +145,45 @@ fn rgba16(texels: impl Iterator<Item = [f32; 4]>) -> Vec<u8> {
         .collect()
 }
 
+/// A sampled `Rgba16Float` 2D texture of `(width, height, mips)` from `data` (f16 texels,
+/// mip 0 first).
+fn rgba16_texture(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    label: &str,
+    (width, height, mips): (u32, u32, u32),
+    data: &[u8],
+) -> wgpu::Texture {
+    device.create_texture_with_data(
+        queue,
+        &wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: mips,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba16Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        },
+        wgpu::util::TextureDataOrder::LayerMajor,
+        data,
+    )
+}
+
 impl EnvironmentGpu {
     /// The placeholders, and the split-sum BRDF table, computed here (start-up).
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> EnvironmentGpu {
         let lut = crate::environment::brdf_lut();
-        let lut_texture = device.create_texture_with_data(
+        let lut_texture = rgba16_texture(
+            device,
             queue,
-            &wgpu::TextureDescriptor {
-                label: Some("environment brdf table"),
-                size: wgpu::Extent3d {
-                    width: BRDF_LUT_SIZE,
-                    height: BRDF_LUT_SIZE,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba16Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+            "environment brdf table",
+            (BRDF_LUT_SIZE, BRDF_LUT_SIZE, 1),
             &rgba16(lut.iter().map(|[a, b]| [*a, *b, 0.0, 1.0])),
         );
         let placeholder = cube(device, 1, 1);
@@ -287,23 +305,11 @@ impl EnvironmentGpu {
             .iter()
             .flat_map(|(_, _, t)| rgba16(t.iter().map(|c| [c[0], c[1], c[2], 1.0])))
             .collect();
-        let source = device.create_texture_with_data(
+        let source = rgba16_texture(
+            device,
             queue,
-            &wgpu::TextureDescriptor {
-                label: Some("environment equirect"),
-                size: wgpu::Extent3d {
-                    width: env.width,
-                    height: env.height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: mips.len() as u32,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba16Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+            "environment equirect",
+            (env.width, env.height, mips.len() as u32),
             &data,
         );
         let source_view = source.create_view(&Default::default());
