@@ -702,23 +702,11 @@ impl SceneGpu {
                 let t = a.texels.get(k).copied().unwrap_or([0.0; 4]);
                 data.extend([t[0], t[1], t[2], 1.0].map(f16_bits));
             }
-            let t = device.create_texture_with_data(
+            let t = super::passes::environment::rgba16_texture(
+                device,
                 queue,
-                &wgpu::TextureDescriptor {
-                    label: Some("lightmap atlas"),
-                    size: wgpu::Extent3d {
-                        width: w,
-                        height: h,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: wgpu::TextureFormat::Rgba16Float,
-                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                    view_formats: &[],
-                },
-                wgpu::util::TextureDataOrder::LayerMajor,
+                "lightmap atlas",
+                (w, h, 1),
                 bytemuck::cast_slice(&data),
             );
             bytes += (data.len() * 2) as u64;

@@ -146,8 +146,8 @@ fn rgba16(texels: impl Iterator<Item = [f32; 4]>) -> Vec<u8> {
 }
 
 /// A sampled `Rgba16Float` 2D texture of `(width, height, mips)` from `data` (f16 texels,
-/// mip 0 first).
-fn rgba16_texture(
+/// mip 0 first): the BRDF table, the equirect, the lightmap atlases.
+pub(crate) fn rgba16_texture(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     label: &str,
