@@ -341,7 +341,7 @@ fn the_pass_says_why_it_skips() {
     assert!(!ran && mode == "off");
     assert_eq!(
         why.as_deref(),
-        Some("nothing for AO to attenuate: no ambient light and no lightmaps")
+        Some("nothing for AO to attenuate: no ambient light, no environment and no lightmaps")
     );
     let off = settings(DebugView::Final, AmbientOcclusion::DEFAULT);
     assert_eq!(

@@ -79,16 +79,21 @@ pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
                 plan.method.name()
             ))
         } else if !has_ambient(frame) {
-            Some("nothing for AO to attenuate: no ambient light and no lightmaps".into())
+            Some(
+                "nothing for AO to attenuate: no ambient light, no environment and no lightmaps"
+                    .into(),
+            )
         } else {
             None
         }
     })
 }
 
-/// The frame has light AO attenuates: ambient radiance or lightmaps.
+/// The frame has light AO attenuates: ambient radiance, an environment or lightmaps.
 pub fn has_ambient(frame: &FrameData) -> bool {
-    frame.lightmaps.is_some() || frame.view.settings.ambient.max_element() > 0.0
+    frame.lightmaps.is_some()
+        || frame.environment.is_some()
+        || frame.view.settings.ambient.max_element() > 0.0
 }
 
 #[derive(Debug)]
