@@ -462,10 +462,16 @@ pub struct ShadowConfig {
     /// Filter taps for PCF and for PCSS's penumbra filter (1..=64); `None`: each
     /// filter's own default, [`ShadowConfig::PCF_TAPS`] or [`ShadowConfig::PCSS_TAPS`].
     pub taps: Option<u32>,
-    /// Layers of the shadow texture array: a spot light takes 1, a point light 6, a
-    /// directional light one per cascade. Lights beyond it, least important on screen
-    /// first, lose their shadows (the stats list them).
+    /// Most shadow maps in a frame: a spot light takes 1, a point light 6, a directional
+    /// light one per cascade. Lights beyond it, least important on screen first, lose
+    /// their shadows (the stats list them).
     pub capacity: u32,
+    /// Side of a shadow-atlas page in texels (a power of two; the largest block), and the
+    /// most pages (texture layers) the atlas may open. Maps get power-of-two blocks
+    /// from their light's on-screen size; when they cannot all fit, every light's
+    /// blocks get smaller, then the least important lights lose their shadows.
+    pub atlas_page: u32,
+    pub atlas_pages: u32,
     /// Cascades of a directional light (1..=4).
     pub cascades: u32,
     /// Largest map resolution; lights asking for more are clamped to it.
@@ -483,12 +489,14 @@ impl ShadowConfig {
     /// (BENCHMARKS.md).
     pub const PCSS_TAPS: u32 = 8;
 
-    /// The defaults: auto filter, each filter's default taps, 24 layers, 4 cascades, at
-    /// most 4096², cached.
+    /// The defaults: auto filter, each filter's default taps, 4096 maps, atlas pages of
+    /// 4096² (at most 4), 4 cascades, at most 4096², cached.
     pub const DEFAULT: ShadowConfig = ShadowConfig {
         filter: ShadowFilter::Auto,
         taps: None,
-        capacity: 24,
+        capacity: 4096,
+        atlas_page: 4096,
+        atlas_pages: 4,
         cascades: 4,
         max_resolution: 4096,
         cache: true,

@@ -10,9 +10,12 @@
 struct ShadowMap {
     // camera-relative position (w = 1) to the map's reverse-Z clip space
     clip_from_camera: mat4x4<f32>,
-    // xy: the map's share of the array layer (resolution / layer size), z: layer,
+    // xy: the map's block origin in its atlas page (uv), z: page (array layer),
     // w: resolution in texels (0: the map holds no caster, everything is lit)
     viewport: vec4<f32>,
+    // x: the map's side as a share of the page (resolution / page size), yz: the block
+    // origin in texels
+    extent: vec4<f32>,
     // x: 1 orthographic, 0 perspective; y: near plane (perspective); z: world size of a
     // texel (orthographic) or of a texel per unit of distance (perspective); w: emitter radius
     params: vec4<f32>,
@@ -83,15 +86,17 @@ fn next_disk_dir(dir: vec2<f32>) -> vec2<f32> {
 }
 
 // One bilinear comparison at map uv `uv` (0..1 within the map) against `ref_depth`.
+// Clamped to the centres of the map's edge texels, so the filter never reads a
+// neighbouring block of the atlas.
 fn shadow_compare(m: ShadowMap, uv: vec2<f32>, ref_depth: f32) -> f32 {
     let res = m.viewport.w;
-    let t = clamp(uv, vec2<f32>(0.5 / res), vec2<f32>(1.0 - 0.5 / res)) * m.viewport.xy;
+    let t = m.viewport.xy + clamp(uv, vec2<f32>(0.5 / res), vec2<f32>(1.0 - 0.5 / res)) * m.extent.x;
     return textureSampleCompareLevel(shadow_atlas, shadow_cmp, t, i32(m.viewport.z), ref_depth);
 }
 
 fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
     let res = m.viewport.w;
-    let texel = vec2<i32>(clamp(uv * res, vec2<f32>(0.0), vec2<f32>(res - 1.0)));
+    let texel = vec2<i32>(clamp(uv * res, vec2<f32>(0.0), vec2<f32>(res - 1.0)) + m.extent.yz);
     return textureLoad(shadow_atlas, texel, i32(m.viewport.z), 0);
 }
 

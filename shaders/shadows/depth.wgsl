@@ -1,7 +1,8 @@
 #flags ALPHA_MASK
-// Shadow-map depth pass: every caster drawn into one light's map (a spot light, a
-// point-light face or a cascade). Positions are made camera-relative before the
-// projection, like the lighting passes see them, which keeps precision far from the origin.
+// Shadow-map depth pass: the casters of one light's map (a spot light, a point-light face
+// or a cascade) drawn into its block of the shadow atlas. Positions are made
+// camera-relative before the projection, like the lighting passes see them, which keeps
+// precision far from the origin.
 
 struct ShadowView {
     // camera-relative position (w = 1) to the map's reverse-Z clip space
@@ -12,11 +13,22 @@ struct ShadowView {
 
 @group(0) @binding(0) var<uniform> shadow_view: ShadowView;
 @group(0) @binding(1) var<storage, read> casters: array<mat4x4<f32>>;
+// Per map, the caster-buffer slots of the instances in its frustum: the instance index
+// of a draw picks one.
+@group(0) @binding(2) var<storage, read> caster_ids: array<u32>;
 
 fn caster_clip(position: vec3<f32>, instance: u32) -> vec4<f32> {
-    let m = casters[instance];
+    let m = casters[caster_ids[instance]];
     let rel = (m * vec4<f32>(position, 0.0)).xyz + (m[3].xyz - shadow_view.camera.xyz);
     return shadow_view.clip_from_camera * vec4<f32>(rel, 1.0);
+}
+
+// The far depth (0, reverse-Z) over the viewport: clears one block of a page before its
+// map is drawn, leaving the other blocks as they are.
+@vertex
+fn vs_clear(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
+    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
 }
 
 @vertex

@@ -214,6 +214,10 @@ struct RenderReport {
     /// Every shadow map: rendered, reused or skipped with the reason (first and last frame).
     shadow_maps_first_frame: Vec<ShadowMapStats>,
     shadow_maps_last_frame: Vec<ShadowMapStats>,
+    /// The shadow atlas on the first and the last frame: pages, fill, resolutions, maps
+    /// rendered and reused.
+    shadow_atlas_first_frame: lamplight::render::ShadowAtlasStats,
+    shadow_atlas_last_frame: lamplight::render::ShadowAtlasStats,
     /// The transparency pass of the last frame (light evaluations from the counted one).
     transparency: lamplight::render::stats::TransparencyStats,
 }
@@ -430,6 +434,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         second_frame_ms: second.wall_ms,
         shadow_maps_first_frame: first.shadow_maps.clone(),
         shadow_maps_last_frame: last.shadow_maps.clone(),
+        shadow_atlas_first_frame: first.shadow_atlas.clone(),
+        shadow_atlas_last_frame: last.shadow_atlas.clone(),
         transparency: lamplight::render::stats::TransparencyStats {
             light_evaluations: counted.transparency.light_evaluations,
             useful_light_evaluations: counted.transparency.useful_light_evaluations,

@@ -118,6 +118,7 @@ impl GpuLight {
 pub struct GpuShadowMap {
     pub clip_from_camera: [[f32; 4]; 4],
     pub viewport: [f32; 4],
+    pub extent: [f32; 4],
     pub params: [f32; 4],
     pub split: [f32; 4],
 }

@@ -12,6 +12,7 @@ pub mod renderer;
 pub mod sanitize;
 pub mod scene_gpu;
 pub mod shader_lib;
+pub mod shadow_atlas;
 pub mod stats;
 pub mod surface;
 pub mod targets;
@@ -22,4 +23,6 @@ pub use context::{GpuContext, GpuError};
 pub use headless::HeadlessRenderer;
 pub use renderer::{RenderError, Renderer, ViewId};
 pub use sanitize::{IgnoredEntity, sanitize_frame};
-pub use stats::{ExposureStats, FrameStats, PassStats, ShadowMapState, ShadowMapStats};
+pub use stats::{
+    ExposureStats, FrameStats, PassStats, ShadowAtlasStats, ShadowMapState, ShadowMapStats,
+};

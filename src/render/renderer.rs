@@ -17,7 +17,7 @@ use super::passes::{
     transparent::TransparentPass, uniform_entry, volumes::VolumesPass, with_lightmaps,
 };
 use super::scene_gpu::SceneGpu;
-use super::stats::{ExposureStats, FrameStats, PassStats};
+use super::stats::{ExposureStats, FrameStats, PassStats, ShadowAtlasStats};
 use super::targets::{FrameTargets, Target, hdr_key};
 use super::timing::{FrameTimes, GpuTimer};
 use crate::frame::{DebugView, Exposure, FrameData, LightType, LightingMethod};
@@ -962,6 +962,11 @@ impl Renderer {
         } else {
             stats.shadow_maps = shadow_plan.skipped.clone();
         }
+        stats.shadow_atlas = ShadowAtlasStats {
+            rendered: stats.shadow_atlas.rendered,
+            reused: stats.shadow_atlas.reused,
+            ..shadow_plan.atlas.clone()
+        };
         let (scene, lm_draws) = (&self.scene, &self.scene.lightmap_draws);
         stats.instances_drawn =
             scene.draws.iter().map(|d| d.instance_count).sum::<u32>() + lm_draws.len() as u32;

@@ -39,6 +39,31 @@ pub struct ShadowMapStats {
     pub state: ShadowMapState,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// Its atlas block (page, x, y, side in texels), when it has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub block: Option<[u32; 4]>,
+}
+
+/// The shadow atlas in one frame: its pages, how full, and the maps' resolutions.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct ShadowAtlasStats {
+    /// Side of a page in texels; pages opened (texture layers) and the most there may be.
+    pub page_size: u32,
+    pub pages: u32,
+    pub max_pages: u32,
+    /// Texels in allocated blocks, and in all the pages there may be.
+    pub texels_used: u64,
+    pub texels_capacity: u64,
+    /// Lights that asked for shadows, and those that got maps.
+    pub lights_asked: u32,
+    pub lights_shadowed: u32,
+    /// Steps every light's block was made smaller by so that all fit (0: none).
+    pub downscaled_levels: u32,
+    /// Maps per resolution (texels per side).
+    pub resolutions: std::collections::BTreeMap<u32, u32>,
+    /// Maps drawn, reused and skipped this frame (see `FrameStats::shadow_maps`).
+    pub rendered: u32,
+    pub reused: u32,
 }
 
 /// An instance's lightmap entry the renderer could not use: the instance is drawn and
@@ -94,6 +119,8 @@ pub struct FrameStats {
     pub wall_ms: f64,
     /// Every shadow map of every shadow-casting light: rendered, reused or skipped.
     pub shadow_maps: Vec<ShadowMapStats>,
+    /// The shadow atlas's pages, fill and resolutions.
+    pub shadow_atlas: ShadowAtlasStats,
     /// Instances lit by their lightmap entry.
     pub lightmapped_instances: u32,
     /// Instances whose lightmap entry was unusable, with the reason.

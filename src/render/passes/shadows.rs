@@ -19,8 +19,10 @@ use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{GrowableBuffer, SceneGpu, VERTEX_STRIDE};
 use crate::render::shader_lib::{ShaderVariant, create_module};
-use crate::render::stats::{ShadowMapState, ShadowMapStats};
+use crate::render::shadow_atlas::{AtlasAllocator, Block};
+use crate::render::stats::{ShadowAtlasStats, ShadowMapState, ShadowMapStats};
 use glam::{DMat4, DVec3, DVec4, Vec3};
+use std::collections::HashMap;
 use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
 
@@ -53,16 +55,26 @@ pub struct PlannedMap {
     pub light: u32,
     pub name: String,
     pub resolution: u32,
-    pub layer: u32,
+    /// Its atlas block; `None` when the map holds no caster (nothing to draw, every
+    /// receiver is lit).
+    pub block: Option<Block>,
+    /// The casting instances whose bounds meet its frustum (and the light's volume): the
+    /// only ones drawn into it.
+    pub casters: Vec<u32>,
     /// The map's world-to-clip matrix in f64 (`gpu.clip_from_camera` is it for
     /// camera-relative positions).
     pub clip_from_world: DMat4,
-    /// The map as the shader reads it (viewport filled in once the layer size is known).
+    /// The map as the shader reads it (viewport and extent filled in with its block).
     pub gpu: GpuShadowMap,
     /// Equal keys mean equal depth contents.
     pub key: u64,
+}
+
+impl PlannedMap {
     /// The map's frustum holds no caster: nothing to draw, every receiver is lit.
-    pub empty: bool,
+    pub fn empty(&self) -> bool {
+        self.casters.is_empty()
+    }
 }
 
 /// What the shadow pass does this frame.
@@ -73,8 +85,8 @@ pub struct ShadowPlan {
     /// for a directional light its cascades' view-depth splits as f32 bits (the
     /// shader picks a cascade without a loop).
     pub light_shadows: Vec<[u32; 8]>,
-    /// Layer size: the largest resolution of a planned map.
-    pub layer_size: u32,
+    /// The atlas: its pages, how full, the maps' resolutions.
+    pub atlas: ShadowAtlasStats,
     /// Lights and maps that get no map, with the reason.
     pub skipped: Vec<ShadowMapStats>,
     /// Some light asked for shadows.
@@ -158,12 +170,12 @@ fn casts(frame: &FrameData, i: usize) -> bool {
     !mats.get(m).is_some_and(|m| m.is_blended())
 }
 
-/// Per light: indices of the casting instances whose bounds meet the light's volume,
-/// hashed with their transforms and meshes; `None` when there is none.
-fn casters_hash(frame: &FrameData, light: &LightData) -> Option<u64> {
+/// Per light: the casting instances whose bounds meet the light's volume, and their
+/// indices hashed with their transforms and meshes; `None` when there is none.
+fn light_casters(frame: &FrameData, light: &LightData) -> Option<(u64, Vec<u32>)> {
     let sphere = light.bounding_sphere();
     let mut h = DefaultHasher::new();
-    let mut any = false;
+    let mut list = Vec::new();
     for (i, inst) in frame.instances.iter().enumerate() {
         if inst.bounds.is_empty() || !casts(frame, i) {
             continue;
@@ -174,22 +186,22 @@ fn casters_hash(frame: &FrameData, light: &LightData) -> Option<u64> {
                 continue;
             }
         }
-        any = true;
+        list.push(i as u32);
         i.hash(&mut h);
         inst.mesh.0.hash(&mut h);
         hash_f32s(&mut h, &inst.world.to_cols_array());
     }
-    any.then(|| h.finish())
+    (!list.is_empty()).then(|| (h.finish(), list))
 }
 
-/// Whether any instance's bounds meet the frustum of `clip_from_world`.
-fn frustum_has_caster(frame: &FrameData, clip_from_world: &DMat4) -> bool {
+/// Those of `casters` whose bounds meet the frustum of `clip_from_world`.
+fn frustum_casters(frame: &FrameData, casters: &[u32], clip_from_world: &DMat4) -> Vec<u32> {
     let f = Frustum::from_clip_from_world(&clip_from_world.as_mat4());
-    frame
-        .instances
+    casters
         .iter()
-        .enumerate()
-        .any(|(k, i)| !i.bounds.is_empty() && casts(frame, k) && f.intersects_aabb(&i.bounds))
+        .copied()
+        .filter(|&k| f.intersects_aabb(&frame.instances[k as usize].bounds))
+        .collect()
 }
 
 /// On-screen importance of a light's volume: about its angular size from the camera.
@@ -203,115 +215,380 @@ fn importance(frame: &FrameData, light: &LightData) -> f32 {
     }
 }
 
-/// Decides every shadow map of the frame (see the module docs); whether a planned map
-/// is reused is [`ShadowPass::run`]'s call, by the keys its layers hold.
-pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPlan {
-    let cfg = frame.view.settings.shadows;
-    let mut out = ShadowPlan {
-        light_shadows: vec![[0; 8]; frame.lights.len().max(1)],
-        ..Default::default()
+/// Smallest atlas block (texels per side): a light far away still gets this much.
+pub const MIN_BLOCK: u32 = 64;
+/// Frames in a row a light must want one size step more (or less) before its block
+/// changes size; wanting more than one step off changes it at once.
+pub const HYSTERESIS_FRAMES: u32 = 8;
+
+/// log2 of the block side a light wants: its requested resolution when it is directional
+/// or the camera is in its volume, else about the pixels its volume spans on screen
+/// (a face then gets about a texel per pixel of the volume's diameter).
+fn wanted_log2(frame: &FrameData, light: &LightData, requested: u32) -> f32 {
+    let full = (requested.max(1) as f32).log2();
+    let Some((c, r)) = light.bounding_sphere() else {
+        return full;
     };
-    let frustum = frame.view.frustum();
-    let capacity = cfg.capacity.min(max_layers);
-    let mut candidates: Vec<(u32, f32, u32, u64)> = Vec::new();
-    for (li, light) in frame.lights.iter().enumerate() {
-        if !light.shadows.enabled {
-            continue;
-        }
-        out.any_requested = true;
-        let skip = |reason: String| ShadowMapStats {
-            light: li as u32,
-            map: "light".into(),
-            resolution: light.shadows.resolution,
-            state: ShadowMapState::Skipped,
-            reason: Some(reason),
-        };
-        if cfg.filter == ShadowFilter::Off {
-            out.skipped.push(skip("the shadow filter is off".into()));
-            continue;
-        }
-        let finite = light.position.is_finite()
-            && light.direction.is_finite()
-            && light.direction != Vec3::ZERO
-            && (light.ty == LightType::Directional || (light.range > 0.0));
-        if !finite {
-            out.skipped.push(skip(
-                "the light's position, direction or range is invalid".into(),
-            ));
-            continue;
-        }
-        if let Some((c, r)) = light.bounding_sphere()
-            && !frustum.intersects_sphere(c, r)
-        {
-            out.skipped
-                .push(skip("the light's volume is outside the view".into()));
-            continue;
-        }
-        let Some(casters) = casters_hash(frame, light) else {
-            out.skipped
-                .push(skip("no shadow caster in the light's volume".into()));
-            continue;
-        };
-        let layers = match light.ty {
-            LightType::Directional => cfg.cascades.clamp(1, 4),
-            LightType::Spot if light.cos_outer.acos() <= SPOT_MAX_HALF_ANGLE => 1,
-            _ => 6,
-        };
-        candidates.push((li as u32, importance(frame, light), layers, casters));
+    let d = c.distance(frame.view.position());
+    if d <= r * 1.01 {
+        return full;
     }
-    candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-    let mut next_layer = 0u32;
-    for (rank, &(li, _, layers, casters)) in candidates.iter().enumerate() {
-        let light = &frame.lights[li as usize];
-        if next_layer + layers > capacity {
-            out.skipped.push(ShadowMapStats {
+    let tan_angle = r / (d * d - r * r).sqrt();
+    let tan_fov = (frame.view.yfov * 0.5).tan().max(1e-6);
+    let px = 2.0 * tan_angle / (2.0 * tan_fov) * frame.view.height.max(1) as f32;
+    px.max(1.0).log2().min(full)
+}
+
+/// A light's place in the atlas between frames.
+#[derive(Clone, Debug, Default)]
+struct LightSlot {
+    /// Block side now (a power of two; 0 before the first frame).
+    size: u32,
+    /// Frames in a row the wanted size was one step above (+) or below (-) `size`.
+    pending: i32,
+    /// Per map (face, cascade): its block.
+    blocks: Vec<Option<Block>>,
+}
+
+impl LightSlot {
+    /// Applies this frame's wanted size (log2) with hysteresis; returns the block side.
+    fn settle(&mut self, wanted: f32, min: u32, max: u32) -> u32 {
+        let lo = min.trailing_zeros() as f32;
+        let hi = max.trailing_zeros() as f32;
+        let target = 1u32 << (wanted.round().clamp(lo, hi) as u32);
+        if self.size == 0 {
+            self.size = target;
+        }
+        let current = (self.size.trailing_zeros() as f32).clamp(lo, hi);
+        if target == self.size {
+            self.pending = 0;
+        } else if (wanted.clamp(lo, hi) - current).abs() >= 1.5 {
+            self.size = target;
+            self.pending = 0;
+        } else {
+            let dir = if target > self.size { 1 } else { -1 };
+            self.pending = if self.pending.signum() == dir {
+                self.pending + dir
+            } else {
+                dir
+            };
+            if self.pending.unsigned_abs() >= HYSTERESIS_FRAMES {
+                self.size = target;
+                self.pending = 0;
+            }
+        }
+        self.size = self.size.clamp(min, max);
+        self.size
+    }
+
+    fn release(&mut self, alloc: &mut AtlasAllocator, held: &mut HashMap<Block, u64>) {
+        for b in self.blocks.drain(..).flatten() {
+            alloc.free(b);
+            held.remove(&b);
+        }
+    }
+}
+
+/// The shadow atlas's state between frames: block allocations, each light's size with its
+/// hysteresis, and what each block holds (for caching).
+#[derive(Debug)]
+pub struct ShadowPlanner {
+    alloc: AtlasAllocator,
+    slots: HashMap<u32, LightSlot>,
+    /// Per allocated block: the key of the map last drawn into it. A freed block loses its
+    /// entry, so a block is reused only while it stayed with its map since the drawing.
+    pub(crate) held: HashMap<Block, u64>,
+    max_layer_size: u32,
+    max_layers: u32,
+}
+
+impl ShadowPlanner {
+    /// An empty atlas for a device whose textures reach `max_layer_size` texels and
+    /// `max_layers` layers; the page size and page count come from the frame's
+    /// [`ShadowConfig`] (within those limits).
+    pub fn new(max_layer_size: u32, max_layers: u32) -> ShadowPlanner {
+        let cfg = ShadowConfig::DEFAULT;
+        let max_layer_size = max_layer_size.max(MIN_BLOCK);
+        ShadowPlanner {
+            alloc: AtlasAllocator::new(
+                cfg.atlas_page.min(max_layer_size),
+                MIN_BLOCK,
+                cfg.atlas_pages.clamp(1, max_layers.max(1)),
+            ),
+            slots: HashMap::new(),
+            held: HashMap::new(),
+            max_layer_size,
+            max_layers: max_layers.max(1),
+        }
+    }
+
+    /// The block allocator (pages opened, texels used).
+    pub fn allocator(&self) -> &AtlasAllocator {
+        &self.alloc
+    }
+
+    /// Starts over with `page` and `pages` (a changed [`ShadowConfig`]): every block is freed.
+    fn reconfigure(&mut self, page: u32, pages: u32) {
+        let page = page.clamp(MIN_BLOCK, self.max_layer_size);
+        let pages = pages.clamp(1, self.max_layers);
+        let same_page =
+            AtlasAllocator::new(page, MIN_BLOCK, 1).page_size() == self.alloc.page_size();
+        if !same_page || pages != self.alloc.max_pages() {
+            self.alloc = AtlasAllocator::new(page, MIN_BLOCK, pages);
+            self.slots.clear();
+            self.held.clear();
+        }
+    }
+
+    /// Forgets what every block holds (the texture was recreated).
+    pub(crate) fn forget_contents(&mut self) {
+        self.held.clear();
+    }
+
+    /// Decides every shadow map of the frame (see the module docs): which lights get maps,
+    /// at what size, in which blocks. Whether a planned map is reused is
+    /// [`ShadowPass::run`]'s call, by the keys its blocks hold.
+    pub fn plan(&mut self, frame: &FrameData) -> ShadowPlan {
+        let cfg = frame.view.settings.shadows;
+        self.reconfigure(cfg.atlas_page, cfg.atlas_pages);
+        let page = self.alloc.page_size();
+        let mut out = ShadowPlan {
+            light_shadows: vec![[0; 8]; frame.lights.len().max(1)],
+            ..Default::default()
+        };
+        let frustum = frame.view.frustum();
+        let mut candidates: Vec<(u32, f32, u32, u64, Vec<u32>)> = Vec::new();
+        for (li, light) in frame.lights.iter().enumerate() {
+            if !light.shadows.enabled {
+                continue;
+            }
+            out.any_requested = true;
+            out.atlas.lights_asked += 1;
+            let skip = |reason: String| ShadowMapStats {
+                light: li as u32,
+                map: "light".into(),
+                resolution: light.shadows.resolution,
+                state: ShadowMapState::Skipped,
+                reason: Some(reason),
+                block: None,
+            };
+            if cfg.filter == ShadowFilter::Off {
+                out.skipped.push(skip("the shadow filter is off".into()));
+                continue;
+            }
+            let finite = light.position.is_finite()
+                && light.direction.is_finite()
+                && light.direction != Vec3::ZERO
+                && (light.ty == LightType::Directional || (light.range > 0.0));
+            if !finite {
+                out.skipped.push(skip(
+                    "the light's position, direction or range is invalid".into(),
+                ));
+                continue;
+            }
+            if let Some((c, r)) = light.bounding_sphere()
+                && !frustum.intersects_sphere(c, r)
+            {
+                out.skipped
+                    .push(skip("the light's volume is outside the view".into()));
+                continue;
+            }
+            let Some((casters, list)) = light_casters(frame, light) else {
+                out.skipped
+                    .push(skip("no shadow caster in the light's volume".into()));
+                continue;
+            };
+            let layers = match light.ty {
+                LightType::Directional => cfg.cascades.clamp(1, 4),
+                LightType::Spot if light.cos_outer.acos() <= SPOT_MAX_HALF_ANGLE => 1,
+                _ => 6,
+            };
+            candidates.push((li as u32, importance(frame, light), layers, casters, list));
+        }
+        candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+
+        // Sizes: each light's wanted size with hysteresis, then, if they cannot all fit,
+        // every light a step smaller until they do (not below the smallest block).
+        let requested = |li: u32| {
+            frame.lights[li as usize]
+                .shadows
+                .resolution
+                .clamp(16, cfg.max_resolution.min(page))
+        };
+        let live: std::collections::HashSet<u32> = candidates.iter().map(|c| c.0).collect();
+        let alloc = &mut self.alloc;
+        let held = &mut self.held;
+        self.slots.retain(|li, slot| {
+            let keep = live.contains(li);
+            if !keep {
+                slot.release(alloc, held);
+            }
+            keep
+        });
+        let mut sizes: Vec<u32> = candidates
+            .iter()
+            .map(|c| {
+                let req = requested(c.0);
+                let max = alloc.block_size(req).unwrap_or(page);
+                let min = MIN_BLOCK.min(max);
+                let wanted = wanted_log2(frame, &frame.lights[c.0 as usize], req);
+                self.slots.entry(c.0).or_default().settle(wanted, min, max)
+            })
+            .collect();
+        let budget = alloc.capacity_texels() * 9 / 10;
+        let area = |sizes: &[u32], shift: u32| -> u64 {
+            candidates
+                .iter()
+                .zip(sizes)
+                .map(|(c, &s)| c.2 as u64 * ((s >> shift).max(MIN_BLOCK.min(s)) as u64).pow(2))
+                .sum()
+        };
+        let shift = (0..8).find(|&k| area(&sizes, k) <= budget).unwrap_or(8);
+        for s in &mut sizes {
+            *s = (*s >> shift).max(MIN_BLOCK.min(*s));
+        }
+        out.atlas.downscaled_levels = shift;
+
+        // Blocks: lights that changed size give theirs back first, then each light in
+        // order of importance keeps or gets its blocks (smaller ones when full).
+        for (c, &s) in candidates.iter().zip(&sizes) {
+            let slot = self.slots.get_mut(&c.0).expect("settled above");
+            if slot.blocks.iter().flatten().any(|b| b.size != s)
+                || slot.blocks.len() != c.2 as usize
+            {
+                slot.release(alloc, held);
+            }
+        }
+        let mut next_map = 0u32;
+        for (rank, ((li, _, layers, casters, list), &size)) in
+            candidates.iter().zip(&sizes).enumerate()
+        {
+            let (li, layers) = (*li, *layers);
+            let light = &frame.lights[li as usize];
+            let over = |why: String| ShadowMapStats {
                 light: li,
                 map: "light".into(),
                 resolution: light.shadows.resolution,
                 state: ShadowMapState::Skipped,
                 reason: Some(format!(
-                    "over capacity: {capacity} layers, and this {} light needs {layers} more; \
-                     it ranks {} of {} by on-screen size",
+                    "over capacity: {why}; this {} light ranks {} of {} by on-screen size",
                     light_name(light),
                     rank + 1,
                     candidates.len()
                 )),
-            });
-            continue;
+                block: None,
+            };
+            if next_map + layers > cfg.capacity {
+                out.skipped.push(over(format!(
+                    "{} maps at most, and it needs {layers} more",
+                    cfg.capacity
+                )));
+                continue;
+            }
+            let req = requested(li);
+            let slot = self.slots.get_mut(&li).expect("settled above");
+            let mut placed = None;
+            let mut s = size;
+            loop {
+                let res = if Some(s) == alloc.block_size(req) {
+                    req
+                } else {
+                    s.min(req)
+                };
+                let mut maps = light_maps(frame, light, li, res, layers, *casters, list);
+                slot.blocks.resize(maps.len(), None);
+                let mut ok = true;
+                for (m, b) in maps.iter_mut().zip(slot.blocks.iter_mut()) {
+                    if m.casters.is_empty() {
+                        if let Some(old) = b.take() {
+                            alloc.free(old);
+                            held.remove(&old);
+                        }
+                        continue;
+                    }
+                    if b.is_none_or(|b| b.size != s) {
+                        if let Some(old) = b.take() {
+                            alloc.free(old);
+                            held.remove(&old);
+                        }
+                        *b = alloc.allocate(s);
+                    }
+                    match b {
+                        Some(blk) => m.block = Some(*blk),
+                        None => ok = false,
+                    }
+                }
+                if ok {
+                    // A light squeezed into smaller blocks keeps that size (and its
+                    // cache) until its hysteresis asks for another.
+                    slot.size = s << shift;
+                    placed = Some(maps);
+                    break;
+                }
+                slot.release(alloc, held);
+                if s / 2 < MIN_BLOCK.min(size) {
+                    break;
+                }
+                s /= 2;
+            }
+            let Some(maps) = placed else {
+                out.skipped.push(over(format!(
+                    "the atlas's {} pages of {page}² have no free block of {}² left",
+                    alloc.max_pages(),
+                    MIN_BLOCK.min(size)
+                )));
+                continue;
+            };
+            let filter = match (cfg.filter, light.radius > 0.0) {
+                (ShadowFilter::Hard, _) => FILTER_HARD,
+                (ShadowFilter::Pcf, _) | (ShadowFilter::Auto, false) => FILTER_PCF,
+                _ => FILTER_PCSS,
+            };
+            let first = out.maps.len() as u32;
+            for mut m in maps {
+                if let Some(b) = m.block {
+                    let p = page as f32;
+                    m.gpu.viewport = [
+                        b.x as f32 / p,
+                        b.y as f32 / p,
+                        b.page as f32,
+                        m.resolution as f32,
+                    ];
+                    m.gpu.extent = [m.resolution as f32 / p, b.x as f32, b.y as f32, 0.0];
+                }
+                *out.atlas.resolutions.entry(m.resolution).or_default() += 1;
+                out.maps.push(m);
+            }
+            let default_taps = if filter == FILTER_PCSS {
+                ShadowConfig::PCSS_TAPS
+            } else {
+                ShadowConfig::PCF_TAPS
+            };
+            let taps = cfg.taps.unwrap_or(default_taps).clamp(1, 64);
+            let mut entry = [first, layers, filter, taps, 0, 0, 0, 0];
+            for (k, m) in out.maps[first as usize..].iter().take(4).enumerate() {
+                entry[4 + k] = m.gpu.split[3].to_bits();
+            }
+            out.light_shadows[li as usize] = entry;
+            next_map += layers;
+            out.atlas.lights_shadowed += 1;
         }
-        let res = light
-            .shadows
-            .resolution
-            .clamp(16, cfg.max_resolution.min(max_layer_size));
-        let filter = match (cfg.filter, light.radius > 0.0) {
-            (ShadowFilter::Hard, _) => FILTER_HARD,
-            (ShadowFilter::Pcf, _) | (ShadowFilter::Auto, false) => FILTER_PCF,
-            _ => FILTER_PCSS,
-        };
-        let first = out.maps.len() as u32;
-        let maps = light_maps(frame, light, li, res, layers, casters);
-        for (k, mut m) in maps.into_iter().enumerate() {
-            m.layer = next_layer + k as u32;
-            out.maps.push(m);
-        }
-        let default_taps = if filter == FILTER_PCSS {
-            ShadowConfig::PCSS_TAPS
-        } else {
-            ShadowConfig::PCF_TAPS
-        };
-        let taps = cfg.taps.unwrap_or(default_taps).clamp(1, 64);
-        let mut entry = [first, layers, filter, taps, 0, 0, 0, 0];
-        for (k, m) in out.maps[first as usize..].iter().take(4).enumerate() {
-            entry[4 + k] = m.gpu.split[3].to_bits();
-        }
-        out.light_shadows[li as usize] = entry;
-        next_layer += layers;
-        out.layer_size = out.layer_size.max(res);
+        out.atlas.page_size = page;
+        out.atlas.pages = alloc.pages();
+        out.atlas.max_pages = alloc.max_pages();
+        out.atlas.texels_used = alloc.used_texels();
+        out.atlas.texels_capacity = alloc.capacity_texels();
+        out
     }
-    out
 }
 
-/// The maps of one light, their layers still to assign.
+/// Decides every shadow map of one frame in a fresh atlas (see [`ShadowPlanner::plan`]).
+pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPlan {
+    ShadowPlanner::new(max_layer_size, max_layers).plan(frame)
+}
+
+/// The maps of one light at `res`, their blocks still to assign; `list` holds the casters
+/// in the light's volume, `casters` their hash.
 fn light_maps(
     frame: &FrameData,
     light: &LightData,
@@ -319,6 +596,7 @@ fn light_maps(
     res: u32,
     layers: u32,
     casters: u64,
+    list: &[u32],
 ) -> Vec<PlannedMap> {
     let cam = frame.view.position().as_dvec3();
     let base_key = {
@@ -345,12 +623,12 @@ fn light_maps(
         1.0e4
     };
     // Near plane: half way to the nearest caster's bounds, within range * [1e-5, 1e-2].
-    let nearest = frame
-        .instances
+    // (The nearest caster is in the light's volume: every caster there is nearer than
+    // any outside it.)
+    let nearest = list
         .iter()
-        .enumerate()
-        .filter(|&(k, i)| !i.bounds.is_empty() && casts(frame, k))
-        .map(|(_, i)| {
+        .map(|&k| &frame.instances[k as usize])
+        .map(|i| {
             light
                 .position
                 .clamp(i.bounds.min, i.bounds.max)
@@ -369,23 +647,24 @@ fn light_maps(
     let mut maps = Vec::new();
     let mut push =
         |name: String, clip_from_world: DMat4, params: [f32; 4], split: [f32; 4], key| {
-            let empty = !frustum_has_caster(frame, &clip_from_world);
+            let casters = frustum_casters(frame, list, &clip_from_world);
             maps.push(PlannedMap {
                 light: li,
                 name,
                 resolution: res,
-                layer: 0,
+                block: None,
+                casters,
                 clip_from_world,
                 gpu: GpuShadowMap {
                     clip_from_camera: (clip_from_world * DMat4::from_translation(cam))
                         .as_mat4()
                         .to_cols_array_2d(),
                     viewport: [0.0; 4],
+                    extent: [0.0; 4],
                     params,
                     split,
                 },
                 key,
-                empty,
             });
         };
     match (light.ty, layers) {
@@ -538,10 +817,13 @@ fn cascades(frame: &FrameData, fwd: DVec3, res: u32, count: u32) -> Vec<Cascade>
         .collect()
 }
 
-/// The shadow-map array, the depth pipeline and the resources the lighting passes bind.
+/// The shadow atlas texture (pages as array layers), the depth pipelines and the
+/// resources the lighting passes bind.
 #[derive(Debug)]
 pub struct ShadowPass {
     pipeline: wgpu::RenderPipeline,
+    /// Writes the far depth over one block (a map's viewport) before its casters.
+    clear: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
     /// Alpha-tested casters: `ALPHA_MASK`, group 1 the instance material group; built on
     /// first use.
@@ -550,26 +832,27 @@ pub struct ShadowPass {
     material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
     casters: GrowableBuffer,
     casters_key: Option<(u64, usize, u64)>,
-    /// (mesh, first instance, count, alpha-tested material) runs of the caster buffer,
-    /// the opaque ones first.
+    /// (mesh, first slot, count, alpha-tested material) runs of the caster buffer, the
+    /// opaque ones first.
     caster_draws: Vec<(u32, u32, u32, Option<u32>)>,
+    /// Per instance: its slot in the caster buffer (`u32::MAX`: casts no shadow).
+    slot_of: Vec<u32>,
+    /// Per drawn map, the slots of its casters, one map after the other.
+    caster_ids: GrowableBuffer,
     views: wgpu::Buffer,
     views_capacity: u32,
     group: Option<(u64, wgpu::BindGroup)>,
     group_version: u64,
     atlas: wgpu::Texture,
     atlas_view: wgpu::TextureView,
-    layer_views: Vec<wgpu::TextureView>,
-    layer_size: u32,
-    /// Per layer: the key of the map it holds.
-    held: Vec<Option<u64>>,
+    page_views: Vec<wgpu::TextureView>,
+    page_size: u32,
+    planner: ShadowPlanner,
     pub linear: wgpu::Sampler,
     pub maps: GrowableBuffer,
     pub light_shadows: GrowableBuffer,
-    /// Bumped when the array or a buffer the lighting passes bind is recreated.
+    /// Bumped when the atlas or a buffer the lighting passes bind is recreated.
     pub version: u64,
-    max_layer_size: u32,
-    max_layers: u32,
 }
 
 const VIEW_STRIDE: u64 = 256;
@@ -601,31 +884,49 @@ impl ShadowPass {
                     count: None,
                 },
                 super::storage_entry(1, wgpu::ShaderStages::VERTEX),
+                super::storage_entry(2, wgpu::ShaderStages::VERTEX),
             ],
         });
         let module = create_module(device, &VARIANT);
         let pl = super::pipeline_layout(device, VARIANT.path, &[&layout]);
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(VARIANT.path),
-            layout: Some(&pl),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: VERTEX_STRIDE,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32x3],
-                })],
+        let depth_pipeline = |label, entry, buffers: &[Option<wgpu::VertexBufferLayout>], depth| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&pl),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                // Two-sided casters, as the reference's geometry is.
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: Some(depth),
+                multisample: wgpu::MultisampleState::default(),
+                fragment: None,
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let pipeline = depth_pipeline(
+            VARIANT.path,
+            "vs",
+            &[Some(wgpu::VertexBufferLayout {
+                array_stride: VERTEX_STRIDE,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &wgpu::vertex_attr_array![0 => Float32x3],
+            })],
+            caster_depth(),
+        );
+        let clear = depth_pipeline(
+            "shadows/depth.wgsl (block clear)",
+            "vs_clear",
+            &[],
+            wgpu::DepthStencilState {
+                depth_compare: Some(wgpu::CompareFunction::Always),
+                ..caster_depth()
             },
-            // Two-sided casters, as the reference's geometry is.
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(caster_depth()),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: None,
-            multiview_mask: None,
-            cache: None,
-        });
+        );
         let sampler = |label, filter| {
             device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some(label),
@@ -639,14 +940,17 @@ impl ShadowPass {
             })
         };
         let storage = wgpu::BufferUsages::STORAGE;
-        let (atlas, atlas_view, layer_views) = Self::array(device, 1, 1);
+        let (atlas, atlas_view, page_views) = Self::pages(device, 1, 1);
         let limits = device.limits();
         ShadowPass {
             pipeline,
+            clear,
             layout,
             casters: GrowableBuffer::new(device, "shadow casters", storage),
             casters_key: None,
             caster_draws: Vec::new(),
+            slot_of: Vec::new(),
+            caster_ids: GrowableBuffer::new(device, "shadow caster ids", storage),
             masked: None,
             material_groups: None,
             views: device.create_buffer(&wgpu::BufferDescriptor {
@@ -660,25 +964,26 @@ impl ShadowPass {
             group_version: 0,
             atlas,
             atlas_view,
-            layer_views,
-            layer_size: 1,
-            held: vec![None],
+            page_views,
+            page_size: 1,
+            planner: ShadowPlanner::new(
+                limits.max_texture_dimension_2d,
+                limits.max_texture_array_layers,
+            ),
             linear: sampler("shadow pcf", wgpu::FilterMode::Linear),
             maps: GrowableBuffer::new(device, "shadow maps", storage),
             light_shadows: GrowableBuffer::new(device, "light shadows", storage),
-            max_layer_size: limits.max_texture_dimension_2d,
-            max_layers: limits.max_texture_array_layers,
             version: 1,
         }
     }
 
-    fn array(
+    fn pages(
         device: &wgpu::Device,
         size: u32,
         layers: u32,
     ) -> (wgpu::Texture, wgpu::TextureView, Vec<wgpu::TextureView>) {
         let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("shadow maps"),
+            label: Some("shadow atlas"),
             size: wgpu::Extent3d {
                 width: size,
                 height: size,
@@ -695,7 +1000,7 @@ impl ShadowPass {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
-        let layer_views = (0..layers)
+        let page_views = (0..layers)
             .map(|l| {
                 texture.create_view(&wgpu::TextureViewDescriptor {
                     dimension: Some(wgpu::TextureViewDimension::D2),
@@ -705,54 +1010,37 @@ impl ShadowPass {
                 })
             })
             .collect();
-        (texture, all, layer_views)
+        (texture, all, page_views)
     }
 
-    /// The whole array, as the lighting passes sample it.
+    /// The whole atlas, as the lighting passes sample it.
     pub fn atlas_view(&self) -> &wgpu::TextureView {
         &self.atlas_view
     }
 
-    /// The frame's shadow plan for this device's limits.
-    pub fn plan(&self, frame: &FrameData) -> ShadowPlan {
-        plan(frame, self.max_layer_size, self.max_layers)
+    /// The frame's shadow plan: sizes, blocks (allocated here, kept between frames).
+    pub fn plan(&mut self, frame: &FrameData) -> ShadowPlan {
+        self.planner.plan(frame)
     }
 
     /// Writes the tables the lighting passes read (every frame: they are small) and
-    /// renders the maps whose layer does not already hold them. Returns the stats of
-    /// every planned map, the bytes uploaded and whether any map was drawn.
-    #[allow(clippy::too_many_arguments)]
+    /// renders the maps whose block does not already hold them. Returns the stats of
+    /// every planned map and the bytes uploaded.
     fn run(&mut self, cx: &mut PassContext<'_>) -> (Vec<ShadowMapStats>, u64) {
         let mut bytes = 0u64;
-        let layers = cx.plan.shadows.maps.len().max(1) as u32;
-        let size = cx.plan.shadows.layer_size.max(1);
-        if size != self.layer_size || layers > self.layer_views.len() as u32 {
-            let (t, v, l) = Self::array(cx.device, size, layers.max(self.layer_views.len() as u32));
+        let alloc = self.planner.allocator();
+        let (size, layers) = (alloc.page_size(), alloc.pages().max(1));
+        if size != self.page_size || layers > self.page_views.len() as u32 {
+            let (t, v, l) = Self::pages(cx.device, size, layers);
             self.atlas = t;
             self.atlas_view = v;
-            self.layer_views = l;
-            self.layer_size = size;
-            self.held = vec![None; self.layer_views.len()];
+            self.page_views = l;
+            self.page_size = size;
+            self.planner.forget_contents();
             self.version += 1;
         }
         // Lighting tables.
-        let mut gpu: Vec<GpuShadowMap> = cx
-            .plan
-            .shadows
-            .maps
-            .iter()
-            .map(|m| {
-                let mut g = m.gpu;
-                let share = m.resolution as f32 / size as f32;
-                g.viewport = [
-                    share,
-                    share,
-                    m.layer as f32,
-                    if m.empty { 0.0 } else { m.resolution as f32 },
-                ];
-                g
-            })
-            .collect();
+        let mut gpu: Vec<GpuShadowMap> = cx.plan.shadows.maps.iter().map(|m| m.gpu).collect();
         if gpu.is_empty() {
             gpu.push(bytemuck::Zeroable::zeroed());
         }
@@ -769,89 +1057,38 @@ impl ShadowPass {
         }
         bytes += (gpu.len() * size_of::<GpuShadowMap>() + cx.plan.shadows.light_shadows.len() * 32)
             as u64;
-
-        // Casters: every instance, visible or not, grouped by mesh.
-        let key = (
-            cx.plan.frame.instances_generation,
-            std::sync::Arc::as_ptr(&cx.plan.frame.instances) as usize,
-            cx.scene.bindings_version,
-        );
-        let masked_material = |i: usize| {
-            let m = cx.plan.frame.instances[i]
-                .material
-                .0
-                .min(cx.scene.material_count.saturating_sub(1));
-            cx.scene
-                .material_kinds
-                .get(m as usize)
-                .is_some_and(|k| k.masked)
-                .then_some(m)
-        };
-        if self.casters_key != Some(key) {
-            // Blended instances cast no shadow (the reference's shadow rays pass them).
-            let blended = |i: usize| {
-                let m = cx.plan.frame.instances[i]
-                    .material
-                    .0
-                    .min(cx.scene.material_count.saturating_sub(1));
-                cx.scene
-                    .material_kinds
-                    .get(m as usize)
-                    .is_some_and(|k| k.blended)
-            };
-            let mut order: Vec<usize> = (0..cx.plan.frame.instances.len())
-                .filter(|&i| (cx.plan.frame.instances[i].mesh.0 as usize) < cx.scene.meshes.len())
-                .filter(|&i| !blended(i))
-                .collect();
-            order.sort_by_key(|&i| (masked_material(i), cx.plan.frame.instances[i].mesh.0, i));
-            self.caster_draws.clear();
-            let mut data: Vec<[[f32; 4]; 4]> = Vec::with_capacity(order.len().max(1));
-            for (slot, &i) in order.iter().enumerate() {
-                let inst = &cx.plan.frame.instances[i];
-                let masked = masked_material(i);
-                data.push(inst.world.to_cols_array_2d());
-                match self.caster_draws.last_mut() {
-                    Some(d) if d.0 == inst.mesh.0 && d.3 == masked => d.2 += 1,
-                    _ => self
-                        .caster_draws
-                        .push((inst.mesh.0, slot as u32, 1, masked)),
-                }
-            }
-            if data.is_empty() {
-                data.push([[0.0; 4]; 4]);
-            }
-            if self
-                .casters
-                .write(cx.device, cx.queue, bytemuck::cast_slice(&data))
-            {
-                self.group = None;
-            }
-            bytes += (data.len() * 64) as u64;
-            self.casters_key = Some(key);
-        }
+        bytes += self.upload_casters(cx);
 
         // Which maps to draw.
         let mut stats = Vec::new();
         let mut draw: Vec<&PlannedMap> = Vec::new();
         for m in &cx.plan.shadows.maps {
-            let (state, reason) = if m.empty {
-                (
+            let (state, reason) = match m.block {
+                None => (
                     ShadowMapState::Skipped,
                     Some(
                         "no shadow caster in this map's frustum: everything it covers is lit"
                             .into(),
                     ),
-                )
-            } else if cx.plan.frame.view.settings.shadows.cache
-                && self.held[m.layer as usize] == Some(m.key)
-            {
-                (
-                    ShadowMapState::Reused,
-                    Some("the light and the casters in its volume are unchanged".into()),
-                )
-            } else {
-                draw.push(m);
-                (ShadowMapState::Rendered, None)
+                ),
+                Some(b)
+                    if cx.plan.frame.view.settings.shadows.cache
+                        && self.planner.held.get(&b) == Some(&m.key) =>
+                {
+                    (
+                        ShadowMapState::Reused,
+                        Some("the light and the casters in its volume are unchanged".into()),
+                    )
+                }
+                Some(b) => {
+                    draw.push(m);
+                    let why = match self.planner.held.get(&b) {
+                        None => "its block is new (the light got a map or changed size)",
+                        Some(_) if !cx.plan.frame.view.settings.shadows.cache => "caching is off",
+                        Some(_) => "the light or a caster in its volume moved",
+                    };
+                    (ShadowMapState::Rendered, Some(why.into()))
+                }
             };
             stats.push(ShadowMapStats {
                 light: m.light,
@@ -859,12 +1096,38 @@ impl ShadowPass {
                 resolution: m.resolution,
                 state,
                 reason,
+                block: m.block.map(|b| [b.page, b.x, b.y, b.size]),
             });
         }
         stats.extend(cx.plan.shadows.skipped.iter().cloned());
         if draw.is_empty() {
             return (stats, bytes);
         }
+        // Per drawn map, its casters' slots in caster-buffer order, so each run of one
+        // mesh is one contiguous instance range.
+        let mut ids: Vec<u32> = Vec::new();
+        let mut ranges: Vec<(u32, u32)> = Vec::with_capacity(draw.len());
+        for m in &draw {
+            let start = ids.len() as u32;
+            ids.extend(
+                m.casters
+                    .iter()
+                    .filter_map(|&i| self.slot_of.get(i as usize).copied())
+                    .filter(|&s| s != u32::MAX),
+            );
+            ids[start as usize..].sort_unstable();
+            ranges.push((start, ids.len() as u32));
+        }
+        if ids.is_empty() {
+            ids.push(0);
+        }
+        if self
+            .caster_ids
+            .write(cx.device, cx.queue, bytemuck::cast_slice(&ids))
+        {
+            self.group = None;
+        }
+        bytes += ids.len() as u64 * 4;
         if draw.len() as u32 > self.views_capacity {
             self.views_capacity = (draw.len() as u32).next_power_of_two();
             self.views = cx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -905,6 +1168,10 @@ impl ShadowPass {
                         binding: 1,
                         resource: self.casters.buffer.as_entire_binding(),
                     },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: self.caster_ids.buffer.as_entire_binding(),
+                    },
                 ],
             });
             self.group = Some((self.group_version, group));
@@ -913,58 +1180,161 @@ impl ShadowPass {
             self.prepare_masked(cx.device, cx.scene);
         }
         let group = &self.group.as_ref().expect("built above").1;
+        // One render pass per page, each map in its block's viewport: first the far
+        // depth over the block, then its casters.
+        let mut order: Vec<usize> = (0..draw.len()).collect();
+        order.sort_by_key(|&k| draw[k].block.map(|b| b.page));
         let span = cx.timer.span_slot("shadows");
-        let last = draw.len() - 1;
-        for (k, m) in draw.iter().enumerate() {
+        let pages: Vec<u32> = {
+            let mut p: Vec<u32> = order
+                .iter()
+                .filter_map(|&k| draw[k].block.map(|b| b.page))
+                .collect();
+            p.dedup();
+            p
+        };
+        let last = pages.len().saturating_sub(1);
+        for (pi, &page) in pages.iter().enumerate() {
             // Middle passes write no timestamp (wgpu wants at least one index per set).
-            let timestamps = span.filter(|_| k == 0 || k == last).map(|(qs, s)| {
+            let timestamps = span.filter(|_| pi == 0 || pi == last).map(|(qs, s)| {
                 wgpu::RenderPassTimestampWrites {
                     query_set: qs,
-                    beginning_of_pass_write_index: (k == 0).then_some(s * 2),
-                    end_of_pass_write_index: (k == last).then_some(s * 2 + 1),
+                    beginning_of_pass_write_index: (pi == 0).then_some(s * 2),
+                    end_of_pass_write_index: (pi == last).then_some(s * 2 + 1),
                 }
             });
             let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("shadow map"),
+                label: Some("shadow atlas page"),
                 color_attachments: &[],
-                depth_stencil_attachment: Some(super::cleared_depth(
-                    &self.layer_views[m.layer as usize],
-                )),
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.page_views[page as usize],
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
                 timestamp_writes: timestamps,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_viewport(0.0, 0.0, m.resolution as f32, m.resolution as f32, 0.0, 1.0);
-            pass.set_scissor_rect(0, 0, m.resolution, m.resolution);
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, group, &[(k as u64 * VIEW_STRIDE) as u32]);
-            let mut opaque = true;
-            for &(mesh, first, count, masked) in &self.caster_draws {
-                let mesh = &cx.scene.meshes[mesh as usize];
-                if mesh.index_count == 0 {
-                    continue;
-                }
-                if let (Some(m), Some((pipeline, _)), Some((_, groups))) =
-                    (masked, &self.masked, &self.material_groups)
-                {
-                    let Some(g) = groups.get(m as usize) else {
+            for &k in order
+                .iter()
+                .filter(|&&k| draw[k].block.map(|b| b.page) == Some(page))
+            {
+                let m = draw[k];
+                let b = m.block.expect("drawn maps have blocks");
+                let offset = [(k as u64 * VIEW_STRIDE) as u32];
+                pass.set_viewport(
+                    b.x as f32,
+                    b.y as f32,
+                    m.resolution as f32,
+                    m.resolution as f32,
+                    0.0,
+                    1.0,
+                );
+                pass.set_scissor_rect(b.x, b.y, m.resolution, m.resolution);
+                pass.set_pipeline(&self.clear);
+                pass.set_bind_group(0, group, &offset);
+                pass.draw(0..3, 0..1);
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, group, &offset);
+                let mut opaque = true;
+                let (start, end) = ranges[k];
+                let slots = &ids[start as usize..end as usize];
+                for &(mesh, first, count, masked) in &self.caster_draws {
+                    // This map's casters of the run: a contiguous range of its sorted slots.
+                    let a = slots.partition_point(|&s| s < first);
+                    let z = slots.partition_point(|&s| s < first + count);
+                    if a == z {
                         continue;
-                    };
-                    if opaque {
-                        pass.set_pipeline(pipeline);
-                        pass.set_bind_group(0, group, &[(k as u64 * VIEW_STRIDE) as u32]);
-                        opaque = false;
                     }
-                    pass.set_bind_group(1, g, &[]);
+                    let mesh = &cx.scene.meshes[mesh as usize];
+                    if mesh.index_count == 0 {
+                        continue;
+                    }
+                    if let (Some(mat), Some((pipeline, _)), Some((_, groups))) =
+                        (masked, &self.masked, &self.material_groups)
+                    {
+                        let Some(g) = groups.get(mat as usize) else {
+                            continue;
+                        };
+                        if opaque {
+                            pass.set_pipeline(pipeline);
+                            pass.set_bind_group(0, group, &offset);
+                            opaque = false;
+                        }
+                        pass.set_bind_group(1, g, &[]);
+                    }
+                    pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                    pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    let base = start + a as u32;
+                    pass.draw_indexed(0..mesh.index_count, 0, base..start + z as u32);
                 }
-                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.index_count, 0, first..first + count);
             }
             drop(pass);
-            self.held[m.layer as usize] = Some(m.key);
+        }
+        for m in &draw {
+            if let Some(b) = m.block {
+                self.planner.held.insert(b, m.key);
+            }
         }
         (stats, bytes)
+    }
+
+    /// Uploads every casting instance's transform, grouped by mesh (when the instances
+    /// changed), and notes each instance's slot; returns the bytes uploaded.
+    fn upload_casters(&mut self, cx: &mut PassContext<'_>) -> u64 {
+        let key = (
+            cx.plan.frame.instances_generation,
+            std::sync::Arc::as_ptr(&cx.plan.frame.instances) as usize,
+            cx.scene.bindings_version,
+        );
+        if self.casters_key == Some(key) {
+            return 0;
+        }
+        let instances = &cx.plan.frame.instances;
+        let kind = |i: usize| {
+            let m = instances[i]
+                .material
+                .0
+                .min(cx.scene.material_count.saturating_sub(1));
+            cx.scene.material_kinds.get(m as usize).map(|k| (m, k))
+        };
+        let masked_material = |i: usize| kind(i).and_then(|(m, k)| k.masked.then_some(m));
+        // Blended instances cast no shadow (the reference's shadow rays pass them).
+        let blended = |i: usize| kind(i).is_some_and(|(_, k)| k.blended);
+        let mut order: Vec<usize> = (0..instances.len())
+            .filter(|&i| (instances[i].mesh.0 as usize) < cx.scene.meshes.len())
+            .filter(|&i| !blended(i))
+            .collect();
+        order.sort_by_key(|&i| (masked_material(i), instances[i].mesh.0, i));
+        self.caster_draws.clear();
+        self.slot_of = vec![u32::MAX; instances.len()];
+        let mut data: Vec<[[f32; 4]; 4]> = Vec::with_capacity(order.len().max(1));
+        for (slot, &i) in order.iter().enumerate() {
+            let inst = &instances[i];
+            let masked = masked_material(i);
+            data.push(inst.world.to_cols_array_2d());
+            self.slot_of[i] = slot as u32;
+            match self.caster_draws.last_mut() {
+                Some(d) if d.0 == inst.mesh.0 && d.3 == masked => d.2 += 1,
+                _ => self
+                    .caster_draws
+                    .push((inst.mesh.0, slot as u32, 1, masked)),
+            }
+        }
+        if data.is_empty() {
+            data.push([[0.0; 4]; 4]);
+        }
+        if self
+            .casters
+            .write(cx.device, cx.queue, bytemuck::cast_slice(&data))
+        {
+            self.group = None;
+        }
+        self.casters_key = Some(key);
+        (data.len() * 64) as u64
     }
 }
 
@@ -1044,6 +1414,14 @@ impl Pass for ShadowPass {
     fn record(&mut self, cx: &mut PassContext<'_>) {
         let (maps, bytes) = self.run(cx);
         cx.stats.upload_bytes += bytes;
+        cx.stats.shadow_atlas.rendered = maps
+            .iter()
+            .filter(|m| m.state == ShadowMapState::Rendered)
+            .count() as u32;
+        cx.stats.shadow_atlas.reused = maps
+            .iter()
+            .filter(|m| m.state == ShadowMapState::Reused)
+            .count() as u32;
         cx.stats.shadow_maps = maps;
     }
 }
