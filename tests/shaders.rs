@@ -187,7 +187,7 @@ fn rust_mirrors_match_wgsl_layouts() {
         shadowed,
         "ShadowMap",
         GpuShadowMap,
-        [clip_from_camera, viewport, params, split]
+        [clip_from_camera, viewport, extent, params, split]
     );
     let depth = module(&ShaderVariant::new("shadows/depth.wgsl", &[]));
     assert_layout!(
