@@ -48,6 +48,10 @@ pub struct RenderArgs {
     /// Draw every shadow map every frame instead of reusing unchanged ones.
     #[arg(long)]
     pub no_shadow_cache: bool,
+    /// Every point light moves on its own orbit, 1/30 s of animation per frame (so every
+    /// shadow map of theirs is drawn again each frame: the moving-lights cost).
+    #[arg(long)]
+    pub animate_lights: bool,
     /// A bake directory of this scene (`lamplight bake`): its static instances take their
     /// baked light from the lightmaps and are not lit again by the baked lights.
     #[arg(long)]
@@ -274,6 +278,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         app.set_shadows(Some(ShadowSettings::on(a.shadows)));
     }
     app.set_lightmaps(lightmaps.as_ref());
+    if a.animate_lights {
+        app.animate_point_lights();
+    }
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -290,7 +297,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         };
         (Some(t.elapsed().as_secs_f64() * 1e3), bytes, textures_ms)
     };
+    let mut frame_index = 0u32;
     let mut next_frame = || -> Result<FrameStats, CliError> {
+        if a.animate_lights {
+            app.set_time(frame_index as f32 / 30.0);
+            frame_index += 1;
+        }
         app.update();
         let last = app.last_frame();
         if let Some(e) = &last.error {
