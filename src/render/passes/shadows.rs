@@ -499,18 +499,17 @@ impl ShadowPlanner {
                 slot.blocks.resize(maps.len(), None);
                 let mut ok = true;
                 for (m, b) in maps.iter_mut().zip(slot.blocks.iter_mut()) {
-                    if m.casters.is_empty() {
+                    // A map without casters needs no block; one of the wrong size a new one.
+                    if m.casters.is_empty() || b.is_some_and(|b| b.size != s) {
                         if let Some(old) = b.take() {
                             alloc.free(old);
                             held.remove(&old);
                         }
+                    }
+                    if m.casters.is_empty() {
                         continue;
                     }
-                    if b.is_none_or(|b| b.size != s) {
-                        if let Some(old) = b.take() {
-                            alloc.free(old);
-                            held.remove(&old);
-                        }
+                    if b.is_none() {
                         *b = alloc.allocate(s);
                     }
                     match b {
