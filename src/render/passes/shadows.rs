@@ -1,16 +1,19 @@
-//! Shadow maps: one depth-only pass per map into the layers of a Depth32Float texture
-//! array, which the lighting passes sample (`shaders/common/shadows.wgsl`).
+//! Shadow maps: square blocks of a shadow atlas (the pages of one Depth32Float texture
+//! array, split by `render::shadow_atlas`), one render pass per page, which the
+//! lighting passes sample (`shaders/common/shadows.wgsl`).
 //!
-//! A spot light takes one layer (perspective), a point light six (cube faces with a
+//! A spot light takes one map (perspective), a point light six (cube faces with a
 //! little overlap for the filter), a directional light one per cascade (orthographic,
 //! fitted to bounding spheres of the view's depth slices and snapped to whole texels,
 //! so it neither shimmers when the camera moves nor changes size when it rotates).
 //! Matrices take camera-relative positions and are built in f64, so a scene far from
 //! the origin shadows like one at it.
 //!
-//! [`plan`] decides per light and map: skipped (filter off, volume outside the view,
-//! no caster in it, over capacity: the least important lights on screen go first),
-//! reused (its layer still holds the same light and casters), or rendered.
+//! [`ShadowPlanner::plan`] decides per light and map: skipped (filter off, volume
+//! outside the view, no caster in it, over capacity: the least important lights on
+//! screen go first), its block size (on-screen size, hysteresis) and block, then
+//! [`ShadowPass`] reuses it (its block still holds the same light and casters) or
+//! renders it.
 
 use crate::frame::{FrameData, LightData, LightType, ShadowConfig, ShadowFilter};
 use crate::math::Frustum;
