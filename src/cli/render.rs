@@ -48,6 +48,10 @@ pub struct RenderArgs {
     /// Draw every shadow map every frame instead of reusing unchanged ones.
     #[arg(long)]
     pub no_shadow_cache: bool,
+    /// Every point light moves on its own orbit, 1/30 s of animation per frame (so every
+    /// shadow map of theirs is drawn again each frame: the moving-lights cost).
+    #[arg(long)]
+    pub animate_lights: bool,
     /// A bake directory of this scene (`lamplight bake`): its static instances take their
     /// baked light from the lightmaps and are not lit again by the baked lights.
     #[arg(long)]
@@ -220,6 +224,10 @@ struct RenderReport {
     /// Every shadow map: rendered, reused or skipped with the reason (first and last frame).
     shadow_maps_first_frame: Vec<ShadowMapStats>,
     shadow_maps_last_frame: Vec<ShadowMapStats>,
+    /// The shadow atlas on the first and the last frame: pages, fill, resolutions, maps
+    /// rendered and reused.
+    shadow_atlas_first_frame: lamplight::render::ShadowAtlasStats,
+    shadow_atlas_last_frame: lamplight::render::ShadowAtlasStats,
     /// The transparency pass of the last frame (light evaluations from the counted one).
     transparency: lamplight::render::stats::TransparencyStats,
 }
@@ -279,6 +287,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     }
     app.set_lightmaps(lightmaps.as_ref());
     app.set_environment(environment);
+    if a.animate_lights {
+        app.animate_point_lights();
+    }
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -295,7 +306,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         };
         (Some(t.elapsed().as_secs_f64() * 1e3), bytes, textures_ms)
     };
+    let mut frame_index = 0u32;
     let mut next_frame = || -> Result<FrameStats, CliError> {
+        if a.animate_lights {
+            app.set_time(frame_index as f32 / 30.0);
+            frame_index += 1;
+        }
         app.update();
         let last = app.last_frame();
         if let Some(e) = &last.error {
@@ -441,6 +457,8 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         second_frame_ms: second.wall_ms,
         shadow_maps_first_frame: first.shadow_maps.clone(),
         shadow_maps_last_frame: last.shadow_maps.clone(),
+        shadow_atlas_first_frame: first.shadow_atlas.clone(),
+        shadow_atlas_last_frame: last.shadow_atlas.clone(),
         transparency: lamplight::render::stats::TransparencyStats {
             light_evaluations: counted.transparency.light_evaluations,
             useful_light_evaluations: counted.transparency.useful_light_evaluations,
