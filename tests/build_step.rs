@@ -197,3 +197,25 @@ fn broken_scenes_give_typed_errors_naming_the_file() {
     assert!(e.to_string().contains("nope.gltf"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn build_steps_at_once_take_turns_on_one_directory() {
+    let dir = tmp("turns");
+    let scene = write_scene(&dir, 0.0);
+    let out = dir.join("lightmaps");
+    let reports: Vec<_> = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..4)
+            .map(|_| s.spawn(|| bake_if_changed(&scene, &out, &settings())))
+            .collect();
+        workers.into_iter().map(|w| w.join().unwrap()).collect()
+    });
+    let baked = reports
+        .iter()
+        .map(|r| r.as_ref().expect("every build step succeeds"))
+        .filter(|r| r.baked)
+        .count();
+    assert_eq!(baked, 1, "one step bakes, the others find it up to date");
+    assert!(dir.join(".lightmaps.lock").exists());
+    assert!(lamplight::bake::Lightmaps::load(&out).is_ok());
+    std::fs::remove_dir_all(&dir).ok();
+}

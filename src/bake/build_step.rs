@@ -17,6 +17,13 @@ pub enum BuildStepError {
         #[source]
         source: SceneError,
     },
+    #[error("lamplight bake into {}: cannot lock {}: {source}", dir.display(), lock.display())]
+    Lock {
+        dir: PathBuf,
+        lock: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("lamplight bake of {}: {source}", scene.display())]
     Bake {
         scene: PathBuf,
@@ -80,6 +87,10 @@ pub fn bake_if_changed(
         source,
     })?;
     let inputs = scene_inputs(scene);
+    // Build steps running at once (a game's build and its tests, parallel build scripts)
+    // take turns on one directory: the later one then finds the bake up to date instead
+    // of rewriting files under the earlier one's reader.
+    let _lock = lock_dir(out_dir)?;
     let (report, warnings) =
         bake_to_dir(&loaded, settings, out_dir, None, false).map_err(|source| {
             BuildStepError::Bake {
@@ -99,6 +110,31 @@ pub fn bake_if_changed(
         seconds: started.elapsed().as_secs_f64(),
         warnings,
     })
+}
+
+/// An exclusive lock on `dir`, held until the returned file is dropped. The lock file sits
+/// beside the directory (`.NAME.lock`), so the directory holds only the bake.
+fn lock_dir(dir: &Path) -> Result<std::fs::File, BuildStepError> {
+    let name = dir.file_name().unwrap_or(dir.as_os_str()).to_string_lossy();
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let lock = parent.join(format!(".{name}.lock"));
+    let fail = |source| BuildStepError::Lock {
+        dir: dir.to_path_buf(),
+        lock: lock.clone(),
+        source,
+    };
+    std::fs::create_dir_all(parent).map_err(fail)?;
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock)
+        .map_err(fail)?;
+    file.lock().map_err(fail)?;
+    Ok(file)
 }
 
 /// The scene file and the external files its buffers and images name (data URIs and
