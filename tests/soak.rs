@@ -12,14 +12,16 @@ use std::time::Duration;
 /// The stated limits for the ten-minute run. A one-minute run is still warming up on
 /// lavapipe (resident memory steps up as the driver JIT-compiles and keeps per-frame
 /// memory, for several minutes; see BENCHMARKS.md), so it gets looser ones that still
-/// catch a leak of a few KiB per frame.
+/// catch a leak of a few tens of KiB per frame. 64, not 32: with the SSAO, environment
+/// and shadow-atlas variants, one late 26 MiB JIT step inside the 30 s window read as
+/// +47 MiB/min on an idle machine (flat before and after it).
 fn options(seconds: u64) -> SoakOptions {
     let short = seconds < 300;
     SoakOptions {
         duration: Duration::from_secs(seconds),
         csv: std::env::temp_dir().join("lamplight-soak.csv"),
         max_rss_slope_mib_per_min: if short {
-            32.0
+            64.0
         } else {
             lamplight::soak::MAX_RSS_SLOPE_MIB_PER_MIN
         },
