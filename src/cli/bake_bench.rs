@@ -18,7 +18,7 @@ use lamplight::frame::{FrameData, ViewSettings};
 use lamplight::hdr::HdrImage;
 use lamplight::metrics::relmse;
 use lamplight::reference::{Effects, ReferenceSettings, render_reference};
-use lamplight::scene::{Material, MeshData, Scene, SceneInstance};
+use lamplight::scene::{Material, Scene, SceneInstance};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -149,27 +149,6 @@ fn cached(
     let img = make()?;
     img.save_exr(path).map_err(invalid)?;
     Ok(img)
-}
-
-fn sphere(rings: u32) -> MeshData {
-    let segs = 2 * rings;
-    let (mut pos, mut idx) = (Vec::new(), Vec::new());
-    for r in 0..=rings {
-        let th = std::f32::consts::PI * r as f32 / rings as f32;
-        for k in 0..=segs {
-            let ph = 2.0 * std::f32::consts::PI * k as f32 / segs as f32;
-            pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
-        }
-    }
-    for r in 0..rings {
-        for k in 0..segs {
-            let a = r * (segs + 1) + k;
-            let b = a + segs + 1;
-            idx.extend([a, a + 1, b, a + 1, b + 1, b]);
-        }
-    }
-    let nrm = pos.clone();
-    MeshData::new("sphere", pos, Some(nrm), None, idx)
 }
 
 pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
@@ -368,7 +347,9 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
     let radius = 0.12 * (bounds.max - bounds.min).min_element();
     for rings in [8u32, 32, 128, 256] {
         let mut s2 = scene.clone();
-        let mesh = s2.assets.add_mesh(sphere(rings));
+        let mesh = s2
+            .assets
+            .add_mesh(lamplight::scene::uv_sphere(rings, 2 * rings));
         let mat = s2.assets.add_material(Material::default());
         let idx = s2.instances.len();
         s2.instances.push(SceneInstance {

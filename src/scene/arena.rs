@@ -68,14 +68,30 @@ fn cube() -> Geometry {
 
 /// A UV sphere of diameter 1.
 fn sphere(rings: u32, segs: u32) -> Geometry {
-    let (mut pos, mut nrm, mut idx) = (Vec::new(), Vec::new(), Vec::new());
+    let (pos, nrm, idx) = unit_sphere(rings, segs);
+    (
+        pos.into_iter().map(|p| p.map(|c| 0.5 * c)).collect(),
+        nrm,
+        idx,
+    )
+}
+
+/// A UV sphere of radius 1 about the origin: `rings` latitude bands of `segs` quads,
+/// for tests and benchmarks that need a curved surface.
+pub fn uv_sphere(rings: u32, segs: u32) -> MeshData {
+    let (pos, nrm, idx) = unit_sphere(rings, segs);
+    MeshData::new("sphere", pos, Some(nrm), None, idx)
+}
+
+/// Positions (equal to the normals), normals and indices of a unit UV sphere, computed
+/// in f64 so the arena's spheres match `make_arena.py`'s.
+fn unit_sphere(rings: u32, segs: u32) -> Geometry {
+    let (mut pos, mut idx) = (Vec::new(), Vec::new());
     for r in 0..=rings {
         let th = PI * r as f64 / rings as f64;
         for s in 0..=segs {
             let ph = 2.0 * PI * s as f64 / segs as f64;
-            let n = [th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()];
-            pos.push(n.map(|c| (0.5 * c) as f32));
-            nrm.push(n.map(|c| c as f32));
+            pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()].map(|c| c as f32));
         }
     }
     for r in 0..rings {
@@ -85,7 +101,7 @@ fn sphere(rings: u32, segs: u32) -> Geometry {
             idx.extend([a, a + 1, b, a + 1, b + 1, b]);
         }
     }
-    (pos, nrm, idx)
+    (pos.clone(), pos, idx)
 }
 
 /// The 64 m × 64 m floor facing +Y.

@@ -6,7 +6,7 @@ mod gltf_import;
 mod material;
 pub mod texture;
 
-pub use arena::{ArenaLayout, arena_light_position, arena_scene};
+pub use arena::{ArenaLayout, arena_light_position, arena_scene, uv_sphere};
 pub use gltf_import::{SceneError, load_gltf, load_gltf_slice};
 pub use material::{AlphaMode, Filter, Material, Sampler, TextureRef, UvTransform, Wrap};
 pub use texture::{SurfaceSample, evaluate};

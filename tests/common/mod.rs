@@ -207,21 +207,5 @@ pub fn two_boxes(box_material: Material) -> Scene {
 
 /// A unit UV sphere about the origin: `rings` latitude bands of `segs` quads.
 pub fn sphere(rings: u32, segs: u32) -> MeshData {
-    let (mut pos, mut idx) = (Vec::new(), Vec::new());
-    for r in 0..=rings {
-        let th = std::f32::consts::PI * r as f32 / rings as f32;
-        for k in 0..=segs {
-            let ph = 2.0 * std::f32::consts::PI * k as f32 / segs as f32;
-            pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
-        }
-    }
-    for r in 0..rings {
-        for k in 0..segs {
-            let a = r * (segs + 1) + k;
-            let b = a + segs + 1;
-            idx.extend([a, a + 1, b, a + 1, b + 1, b]);
-        }
-    }
-    let nrm = pos.clone();
-    MeshData::new("sphere", pos, Some(nrm), None, idx)
+    lamplight::scene::uv_sphere(rings, segs)
 }
