@@ -15,6 +15,7 @@ fn main() {
         // SAFETY: single-threaded at this point, before any other thread starts.
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
     }
+    restore_sigpipe();
     let args = cli::Cli::parse();
     if let Err(e) = cli::run(args) {
         let mut shown = e.to_string();
@@ -30,5 +31,15 @@ fn main() {
             source = s.source();
         }
         std::process::exit(1);
+    }
+}
+
+/// A closed pipe (`lamplight compare a.png b.png | head -1`) ends the command quietly,
+/// as it does other Unix tools, instead of panicking in `println!`.
+fn restore_sigpipe() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: called before any other thread starts; SIG_DFL is always a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

@@ -518,3 +518,29 @@ fn gltf_camera_extras_set_the_exposure() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn a_closed_output_pipe_ends_the_command_without_a_panic() {
+    let d = scratch("pipe");
+    let (a, b) = (d.join("a.png"), d.join("b.png"));
+    image::RgbaImage::from_pixel(64, 64, image::Rgba([40, 80, 120, 255]))
+        .save(&a)
+        .unwrap();
+    image::RgbaImage::from_pixel(64, 64, image::Rgba([42, 80, 120, 255]))
+        .save(&b)
+        .unwrap();
+    for _ in 0..3 {
+        let mut child = bin()
+            .args(["compare", a.to_str().unwrap(), b.to_str().unwrap()])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // `| head -0`: the reader goes away before the report is written.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        assert_ne!(o.status.code(), Some(101), "{err}");
+    }
+}
