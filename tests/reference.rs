@@ -726,6 +726,40 @@ fn cli_writes_exr_and_preview() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown effect"));
+    // `--out` picks the format by extension: a PNG is the display image, not EXR bytes
+    let run = |out: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
+            .args([
+                "reference",
+                scene,
+                "--size",
+                "40x24",
+                "--spp",
+                "2",
+                "--quiet",
+            ])
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let direct = dir.join("direct.png");
+    let o = run(&direct);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shown = image::open(&direct).expect("a real PNG").to_rgba8();
+    assert_eq!(shown.dimensions(), (40, 24));
+    let lit = shown
+        .pixels()
+        .filter(|p| p[0].max(p[1]).max(p[2]) > 8)
+        .count();
+    assert!(
+        lit > 40 * 24 / 4,
+        "the display image is mostly black: {lit} lit pixels"
+    );
+    let o = run(&dir.join("ref.tiff"));
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("use .exr"));
+    assert!(!dir.join("ref.tiff").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -10,7 +10,8 @@ use std::path::PathBuf;
 pub struct ReferenceArgs {
     /// A .gltf or .glb file.
     pub scene: PathBuf,
-    /// Output OpenEXR: linear radiance before exposure, like the GPU's HDR target.
+    /// Output: `.exr`, linear radiance before exposure like the GPU's HDR target, or
+    /// `.png`, the exposed and tonemapped display image.
     #[arg(long)]
     pub out: PathBuf,
     /// Samples per pixel.
@@ -85,22 +86,39 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
     if a.effects.indirect_bounces > 0 && a.effects.ambient_occlusion.is_some() {
         eprintln!("note: ao has no effect with gi > 0 (the paths gather the occluded ambient)");
     }
+    let png_out = match a.out.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => true,
+        Some(e) if e.eq_ignore_ascii_case("exr") => false,
+        _ => {
+            return Err(CliError::Invalid(format!(
+                "--out {}: use .exr (linear radiance) or .png (the display image)",
+                a.out.display()
+            )));
+        }
+    };
     let trace = TraceScene::build(&frame);
     if a.aov.is_some() {
         return write_ao_aov(&a, &trace, &frame);
     }
     let (hdr, stats) = render_reference_in(&trace, &frame, &settings, !a.quiet)
         .map_err(|e| CliError::Invalid(e.to_string()))?;
-    hdr.save_exr(&a.out)
-        .map_err(|e| CliError::Invalid(e.to_string()))?;
-    if let Some(path) = &a.preview {
-        // Auto exposure meters the reference's own HDR image with the GPU's formula.
-        let s = &frame.view.settings;
-        let png = hdr.to_display_with(s.exposure.multiplier_for(&hdr), s.tonemap);
-        lamplight::io::write_png(path, &png).map_err(|source| CliError::Write {
+    // Auto exposure meters the reference's own HDR image with the GPU's formula.
+    let s = &frame.view.settings;
+    let display = || hdr.to_display_with(s.exposure.multiplier_for(&hdr), s.tonemap);
+    let write_png = |path: &PathBuf| {
+        lamplight::io::write_png(path, &display()).map_err(|source| CliError::Write {
             path: path.clone(),
             source,
-        })?;
+        })
+    };
+    if png_out {
+        write_png(&a.out)?;
+    } else {
+        hdr.save_exr(&a.out)
+            .map_err(|e| CliError::Invalid(e.to_string()))?;
+    }
+    if let Some(path) = &a.preview {
+        write_png(path)?;
     }
     let secs = stats.render.as_secs_f64();
     println!(
