@@ -522,10 +522,9 @@ impl ApplicationHandler for Demo {
                             KeyCode::KeyO => {
                                 let settings = self.app.view_settings();
                                 let mut ao = settings.ambient_occlusion;
-                                ao.mode = match ao.mode {
-                                    crate::frame::AoMode::Off => crate::frame::AoMode::Ssao,
-                                    crate::frame::AoMode::Ssao => crate::frame::AoMode::Off,
-                                };
+                                let all = crate::frame::AoMode::ALL;
+                                let i = all.iter().position(|m| *m == ao.mode);
+                                ao.mode = all[(i.unwrap_or(0) + 1) % all.len()];
                                 self.app.set_view_settings(crate::frame::ViewSettings {
                                     ambient_occlusion: ao,
                                     ..settings

@@ -368,7 +368,7 @@ pub struct AmbientOcclusion {
 
 impl AmbientOcclusion {
     pub const DEFAULT: AmbientOcclusion = AmbientOcclusion {
-        mode: AoMode::Off,
+        mode: AoMode::Auto,
         radius: 1.0,
         quality: AoQuality::High,
         intensity: 1.0,
@@ -425,7 +425,10 @@ pub enum AoError {
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum AoMode {
+    /// SSAO on a hardware GPU; off on a CPU adapter (lavapipe), where the high preset
+    /// costs a third to a half of a 720p frame (BENCHMARKS.md "Ambient occlusion").
     #[default]
+    Auto,
     Off,
     /// Horizon-based screen-space AO from the depth buffer and G-buffer normals
     /// (GTAO, after XeGTAO), with a depth- and normal-aware denoise.
@@ -433,10 +436,11 @@ pub enum AoMode {
 }
 
 impl AoMode {
-    pub const ALL: [AoMode; 2] = [AoMode::Off, AoMode::Ssao];
+    pub const ALL: [AoMode; 3] = [AoMode::Auto, AoMode::Off, AoMode::Ssao];
 
     pub fn name(self) -> &'static str {
         match self {
+            AoMode::Auto => "auto",
             AoMode::Off => "off",
             AoMode::Ssao => "ssao",
         }
@@ -452,6 +456,15 @@ impl AoMode {
                 options: AoMode::ALL.map(|v| v.name()).join(", "),
             })
     }
+
+    /// The mode a frame runs: [`AoMode::Auto`] chosen for the adapter.
+    pub fn resolve(self, cpu_adapter: bool) -> AoMode {
+        match self {
+            AoMode::Auto if cpu_adapter => AoMode::Off,
+            AoMode::Auto => AoMode::Ssao,
+            other => other,
+        }
+    }
 }
 
 /// The SSAO preset: screen-space slices (directions) per pixel × depth samples per
@@ -461,14 +474,14 @@ impl AoMode {
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum AoQuality {
-    /// 1 slice × 2 steps.
+    /// 2 slices × 2 steps.
     Low,
-    /// 2 slices × 3 steps.
+    /// 2 slices × 4 steps.
     Medium,
-    /// 3 slices × 4 steps.
+    /// 3 slices × 8 steps.
     #[default]
     High,
-    /// 6 slices × 6 steps.
+    /// 6 slices × 8 steps.
     Ultra,
 }
 
@@ -492,10 +505,10 @@ impl AoQuality {
     /// (slices, steps per side).
     pub fn slices_steps(self) -> (u32, u32) {
         match self {
-            AoQuality::Low => (1, 2),
-            AoQuality::Medium => (2, 3),
-            AoQuality::High => (3, 4),
-            AoQuality::Ultra => (6, 6),
+            AoQuality::Low => (2, 2),
+            AoQuality::Medium => (2, 4),
+            AoQuality::High => (3, 8),
+            AoQuality::Ultra => (6, 8),
         }
     }
 
@@ -517,7 +530,10 @@ impl AoQuality {
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum AntiAliasing {
+    /// SMAA on a hardware GPU; off on a CPU adapter (lavapipe), where its three
+    /// full-screen passes cost a quarter of a 720p frame (BENCHMARKS.md "Anti-aliasing").
     #[default]
+    Auto,
     Off,
     /// FXAA 3.11-style: one pass, a luma edge search along the local gradient.
     Fxaa,
@@ -531,7 +547,8 @@ pub enum AntiAliasing {
 }
 
 impl AntiAliasing {
-    pub const ALL: [AntiAliasing; 4] = [
+    pub const ALL: [AntiAliasing; 5] = [
+        AntiAliasing::Auto,
         AntiAliasing::Off,
         AntiAliasing::Fxaa,
         AntiAliasing::Mlaa,
@@ -540,6 +557,7 @@ impl AntiAliasing {
 
     pub fn name(self) -> &'static str {
         match self {
+            AntiAliasing::Auto => "auto",
             AntiAliasing::Off => "off",
             AntiAliasing::Fxaa => "fxaa",
             AntiAliasing::Mlaa => "mlaa",
@@ -549,6 +567,15 @@ impl AntiAliasing {
 
     pub fn parse(s: &str) -> Option<AntiAliasing> {
         AntiAliasing::ALL.into_iter().find(|v| v.name() == s)
+    }
+
+    /// The mode a frame runs: [`AntiAliasing::Auto`] chosen for the adapter.
+    pub fn resolve(self, cpu_adapter: bool) -> AntiAliasing {
+        match self {
+            AntiAliasing::Auto if cpu_adapter => AntiAliasing::Off,
+            AntiAliasing::Auto => AntiAliasing::Smaa,
+            other => other,
+        }
     }
 }
 
@@ -723,7 +750,7 @@ impl Default for ViewSettings {
             count_light_evaluations: false,
             exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
-            anti_aliasing: AntiAliasing::Off,
+            anti_aliasing: AntiAliasing::Auto,
             transparency: Transparency::Sorted,
             count_nonfinite: false,
             ambient_occlusion: AmbientOcclusion::DEFAULT,

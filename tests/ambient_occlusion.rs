@@ -343,11 +343,28 @@ fn the_pass_says_why_it_skips() {
         why.as_deref(),
         Some("nothing for AO to attenuate: no ambient light, no environment and no lightmaps")
     );
-    let off = settings(DebugView::Final, AmbientOcclusion::DEFAULT);
+    let off = AmbientOcclusion {
+        mode: AoMode::Off,
+        ..ssao(R)
+    };
     assert_eq!(
-        reason(&mut r, off).1.as_deref(),
+        reason(&mut r, settings(DebugView::Final, off)).1.as_deref(),
         Some("ambient occlusion is off")
     );
+    // the default, `auto`: SSAO on a hardware GPU, off with its reason on a CPU adapter
+    assert_eq!(AmbientOcclusion::DEFAULT.mode, AoMode::Auto);
+    assert_eq!(AoMode::Auto.resolve(false), AoMode::Ssao);
+    assert_eq!(AoMode::Auto.resolve(true), AoMode::Off);
+    let auto = settings(DebugView::Final, AmbientOcclusion::DEFAULT);
+    let (ran, why, _) = reason(&mut r, auto);
+    if ctx.is_cpu() {
+        assert!(
+            !ran && why.as_deref().unwrap_or("").contains("CPU adapter"),
+            "{why:?}"
+        );
+    } else {
+        assert!(ran, "auto runs SSAO on a hardware GPU");
+    }
     let forward = ViewSettings {
         lighting: LightingMethod::ForwardNaive,
         ..lit
@@ -383,7 +400,7 @@ fn bad_settings_are_typed_errors() {
     let e = AoQuality::parse("extreme").unwrap_err().to_string();
     assert!(e.contains("extreme") && e.contains("ultra"), "{e}");
     assert!(AoMode::parse("hbao").is_err());
-    assert_eq!(AoQuality::High.slices_steps(), (3, 4));
+    assert_eq!(AoQuality::High.slices_steps(), (3, 8));
 }
 
 #[test]

@@ -189,6 +189,22 @@ fn a_flat_image_is_unchanged_and_the_pass_reports_why_it_is_skipped() {
             },
         )
     };
+    // The default, `auto`: SMAA on a hardware GPU, off with its reason on a CPU adapter.
+    assert_eq!(ViewSettings::default().anti_aliasing, AntiAliasing::Auto);
+    assert_eq!(AntiAliasing::Auto.resolve(false), AntiAliasing::Smaa);
+    assert_eq!(AntiAliasing::Auto.resolve(true), AntiAliasing::Off);
+    assert_eq!(AntiAliasing::Fxaa.resolve(true), AntiAliasing::Fxaa);
+    let stats = r.render(&frame(AntiAliasing::Auto)).unwrap();
+    let ran = |stats: &lamplight::render::FrameStats, name: &str| {
+        stats.passes.iter().any(|p| p.name == name && p.ran)
+    };
+    if gpu().is_cpu() {
+        let pass = stats.passes.iter().find(|p| p.name == "antialias").unwrap();
+        let reason = pass.reason.as_deref().unwrap_or("");
+        assert!(!pass.ran && reason.contains("CPU adapter"), "{reason}");
+    } else {
+        assert!(ran(&stats, "aa_blend"), "auto runs SMAA on a hardware GPU");
+    }
     let stats = r.render(&frame(AntiAliasing::Off)).unwrap();
     let pass = stats.passes.iter().find(|p| p.name == "antialias").unwrap();
     assert!(!pass.ran);

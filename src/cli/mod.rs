@@ -126,8 +126,9 @@ pub fn parse_method(s: &str) -> Result<LightingMethod, String> {
 /// `--ao`, `--ao-radius`, `--ao-quality`, `--ao-intensity` (`render`).
 #[derive(clap::Args, Debug, Clone)]
 pub struct AoArgs {
-    /// Screen-space ambient occlusion of the ambient and baked light: off | ssao
-    #[arg(long = "ao", default_value = "off", value_parser = parse_ao_mode)]
+    /// Screen-space ambient occlusion of the ambient and baked light: auto | off | ssao
+    /// (auto: ssao on a hardware GPU, off on a CPU adapter)
+    #[arg(long = "ao", default_value = "auto", value_parser = parse_ao_mode)]
     pub mode: lamplight::frame::AoMode,
     /// Distance in metres within which geometry occludes
     #[arg(long, default_value_t = lamplight::frame::AmbientOcclusion::DEFAULT.radius, allow_negative_numbers = true)]

@@ -71,8 +71,9 @@ pub struct RenderArgs {
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
     pub graph: Option<PathBuf>,
-    /// Anti-aliasing of the display image: off | fxaa | mlaa | smaa
-    #[arg(long, default_value = "off", value_parser = parse_aa)]
+    /// Anti-aliasing of the display image: auto | off | fxaa | mlaa | smaa
+    /// (auto: smaa on a hardware GPU, off on a CPU adapter; off under --ssaa)
+    #[arg(long, default_value = "auto", value_parser = parse_aa)]
     pub aa: AntiAliasing,
     /// Supersampling ground truth: render N (4, 16 or 64) samples per pixel on a grid,
     /// at sqrt(N) times the size, and box-filter down in linear light.
@@ -261,7 +262,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     let k = a.ssaa.isqrt();
     let mut app = SceneApp::new(&scene, a.size.0 * k, a.size.1 * k);
     app.set_view_settings(ViewSettings {
-        anti_aliasing: a.aa,
+        // The supersampled ground truth is not also post-processed.
+        anti_aliasing: if a.ssaa > 1 && a.aa == AntiAliasing::Auto {
+            AntiAliasing::Off
+        } else {
+            a.aa
+        },
         debug_view: a.view,
         lighting: a.method,
         exact_surface: a.exact_surface,

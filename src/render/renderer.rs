@@ -20,7 +20,7 @@ use super::scene_gpu::SceneGpu;
 use super::stats::{ExposureStats, FrameStats, PassStats, ShadowAtlasStats};
 use super::targets::{FrameTargets, Target, hdr_key};
 use super::timing::{FrameTimes, GpuTimer};
-use crate::frame::{DebugView, Exposure, FrameData, LightType, LightingMethod};
+use crate::frame::{AoMode, DebugView, Exposure, FrameData, LightType, LightingMethod};
 use std::collections::VecDeque;
 use std::time::Instant;
 
@@ -668,6 +668,7 @@ impl Renderer {
             split: false,
             fused: false,
             resolves: self.ctx.float32_blendable,
+            cpu_adapter: self.ctx.is_cpu(),
         };
         plan.split = plan.stencil_skip().is_none();
         // A game's passes declare first: the lighting tonemaps into the output itself
@@ -777,7 +778,7 @@ impl Renderer {
         let ao = &settings.ambient_occlusion;
         let (slices, steps) = ao.quality.slices_steps();
         stats.ambient_occlusion = super::stats::AoStats {
-            mode: if has_ao { ao.mode.name() } else { "off" },
+            mode: if has_ao { AoMode::Ssao.name() } else { "off" },
             preset: ao.quality.name(),
             slices,
             steps,

@@ -108,8 +108,17 @@ pub fn pixel_ray(frame: &FrameData, x: u32, y: u32) -> (Vec3, Vec3) {
     )
 }
 
+/// The defaults with the adapter-dependent `auto` effects pinned off, so a test sees the
+/// same frame on lavapipe and on a hardware GPU.
 pub fn settings() -> ViewSettings {
-    ViewSettings::default()
+    ViewSettings {
+        anti_aliasing: lamplight::frame::AntiAliasing::Off,
+        ambient_occlusion: lamplight::frame::AmbientOcclusion {
+            mode: lamplight::frame::AoMode::Off,
+            ..lamplight::frame::AmbientOcclusion::DEFAULT
+        },
+        ..ViewSettings::default()
+    }
 }
 
 /// Per-pixel comparison: every channel within `[lo (1 - rel) - abs, hi (1 + rel) + abs]`.

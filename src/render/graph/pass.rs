@@ -1,7 +1,7 @@
 //! The pass interface, for lamplight's own passes and a game's.
 
 use super::{PassDecl, Resource};
-use crate::frame::{DebugView, FrameData, LightingMethod, ViewData};
+use crate::frame::{AntiAliasing, AoMode, DebugView, FrameData, LightingMethod, ViewData};
 use crate::render::counters::LightCounters;
 use crate::render::passes::shadows::ShadowPlan;
 use crate::render::scene_gpu::SceneGpu;
@@ -56,6 +56,8 @@ pub struct FramePlan<'a> {
     pub(crate) fused: bool,
     /// The additive methods accumulate in f32 and resolve into HDR.
     pub(crate) resolves: bool,
+    /// The adapter is a CPU (lavapipe): `auto` settings choose the cheaper side.
+    pub(crate) cpu_adapter: bool,
 }
 
 impl FramePlan<'_> {
@@ -69,6 +71,30 @@ impl FramePlan<'_> {
 
     pub fn debug_view(&self) -> DebugView {
         self.frame.view.settings.debug_view
+    }
+
+    /// The anti-aliasing this frame runs, `auto` resolved for the adapter.
+    pub fn anti_aliasing(&self) -> AntiAliasing {
+        self.frame
+            .view
+            .settings
+            .anti_aliasing
+            .resolve(self.cpu_adapter)
+    }
+
+    /// The ambient occlusion mode this frame runs, `auto` resolved for the adapter.
+    pub fn ao_mode(&self) -> AoMode {
+        self.frame
+            .view
+            .settings
+            .ambient_occlusion
+            .mode
+            .resolve(self.cpu_adapter)
+    }
+
+    /// Why an `auto` setting resolved to off on this adapter, naming the setting.
+    pub(crate) fn auto_off_reason(&self, what: &str, cost: &str) -> String {
+        format!("{what} `auto` is off on a CPU adapter, where {cost}; ask for it by name to run it")
     }
 
     /// Why lit passes do not run (a debug view replaces the lit image), if they do not.

@@ -23,7 +23,9 @@ pub const AO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
 const HALF_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg32Float;
 
 /// The fraction of the radius over which a sample's occlusion fades out (ending at R).
-const FALLOFF: f32 = 0.1;
+/// Short: the reference's cutoff is hard, and a 10 % fade lightened the Cornell box's
+/// corners by 0.015 MAE.
+const FALLOFF: f32 = 0.02;
 
 /// Every variant the pass builds, for the shader validation test.
 pub fn variants() -> [ShaderVariant; 3] {
@@ -63,8 +65,15 @@ impl AoParams {
 pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
     let frame = plan.frame;
     let ao = &frame.view.settings.ambient_occlusion;
-    if ao.mode == AoMode::Off {
-        return Some("ambient occlusion is off".into());
+    if plan.ao_mode() == AoMode::Off {
+        return Some(if ao.mode == AoMode::Auto {
+            plan.auto_off_reason(
+                "ambient occlusion",
+                "the high preset costs a third to a half of a 720p frame",
+            )
+        } else {
+            "ambient occlusion is off".into()
+        });
     }
     if let Err(e) = ao.validated() {
         return Some(e.to_string());
