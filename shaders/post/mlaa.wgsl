@@ -4,8 +4,8 @@
 // sharp-corner preservation.
 //
 // 1. `fs_edges`: r = an edge on the pixel's left side, g = on its top side, where the
-//    luma step across it exceeds a threshold.
-//    Only pixels with an edge are written, and marked in the stencil.
+//    luma step across it exceeds a threshold. Pixels with an edge on any of their four
+//    sides are written and marked in the stencil: those are the pixels the blend changes.
 // 2. `fs_weights` (on marked pixels only): for each edge a pixel owns, the run of edge pixels it belongs to (a
 //    search left/right or up/down, ended by the run's end or a crossing edge), the
 //    crossing edges at the two ends (which side of the edge the shape turns to), and
@@ -14,8 +14,8 @@
 //    line and the edge, inside this pixel and inside its neighbour, are the two blend
 //    weights: (r, g) for the top edge (this pixel takes r of the pixel above; the one
 //    above takes g of this one), (b, a) for the left edge likewise.
-// 3. `fs_blend`: each pixel mixes in its four neighbours by the weights of the edges
-//    it shares with them.
+// 3. `fs_blend` (on marked pixels): each pixel mixes in its four neighbours by the
+//    weights of the edges it shares with them; `fs_copy` passes the others through.
 #flags SMAA
 #include "common/view.wgsl"
 #include "common/fullscreen.wgsl"
@@ -53,28 +53,31 @@ fn fs_edges(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let l = luma(p);
     let left = luma(p + vec2<i32>(-1, 0));
     let top = luma(p + vec2<i32>(0, -1));
+    let right = luma(p + vec2<i32>(1, 0));
+    let bottom = luma(p + vec2<i32>(0, 1));
+    let size = vec2<i32>(textureDimensions(source));
     let delta = abs(vec2<f32>(l - left, l - top));
     var edges = step(vec2<f32>(THRESHOLD), delta);
     // No edge on the image border.
     edges *= vec2<f32>(vec2<bool>(p.x > 0, p.y > 0));
-    // Pixels without an edge keep the cleared 0 and leave the stencil unmarked, so
-    // the weights pass skips them.
-    if edges.x + edges.y == 0.0 {
-        discard;
-    }
+    // The right and bottom sides are the neighbours' left and top edges, which the
+    // blend brings into this pixel too. The plain threshold finds a superset of them
+    // (SMAA's contrast adaptation only removes edges), so no changed pixel goes unmarked.
+    let near = abs(vec2<f32>(l - right, l - bottom));
+    let far_sides = step(vec2<f32>(THRESHOLD), near)
+        * vec2<f32>(vec2<bool>(p.x + 1 < size.x, p.y + 1 < size.y));
 #if SMAA
-    let right = luma(p + vec2<i32>(1, 0));
-    let bottom = luma(p + vec2<i32>(0, 1));
     let left2 = luma(p + vec2<i32>(-2, 0));
     let top2 = luma(p + vec2<i32>(0, -2));
-    let near = max(delta, abs(vec2<f32>(l - right, l - bottom)));
     let far = abs(vec2<f32>(left - left2, top - top2));
-    let largest = max(max(near.x, near.y), max(far.x, far.y));
+    let largest = max(max(max(delta.x, delta.y), max(near.x, near.y)), max(far.x, far.y));
     edges *= step(vec2<f32>(LOCAL_CONTRAST * largest), delta);
-    if edges.x + edges.y == 0.0 {
+#endif
+    // Pixels with no edge on any side keep the cleared 0 and leave the stencil
+    // unmarked: the weights and blend passes skip them.
+    if edges.x + edges.y + far_sides.x + far_sides.y == 0.0 {
         discard;
     }
-#endif
     return vec4<f32>(edges, 0.0, 1.0);
 }
 
@@ -217,6 +220,12 @@ fn fs_weights(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
         w = vec4<f32>(w.xy, orthogonal(p, vec2<i32>(0, 1), vec2<i32>(-1, 0), 0, 1));
     }
     return w;
+}
+
+// The pixels the blend leaves alone (no edge on any side), copied through.
+@fragment
+fn fs_copy(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    return texel(color, vec2<i32>(frag.xy));
 }
 
 @fragment

@@ -26,7 +26,9 @@ pub fn variants() -> [ShaderVariant; 3] {
 struct Morphological {
     edges: wgpu::RenderPipeline,
     weights: wgpu::RenderPipeline,
+    /// Behind the stencil: the marked pixels blend, the others are copied.
     blend: wgpu::RenderPipeline,
+    copy: wgpu::RenderPipeline,
 }
 
 #[derive(Debug)]
@@ -34,7 +36,8 @@ struct Intermediate {
     size: (u32, u32),
     edges: Target,
     weights: Target,
-    /// Marks the pixels with an edge: the weights pass runs behind its early test.
+    /// Marks the pixels with an edge on any side: the weights and blend run behind its
+    /// early test.
     stencil: Target,
 }
 
@@ -132,6 +135,13 @@ impl AntiAliasPass {
             ),
             0xff,
         );
+        let unmarked = stencil_state(
+            face(
+                wgpu::CompareFunction::NotEqual,
+                wgpu::StencilOperation::Keep,
+            ),
+            0,
+        );
         let (v, l) = (variant, &layouts);
         Morphological {
             edges: self.pipeline(device, v, "fs_edges", l, EDGES_FORMAT, Some(mark)),
@@ -143,7 +153,8 @@ impl AntiAliasPass {
                 WEIGHTS_FORMAT,
                 Some(stencil_equal()),
             ),
-            blend: self.pipeline(device, v, "fs_blend", l, self.output, None),
+            blend: self.pipeline(device, v, "fs_blend", l, self.output, Some(stencil_equal())),
+            copy: self.pipeline(device, v, "fs_copy", l, self.output, Some(unmarked)),
         }
     }
 
@@ -166,8 +177,16 @@ impl AntiAliasPass {
 /// Why the pass does not run this frame, if it does not.
 pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
     plan.lit_skip().or_else(|| {
-        (plan.frame.view.settings.anti_aliasing == AntiAliasing::Off)
-            .then(|| "anti-aliasing is off".to_string())
+        (plan.anti_aliasing() == AntiAliasing::Off).then(|| {
+            if plan.frame.view.settings.anti_aliasing == AntiAliasing::Auto {
+                plan.auto_off_reason(
+                    "anti-aliasing",
+                    "SMAA's three full-screen passes cost a quarter of a 720p frame",
+                )
+            } else {
+                "anti-aliasing is off".to_string()
+            }
+        })
     })
 }
 
@@ -181,7 +200,7 @@ impl Pass for AntiAliasPass {
             .reads([Resource::DISPLAY])
             .writes([Resource::DISPLAY])
             .skip_if(skip(plan));
-        match plan.frame.view.settings.anti_aliasing {
+        match plan.anti_aliasing() {
             AntiAliasing::Mlaa | AntiAliasing::Smaa => decl
                 .subpass("aa_edges")
                 .subpass("aa_weights")
@@ -191,7 +210,7 @@ impl Pass for AntiAliasPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let mode = cx.plan.frame.view.settings.anti_aliasing;
+        let mode = cx.plan.anti_aliasing();
         let (Some((output, _)), Some(input)) = (cx.display, cx.display_in) else {
             return;
         };
@@ -269,13 +288,15 @@ impl Pass for AntiAliasPass {
                 output,
             ),
         ];
-        // Edges clear and mark the stencil, weights test it, the blend writes every pixel.
+        // Edges clear and mark the stencil; weights and the blend test it (the blend's
+        // pass copies the unmarked pixels first: a load and a store, not the blend's
+        // five). On lavapipe this took the blend from as long as the edges to a fraction.
         let stencil_ops = [
-            Some(Some(wgpu::Operations {
+            Some(wgpu::Operations {
                 load: wgpu::LoadOp::Clear(0),
                 store: wgpu::StoreOp::Store,
-            })),
-            Some(None),
+            }),
+            None,
             None,
         ];
         for ((label, pipeline, group, target), ops) in steps.iter().zip(stencil_ops) {
@@ -291,17 +312,18 @@ impl Pass for AntiAliasPass {
                         store: wgpu::StoreOp::Store,
                     },
                 })],
-                depth_stencil_attachment: ops.map(|stencil_ops| {
-                    wgpu::RenderPassDepthStencilAttachment {
-                        view: &t.stencil.view,
-                        depth_ops: None,
-                        stencil_ops,
-                    }
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &t.stencil.view,
+                    depth_ops: None,
+                    stencil_ops: ops,
                 }),
                 timestamp_writes: timestamps,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            if *label == "aa_blend" {
+                super::draw_fullscreen_with(&mut pass, &p.copy, [cx.view_group, group], Some(1));
+            }
             super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], Some(1));
         }
     }
