@@ -448,3 +448,85 @@ fn ssao_is_near_the_ray_traced_reference_and_mae_fails_without_ao() {
     colour.pixels[0] = [0.1, 0.2, 0.3];
     assert!(lamplight::metrics::mae(&colour, &reference).is_err());
 }
+
+#[test]
+fn a_still_view_accumulates_ao_and_a_moved_camera_or_object_starts_over() {
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let eye = Vec3::new(2.2, 1.6, 2.2);
+    let s = corner(eye, Vec3::new(0.3, 0.2, 0.0));
+    let frame = FrameData::from_scene(&s, W, H, settings(DebugView::Ao, ssao(R)));
+    let trace = lamplight::trace::TraceScene::build(&frame);
+    let reference = lamplight::reference::render_ao_aov(&trace, &frame, R, 128, 1).unwrap();
+    let mut render = |r: &mut HeadlessRenderer, f: &FrameData| {
+        let stats = r.render(f).expect("frame renders");
+        let img = r.read_image().expect("readback");
+        let v: Vec<f32> = img.pixels().map(|p| p[0] as f32 / 255.0).collect();
+        (stats.ambient_occlusion.accumulated_frames, v)
+    };
+    let (n0, first) = render(&mut r, &frame);
+    let mut counts = vec![n0];
+    let mut last = first.clone();
+    for _ in 0..19 {
+        let (n, v) = render(&mut r, &frame);
+        counts.push(n);
+        last = v;
+    }
+    assert_eq!(
+        counts,
+        (0..20).collect::<Vec<u32>>(),
+        "one more frame each time"
+    );
+    assert_ne!(first, last, "the history changes the result");
+    let covered: Vec<usize> = (0..reference.len())
+        .filter(|&i| reference[i] > 0.0)
+        .collect();
+    let mae = |v: &[f32]| {
+        covered
+            .iter()
+            .map(|&i| (v[i] - reference[i]).abs())
+            .sum::<f32>()
+            / covered.len() as f32
+    };
+    // the running average over turned patterns converges, it does not drift
+    let (e0, e19) = (mae(&first), mae(&last));
+    assert!(
+        e19 <= e0 + 0.002,
+        "accumulated MAE {e19:.4} vs one frame {e0:.4}"
+    );
+    // and it is smoother: the mean step between horizontal neighbours on covered pixels
+    let grain = |v: &[f32]| {
+        let steps: Vec<f32> = covered
+            .iter()
+            .filter(|&&i| (i as u32 % W) + 1 < W && reference[i + 1] > 0.0)
+            .map(|&i| (v[i + 1] - v[i]).abs())
+            .collect();
+        steps.iter().sum::<f32>() / steps.len() as f32
+    };
+    assert!(
+        grain(&last) < grain(&first),
+        "accumulated grain {} vs one frame {}",
+        grain(&last),
+        grain(&first)
+    );
+    // a camera move starts over, and holding the new view accumulates again
+    let moved = corner(eye + Vec3::new(0.05, 0.0, 0.0), Vec3::new(0.3, 0.2, 0.0));
+    let moved = FrameData::from_scene(&moved, W, H, settings(DebugView::Ao, ssao(R)));
+    assert_eq!(render(&mut r, &moved).0, 0);
+    assert_eq!(render(&mut r, &moved).0, 1);
+    // so does a change to the geometry (a new instances generation) under the same camera
+    let mut changed = moved.clone();
+    changed.instances_generation = lamplight::frame::next_generation();
+    assert_eq!(render(&mut r, &changed).0, 0);
+    // and a different preset
+    let ultra = FrameData::from_scene(
+        &corner(eye + Vec3::new(0.05, 0.0, 0.0), Vec3::new(0.3, 0.2, 0.0)),
+        W,
+        H,
+        settings(
+            DebugView::Ao,
+            AmbientOcclusion::ssao(R, AoQuality::Ultra).expect("valid"),
+        ),
+    );
+    assert_eq!(render(&mut r, &ultra).0, 0);
+}

@@ -11,11 +11,13 @@ struct AoParams {
     falloff: f32,
     // exponent on the visibility
     intensity: f32,
-    pad0: f32,
+    // the weight of this frame's search against the accumulated history (1: no history)
+    history_weight: f32,
     slices: u32,
     steps: u32,
-    pad1: u32,
-    pad2: u32,
+    // frames accumulated so far: rotates the slice and step pattern
+    frame: u32,
+    pad0: u32,
 }
 
 @group(0) @binding(0) var<uniform> view: View;

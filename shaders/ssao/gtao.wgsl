@@ -7,7 +7,11 @@
 // behind). It runs at half resolution: texel h stands for full-resolution pixel 2h,
 // whose depth and normal it reads, and it samples the full-resolution depth. A 4×4
 // texel pattern rotates the slices and offsets the steps; the denoise pass averages
-// the pattern out. Writes (visibility, the pixel's depth) for the denoise and upsample.
+// the pattern out. While the camera and the scene hold still, each frame turns the
+// pattern by an R2 step and the result is blended into the previous frame's
+// (`ao.history_weight`, history in `ao_texture`): a running average over many more
+// directions and step offsets than one frame searches. Writes (visibility, the pixel's
+// depth) for the denoise, the upsample and the next frame.
 #include "common/ao_inputs.wgsl"
 
 fn interleaved(px: vec2<i32>) -> vec2<f32> {
@@ -28,7 +32,9 @@ fn visibility(px: vec2<i32>, h: vec2<i32>, depth: f32) -> f32 {
     let centre = vec2<f32>(px) + 0.5;
     // pixels per metre at this depth
     let radius_px = ao.radius * 0.5 * view.size.y * view.projection.y / max(-p.z, 1e-6);
-    let noise = interleaved(h);
+    // R2 sequence offsets (Roberts 2018): frame 0 is the plain pattern
+    let turn = f32(ao.frame) * vec2<f32>(0.7548776662, 0.5698402910);
+    let noise = fract(interleaved(h) + turn);
     let slices = max(ao.slices, 1u);
     let steps = max(ao.steps, 1u);
     var sum = 0.0;
@@ -90,5 +96,13 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     if depth <= 0.0 {
         return vec4<f32>(1.0, 0.0, 0.0, 1.0);
     }
-    return vec4<f32>(visibility(px, h, depth), depth, 0.0, 1.0);
+    var v = visibility(px, h, depth);
+    if ao.history_weight < 1.0 {
+        // the same surface last frame (the camera is still, so the same depth)
+        let last = textureLoad(ao_texture, h, 0).rg;
+        if last.y == depth {
+            v = mix(last.x, v, ao.history_weight);
+        }
+    }
+    return vec4<f32>(v, depth, 0.0, 1.0);
 }

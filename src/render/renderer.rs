@@ -784,6 +784,7 @@ impl Renderer {
             steps,
             resolution: "half",
             radius: ao.radius,
+            accumulated_frames: 0,
         };
         let uses = |r: Resource| {
             g.order.iter().any(|&i| {

@@ -101,6 +101,9 @@ pub struct AoStats {
     /// `half`: the horizon search and denoise run at half the frame's width and height.
     pub resolution: &'static str,
     pub radius: f32,
+    /// Earlier frames blended into this one's AO: the camera and the geometry held
+    /// still that long (0: no history; the history's weight stops growing at 15).
+    pub accumulated_frames: u32,
 }
 
 /// Counters and timings of one rendered frame.

@@ -39,25 +39,53 @@ pub struct AoParams {
     pub radius: f32,
     pub falloff: f32,
     pub intensity: f32,
-    pub pad0: f32,
+    /// This frame's weight against the accumulated history; 1 ignores the history.
+    pub history_weight: f32,
     pub slices: u32,
     pub steps: u32,
-    pub pad1: [u32; 2],
+    /// Frames accumulated before this one: turns the sampling pattern.
+    pub frame: u32,
+    pub pad0: u32,
 }
 
 impl AoParams {
+    /// The parameters of a frame with no history.
     pub fn new(ao: &AmbientOcclusion) -> AoParams {
         let (slices, steps) = ao.quality.slices_steps();
         AoParams {
             radius: ao.radius,
             falloff: ao.radius * FALLOFF,
             intensity: ao.intensity,
-            pad0: 0.0,
+            history_weight: 1.0,
             slices,
             steps,
-            pad1: [0; 2],
+            frame: 0,
+            pad0: 0,
         }
     }
+
+    /// The parameters of the `frame`-th still frame in a row (0: the first).
+    pub fn accumulating(ao: &AmbientOcclusion, frame: u32) -> AoParams {
+        AoParams {
+            history_weight: 1.0 / (frame.min(MAX_HISTORY) + 1) as f32,
+            frame,
+            ..AoParams::new(ao)
+        }
+    }
+}
+
+/// The history's weight stops growing after this many frames (a running average over
+/// the last ~16 frames from then on), so a change the still test misses fades out.
+pub const MAX_HISTORY: u32 = 15;
+
+/// What must be unchanged for a frame to reuse the last one's AO: the camera, the
+/// geometry, the settings and the size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct StillKey {
+    clip_from_world: [f32; 16],
+    instances_generation: u64,
+    params: AoParams,
+    size: (u32, u32),
 }
 
 /// Why the pass does not run this frame, if it does not. The `ao` debug view runs it
@@ -112,10 +140,17 @@ pub struct SsaoPass {
     denoise: wgpu::RenderPipeline,
     upsample: wgpu::RenderPipeline,
     params: wgpu::Buffer,
-    /// The half-resolution images: the noisy horizon search, and denoised.
-    half: Option<[Target; 2]>,
-    /// The three steps' groups, by the targets' and the half images' ids.
-    groups: BindGroupCache<(u64, u64), [wgpu::BindGroup; 3]>,
+    /// The half-resolution images: the horizon search (accumulated) of this frame and
+    /// of the last, alternating, and denoised.
+    half: Option<[Target; 3]>,
+    /// The three steps' groups, by the targets' id, the search image written and the
+    /// half images' id.
+    groups: BindGroupCache<(u64, usize, u64), [wgpu::BindGroup; 3]>,
+    /// The last frame's still key, the still frames in a row since, and which search
+    /// image it wrote.
+    last: Option<StillKey>,
+    still_frames: u32,
+    parity: usize,
 }
 
 impl SsaoPass {
@@ -156,7 +191,15 @@ impl SsaoPass {
             }),
             half: None,
             groups: BindGroupCache::default(),
+            last: None,
+            still_frames: 0,
+            parity: 0,
         }
+    }
+
+    /// Frames accumulated into the last frame's AO (0: it had no history).
+    pub fn accumulated_frames(&self) -> u32 {
+        self.still_frames
     }
 }
 
@@ -180,14 +223,30 @@ impl Pass for SsaoPass {
         let Some(ao) = &targets.ao else {
             return;
         };
-        let params = AoParams::new(&cx.plan.frame.view.settings.ambient_occlusion);
+        let frame = cx.plan.frame;
+        let settings = &frame.view.settings.ambient_occlusion;
+        let size = (targets.width.div_ceil(2), targets.height.div_ceil(2));
+        let key = StillKey {
+            clip_from_world: frame.view.clip_from_world().to_cols_array(),
+            instances_generation: frame.instances_generation,
+            params: AoParams::new(settings),
+            size,
+        };
+        self.still_frames = if self.last == Some(key) && self.half.is_some() {
+            self.still_frames + 1
+        } else {
+            0
+        };
+        self.last = Some(key);
+        self.parity ^= 1;
+        cx.stats.ambient_occlusion.accumulated_frames = self.still_frames;
+        let params = AoParams::accumulating(settings, self.still_frames);
         cx.queue
             .write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
-        let size = (targets.width.div_ceil(2), targets.height.div_ceil(2));
         if self
             .half
             .as_ref()
-            .is_none_or(|[t, _]| (t.texture.width(), t.texture.height()) != size)
+            .is_none_or(|[t, _, _]| (t.texture.width(), t.texture.height()) != size)
         {
             let make = |label| {
                 Target::new(
@@ -199,9 +258,14 @@ impl Pass for SsaoPass {
                     wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
                 )
             };
-            self.half = Some([make("ssao (raw)"), make("ssao (denoised)")]);
+            self.half = Some([
+                make("ssao (search a)"),
+                make("ssao (search b)"),
+                make("ssao (denoised)"),
+            ]);
         }
-        let [raw, denoised] = self.half.as_ref().expect("made above");
+        let half = self.half.as_ref().expect("made above");
+        let (raw, history, denoised) = (&half[self.parity], &half[1 - self.parity], &half[2]);
         let (layout, params) = (&self.layout, &self.params);
         let group = |input: &wgpu::TextureView| {
             let tv = wgpu::BindingResource::TextureView;
@@ -225,9 +289,9 @@ impl Pass for SsaoPass {
                 ],
             })
         };
-        let groups = self.groups.get((targets.id, raw.id), || {
+        let groups = self.groups.get((targets.id, self.parity, denoised.id), || {
             [
-                group(&denoised.view),
+                group(&history.view),
                 group(&raw.view),
                 group(&denoised.view),
             ]
