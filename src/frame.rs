@@ -426,7 +426,7 @@ pub enum AoError {
 #[serde(rename_all = "kebab-case")]
 pub enum AoMode {
     /// SSAO on a hardware GPU; off on a CPU adapter (lavapipe), where the high preset
-    /// costs a third to a half of a 720p frame (BENCHMARKS.md "Ambient occlusion").
+    /// costs about half of a 720p frame (BENCHMARKS.md "Ambient occlusion").
     #[default]
     Auto,
     Off,

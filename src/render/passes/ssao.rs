@@ -97,7 +97,7 @@ pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
         return Some(if ao.mode == AoMode::Auto {
             plan.auto_off_reason(
                 "ambient occlusion",
-                "the high preset costs a third to a half of a 720p frame",
+                "the high preset costs about half of a 720p frame",
             )
         } else {
             "ambient occlusion is off".into()
