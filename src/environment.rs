@@ -37,7 +37,12 @@ pub enum EnvironmentError {
         width: u32,
         height: u32,
     },
-    #[error("environment {path}: unsupported file type (use .hdr or .exr)")]
+    #[error("environment {path}: KTX2 cube map: {source}")]
+    Ktx2 {
+        path: String,
+        source: crate::ktx2::Ktx2Error,
+    },
+    #[error("environment {path}: unsupported file type (use .hdr, .exr or a .ktx2 cube map)")]
     UnsupportedType { path: String },
     #[error("environment intensity {0} must be finite and >= 0")]
     BadIntensity(f32),
@@ -69,7 +74,8 @@ fn next_id() -> u64 {
 impl Environment {
     /// Reads `path` (`.hdr` Radiance RGBE or `.exr`), checks it is a 2:1 equirect and
     /// clamps non-finite or negative texels (counted in `clamped_texels`; see
-    /// [`Environment::warnings`]).
+    /// [`Environment::warnings`]). A `.ktx2` cube map (RGB9E5 or RGBA16F, see
+    /// [`crate::ktx2`]) is checked and resampled to a 4n×2n equirect.
     pub fn load(path: &Path, intensity: f32) -> Result<Environment, EnvironmentError> {
         let p = path.display().to_string();
         check_intensity(intensity)?;
@@ -77,14 +83,18 @@ impl Environment {
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase);
-        let format = match ext.as_deref() {
-            Some("hdr") => image::ImageFormat::Hdr,
-            Some("exr") => image::ImageFormat::OpenExr,
-            _ => return Err(EnvironmentError::UnsupportedType { path: p }),
-        };
         let read_err = |reason: String| EnvironmentError::Read {
             path: p.clone(),
             reason,
+        };
+        let format = match ext.as_deref() {
+            Some("hdr") => image::ImageFormat::Hdr,
+            Some("exr") => image::ImageFormat::OpenExr,
+            Some("ktx2") => {
+                let bytes = std::fs::read(path).map_err(|e| read_err(e.to_string()))?;
+                return Environment::from_ktx2(p, &bytes, intensity);
+            }
+            _ => return Err(EnvironmentError::UnsupportedType { path: p }),
         };
         let bytes = std::fs::read(path).map_err(|e| read_err(e.to_string()))?;
         let img = image::load_from_memory_with_format(&bytes, format)
@@ -108,6 +118,22 @@ impl Environment {
         Ok(Environment::from_texels(
             p, width, height, texels, intensity,
         ))
+    }
+
+    /// An environment from the bytes of a KTX2 cube map (`source` names it in errors).
+    pub fn from_ktx2(
+        source: String,
+        bytes: &[u8],
+        intensity: f32,
+    ) -> Result<Environment, EnvironmentError> {
+        check_intensity(intensity)?;
+        let (cube, _levels, _format) =
+            crate::ktx2::parse(bytes).map_err(|e| EnvironmentError::Ktx2 {
+                path: source.clone(),
+                source: e,
+            })?;
+        let (w, h, texels) = crate::ktx2::equirect_from_cube(&cube);
+        Ok(Environment::from_texels(source, w, h, texels, intensity))
     }
 
     /// An environment from texels (clamped as [`Environment::load`] clamps them).
@@ -189,6 +215,11 @@ impl Environment {
     /// Radiance (times the intensity) arriving from direction `d` (unit), bilinearly
     /// filtered, wrapping around in longitude.
     pub fn radiance(&self, d: Vec3) -> Vec3 {
+        self.texel_radiance(d) * self.intensity
+    }
+
+    /// [`Environment::radiance`] without the intensity.
+    pub fn texel_radiance(&self, d: Vec3) -> Vec3 {
         let (u, v) = direction_to_uv(d);
         let fx = u * self.width as f32 - 0.5;
         let fy = (v * self.height as f32 - 0.5).clamp(0.0, self.height as f32 - 1.0);
@@ -201,7 +232,7 @@ impl Environment {
         let yb = (ya + 1).min(self.height - 1);
         let top = self.texel(xa, ya).lerp(self.texel(xb, ya), tx);
         let bottom = self.texel(xa, yb).lerp(self.texel(xb, yb), tx);
-        top.lerp(bottom, ty) * self.intensity
+        top.lerp(bottom, ty)
     }
 
     /// Irradiance SH9 (Ramamoorthi & Hanrahan 2001), already convolved with the clamped

@@ -12,6 +12,7 @@ pub mod frame;
 pub mod fuzz;
 pub mod hdr;
 pub mod io;
+pub mod ktx2;
 pub mod lights;
 pub mod math;
 pub mod metrics;

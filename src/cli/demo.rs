@@ -49,7 +49,7 @@ pub struct DemoArgs {
     /// The soak's per-second curve (CSV; a JSON summary is written beside it).
     #[arg(long, default_value = "out/soak.csv")]
     pub soak_out: PathBuf,
-    /// An equirectangular (2:1) HDR environment map, .hdr or .exr: sky and image-based light.
+    /// An environment map, a 2:1 equirect (.hdr, .exr) or a .ktx2 cube: sky and image-based light.
     #[arg(long)]
     pub environment: Option<PathBuf>,
     /// Multiplies the environment's radiance.

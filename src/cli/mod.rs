@@ -5,6 +5,7 @@ mod bake_bench;
 mod bench;
 mod compare;
 mod demo;
+mod env_to_ktx2;
 mod fuzz;
 mod reference;
 mod render;
@@ -45,6 +46,8 @@ pub enum Command {
     BakeBench(bake_bench::BakeBenchArgs),
     /// Time renderer configurations and measure their error against a reference (TOML spec).
     Bench(bench::BenchArgs),
+    /// Convert an environment map to a KTX2 cube map (RGB9E5 or RGBA16F).
+    EnvToKtx2(env_to_ktx2::EnvToKtx2Args),
     /// Mutation-fuzz the glTF loader from the scenes in a folder; non-zero exit on a
     /// panic, hang or runaway allocation.
     Fuzz(fuzz::FuzzArgs),
@@ -89,6 +92,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Fuzz(a)) => fuzz::run_fuzz(a),
+        Some(Command::EnvToKtx2(a)) => env_to_ktx2::run(a),
         Some(Command::Bake(a)) => bake::run(a),
         Some(Command::BakeMerge(a)) => bake::run_merge(a),
         Some(Command::BakeStatus(a)) => bake::run_status(a),
@@ -190,8 +194,8 @@ pub struct LookArgs {
     /// Leave a scene without lights unlit instead of lighting it with the default rig.
     #[arg(long)]
     pub no_default_lights: bool,
-    /// An equirectangular (2:1) HDR environment map, .hdr or .exr: the sky, and the
-    /// image-based light (diffuse and specular) that replaces the uniform ambient.
+    /// An environment map: an equirectangular (2:1) .hdr or .exr, or a .ktx2 cube map
+    /// (RGB9E5 or RGBA16F): the sky, and the image-based light (diffuse and specular) that replaces the uniform ambient.
     #[arg(long)]
     pub environment: Option<PathBuf>,
     /// Multiplies the environment's radiance.
