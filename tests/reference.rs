@@ -98,6 +98,7 @@ fn diffuse(effects: Effects, spp: u32) -> ReferenceSettings {
         effects,
         pixel_jitter: false,
         diffuse_only: true,
+        environment_sampling: true,
     }
 }
 
@@ -578,6 +579,7 @@ fn all_effects(seed: u64) -> ReferenceSettings {
         effects: Effects::parse("shadows,area,ao=0.5,reflections,gi=2").unwrap(),
         pixel_jitter: true,
         diffuse_only: false,
+        environment_sampling: true,
     }
 }
 

@@ -2,10 +2,15 @@
 flat/uncompressed scanlines), 256x128. Blue zenith to a bright horizon, a warm soft sun
 disc of 10 degrees radius, radiance 6 (broad and dim enough that the reference's
 BSDF-sampled escaping rays converge without fireflies), a grey-brown ground with a
-checker of darker tiles (a visible pattern in mirror reflections). Python stdlib only."""
-import math, os, struct
+checker of darker tiles (a visible pattern in mirror reflections). Python stdlib only.
+
+`--sharp OUT` writes the sharp variant instead (issue 19's test of the reference's
+environment importance sampling): the same sky plus a small sun of 2 degrees radius and
+radiance 400, which BSDF sampling alone finds only by chance."""
+import math, os, struct, sys
 
 W, H = 256, 128
+SHARP = "--sharp" in sys.argv
 SUN = (math.radians(35.0), math.radians(40.0))  # elevation, azimuth
 
 
@@ -30,6 +35,8 @@ def radiance(d):
         tile = (int(math.degrees(phi + math.pi) / 20) + int(math.degrees(math.asin(-y)) / 20)) % 2
         g = 0.35 if tile else 0.18
         sky = [g, g * 0.85, g * 0.7]
+    if SHARP and ang < 2.0:
+        sky = [s + 400.0 * v for s, v in zip(sky, (1.0, 0.95, 0.85))]
     if ang < 10.0:
         sky = [s + 6.0 * v for s, v in zip(sky, (1.0, 0.9, 0.75))]
     elif ang < 30.0:
@@ -49,6 +56,8 @@ def rgbe(c):
 
 def main():
     out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "sky.hdr")
+    if SHARP:
+        out = sys.argv[sys.argv.index("--sharp") + 1]
     body = bytearray()
     for y in range(H):
         for x in range(W):

@@ -254,6 +254,7 @@ pub fn run(a: BakeBenchArgs) -> Result<(), CliError> {
                     },
                     pixel_jitter: false,
                     diffuse_only: true,
+                    environment_sampling: true,
                 },
                 true,
             )

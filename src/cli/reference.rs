@@ -29,6 +29,10 @@ pub struct ReferenceArgs {
     /// Jitter samples within each pixel (antialiasing) instead of using its centre.
     #[arg(long)]
     pub jitter: bool,
+    /// Find the environment only through BRDF-sampled rays: no luminance-importance
+    /// sampling of the map and no MIS (for measuring what they save).
+    #[arg(long)]
+    pub no_environment_sampling: bool,
     /// Also write the tonemapped image as PNG (the GPU's exposure and tonemap).
     #[arg(long)]
     pub preview: Option<PathBuf>,
@@ -81,6 +85,7 @@ pub fn run(a: ReferenceArgs) -> Result<(), CliError> {
         effects: a.effects,
         pixel_jitter: a.jitter,
         diffuse_only: false,
+        environment_sampling: !a.no_environment_sampling,
     };
     if a.effects.indirect_bounces > 0 && a.effects.ambient_occlusion.is_some() {
         eprintln!("note: ao has no effect with gi > 0 (the paths gather the occluded ambient)");

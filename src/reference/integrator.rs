@@ -12,7 +12,9 @@
 //! shadow), as the GPU draws them in its transparency pass and not into shadow maps.
 
 use super::material::{Composited, MaterialTable};
-use super::sampling::{Rng, cosine_hemisphere, ggx_half_vector, uniform_cone};
+use super::sampling::{
+    EnvironmentSampler, Rng, cosine_hemisphere, ggx_half_vector, power_heuristic, uniform_cone,
+};
 use super::{Effects, MAX_SPECULAR_BOUNCES, ReferenceSettings};
 use crate::frame::{FrameData, LightData, LightType};
 use crate::shading::{BACKGROUND, SphereLightView, Surface, light_incidence};
@@ -43,6 +45,9 @@ pub struct Integrator<'a> {
     jitter: bool,
     diffuse_only: bool,
     ambient: Vec3,
+    /// The environment's luminance sampler, when [`ReferenceSettings::environment_sampling`]
+    /// is on and the frame has a non-black environment.
+    env_sampler: Option<EnvironmentSampler>,
 }
 
 /// The BRDF at a path vertex: the GPU's, or the Lambert of `diffuse_only`.
@@ -80,6 +85,11 @@ impl<'a> Integrator<'a> {
             jitter: settings.pixel_jitter,
             diffuse_only: settings.diffuse_only,
             ambient: frame.view.settings.ambient,
+            env_sampler: frame
+                .environment
+                .as_deref()
+                .filter(|_| settings.environment_sampling)
+                .and_then(EnvironmentSampler::new),
         }
     }
 
@@ -110,6 +120,10 @@ impl<'a> Integrator<'a> {
         let mut bounces = 0u32;
         let composited = Composited(&self.materials);
         let mut layers = 0u32;
+        // The BRDF-sampling density of the ray's direction (the chosen lobe's, times
+        // its probability), for MIS against sampling the environment; None for rays
+        // no other strategy could have found (camera rays).
+        let mut bsdf_pdf: Option<f32> = None;
         loop {
             c.rays += 1;
             // Camera rays skip what the G-buffer pass culls or discards and stop at
@@ -128,7 +142,14 @@ impl<'a> Integrator<'a> {
             let Some(hit) = self.scene.intersect_with(&ray, &filter) else {
                 radiance += beta
                     * match &self.frame.environment {
-                        Some(env) => env.radiance(ray.dir.normalize()),
+                        Some(env) => {
+                            let d = ray.dir.normalize();
+                            let w = match (bsdf_pdf, &self.env_sampler) {
+                                (Some(p), Some(s)) => power_heuristic(p, s.pdf(d)),
+                                _ => 1.0,
+                            };
+                            env.radiance(d) * w
+                        }
                         None if bounces == 0 => BACKGROUND,
                         None => self.ambient,
                     };
@@ -163,11 +184,11 @@ impl<'a> Integrator<'a> {
             if specular_left == 0
                 && let Some(env) = &self.frame.environment
             {
-                // The GPU's specular image-based light: the environment along one
-                // GGX-sampled direction, unoccluded (reflections off).
-                let (l, w) = sample_specular(&bsdf.surface, rng);
-                if w != Vec3::ZERO && w.is_finite() && !self.diffuse_only {
-                    radiance += beta * w * env.radiance(l.normalize()) * m.occlusion;
+                // The GPU's specular image-based light: the environment seen by the
+                // specular lobe, unoccluded (reflections off).
+                if !self.diffuse_only {
+                    radiance +=
+                        beta * self.specular_environment(&bsdf.surface, env, rng) * m.occlusion;
                 }
             }
 
@@ -190,13 +211,23 @@ impl<'a> Integrator<'a> {
                 break;
             }
             let p_specular = specular_w / total_w;
+            if let (Some(env), Some(es)) = (&self.frame.environment, &self.env_sampler) {
+                // Next-event estimation of the sky for the lobes the path goes on with;
+                // what it adds is indirect light, so the occlusion scales it too.
+                let lobes = (1.0 - p_specular, p_specular);
+                radiance += beta
+                    * m.occlusion
+                    * self.environment_nee(env, es, &bsdf.surface, lobes, &sh, rng, c);
+            }
             let (dir, weight) = if rng.next_f32() < p_specular {
                 specular_left -= 1;
                 let (d, w) = sample_specular(&bsdf.surface, rng);
+                bsdf_pdf = Some(p_specular * specular_pdf(&bsdf.surface, d));
                 (d, w / p_specular)
             } else {
                 diffuse_left -= 1;
                 let d = cosine_hemisphere(m.normal, rng.next_f32(), rng.next_f32());
+                bsdf_pdf = Some((1.0 - p_specular) * cosine_pdf(m.normal, d));
                 (d, bsdf.surface.diffuse_color / (1.0 - p_specular))
             };
             if weight == Vec3::ZERO || !weight.is_finite() {
@@ -262,28 +293,45 @@ impl<'a> Integrator<'a> {
             None => bsdf.surface.diffuse_color * self.ambient * m.occlusion,
             Some(_) if bsdf.surface.diffuse_color == Vec3::ZERO => Vec3::ZERO,
             Some(env) => {
-                let d = cosine_hemisphere(m.normal, rng.next_f32(), rng.next_f32());
-                let escapes = !self.effects.reflections || {
-                    c.rays += 1;
-                    !self.scene.occluded_with(
-                        &Ray::new(leave(sh, d), d),
-                        &self.materials.secondary_filter(),
-                    )
-                };
-                if escapes {
-                    // The BRDF's diffuse lobe is weighted by 1 - F(v.h) (`shading::brdf`).
-                    let s = &bsdf.surface;
+                let s = &bsdf.surface;
+                let n = m.normal;
+                let diffuse_only = self.diffuse_only;
+                // The diffuse lobe's reflectance towards the viewer for light from `d`
+                // (weighted by 1 - F(v.h) as `shading::brdf`'s), unless it escapes not.
+                let seen = |d: Vec3, c: &mut Counters| -> Vec3 {
+                    let escapes = !self.effects.reflections || {
+                        c.rays += 1;
+                        !self.scene.occluded_with(
+                            &Ray::new(leave(sh, d), d),
+                            &self.materials.secondary_filter(),
+                        )
+                    };
+                    if !escapes {
+                        return Vec3::ZERO;
+                    }
                     let h = (s.v + d).normalize_or_zero();
                     let fresnel = s.f0 + (Vec3::ONE - s.f0) * (1.0 - s.v.dot(h).max(0.0)).powi(5);
-                    let weight = if self.diffuse_only {
+                    let weight = if diffuse_only {
                         Vec3::ONE
                     } else {
                         Vec3::ONE - fresnel
                     };
-                    s.diffuse_color * weight * env.radiance(d) * m.occlusion
-                } else {
-                    Vec3::ZERO
+                    s.diffuse_color * weight * env.radiance(d)
+                };
+                let d = cosine_hemisphere(n, rng.next_f32(), rng.next_f32());
+                let mut sum = match &self.env_sampler {
+                    // cos / pi over the cosine density: 1.
+                    None => seen(d, c),
+                    Some(es) => seen(d, c) * power_heuristic(cosine_pdf(n, d), es.pdf(d)),
+                };
+                if let Some(es) = &self.env_sampler {
+                    let (d, pdf) = es.sample(rng.next_f32(), rng.next_f32());
+                    let p_cos = cosine_pdf(n, d);
+                    if pdf > 0.0 && p_cos > 0.0 {
+                        sum += seen(d, c) * (p_cos / pdf * power_heuristic(pdf, p_cos));
+                    }
                 }
+                sum * m.occlusion
             }
         };
         if let Some(r) = self.effects.ambient_occlusion
@@ -292,6 +340,75 @@ impl<'a> Integrator<'a> {
             ambient *= self.ao_visibility(sh, m.normal, r, rng, c);
         }
         ambient
+    }
+
+    /// The specular lobe's share of the environment, unoccluded: one GGX sample and,
+    /// with the environment sampler, one environment sample, combined by the power
+    /// heuristic.
+    fn specular_environment(
+        &self,
+        s: &Surface,
+        env: &crate::environment::Environment,
+        rng: &mut Rng,
+    ) -> Vec3 {
+        let (l, w) = sample_specular(s, rng);
+        let mut sum = Vec3::ZERO;
+        if w != Vec3::ZERO && w.is_finite() {
+            let l = l.normalize();
+            let mis = self
+                .env_sampler
+                .as_ref()
+                .map_or(1.0, |es| power_heuristic(specular_pdf(s, l), es.pdf(l)));
+            sum += w * env.radiance(l) * mis;
+        }
+        if let Some(es) = &self.env_sampler {
+            let (d, pdf) = es.sample(rng.next_f32(), rng.next_f32());
+            let f = specular_brdf_cos(s, d);
+            if pdf > 0.0 && f != Vec3::ZERO {
+                sum += f * env.radiance(d) * (power_heuristic(pdf, specular_pdf(s, d)) / pdf);
+            }
+        }
+        sum
+    }
+
+    /// One environment sample for the lobes a path goes on with, `(diffuse, specular)`
+    /// being their selection probabilities: each lobe's reflectance, weighted by the
+    /// power heuristic against that lobe's sampling (the path's escaping rays take the
+    /// complementary weight), if the direction escapes the scene.
+    #[allow(clippy::too_many_arguments)]
+    fn environment_nee(
+        &self,
+        env: &crate::environment::Environment,
+        es: &EnvironmentSampler,
+        s: &Surface,
+        (p_diffuse, p_specular): (f32, f32),
+        sh: &SurfaceHit,
+        rng: &mut Rng,
+        c: &mut Counters,
+    ) -> Vec3 {
+        let (d, pdf) = es.sample(rng.next_f32(), rng.next_f32());
+        if pdf <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let mut f = Vec3::ZERO;
+        if p_diffuse > 0.0 {
+            let p = cosine_pdf(s.n, d);
+            f += s.diffuse_color * p * power_heuristic(pdf, p_diffuse * p);
+        }
+        if p_specular > 0.0 {
+            f += specular_brdf_cos(s, d) * power_heuristic(pdf, p_specular * specular_pdf(s, d));
+        }
+        if f == Vec3::ZERO || !f.is_finite() {
+            return Vec3::ZERO;
+        }
+        c.rays += 1;
+        if self.scene.occluded_with(
+            &Ray::new(leave(sh, d), d),
+            &self.materials.secondary_filter(),
+        ) {
+            return Vec3::ZERO;
+        }
+        f * env.radiance(d) / pdf
     }
 
     /// Light from every light source towards the viewer at this vertex.
@@ -456,6 +573,45 @@ fn leave(sh: &SurfaceHit, dir: Vec3) -> Vec3 {
 
 fn luminance(c: Vec3) -> f32 {
     c.dot(Vec3::new(0.2126, 0.7152, 0.0722)).max(0.0)
+}
+
+/// The density of the path's diffuse lobe (cosine about `n`) at `l`.
+fn cosine_pdf(n: Vec3, l: Vec3) -> f32 {
+    n.dot(l).max(0.0) / PI
+}
+
+/// The density per steradian of [`sample_specular`]'s direction `l`:
+/// `D(h) (n . h) / (4 v . h)`.
+fn specular_pdf(s: &Surface, l: Vec3) -> f32 {
+    let h = (s.v + l).normalize_or_zero();
+    let (n_dot_h, v_dot_h) = (s.n.dot(h), s.v.dot(h));
+    if n_dot_h <= 0.0 || v_dot_h <= 0.0 || s.n.dot(l) <= 0.0 {
+        return 0.0;
+    }
+    let a2 = s.alpha * s.alpha;
+    let dn = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+    a2 / (PI * dn * dn) * n_dot_h / (4.0 * v_dot_h)
+}
+
+/// The specular term of `Surface::brdf_cos` (what [`sample_specular`]'s weight
+/// estimates): `D Vis F (n . l)`.
+fn specular_brdf_cos(s: &Surface, l: Vec3) -> Vec3 {
+    let n_dot_l = s.n.dot(l);
+    if n_dot_l <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let n_dot_v = s.n.dot(s.v).max(1e-4);
+    let h = (l + s.v).normalize();
+    let n_dot_h = s.n.dot(h).max(0.0);
+    let v_dot_h = s.v.dot(h).max(0.0);
+    let a2 = s.alpha * s.alpha;
+    let dn = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+    let d = a2 / (PI * dn * dn);
+    let vis = 0.5
+        / (n_dot_l * (n_dot_v * n_dot_v * (1.0 - a2) + a2).sqrt()
+            + n_dot_v * (n_dot_l * n_dot_l * (1.0 - a2) + a2).sqrt());
+    let f = s.f0 + (Vec3::ONE - s.f0) * (1.0 - v_dot_h).powi(5);
+    d * vis * f * n_dot_l
 }
 
 /// A reflected direction, its half vector drawn with density `D(h) (n . h)`, and the weight `brdf_spec * cos / pdf = F * Vis * 4 (n.l)(v.h) / (n.h)`

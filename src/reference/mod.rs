@@ -169,6 +169,11 @@ pub struct ReferenceSettings {
     /// `base_color * (1 - metallic)` (no specular lobe, no Fresnel), for closed-form and
     /// furnace tests.
     pub diffuse_only: bool,
+    /// Sample the environment map by its luminance (next-event estimation of the sky)
+    /// and combine that with BRDF sampling by multiple importance sampling (power
+    /// heuristic). Off, the sky is found only by BRDF-sampled rays (the same mean,
+    /// more noise under a sharp sky).
+    pub environment_sampling: bool,
 }
 
 impl Default for ReferenceSettings {
@@ -179,6 +184,7 @@ impl Default for ReferenceSettings {
             effects: Effects::default(),
             pixel_jitter: false,
             diffuse_only: false,
+            environment_sampling: true,
         }
     }
 }
