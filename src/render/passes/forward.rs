@@ -32,6 +32,58 @@ pub(crate) fn clear_color(flags: &[&str]) -> wgpu::Color {
     }
 }
 
+/// The environment's sky behind a forward method's geometry: drawn last in its colour
+/// pass, where no draw wrote depth (`sky_fs` in forward/forward.wgsl). Frames without
+/// an environment keep the cleared background and build none of it.
+#[derive(Debug, Default)]
+pub(crate) struct ForwardSky {
+    pipelines: std::collections::HashMap<
+        (&'static [&'static str], wgpu::TextureFormat),
+        wgpu::RenderPipeline,
+    >,
+}
+
+impl ForwardSky {
+    fn wanted(flags: &[&str]) -> bool {
+        flags.contains(&"ENVIRONMENT") && !flags.contains(&"HEATMAP")
+    }
+
+    /// Builds the pipeline of `flags` (the frame's lighting flags) into `format`.
+    pub fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        view_layout: &wgpu::BindGroupLayout,
+        flags: &'static [&'static str],
+        format: wgpu::TextureFormat,
+    ) {
+        if Self::wanted(flags) {
+            self.pipelines.entry((flags, format)).or_insert_with(|| {
+                super::sky_pipeline(
+                    device,
+                    &ShaderVariant::new(PATH, flags),
+                    &[view_layout],
+                    format,
+                    "sky_fs",
+                )
+            });
+        }
+    }
+
+    /// Draws the sky into `pass` (group 0, the view, already bound); nothing without
+    /// an environment.
+    pub fn draw(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        flags: &'static [&'static str],
+        format: wgpu::TextureFormat,
+    ) {
+        if let Some(p) = self.pipelines.get(&(flags, format)) {
+            pass.set_pipeline(p);
+            pass.draw(0..3, 0..1);
+        }
+    }
+}
+
 /// Groups 1 and 2 of a forward instance pass: its instance table (vertex stage,
 /// binding 0), the material table, lights and counters (3, 4, 5), any further storage
 /// buffers the pass reads in its fragment stage (6, ...), and per-material textures.
@@ -175,6 +227,7 @@ pub struct ForwardPass {
     view_layout: wgpu::BindGroupLayout,
     bindings: ForwardBindings,
     pipelines: Variants<super::gbuffer::InstancePipelines>,
+    sky: ForwardSky,
 }
 
 impl ForwardPass {
@@ -183,6 +236,7 @@ impl ForwardPass {
             view_layout: view_layout.clone(),
             bindings: ForwardBindings::new(device, "forward.scene", 0),
             pipelines: Variants::default(),
+            sky: ForwardSky::default(),
         }
     }
 
@@ -212,6 +266,8 @@ impl ForwardPass {
                 depth_state(wgpu::CompareFunction::Greater, true),
             )
         });
+        self.sky
+            .prepare(cx.device, &self.view_layout, flags, HDR_FORMAT);
         let mut pass = begin_instance_pass(
             cx.encoder,
             "forward",
@@ -230,6 +286,7 @@ impl ForwardPass {
             |k| for_kind(&table, k),
             groups,
         );
+        self.sky.draw(&mut pass, flags, HDR_FORMAT);
     }
 }
 

@@ -7,7 +7,7 @@
 //! as first and count in a concatenated light-index buffer), rebuilt only when the
 //! visible set, the instances or the lists change.
 
-use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
+use super::forward::{ForwardBindings, ForwardSky, begin_instance_pass, clear_color};
 use super::gbuffer::{
     depth_state, draw_instances, for_kind, instance_pipelines, kind_table, prepare_kinds,
 };
@@ -197,6 +197,7 @@ pub struct ForwardListsPass {
     /// The forward bindings plus the light indices at 6.
     bindings: ForwardBindings,
     pipelines: Variants<super::gbuffer::InstancePipelines>,
+    sky: ForwardSky,
     instances: GrowableBuffer,
     light_indices: GrowableBuffer,
     key: Option<ListInputs>,
@@ -214,6 +215,7 @@ impl ForwardListsPass {
             view_layout: view_layout.clone(),
             bindings: ForwardBindings::new(device, "forward_lists.scene", 1),
             pipelines: Variants::default(),
+            sky: ForwardSky::default(),
             instances: GrowableBuffer::new(
                 device,
                 "forward_lists.instances",
@@ -289,6 +291,8 @@ impl ForwardListsPass {
             .expect("cx.plan.flags come from LightingFlags::names");
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
+        self.sky
+            .prepare(cx.device, &self.view_layout, cx.plan.flags, HDR_FORMAT);
         let mut pass = begin_instance_pass(
             cx.encoder,
             "forward_lists",
@@ -323,6 +327,8 @@ impl ForwardListsPass {
                 groups,
             );
         }
+        self.sky.draw(&mut pass, cx.plan.flags, HDR_FORMAT);
+        drop(pass);
         bytes
     }
 }

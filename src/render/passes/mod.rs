@@ -443,6 +443,26 @@ fn every_pixel_pipeline(
     fullscreen_pipeline_entry(device, variant, layouts, format, entry, test, display)
 }
 
+/// A full-screen draw of `entry` on the pixels no geometry covered (depth still at its
+/// cleared 0): the forward methods' sky.
+pub(crate) fn sky_pipeline(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    format: wgpu::TextureFormat,
+    entry: &str,
+) -> wgpu::RenderPipeline {
+    fullscreen_pipeline_entry(
+        device,
+        variant,
+        layouts,
+        format,
+        entry,
+        PixelTest::Sky,
+        false,
+    )
+}
+
 /// Which pixels a full-screen draw runs its fragment shader on, decided by a test
 /// before the shader (its entry points force early tests).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

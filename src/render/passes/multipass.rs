@@ -9,7 +9,7 @@
 
 use super::Variants;
 use super::accumulate::{ACCUMULATION_FORMAT, Accumulation};
-use super::forward::{ForwardBindings, begin_instance_pass, clear_color};
+use super::forward::{ForwardBindings, ForwardSky, begin_instance_pass, clear_color};
 use super::forward_lists::{ListInputs, drawable, frame_lists, push_draw};
 use super::gbuffer::{
     depth_state, draw_instances, for_kind, instance_pipelines, kind_table, prepare_kinds,
@@ -111,6 +111,7 @@ pub struct MultipassPass {
     view_layout: wgpu::BindGroupLayout,
     bindings: ForwardBindings,
     pipelines: Variants<Pipelines>,
+    sky: ForwardSky,
     instances: GrowableBuffer,
     key: Option<ListInputs>,
     base: Vec<Draw>,
@@ -130,6 +131,7 @@ impl MultipassPass {
             view_layout: view_layout.clone(),
             bindings: ForwardBindings::new(device, "multipass.scene", 0),
             pipelines: Variants::default(),
+            sky: ForwardSky::default(),
             instances: GrowableBuffer::new(
                 device,
                 "multipass.instances",
@@ -269,6 +271,8 @@ impl MultipassPass {
         prepare_kinds(&mut self.pipelines, cx.scene, key, |f| {
             Self::build(cx.device, &layouts, format, f)
         });
+        self.sky
+            .prepare(cx.device, &self.view_layout, flags, format);
         let table = kind_table(&self.pipelines, cx.scene, key);
         let p = |k| for_kind(&table, k);
 
@@ -300,6 +304,7 @@ impl MultipassPass {
             let groups = self.bindings.bind(&mut pass, cx.view_group);
             draw_instances(&mut pass, cx.scene, &self.base, |k| &p(k).base, groups);
             draw_instances(&mut pass, cx.scene, &self.lights, |k| &p(k).light, groups);
+            self.sky.draw(&mut pass, flags, format);
         }
         if let Some(a) = &self.accumulation {
             let ts = cx.timer.pass_writes("multipass_resolve");
