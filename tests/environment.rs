@@ -10,6 +10,8 @@ use glam::{Mat4, Vec3};
 use lamplight::environment::{Environment, EnvironmentError};
 use lamplight::frame::{Exposure, FrameData, ViewSettings};
 use lamplight::hdr::HdrImage;
+use lamplight::ktx2::{self, Cube, CubeFormat, Ktx2Error};
+use lamplight::reference::{Effects, ReferenceSettings, render_reference};
 use lamplight::render::HeadlessRenderer;
 use lamplight::scene::{Material, Scene};
 use std::path::Path;
@@ -79,8 +81,8 @@ fn render(r: &mut HeadlessRenderer, frame: &FrameData, name: &str) -> HdrImage {
 fn sphere_means(frame: &FrameData, hdr: &HdrImage) -> [[Vec3; 6]; 2] {
     let mut sum = [[Vec3::ZERO; 6]; 2];
     let mut n = [[0u32; 6]; 2];
-    for y in 0..H {
-        for x in 0..W {
+    for y in 0..frame.view.height {
+        for x in 0..frame.view.width {
             let (o, d) = pixel_ray(frame, x, y);
             for row in 0..2 {
                 for i in 0..6 {
@@ -348,4 +350,346 @@ fn hdr_corner(img: &HdrImage) -> Vec3 {
         .map(|(x, y)| img.get(x, y))
         .sum::<Vec3>()
         / 64.0
+}
+
+fn sky_path() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/env/sky.hdr")
+}
+
+fn scratch_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("lamplight-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// How far (FLIP mean) a frame under a KTX2 cube of `sky.hdr` may be from the frame
+/// under the `.hdr` itself: the cube (128² faces, twice the equirect's density, as
+/// `env-to-ktx2` makes by default) is resampled back to a 512x256 equirect, two
+/// bilinear resamplings plus the format's quantisation, which soften the horizon.
+const KTX2_FLIP: f64 = 0.02;
+
+/// KTX2 input (issue #19): `sky.hdr` converted to a cube of each format (RGB9E5 without
+/// mips, RGBA16F with its mip chain) renders like the `.hdr`; a cube with its up and
+/// down faces swapped does not.
+#[test]
+fn ktx2_cube_maps_render_like_the_equirect_they_came_from() {
+    let dir = scratch_dir("ktx2");
+    let hdr = Environment::load(&sky_path(), 1.0).unwrap();
+    let cube = Cube::from_environment(&hdr, 128);
+    let scene = furnace_scene();
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let base = render(&mut r, &frame(&scene, Some(hdr)), "environment_ktx2_hdr");
+    let mut swapped = cube.clone();
+    swapped.faces.swap(2, 3);
+    let cases = [
+        ("rgb9e5", CubeFormat::Rgb9e5, false, &cube, true),
+        ("rgba16f_mips", CubeFormat::Rgba16f, true, &cube, true),
+        ("swapped_faces", CubeFormat::Rgba16f, false, &swapped, false),
+    ];
+    for (name, format, mips, cube, should_match) in cases {
+        let path = dir.join(format!("sky_{name}.ktx2"));
+        write(&path, &ktx2::encode(cube, format, mips));
+        let (_, levels, parsed_format) = ktx2::parse(&std::fs::read(&path).unwrap()).unwrap();
+        assert_eq!(parsed_format, format);
+        assert_eq!(levels, if mips { 8 } else { 1 });
+        let env = Environment::load(&path, 1.0).unwrap();
+        assert_eq!((env.width, env.height), (512, 256));
+        let img = render(
+            &mut r,
+            &frame(&scene, Some(env)),
+            &format!("environment_ktx2_{name}"),
+        );
+        let flip = lamplight::metrics::flip(&img, &base, 1.0).unwrap().mean;
+        eprintln!("KTX2 {name}: FLIP mean {flip:.5} against the .hdr");
+        assert_eq!(flip <= KTX2_FLIP, should_match, "{name}: FLIP {flip}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Bad KTX2 input: every problem a typed error naming it (and the file), never a
+/// panic; truncations at every part of the file and random corruptions included.
+#[test]
+fn bad_ktx2_files_are_typed_errors_naming_the_problem() {
+    let cube = Cube {
+        size: 4,
+        faces: std::array::from_fn(|f| vec![[f as f32, 1.0, 0.5]; 16]),
+    };
+    let good = ktx2::encode(&cube, CubeFormat::Rgb9e5, true);
+    let env = Environment::from_ktx2("good.ktx2".into(), &good, 1.0).unwrap();
+    assert_eq!((env.width, env.height), (16, 8));
+    let err = |bytes: &[u8]| Environment::from_ktx2("t.ktx2".into(), bytes, 1.0).unwrap_err();
+    let ktx = |bytes: &[u8]| match err(bytes) {
+        EnvironmentError::Ktx2 { source, .. } => source,
+        other => panic!("not a KTX2 error: {other}"),
+    };
+    for n in [0, 5, 11, 12, 40, 79, 80, 100, 150, good.len() - 1] {
+        match ktx(&good[..n]) {
+            Ktx2Error::BadMagic if n < 12 => {}
+            Ktx2Error::Truncated { .. } if n >= 12 => {}
+            e => panic!("cut at {n}: {e}"),
+        }
+    }
+    let set = |at: usize, v: u32| {
+        let mut b = good.clone();
+        b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        b
+    };
+    let mut magic = good.clone();
+    magic[1] = b'X';
+    assert_eq!(ktx(&magic), Ktx2Error::BadMagic);
+    assert_eq!(ktx(&set(12, 37)), Ktx2Error::UnsupportedFormat(37));
+    assert_eq!(ktx(&set(36, 1)), Ktx2Error::NotCube(1));
+    assert_eq!(
+        ktx(&set(24, 2)),
+        Ktx2Error::NotSquare {
+            width: 4,
+            height: 2
+        }
+    );
+    let mut huge = set(20, 1 << 30);
+    huge[24..28].copy_from_slice(&(1u32 << 30).to_le_bytes());
+    assert_eq!(ktx(&huge), Ktx2Error::BadFaceSize(1 << 30));
+    assert!(matches!(ktx(&set(32, 6)), Ktx2Error::NotPlainCube { .. }));
+    assert_eq!(ktx(&set(44, 2)), Ktx2Error::Supercompressed(2));
+    assert!(matches!(ktx(&set(40, 40)), Ktx2Error::BadHeader(_)));
+    let mut far = good.clone();
+    far[80..88].copy_from_slice(&(u64::MAX - 8).to_le_bytes());
+    assert!(matches!(ktx(&far), Ktx2Error::Truncated { .. }));
+    let msg = err(&set(36, 1)).to_string();
+    assert!(
+        msg.contains("t.ktx2") && msg.contains("faceCount is 1"),
+        "{msg}"
+    );
+    let msg = err(&set(12, 37)).to_string();
+    assert!(msg.contains("vkFormat 37"), "{msg}");
+    // Through the loader: a missing .ktx2 is a read error.
+    assert!(matches!(
+        Environment::load(Path::new("/nonexistent/sky.ktx2"), 1.0),
+        Err(EnvironmentError::Read { .. })
+    ));
+    // Random corruptions and truncations: errors or sane environments, never a panic.
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut ok, mut errors) = (0, 0);
+    for i in 0..3000 {
+        let mut b = good.clone();
+        for _ in 0..1 + next() % 4 {
+            let at = (next() % b.len() as u64) as usize;
+            b[at] = next() as u8;
+        }
+        if i % 4 == 0 {
+            b.truncate((next() % b.len() as u64) as usize);
+        }
+        match Environment::from_ktx2("fuzz.ktx2".into(), &b, 1.0) {
+            Ok(env) => {
+                assert!(
+                    env.texels
+                        .iter()
+                        .flatten()
+                        .all(|c| c.is_finite() && *c >= 0.0)
+                );
+                ok += 1;
+            }
+            Err(EnvironmentError::Ktx2 { .. }) => errors += 1,
+            Err(e) => panic!("{e}"),
+        }
+    }
+    eprintln!("fuzzed KTX2: {ok} loaded, {errors} rejected");
+    assert!(ok > 0 && errors > 0);
+}
+
+/// The open room seen from below its missing ceiling, so both sky and surfaces show.
+fn open_room_looking_up() -> Scene {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/reflection_room_open.gltf");
+    let mut scene = lamplight::scene::load_gltf(&path).unwrap();
+    scene.cameras.insert(
+        0,
+        camera_looking_at(Vec3::new(0.0, 1.2, 3.5), Vec3::new(0.0, 3.6, -1.5), 70.0),
+    );
+    scene
+}
+
+/// How far (FLIP mean) a forward method's frame may be from deferred-naive's under the
+/// same environment.
+const FORWARD_FLIP: f64 = 0.005;
+
+/// The forward methods show the environment as the sky and light their surfaces with
+/// it as the deferred ones do; the comparator fails a frame without the environment.
+#[test]
+fn forward_methods_show_the_sky_and_image_based_light_like_deferred() {
+    use lamplight::frame::LightingMethod;
+    let scene = open_room_looking_up();
+    let env = Environment::load(&sky_path(), 1.0).unwrap().shared();
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let make = |method, env: Option<Arc<Environment>>| {
+        let settings = ViewSettings {
+            exposure: Exposure::Manual(1.0),
+            lighting: method,
+            ..ViewSettings::default()
+        };
+        FrameData::from_scene(&scene, W, H, settings).with_environment(env)
+    };
+    let deferred = make(LightingMethod::DeferredNaive, Some(env.clone()));
+    let base = render(&mut r, &deferred, "environment_room_deferred");
+    // The top centre pixel sees the sky through the open ceiling.
+    let (_, d) = pixel_ray(&deferred, W / 2, 2);
+    let sky = env.radiance(d);
+    for method in [
+        LightingMethod::ForwardNaive,
+        LightingMethod::ForwardLists,
+        LightingMethod::ForwardMultipass,
+    ] {
+        let f = make(method, Some(env.clone()));
+        let img = render(&mut r, &f, &format!("environment_room_{}", method.name()));
+        let flip = lamplight::metrics::flip(&img, &base, 1.0).unwrap().mean;
+        eprintln!(
+            "{}: FLIP mean {flip:.5} against deferred-naive",
+            method.name()
+        );
+        assert!(flip <= FORWARD_FLIP, "{}: FLIP {flip}", method.name());
+        let px = img.get(W / 2, 2);
+        assert!(
+            ((px - sky).abs() / sky).max_element() < 0.05,
+            "{px} vs sky {sky}"
+        );
+    }
+    let without = make(LightingMethod::ForwardNaive, None);
+    let img = render(&mut r, &without, "environment_room_forward_none");
+    assert!(lamplight::metrics::flip(&img, &base, 1.0).unwrap().mean > FORWARD_FLIP);
+}
+
+/// `sky.hdr` plus a sun of `radius_deg` and `radiance`, towards `sun`.
+fn sky_with_sun(radius_deg: f32, radiance: f32) -> Environment {
+    let sky = Environment::load(&sky_path(), 1.0).unwrap();
+    let sun = Vec3::new(0.35, 0.75, 0.55).normalize();
+    let cos = radius_deg.to_radians().cos();
+    let (w, h) = (sky.width, sky.height);
+    let mut texels = sky.texels.clone();
+    for y in 0..h {
+        let theta = (y as f32 + 0.5) / h as f32 * std::f32::consts::PI;
+        for x in 0..w {
+            let phi = ((x as f32 + 0.5) / w as f32 - 0.5) * 2.0 * std::f32::consts::PI;
+            let d = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
+            if d.dot(sun) > cos {
+                for c in &mut texels[(y * w + x) as usize] {
+                    *c += radiance;
+                }
+            }
+        }
+    }
+    Environment::from_texels(format!("sky + sun {radius_deg}"), w, h, texels, 1.0)
+}
+
+fn reference(f: &FrameData, spp: u32, seed: u64, effects: Effects, sampling: bool) -> HdrImage {
+    let settings = ReferenceSettings {
+        spp,
+        seed,
+        effects,
+        environment_sampling: sampling,
+        ..Default::default()
+    };
+    render_reference(f, &settings, false).unwrap()
+}
+
+/// The reference's environment importance sampling with MIS (issue #19): a white
+/// Lambertian sphere under a uniform environment still returns it; with and without
+/// it the reference converges to the same image; and at few samples under a sharp sun
+/// it has far less error.
+#[test]
+fn reference_environment_sampling_keeps_the_mean_and_lowers_the_noise() {
+    let scene = furnace_scene();
+    let small = |env: Environment| {
+        let settings = ViewSettings {
+            exposure: Exposure::Manual(1.0),
+            ..ViewSettings::default()
+        };
+        FrameData::from_scene(&scene, 192, 80, settings).with_environment(Some(Arc::new(env)))
+    };
+    // Furnace: a diffuse-only white sphere alone under a uniform white sky, through the
+    // ambient term (no effects) and through paths (reflections, gi).
+    let mut one = Scene::default();
+    add(
+        &mut one,
+        sphere(48, 96),
+        Material {
+            base_color: [1.0; 4],
+            metallic: 0.0,
+            roughness: 0.5,
+            ..Material::default()
+        },
+        Mat4::IDENTITY,
+    );
+    one.cameras.push(camera_looking_at(
+        Vec3::new(0.0, 0.0, 4.0),
+        Vec3::ZERO,
+        40.0,
+    ));
+    let settings = ViewSettings {
+        exposure: Exposure::Manual(1.0),
+        ..ViewSettings::default()
+    };
+    let f = FrameData::from_scene(&one, 64, 64, settings)
+        .with_environment(Some(Arc::new(Environment::uniform(Vec3::ONE, 1.0))));
+    for effects in ["none", "reflections,gi=2"] {
+        let settings = ReferenceSettings {
+            spp: 16,
+            effects: Effects::parse(effects).unwrap(),
+            diffuse_only: true,
+            ..Default::default()
+        };
+        let img = render_reference(&f, &settings, false).unwrap();
+        let (mut sum, mut n) = (Vec3::ZERO, 0);
+        for y in 0..64 {
+            for x in 0..64 {
+                let (o, d) = pixel_ray(&f, x, y);
+                if (o + d * (-o).dot(d)).length() < 0.8 {
+                    sum += img.get(x, y);
+                    n += 1;
+                }
+            }
+        }
+        let err = (sum / n as f32 - Vec3::ONE).abs().max_element();
+        eprintln!(
+            "furnace with MIS, effects {effects}: the sphere's mean off by {err:.4} ({n} pixels)"
+        );
+        assert!(n > 500 && err < FURNACE_TOLERANCE, "{effects}: {err}");
+    }
+    // Same mean: a moderately sharp sun that BRDF sampling alone also converges on.
+    let f = small(sky_with_sun(5.0, 60.0));
+    for effects in ["none", "reflections"] {
+        let e = Effects::parse(effects).unwrap();
+        let mis = sphere_means(&f, &reference(&f, 128, 1, e, true));
+        let bsdf = sphere_means(&f, &reference(&f, 512, 2, e, false));
+        let worst = mis
+            .iter()
+            .flatten()
+            .zip(bsdf.iter().flatten())
+            .map(|(a, b)| ((*a - *b).abs() / b.max(Vec3::splat(0.05))).max_element())
+            .fold(0.0f32, f32::max);
+        eprintln!("effects {effects}: MIS vs BRDF sampling only, worst sphere {worst:.4}");
+        assert!(worst < 0.05, "{effects}: {worst}");
+    }
+    // Less noise: a 2-degree sun of radiance 400, 8 spp against 256 spp with MIS.
+    let f = small(sky_with_sun(2.0, 400.0));
+    let e = Effects::parse("reflections").unwrap();
+    let truth = reference(&f, 256, 3, e, true);
+    let err = |img: &HdrImage| lamplight::metrics::relmse(img, &truth).unwrap().value;
+    let (mis, bsdf) = (
+        err(&reference(&f, 8, 4, e, true)),
+        err(&reference(&f, 8, 5, e, false)),
+    );
+    eprintln!("8 spp relMSE against 256 spp: MIS {mis:.5}, BRDF sampling only {bsdf:.5}");
+    assert!(mis < 0.5 * bsdf, "MIS {mis} vs {bsdf}");
 }
