@@ -548,6 +548,7 @@ fn forward_methods_show_the_sky_and_image_based_light_like_deferred() {
         LightingMethod::ForwardMultipass,
     ] {
         let f = make(method, Some(env.clone()));
+        assert_eq!(r.render(&f).unwrap().method, method.name());
         let img = render(&mut r, &f, &format!("environment_room_{}", method.name()));
         let flip = lamplight::metrics::flip(&img, &base, 1.0).unwrap().mean;
         eprintln!(
