@@ -572,6 +572,7 @@ fn cornell_box_final_frame_matches_the_path_tracer() {
             },
             pixel_jitter: false,
             diffuse_only: true,
+            environment_sampling: true,
         },
         false,
     )
