@@ -42,7 +42,7 @@ pub enum EnvironmentError {
         path: String,
         source: crate::ktx2::Ktx2Error,
     },
-    #[error("environment {path}: unsupported file type (use .hdr, .exr or a .ktx2 cube map)")]
+    #[error("environment {path}: unsupported file type (use .hdr or .exr, or a .ktx2 cube map)")]
     UnsupportedType { path: String },
     #[error("environment intensity {0} must be finite and >= 0")]
     BadIntensity(f32),

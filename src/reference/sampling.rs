@@ -306,8 +306,9 @@ mod tests {
     fn environment_sampler_is_a_density_and_estimates_the_integral() {
         let env = sharp_sky();
         let s = EnvironmentSampler::new(&env).unwrap();
-        // The density integrates to 1 over the sphere (midpoint quadrature).
-        let (nt, np) = (400, 800);
+        // The density integrates to 1 over the sphere (midpoint quadrature, six points
+        // per texel each way so none straddles a texel edge).
+        let (nt, np) = (6 * 64, 6 * 128);
         let (mut total, mut truth) = (0.0f64, 0.0f64);
         for i in 0..nt {
             let th = (i as f32 + 0.5) / nt as f32 * PI;
