@@ -196,11 +196,6 @@ impl SsaoPass {
             parity: 0,
         }
     }
-
-    /// Frames accumulated into the last frame's AO (0: it had no history).
-    pub fn accumulated_frames(&self) -> u32 {
-        self.still_frames
-    }
 }
 
 impl Pass for SsaoPass {
@@ -233,7 +228,7 @@ impl Pass for SsaoPass {
             size,
         };
         self.still_frames = if self.last == Some(key) && self.half.is_some() {
-            self.still_frames + 1
+            self.still_frames.saturating_add(1)
         } else {
             0
         };
