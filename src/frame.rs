@@ -986,6 +986,9 @@ pub struct FrameData {
     pub lightmaps: Option<Arc<FrameLightmaps>>,
     /// The sky and image-based light; `None`: the uniform ambient and background.
     pub environment: Option<Arc<crate::environment::Environment>>,
+    /// Reflection probes captured at run time and shaded with (`crate::probes`); empty:
+    /// no probe code is built.
+    pub probes: Arc<Vec<crate::probes::ReflectionProbe>>,
 }
 
 /// One lightmap atlas: linear irradiance E (W/m², rgb; a unused), row-major from the
@@ -1068,6 +1071,7 @@ impl FrameData {
             object_lights_generation: next_generation(),
             lightmaps: None,
             environment: None,
+            probes: Arc::new(scene.probes.clone()),
         }
     }
 
@@ -1106,6 +1110,12 @@ impl FrameData {
         environment: Option<Arc<crate::environment::Environment>>,
     ) -> FrameData {
         self.environment = environment;
+        self
+    }
+
+    /// This frame with `probes` (replacing any it had).
+    pub fn with_probes(mut self, probes: Vec<crate::probes::ReflectionProbe>) -> FrameData {
+        self.probes = Arc::new(probes);
         self
     }
 

@@ -15,6 +15,7 @@ pub mod io;
 pub mod lights;
 pub mod math;
 pub mod metrics;
+pub mod probes;
 pub mod reference;
 pub mod render;
 pub mod scene;

@@ -4,7 +4,8 @@ closed 8 x 4 x 8 m room (grey walls, floor and ceiling, all facing inward), a po
 dark floor patch (dielectric, roughness 0.05) under a grid of ten 0.45 m spheres, the
 back row metal (base colour 0.95, 0.93, 0.88) and the front row a blue dielectric,
 perceptual roughness 0, 0.25, 0.5, 0.75, 1 left to right, four point lights under the
-ceiling, and a camera at the front looking at the grid. `--open` leaves the ceiling out
+ceiling, a box reflection probe at the centre (closed room only) and a camera at the
+front looking at the grid. `--open` leaves the ceiling out
 (the sky then reaches the inside: the scene the environment map is exact for).
 Usage: make_reflection_room.py [--open] > reflection_room.gltf
 """
@@ -119,6 +120,11 @@ def main():
         lights.append({"name": f"light{i}", "type": "point", "color": [1.0, 0.92, 0.8], "intensity": 18.0, "range": 20.0})
         nodes.append({"name": f"light{i}", "translation": [x, 3.6, z],
                       "extensions": {"KHR_lights_punctual": {"light": i}}})
+    # a box reflection probe at the room's centre whose proxy is the room itself
+    # (`src/probes.rs` documents the schema); the open room has none
+    if not open_top:
+        nodes.append({"name": "room_probe", "translation": [0.0, ROOM[1] / 2, 0.0],
+                      "extras": {"lamplight_probe": {"shape": "box", "extent": list(ROOM), "blend": 0.5}}})
     # camera at the front, looking down at the grid
     eye, target = [0.0, 1.9, 3.7], [0.0, 0.45, -0.2]
     f = [target[i] - eye[i] for i in range(3)]

@@ -11,11 +11,10 @@ struct EnvironmentUniform {
     params: vec4<f32>,
 }
 
+#include "common/ibl.wgsl"
+
 @group(0) @binding(16) var<uniform> environment: EnvironmentUniform;
 @group(0) @binding(17) var environment_cube: texture_cube<f32>;
-@group(0) @binding(18) var environment_sampler: sampler;
-// rg: the split sum's scale A and bias B, by (n.v, perceptual roughness).
-@group(0) @binding(19) var environment_brdf: texture_2d<f32>;
 
 // E / pi at unit normal `n`: the basis of `environment::sh9_basis`.
 fn environment_irradiance(n: vec3<f32>) -> vec3<f32> {
@@ -30,21 +29,17 @@ fn environment_irradiance(n: vec3<f32>) -> vec3<f32> {
 
 // Radiance seen along unit direction `d` (the sky).
 fn environment_sky(d: vec3<f32>) -> vec3<f32> {
-    return textureSampleLevel(environment_cube, environment_sampler, d, 0.0).rgb * environment.params.x;
+    return textureSampleLevel(environment_cube, ibl_sampler, d, 0.0).rgb * environment.params.x;
 }
 
-// Specular occlusion from ambient occlusion `ao` (Lagarde and de Rousiers 2014).
-fn specular_occlusion(n_dot_v: f32, ao: f32, roughness: f32) -> f32 {
-    return clamp(pow(n_dot_v + ao, exp2(-16.0 * roughness - 1.0)) - 1.0 + ao, 0.0, 1.0);
-}
-
-// The directional albedo of the specular lobe, compensated: what the specular image-based
-// light takes, and what the diffuse term no longer gets.
+// The directional albedo of the specular lobe, compensated as the environment says.
 fn environment_specular_albedo(s: Surface) -> vec3<f32> {
-    let ab = textureSampleLevel(environment_brdf, environment_sampler, vec2<f32>(s.n_dot_v, sqrt(s.alpha)), 0.0).rg;
-    let single = s.f0 * ab.x + ab.y;
-    let compensation = vec3<f32>(1.0) + s.f0 * (1.0 / max(ab.x + ab.y, 1e-4) - 1.0) * environment.params.z;
-    return single * compensation;
+    return ibl_specular_albedo(s, environment.params.z);
+}
+
+// The prefiltered sky around unit direction `r` at perceptual `roughness`.
+fn environment_radiance(r: vec3<f32>, roughness: f32) -> vec3<f32> {
+    return textureSampleLevel(environment_cube, ibl_sampler, r, roughness * environment.params.y).rgb * environment.params.x;
 }
 
 // Prefiltered radiance around the mirror direction, times the specular albedo `albedo`
@@ -52,8 +47,7 @@ fn environment_specular_albedo(s: Surface) -> vec3<f32> {
 fn environment_specular(s: Surface, albedo: vec3<f32>, occlusion: f32) -> vec3<f32> {
     let roughness = sqrt(s.alpha);
     let r = reflect(-s.v, s.n);
-    let radiance = textureSampleLevel(environment_cube, environment_sampler, r, roughness * environment.params.y).rgb;
-    return radiance * environment.params.x * albedo * specular_occlusion(s.n_dot_v, occlusion, roughness);
+    return environment_radiance(r, roughness) * albedo * specular_occlusion(s.n_dot_v, occlusion, roughness);
 }
 
 // What the environment adds to a surface: diffuse irradiance on what the specular lobe

@@ -1,7 +1,7 @@
 // Shading shared by every lighting method, forward and deferred: a `Shading` built from a
 // surface (albedo, packed normal + material ID, pixel position and depth), the per-light
 // step, and the value written out. The includer declares `view`, `materials` and `lights`.
-#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO NO_LIGHTS POINT_LIGHTS_ONLY SHADOWS
+#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO NO_LIGHTS POINT_LIGHTS_ONLY PROBES SHADOWS
 #include "common/view.wgsl"
 #include "common/material.wgsl"
 #include "common/gbuffer.wgsl"
@@ -13,6 +13,9 @@
 #endif
 #if ENVIRONMENT
 #include "common/environment.wgsl"
+#endif
+#if PROBES
+#include "common/probes.wgsl"
 #endif
 
 // Light `i`'s shading fields, one at a time so that drivers with real branches load
@@ -77,11 +80,17 @@ fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, n: vec
     let p = camera_relative_position(view, view_position_from_depth(view, frag_xy, depth));
     var s = make_surface(albedo, rm.y, rm.x, n, normalize(-p));
     shading_occlusion = occlusion * screen_occlusion;
+#if PROBES
+    // The probes' image-based light, falling back to the environment or the ambient.
+    let probe = probe_light(s, p + view.camera_position.xyz, shading_occlusion);
+    var color = mat.emissive_roughness.rgb + probe.diffuse + probe.specular;
+#else
 #if ENVIRONMENT
     // The environment's image-based light replaces the uniform ambient stand-in.
     var color = mat.emissive_roughness.rgb + environment_light(s, shading_occlusion);
 #else
     var color = mat.emissive_roughness.rgb + s.diffuse_color * view.ambient_exposure.rgb * shading_occlusion;
+#endif
 #endif
     if mat.params.z > 0.5 {
         color = albedo;
@@ -223,10 +232,15 @@ fn apply_baked(sh: ptr<function, Shading>, baked: vec4<f32>, packed: u32) {
     shading_lightmapped = true;
     let mat = materials[min(unpack_material(packed), view.material_count - 1u)];
     (*sh).color = mat.emissive_roughness.rgb + (*sh).s.diffuse_color * baked.rgb / PI * shading_occlusion;
+#if PROBES
+    // The lightmap holds the diffuse light; the probes add their specular.
+    (*sh).color += probe_light((*sh).s, (*sh).p + view.camera_position.xyz, shading_occlusion).specular;
+#else
 #if ENVIRONMENT
     // The lightmap holds the diffuse light; the environment adds its specular.
     let s = (*sh).s;
     (*sh).color += environment_specular(s, environment_specular_albedo(s), shading_occlusion);
+#endif
 #endif
 }
 #endif

@@ -6,6 +6,13 @@
 // texels cover the sample's solid angle (filtered importance sampling, Křivánek and
 // Colbert 2008), so that few samples give a smooth result. The sample count is bounded
 // (lavapipe ends an invocation's loops after 65,535 iterations).
+//
+// Under CUBE_SOURCE the source is a cube with mips (a reflection probe's capture,
+// `src/render/passes/probes.rs`) instead of the equirect; `source_texels` is then
+// 3 pi size^2, so that the texel solid angle below is a cube texel's, 4 pi / (6 size^2).
+// The same entry point with roughness 0 and a one-mip source view builds the capture's
+// mips (a texel centre of mip m reads the mean of its four mip m - 1 texels).
+#flags CUBE_SOURCE
 
 struct Params {
     // side of this mip's faces
@@ -16,7 +23,11 @@ struct Params {
     source_texels: f32,
 }
 
+#if CUBE_SOURCE
+@group(0) @binding(0) var source: texture_cube<f32>;
+#else
 @group(0) @binding(0) var source: texture_2d<f32>;
+#endif
 @group(0) @binding(1) var source_sampler: sampler;
 @group(0) @binding(2) var<uniform> params: Params;
 @group(0) @binding(3) var cube_mip: texture_storage_2d_array<rgba16float, write>;
@@ -44,6 +55,16 @@ fn equirect_uv(d: vec3<f32>) -> vec2<f32> {
     return vec2<f32>(atan2(d.z, d.x) / (2.0 * PI) + 0.5, acos(clamp(d.y, -1.0, 1.0)) / PI);
 }
 
+// Source radiance along unit `d` at mip `lod`.
+// (alpha: 1 for the equirect, a capture's sky visibility for a cube; filtered alike).
+fn fetch(d: vec3<f32>, lod: f32) -> vec4<f32> {
+#if CUBE_SOURCE
+    return textureSampleLevel(source, source_sampler, d, lod);
+#else
+    return textureSampleLevel(source, source_sampler, equirect_uv(d), lod);
+#endif
+}
+
 fn hammersley(i: u32, n: u32) -> vec2<f32> {
     return vec2<f32>((f32(i) + 0.5) / f32(n), f32(reverseBits(i)) * 2.3283064365386963e-10);
 }
@@ -54,18 +75,19 @@ fn cs(@builtin(global_invocation_id) id: vec3<u32>) {
         return;
     }
     let n = cube_direction(id.z, (vec2<f32>(id.xy) + 0.5) / f32(params.size));
-    var color = vec3<f32>(0.0);
+    var color = vec4<f32>(0.0);
     if params.roughness <= 0.0 {
-        color = textureSampleLevel(source, source_sampler, equirect_uv(n), 0.0).rgb;
+        color = fetch(n, 0.0);
     } else {
         let alpha = params.roughness * params.roughness;
         let a2 = alpha * alpha;
         let up = select(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 1.0, 0.0), abs(n.y) < 0.999);
         let t = normalize(cross(up, n));
         let b = cross(n, t);
-        // Solid angle of a level-0 texel at the equator: (2 pi / w) (pi / h).
+        // Solid angle of a level-0 texel at the equator: (2 pi / w) (pi / h) (see above for
+        // a cube).
         let texel_omega = 2.0 * PI * PI / params.source_texels;
-        var sum = vec3<f32>(0.0);
+        var sum = vec4<f32>(0.0);
         var weight = 0.0;
         for (var i = 0u; i < params.samples; i += 1u) {
             let xi = hammersley(i, params.samples);
@@ -81,11 +103,11 @@ fn cs(@builtin(global_invocation_id) id: vec3<u32>) {
                 let pdf = a2 / (PI * dn * dn) / 4.0;
                 let sample_omega = 1.0 / (f32(params.samples) * pdf);
                 let lod = max(0.5 * log2(sample_omega / texel_omega) + 1.0, 0.0);
-                sum += textureSampleLevel(source, source_sampler, equirect_uv(l), lod).rgb * n_dot_l;
+                sum += fetch(l, lod) * n_dot_l;
                 weight += n_dot_l;
             }
         }
         color = sum / max(weight, 1e-6);
     }
-    textureStore(cube_mip, vec2<i32>(id.xy), i32(id.z), vec4<f32>(color, 1.0));
+    textureStore(cube_mip, vec2<i32>(id.xy), i32(id.z), color);
 }

@@ -10,6 +10,14 @@ use lamplight::render::{ExposureStats, FrameStats, GpuContext, HeadlessRenderer,
 use serde::Serialize;
 use std::path::PathBuf;
 
+/// What `render --probes` does with the file's reflection probes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProbesMode {
+    On,
+    Off,
+    Infinite,
+}
+
 #[derive(clap::Args, Debug)]
 pub struct RenderArgs {
     /// A .gltf or .glb file.
@@ -56,6 +64,10 @@ pub struct RenderArgs {
     /// baked light from the lightmaps and are not lit again by the baked lights.
     #[arg(long)]
     pub lightmaps: Option<PathBuf>,
+    /// The file's reflection probes (glTF extras `lamplight_probe`): on | off (left
+    /// out) | infinite (read as infinitely distant cubes: no parallax correction).
+    #[arg(long, value_enum, default_value = "on")]
+    pub probes: ProbesMode,
     /// How lightmaps are filtered: bilinear | bicubic (cubic B-spline, smoother).
     #[arg(long, default_value = "bilinear", value_parser = parse_lightmap_filter)]
     pub lightmap_filter: LightmapFilter,
@@ -195,6 +207,9 @@ struct RenderReport {
     shader_specialisations: Vec<String>,
     /// The environment map (source, sizes, prefilter time), or why there is none.
     environment: lamplight::render::passes::environment::EnvironmentStats,
+    /// The reflection probes of the last frame (captures happen in the warm-up frame
+    /// and whenever their policy says).
+    probes: lamplight::render::passes::probes::ProbeFrameStats,
     /// Pixel × light pairs the lighting evaluated (one extra, counted frame).
     light_evaluations: Option<u64>,
     /// Those inside the light's range.
@@ -242,6 +257,11 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     })?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
+    }
+    match a.probes {
+        ProbesMode::On => {}
+        ProbesMode::Off => scene.probes.clear(),
+        ProbesMode::Infinite => scene.probes.iter_mut().for_each(|p| p.parallax = false),
     }
     let defaults = SceneDefaults::apply(
         &mut scene,
@@ -441,6 +461,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         method_reason: last.method_reason.clone(),
         shader_specialisations: last.shader_specialisations.clone(),
         environment: last.environment.clone(),
+        probes: last.probes.clone(),
         light_evaluations: counted.light_evaluations,
         useful_light_evaluations: counted.useful_light_evaluations,
         // The warm-up uploads the scene, on the first frame's behalf.

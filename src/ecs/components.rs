@@ -332,6 +332,14 @@ pub struct LoadedLightmaps(pub Option<Arc<FrameLightmaps>>);
 #[derive(Resource, Clone, Debug, Default)]
 pub struct LoadedEnvironment(pub Option<Arc<crate::environment::Environment>>);
 
+/// A reflection probe at the entity's [`Transform`] translation (its `position` field is
+/// ignored; an empty `name` becomes the entity's). The renderer captures it at run time
+/// and validates it: a probe of zero or negative extent is left out with its
+/// [`crate::probes::ProbeError`] in the frame stats' `probes.rejected`.
+#[derive(Component, Clone, Debug, PartialEq)]
+#[require(Transform)]
+pub struct ReflectionProbe(pub crate::probes::ReflectionProbe);
+
 /// The shared, append-only meshes, materials and textures that [`MeshHandle`] and [`MaterialHandle`] index.
 #[derive(Resource, Clone, Debug, Default)]
 pub struct AssetStore(pub Arc<Assets>);

@@ -321,6 +321,19 @@ pub struct VisibleSlots {
     layout_version: Option<u64>,
 }
 
+/// A [`ReflectionProbe`] entity as the renderer takes it: at its transform's
+/// translation, named after the component's name or else the entity.
+fn probe_data(
+    (entity, transform, probe): (Entity, &Transform, &ReflectionProbe),
+) -> crate::probes::ReflectionProbe {
+    let mut p = probe.0.clone();
+    p.position = transform.translation;
+    if p.name.is_empty() {
+        p.name = format!("entity {entity}");
+    }
+    p
+}
+
 /// Commits both tables (bumping their generations if they were written) and assembles
 /// [`ExtractedFrame`] from shared handles: the asset store, both tables, the visible
 /// indices and the light lists are `Arc` clones, so an unchanged frame costs a few
@@ -336,6 +349,7 @@ pub fn build_frame(
     light_lists: Res<LightListState>,
     lightmaps: Res<LoadedLightmaps>,
     environment: Res<LoadedEnvironment>,
+    probes: Query<(Entity, &Transform, &ReflectionProbe)>,
     mut frame: ResMut<ExtractedFrame>,
     mut stats: ResMut<EcsStats>,
     mut slots: Local<VisibleSlots>,
@@ -366,6 +380,7 @@ pub fn build_frame(
             object_lights_generation: light_lists.builder().generation(),
             lightmaps: lightmaps.0.clone(),
             environment: environment.0.clone(),
+            probes: Arc::new(probes.iter().map(probe_data).collect()),
         },
     );
 }
@@ -381,6 +396,7 @@ pub fn build_views(
     light_lists: Res<LightListState>,
     lightmaps: Res<LoadedLightmaps>,
     environment: Res<LoadedEnvironment>,
+    probes: Query<(Entity, &Transform, &ReflectionProbe)>,
     mut views: ResMut<ExtractedViews>,
 ) {
     let mut list: Vec<_> = cameras.iter().collect();
@@ -413,6 +429,7 @@ pub fn build_views(
                 object_lights_generation: light_lists.builder().generation(),
                 lightmaps: lightmaps.0.clone(),
                 environment: environment.0.clone(),
+                probes: Arc::new(probes.iter().map(probe_data).collect()),
             };
             (e, frame)
         })

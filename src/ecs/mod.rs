@@ -29,8 +29,8 @@ pub use bounds::{light_volume, update_light_volumes, update_world_bounds};
 pub use components::{
     AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows, DirectionalLight,
     EcsStats, ExtractedFrame, ExtractedViews, ImageView, LightVolume, Lightmapped,
-    LoadedEnvironment, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderSize,
-    SpotLight, Transform, Visibility, WorldBounds,
+    LoadedEnvironment, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, ReflectionProbe,
+    RenderSize, SpotLight, Transform, Visibility, WorldBounds,
 };
 pub use extract::{
     SlotTable, build_frame, build_views, extract_instances, extract_lights, release_previous_frame,
@@ -69,8 +69,9 @@ pub mod prelude {
         AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows,
         DirectionalLight, EcsStats, ExtractedFrame, ExtractedViews, FrameRendered, ImageView,
         LamplightPlugin, LamplightSet, LastFrameStats, LightVolume, Lightmapped, LoadedEnvironment,
-        LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, RenderOutput, RenderSize,
-        SceneApp, SpotLight, Transform, Visibility, VisibleEntities, WorldBounds, spawn_scene,
+        LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, ReflectionProbe, RenderOutput,
+        RenderSize, SceneApp, SpotLight, Transform, Visibility, VisibleEntities, WorldBounds,
+        spawn_scene,
     };
     #[cfg(feature = "bevy_app")]
     pub use super::{FrameTime, Input, KeyCode, LamplightWindowPlugin, MouseButton, RunMode};

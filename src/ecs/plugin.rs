@@ -220,6 +220,14 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
         }
         spawned.push(entity.id());
     }
+    for probe in &scene.probes {
+        let transform = Transform {
+            translation: probe.position,
+            ..Transform::IDENTITY
+        };
+        let probe = super::components::ReflectionProbe(probe.clone());
+        spawned.push(world.spawn((transform, probe)).id());
+    }
     let has_camera = world.query::<&Camera>().iter(world).next().is_some();
     if !scene.cameras.is_empty() || !has_camera {
         let aspect = world

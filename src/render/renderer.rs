@@ -77,7 +77,7 @@ struct ViewState {
     targets: Option<FrameTargets>,
     buffer: wgpu::Buffer,
     /// The view uniform and the shadow resources, by the shadow pass's version.
-    group: Option<((u64, u64), wgpu::BindGroup)>,
+    group: Option<((u64, u64, u64), wgpu::BindGroup)>,
     timer: GpuTimer,
     hdr_kept: bool,
     /// Auto exposure's buffers and adaptation, once the view auto-exposes.
@@ -108,6 +108,8 @@ pub struct Renderer {
     shadows: ShadowPass,
     /// The environment map's prefiltered cube, SH and BRDF table (group 0, 16–19).
     environment: super::passes::environment::EnvironmentGpu,
+    /// The reflection probes' cubes and table (group 0, 20–21).
+    probes: super::passes::probes::ProbesGpu,
     /// Every other pass, in frame order, with its [`slot_key`].
     passes: Vec<(u32, Box<dyn Pass>)>,
     counters: LightCounters,
@@ -122,6 +124,8 @@ pub struct Renderer {
     keep_hdr: bool,
     /// Frames recorded ahead of the GPU; 0 waits for each frame.
     frames_in_flight: usize,
+    /// > 0 while a probe's faces are rendered.
+    capture_depth: u32,
     graph: Option<CompiledGraph>,
 }
 
@@ -219,6 +223,7 @@ impl Renderer {
         let device = &ctx.device;
         let fragment = wgpu::ShaderStages::FRAGMENT;
         let env_entries = super::passes::environment::view_layout_entries();
+        let probe_entries = super::passes::probes::view_layout_entries();
         let view_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("view"),
             // The view, then the shadow maps the SHADOWS variants sample.
@@ -260,6 +265,9 @@ impl Renderer {
                 env_entries[1],
                 env_entries[2],
                 env_entries[3],
+                // The reflection probes (`PROBES` variants): 20 table, 21 cube array.
+                probe_entries[0],
+                probe_entries[1],
             ],
         });
         let shadows = ShadowPass::new(device);
@@ -329,10 +337,12 @@ impl Renderer {
             pool: TexturePool::default(),
             keep_hdr: false,
             frames_in_flight: 0,
+            capture_depth: 0,
             graph: None,
             view_layout,
             shadows,
             environment: super::passes::environment::EnvironmentGpu::new(device, &ctx.queue),
+            probes: super::passes::probes::ProbesGpu::new(device),
             output_format,
             ctx: ctx.clone(),
         }
@@ -374,8 +384,10 @@ impl Renderer {
         shadows: &ShadowPass,
         scene: &SceneGpu,
         environment: &super::passes::environment::EnvironmentGpu,
+        probes: &super::passes::probes::ProbesGpu,
     ) -> wgpu::BindGroup {
         let [e16, e17, e18, e19] = environment.bindings();
+        let [p20, p21] = probes.bindings();
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("view"),
             layout,
@@ -408,6 +420,8 @@ impl Renderer {
                 e17,
                 e18,
                 e19,
+                p20,
+                p21,
             ],
         })
     }
@@ -595,6 +609,221 @@ impl Renderer {
         (method, reason)
     }
 
+    /// Validates the frame's probes, captures those whose policy says so
+    /// ([`crate::probes::capture_decision`]) and writes the probe table.
+    fn update_probes(
+        &mut self,
+        frame: &FrameData,
+        lit_final: bool,
+    ) -> Result<super::passes::probes::ProbeFrameStats, RenderError> {
+        use crate::probes::{CAPTURE_SIZE, CaptureRecord, MAX_PROBES, capture_decision};
+        let mut stats = super::passes::probes::ProbeFrameStats {
+            capture_size: CAPTURE_SIZE,
+            mips: super::passes::probes::PROBE_MIPS,
+            ..Default::default()
+        };
+        if frame.probes.is_empty() {
+            stats.reason = Some(
+                "the frame has no reflection probes: nothing is captured and no probe code \
+                 is built (no PROBES flag)"
+                    .into(),
+            );
+            return Ok(stats);
+        }
+        if !lit_final {
+            stats.reason = Some(format!(
+                "debug view `{}` shows no probe light",
+                frame.view.settings.debug_view.name()
+            ));
+            return Ok(stats);
+        }
+        let mut valid = Vec::new();
+        for p in frame.probes.iter() {
+            match p.validate() {
+                Ok(()) if valid.len() < MAX_PROBES => valid.push(p),
+                Ok(()) => stats.rejected.push(format!(
+                    "reflection probe `{}`: over the {MAX_PROBES} probes a frame shades",
+                    p.name
+                )),
+                Err(e) => stats.rejected.push(e.to_string()),
+            }
+        }
+        if valid.is_empty() {
+            stats.reason = Some(
+                "every reflection probe was rejected (see rejected); no probe code is built".into(),
+            );
+            return Ok(stats);
+        }
+        let device = self.ctx.device.clone();
+        self.probes.ensure_textures(&device);
+        self.probes.frame += 1;
+        let clock = self.probes.frame;
+        let compensation = frame.environment.as_ref().is_none_or(|e| e.compensation);
+        // The table first: the face views of a capture are shaded with it.
+        self.probes
+            .write_table(&self.ctx.queue, &valid, compensation);
+        for (slot, p) in valid.iter().enumerate() {
+            let signature = p.content_signature(frame);
+            let last = self
+                .probes
+                .records
+                .get(&p.name)
+                .filter(|(_, s)| *s == slot)
+                .map(|(r, _)| r);
+            let (capture, reason) = capture_decision(p, last, signature, clock);
+            let mut entry = super::passes::probes::ProbeStats {
+                name: p.name.clone(),
+                shape: p.proxy.name(),
+                parallax: p.parallax,
+                update: p.update.name(),
+                slot: slot as u32,
+                captured: capture,
+                reason,
+                captured_at_frame: last.map_or(clock, |r| r.frame),
+                ..Default::default()
+            };
+            if capture {
+                let (wall, faces, prefilter) = self.capture_probe(frame, p, slot)?;
+                entry.capture_ms = Some(wall);
+                entry.faces_gpu_ms = faces;
+                entry.prefilter_ms = Some(prefilter);
+                entry.captured_at_frame = clock;
+                self.probes.records.insert(
+                    p.name.clone(),
+                    (
+                        CaptureRecord {
+                            signature,
+                            request: p.request,
+                            frame: clock,
+                        },
+                        slot,
+                    ),
+                );
+            }
+            stats.probes.push(entry);
+        }
+        stats.enabled = true;
+        Ok(stats)
+    }
+
+    /// Renders the six faces of `probe` through the frame graph and prefilters them into
+    /// `slot`. Returns the wall-clock capture time (GPU waited for), the face frames'
+    /// summed GPU pass times (when timestamps are supported) and the copy + mips +
+    /// prefilter time, in ms.
+    fn capture_probe(
+        &mut self,
+        frame: &FrameData,
+        probe: &crate::probes::ReflectionProbe,
+        slot: usize,
+    ) -> Result<(f64, Option<f64>, f64), RenderError> {
+        use crate::probes::CAPTURE_SIZE;
+        use glam::{Mat4, Vec3};
+        let start = Instant::now();
+        let size = CAPTURE_SIZE;
+        // Looking along each cube face's axis, the up vectors that make the (mirrored)
+        // image the face as WGSL samples it (`environment/probe_capture.wgsl`).
+        const FACES: [(Vec3, Vec3); 6] = [
+            (Vec3::X, Vec3::Y),
+            (Vec3::NEG_X, Vec3::Y),
+            (Vec3::Y, Vec3::NEG_Z),
+            (Vec3::NEG_Y, Vec3::Z),
+            (Vec3::Z, Vec3::Y),
+            (Vec3::NEG_Z, Vec3::Y),
+        ];
+        let mut settings = frame.view.settings;
+        settings.exposure = Exposure::Manual(1.0);
+        settings.count_light_evaluations = false;
+        settings.count_nonfinite = false;
+        settings.debug_view = DebugView::Final;
+        settings.anti_aliasing = crate::frame::AntiAliasing::Off;
+        // Screen-space AO of a 90° face would darken each face's edges differently.
+        settings.ambient_occlusion.mode = crate::frame::AoMode::Off;
+        // The sky visibility needs the G-buffer's depth: a deferred method.
+        if !settings.lighting.is_deferred() && settings.lighting != LightingMethod::Auto {
+            settings.lighting = LightingMethod::Auto;
+        }
+        let (keep, in_flight) = (self.keep_hdr, self.frames_in_flight);
+        self.keep_hdr = true;
+        self.frames_in_flight = 0;
+        let key = TextureKey {
+            format: self.output_format,
+            width: size,
+            height: size,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+        };
+        let ctx = self.ctx.clone();
+        let scratch = self.pool.acquire(&ctx.device, "probe face output", key);
+        let mut gpu_ms: Option<f64> = None;
+        let mut result = Ok(());
+        self.capture_depth += 1;
+        for (face, (forward, up)) in FACES.iter().enumerate() {
+            let world_from_view = Mat4::look_to_rh(probe.position, *forward, *up).inverse();
+            let view = crate::frame::ViewData::new(
+                world_from_view,
+                std::f32::consts::FRAC_PI_2,
+                0.02,
+                size,
+                size,
+                settings,
+            );
+            let frustum = view.frustum();
+            let visible: Vec<u32> = (0..frame.instances.len() as u32)
+                .filter(|&i| frustum.intersects_aabb(&frame.instances[i as usize].bounds))
+                .collect();
+            let face_frame = FrameData {
+                view,
+                visible: std::sync::Arc::new(visible),
+                probes: std::sync::Arc::new(Vec::new()),
+                ..frame.clone()
+            };
+            let id = ViewId(PROBE_FACE_VIEW + face as u32);
+            match self.render_one(id, &face_frame, &scratch.view, false) {
+                Ok(st) => {
+                    let ms: Vec<f64> = st.passes.iter().filter_map(|p| p.ms).collect();
+                    if !ms.is_empty() {
+                        *gpu_ms.get_or_insert(0.0) += ms.iter().sum::<f64>();
+                    }
+                }
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            }
+            let Some(targets) = self
+                .views
+                .iter()
+                .find(|v| v.id == id)
+                .and_then(|v| v.targets.as_ref())
+            else {
+                continue;
+            };
+            let Some(hdr) = targets.hdr_if_any() else {
+                continue;
+            };
+            self.probes.copy_face(
+                &ctx.device,
+                &ctx.queue,
+                &hdr.view,
+                &targets.depth.view,
+                face as u32,
+            );
+        }
+        self.capture_depth -= 1;
+        self.pool.release(scratch);
+        self.keep_hdr = keep;
+        self.frames_in_flight = in_flight;
+        result?;
+        let prefilter_start = Instant::now();
+        self.probes
+            .prefilter(&ctx.device, &ctx.queue, self.environment.sampler(), slot);
+        ctx.wait_idle();
+        let prefilter_ms = prefilter_start.elapsed().as_secs_f64() * 1e3;
+        if let Some(e) = RenderError::from_faults(ctx.errors.take()) {
+            return Err(e);
+        }
+        Ok((start.elapsed().as_secs_f64() * 1e3, gpu_ms, prefilter_ms))
+    }
+
     /// Renders one frame of `view` into `output`. With [`Self::set_frames_in_flight`]
     /// at 0 (the default) it waits for the GPU to finish the frame.
     pub fn render_view(
@@ -602,6 +831,26 @@ impl Renderer {
         view: ViewId,
         frame: &FrameData,
         output: &wgpu::TextureView,
+    ) -> Result<FrameStats, RenderError> {
+        self.render_one(view, frame, output, true)
+    }
+
+    /// Whether [`Renderer::render_view`] is rendering a probe's face view.
+    fn capturing(&self) -> bool {
+        self.capture_depth > 0
+    }
+
+    /// Renders one frame of `view`; with `with_probes` its reflection probes are
+    /// captured as their policy says and shaded with. A capture's own face views
+    /// (`with_probes` false) are shaded with the probes as last captured (zero before
+    /// their first capture: no sky seen, no reflections), which carries light between
+    /// probes and over successive captures.
+    fn render_one(
+        &mut self,
+        view: ViewId,
+        frame: &FrameData,
+        output: &wgpu::TextureView,
+        with_probes: bool,
     ) -> Result<FrameStats, RenderError> {
         let start = Instant::now();
         let (sanitized, ignored_entities) = super::sanitize::sanitize_frame(frame);
@@ -611,6 +860,25 @@ impl Renderer {
             return Err(RenderError::DeviceLost(why));
         }
         self.check_size(w, h)?;
+        let lit_final = frame.view.settings.debug_view == DebugView::Final;
+        let probe_stats = if !with_probes {
+            super::passes::probes::ProbeFrameStats {
+                enabled: self.capturing() && lit_final,
+                capture_size: crate::probes::CAPTURE_SIZE,
+                mips: super::passes::probes::PROBE_MIPS,
+                reason: Some(
+                    "a probe capture's face view: shaded with the probes as last captured".into(),
+                ),
+                ..Default::default()
+            }
+        } else if w == 0 || h == 0 {
+            super::passes::probes::ProbeFrameStats {
+                reason: Some("zero-sized output (minimised window)".into()),
+                ..Default::default()
+            }
+        } else {
+            self.update_probes(frame, lit_final)?
+        };
         // Whatever was reported before this frame is someone else's.
         // (Shader errors stay: a pass may have built its pipelines at creation.)
         self.ctx.errors.take();
@@ -635,6 +903,7 @@ impl Renderer {
             method: method.name(),
             method_reason,
             ignored_entities,
+            probes: probe_stats,
             ..Default::default()
         };
         let settings = &frame.view.settings;
@@ -655,6 +924,7 @@ impl Renderer {
                 LightingFlags::ENVIRONMENT,
                 frame.environment.is_some() && debug == DebugView::Final,
             )
+            .with(LightingFlags::PROBES, stats.probes.enabled)
             .names();
         if has_lightmaps && method.is_deferred() {
             flags = with_lightmaps(flags);
@@ -748,6 +1018,19 @@ impl Renderer {
                 .shader_specialisations
                 .push("ENVIRONMENT: image-based light and sky from the environment map".into());
         }
+        stats
+            .shader_specialisations
+            .push(if flags.contains(&"PROBES") {
+                format!(
+                    "PROBES: image-based light from {} reflection probe(s)",
+                    stats.probes.probes.len()
+                )
+            } else {
+                format!(
+                    "no PROBES: {}; the probe code is compiled out",
+                    stats.probes.reason.as_deref().unwrap_or("no probes")
+                )
+            });
         let state = &mut self.views[vi];
         if state
             .targets
@@ -872,7 +1155,11 @@ impl Renderer {
             if let Some(k) = display_write[i] {
                 ldr[k] = Some(self.pool.acquire(device, "display (intermediate)", ldr_key));
             }
-            let version = (self.shadows.version, self.environment.version);
+            let version = (
+                self.shadows.version,
+                self.environment.version,
+                self.probes.version,
+            );
             if state.group.as_ref().is_none_or(|(v, _)| *v != version) {
                 let group = Self::view_group(
                     device,
@@ -881,6 +1168,7 @@ impl Renderer {
                     &self.shadows,
                     &self.scene,
                     &self.environment,
+                    &self.probes,
                 );
                 state.group = Some((version, group));
             }
@@ -999,6 +1287,7 @@ impl Renderer {
         let times = state.times.as_ref();
         stats.timings_frames_late = times.map(|t| state.timer.frame() - t.frame);
         stats.passes = pass_stats(&g, times.map_or(&[][..], |t| &t.passes), None);
+        stats.passes.insert(0, probe_pass_stats(&stats.probes));
         let drawn = stats
             .shadow_maps
             .iter()
@@ -1038,6 +1327,29 @@ impl Renderer {
         stats.pool_bytes = self.pool.free_bytes();
         self.graph = Some(g);
         Ok(stats)
+    }
+}
+
+/// The first [`ViewId`] of a probe capture's six face views (the renderer's own).
+pub const PROBE_FACE_VIEW: u32 = u32::MAX - 8;
+
+/// The `probe_capture` entry of the pass list: it runs before the frame's graph (six
+/// frames of its own per captured probe), or why it did not.
+fn probe_pass_stats(p: &super::passes::probes::ProbeFrameStats) -> PassStats {
+    let captured: Vec<&super::passes::probes::ProbeStats> =
+        p.probes.iter().filter(|s| s.captured).collect();
+    let reason = if !captured.is_empty() {
+        None
+    } else if let Some(r) = &p.reason {
+        Some(r.clone())
+    } else {
+        Some("no probe needed a capture this frame (see probes)".into())
+    };
+    PassStats {
+        name: "probe_capture",
+        ran: reason.is_none(),
+        reason,
+        ms: (!captured.is_empty()).then(|| captured.iter().filter_map(|s| s.capture_ms).sum()),
     }
 }
 

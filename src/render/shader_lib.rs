@@ -65,6 +65,9 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "transparent/oit_composite.wgsl",
     "common/environment.wgsl",
     "environment/prefilter.wgsl",
+    "common/ibl.wgsl",
+    "common/probes.wgsl",
+    "environment/probe_capture.wgsl",
 );
 
 /// A shader entry file plus the flags that select its variant.
@@ -122,6 +125,8 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         ShaderVariant::new("shadows/stencil.wgsl", &[]),
         super::passes::hud::VARIANT,
         super::passes::environment::PREFILTER,
+        super::passes::probes::PREFILTER_CUBE,
+        super::passes::probes::CAPTURE,
     ];
     v.extend(super::passes::gbuffer::variants());
     v.extend(super::passes::antialias::variants());

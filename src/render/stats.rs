@@ -166,6 +166,8 @@ pub struct FrameStats {
     pub nonfinite_pixels: Option<u64>,
     /// The environment map: its size and prefilter time, or why the frame has none.
     pub environment: super::passes::environment::EnvironmentStats,
+    /// The reflection probes: each one's capture (or why not), or why the frame has none.
+    pub probes: super::passes::probes::ProbeFrameStats,
 }
 
 /// The transparency pass's work in one frame.

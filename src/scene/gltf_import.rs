@@ -1489,6 +1489,26 @@ impl Importer<'_, '_> {
             self.scene.nodes[si].name.clone(),
             self.scene.nodes[si].world,
         );
+        let probe_extras = node
+            .extras
+            .as_ref()
+            .and_then(|e| serde_json::from_str::<serde_json::Value>(e.get()).ok())
+            .and_then(|v| v.get("lamplight_probe").cloned());
+        if let Some(v) = probe_extras {
+            let position = world.w_axis.truncate();
+            let probe_name = if name.is_empty() {
+                format!("node {gi}")
+            } else {
+                name.clone()
+            };
+            match crate::probes::ReflectionProbe::from_extras(&probe_name, position, &v) {
+                Ok(p) => self.scene.probes.push(p),
+                Err(e) => self
+                    .scene
+                    .warnings
+                    .push(format!("node {gi}: {e}; the probe is left out")),
+            }
+        }
         if let Some(m) = node.mesh {
             let prims = meshes
                 .get(m.value())

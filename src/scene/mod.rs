@@ -313,6 +313,9 @@ pub struct Scene {
     /// Lights that cast shadows, with their map resolution: light or node extras
     /// `{"lamplight_shadows": 2048}` (or `true` for [`DEFAULT_SHADOW_RESOLUTION`]).
     pub shadow_lights: Vec<(usize, u32)>,
+    /// Reflection probes (node extras `{"lamplight_probe": {...}}`, schema in
+    /// [`crate::probes`]); invalid ones are left out with a warning naming the node.
+    pub probes: Vec<crate::probes::ReflectionProbe>,
 }
 
 /// Shadow-map resolution of a light whose extras say `"lamplight_shadows": true`.

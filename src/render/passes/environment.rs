@@ -20,7 +20,7 @@ pub const CUBE_SIZE: u32 = 256;
 pub const CUBE_MIPS: u32 = 6;
 /// GGX samples per texel of the rough mips (filtered importance sampling).
 pub const PREFILTER_SAMPLES: u32 = 64;
-const CUBE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+pub(crate) const CUBE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 
 /// Mirrors `EnvironmentUniform` in `shaders/common/environment.wgsl`.
 #[repr(C)]
@@ -33,11 +33,11 @@ pub struct EnvironmentUniform {
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct PrefilterParams {
-    size: u32,
-    samples: u32,
-    roughness: f32,
-    source_texels: f32,
+pub(crate) struct PrefilterParams {
+    pub size: u32,
+    pub samples: u32,
+    pub roughness: f32,
+    pub source_texels: f32,
 }
 
 /// What the frame stats say about the environment.
@@ -76,7 +76,7 @@ pub struct EnvironmentGpu {
     pub version: u64,
 }
 
-fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
+pub(crate) fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
@@ -85,7 +85,7 @@ fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEnt
     }
 }
 
-fn float_texture(dim: wgpu::TextureViewDimension) -> wgpu::BindingType {
+pub(crate) fn float_texture(dim: wgpu::TextureViewDimension) -> wgpu::BindingType {
     wgpu::BindingType::Texture {
         sample_type: wgpu::TextureSampleType::Float { filterable: true },
         view_dimension: dim,
@@ -238,6 +238,11 @@ impl EnvironmentGpu {
     }
 
     /// The view group's entries 16–19.
+    /// The sampler of binding 18 (the probes' cubes are read with it too).
+    pub(crate) fn sampler(&self) -> &wgpu::Sampler {
+        &self.sampler
+    }
+
     pub fn bindings(&self) -> [wgpu::BindGroupEntry<'_>; 4] {
         [
             wgpu::BindGroupEntry {

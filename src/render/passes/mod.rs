@@ -14,6 +14,7 @@ pub mod hud;
 pub mod lighting;
 pub mod multipass;
 pub mod nonfinite_count;
+pub mod probes;
 pub mod shadow_stencil;
 pub mod shadows;
 pub mod ssao;
@@ -42,7 +43,9 @@ use std::collections::HashMap;
 ///   loop is four masked light evaluations per pixel.
 /// - `ENVIRONMENT`: image-based light and the sky from the frame's environment map
 ///   (`common/environment.wgsl`); frames without one build none of that code.
-pub const LIGHTING_FLAG_BITS: [&str; 7] = [
+/// - `PROBES`: image-based light from the frame's reflection probes
+///   (`common/probes.wgsl`); frames without probes build none of that code.
+pub const LIGHTING_FLAG_BITS: [&str; 8] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
@@ -50,6 +53,7 @@ pub const LIGHTING_FLAG_BITS: [&str; 7] = [
     "POINT_LIGHTS_ONLY",
     "NO_LIGHTS",
     "ENVIRONMENT",
+    "PROBES",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
@@ -65,6 +69,7 @@ impl LightingFlags {
     pub const POINT_LIGHTS_ONLY: LightingFlags = LightingFlags(1 << 4);
     pub const NO_LIGHTS: LightingFlags = LightingFlags(1 << 5);
     pub const ENVIRONMENT: LightingFlags = LightingFlags(1 << 6);
+    pub const PROBES: LightingFlags = LightingFlags(1 << 7);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
