@@ -269,3 +269,28 @@ fn bad_extents_are_rejected_naming_the_probe() {
     p = ReflectionProbe::boxed("hall", Vec3::ZERO, Vec3::splat(2.0));
     assert_eq!(p.validate(), Ok(()));
 }
+
+/// The ECS path: `spawn_scene` turns the file's probe into a `ReflectionProbe` entity,
+/// the extracted frame carries it at the entity's translation, and moving the entity
+/// moves the probe.
+#[test]
+fn ecs_component_reaches_the_frame() {
+    use lamplight::ecs::prelude::*;
+    let mut app = SceneApp::new(&room(), W, H);
+    app.update();
+    let f = app.frame().expect("a frame");
+    assert_eq!(f.probes.len(), 1);
+    assert_eq!(f.probes[0].name, "room_probe");
+    assert_eq!(f.probes[0].position, Vec3::new(0.0, 2.0, 0.0));
+    let e = app
+        .world
+        .query_filtered::<Entity, With<ReflectionProbe>>()
+        .single(&app.world)
+        .unwrap();
+    app.world.get_mut::<Transform>(e).unwrap().translation = Vec3::new(1.0, 2.0, 0.0);
+    app.update();
+    assert_eq!(
+        app.frame().unwrap().probes[0].position,
+        Vec3::new(1.0, 2.0, 0.0)
+    );
+}

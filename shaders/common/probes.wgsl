@@ -108,7 +108,11 @@ fn probe_light(s: Surface, p: vec3<f32>, occlusion: f32) -> ProbeLight {
     }
     var out: ProbeLight;
 #if ENVIRONMENT
-    specular += left * environment_radiance(r, roughness);
+    // Inside a probe's full influence (every pixel of a closed room: a uniform branch)
+    // the environment's cube is not read.
+    if left > 0.0 {
+        specular += left * environment_radiance(r, roughness);
+    }
     let irradiance = environment_irradiance(s.n) * (sky + left);
     out.diffuse = s.diffuse_color * (vec3<f32>(1.0) - albedo) * irradiance * occlusion;
 #else
