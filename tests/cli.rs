@@ -77,6 +77,8 @@ fn render_writes_a_lit_image_and_stats() {
     assert_eq!(
         names,
         [
+            // Before the graph: reflection probes' captures (none in this scene).
+            "probe_capture",
             "shadows",
             "gbuffer",
             "gbuffer_baked",

@@ -275,6 +275,7 @@ fn bad_extents_are_rejected_naming_the_probe() {
 /// moves the probe.
 #[test]
 fn ecs_component_reaches_the_frame() {
+    use bevy_ecs::prelude::{Entity, With};
     use lamplight::ecs::prelude::*;
     let mut app = SceneApp::new(&room(), W, H);
     app.update();
