@@ -107,14 +107,14 @@ fn render_writes_a_lit_image_and_stats() {
             "debug_view"
         ]
     );
+    let pass = |n: &str| passes.iter().find(|p| p["name"] == n).unwrap();
     assert!(
-        s["passes"][20]["reason"]
+        pass("transparent")["reason"]
             .as_str()
             .is_some_and(|r| r.contains("no visible blended")),
         "{}",
-        s["passes"][20]
+        pass("transparent")
     );
-    let pass = |n: &str| passes.iter().find(|p| p["name"] == n).unwrap();
     // `auto` picks clustered for 64 local lights; the other methods' passes say why they did not run.
     assert_eq!(s["method"], "deferred-clustered", "{}", s["method_reason"]);
     assert!(
