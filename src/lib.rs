@@ -16,6 +16,7 @@ pub mod ktx2;
 pub mod lights;
 pub mod math;
 pub mod metrics;
+pub mod probes;
 pub mod reference;
 pub mod render;
 pub mod scene;
