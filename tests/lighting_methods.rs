@@ -329,8 +329,9 @@ fn lights_behind_geometry_and_grazing_spots_match_naive() {
 }
 
 #[test]
-fn overflowing_tiles_and_clusters_fall_back_instead_of_dropping_lights() {
-    // 3000 lights around one spot: more than a tile (1024) or a cluster (128) can list.
+fn crowded_tiles_and_clusters_grow_their_lists_instead_of_overflowing() {
+    // 3000 lights around one spot: more than the former fixed capacities of a tile
+    // (1024) or a cluster (256) could list. The lists grow to hold them all.
     let mut scene = plane_scene(
         Material::default(),
         LightKind::Point {
@@ -351,7 +352,155 @@ fn overflowing_tiles_and_clusters_fall_back_instead_of_dropping_lights() {
             2.5,
         ));
     }
-    assert_all_methods_match("overflow", &scene, 160, 90);
+    assert_all_methods_match("crowded", &scene, 160, 90);
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    for (m, former) in [
+        // 3001 lights come in three uniform windows, and `longest` is of a window's part
+        // of a list: a tile listing all 1024 of one window lists more than 1024 in all.
+        (LightingMethod::DeferredTiled, 1023),
+        (LightingMethod::DeferredClustered, 256),
+    ] {
+        // The first frame measures what the lists need (past the pool's starting size
+        // for clusters: its overflowing lists fall back, as the test above shows).
+        render(&mut r, &scene, m, 160, 90);
+        let (_, stats) = render(&mut r, &scene, m, 160, 90);
+        let lists = stats.light_lists.expect("list stats");
+        eprintln!("crowded: {}: {lists:?}", m.name());
+        assert_eq!(lists.overflowing, Some(0), "{}: {lists:?}", m.name());
+        assert_eq!(lists.measured_frames_ago, Some(0));
+        assert!(
+            lists.longest.unwrap() > former,
+            "{}: the longest list ({:?}) fits the former capacity {former}: no test",
+            m.name(),
+            lists.longest
+        );
+    }
+}
+
+/// Lights as `make_arena.py N` places them (its generator, seed 1): colour, then
+/// position over the 64 m floor, range 5 m.
+fn arena_lights(n: usize) -> Vec<SceneLight> {
+    let mut s = 1u32;
+    let mut rnd = || {
+        s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+        s as f32 / 2f32.powi(32)
+    };
+    (0..n)
+        .map(|_| {
+            let c = Vec3::new(0.3 + 0.7 * rnd(), 0.3 + 0.7 * rnd(), 0.3 + 0.7 * rnd());
+            let p = Vec3::new(
+                -32.0 + 64.0 * rnd(),
+                0.3 + 1.7 * rnd(),
+                -32.0 + 64.0 * rnd(),
+            );
+            point(p, c, 20.0, 5.0)
+        })
+        .collect()
+}
+
+/// 8192 arena lights (issue 24 item 5): tiled and clustered lose no light against
+/// deferred-naive, the brute force over every light (the same useful evaluations and
+/// image), with no overflowing list and far fewer evaluations.
+#[test]
+fn no_light_is_lost_at_8192_lights() {
+    let mut scene = arena(0);
+    scene.lights = arena_lights(8192);
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (reference, naive) = render(&mut r, &scene, LightingMethod::DeferredNaive, W, H);
+    assert!(luma(&reference).0 > 5.0, "the reference image is black");
+    for m in [
+        LightingMethod::DeferredTiled,
+        LightingMethod::DeferredClustered,
+    ] {
+        let (img, stats) = render(&mut r, &scene, m, W, H);
+        let lists = stats.light_lists.clone().expect("list stats");
+        eprintln!(
+            "8192 lights: {}: {} of {} evaluations (naive), {} useful; {lists:?}",
+            m.name(),
+            stats.light_evaluations.unwrap(),
+            naive.light_evaluations.unwrap(),
+            stats.useful_light_evaluations.unwrap()
+        );
+        if let Err(e) = same_image(&reference, &img) {
+            save_image(&format!("lights8192_{}", m.name()), &img);
+            panic!("{}: {e}", m.name());
+        }
+        assert_eq!(
+            stats.useful_light_evaluations,
+            naive.useful_light_evaluations,
+            "{}: lost useful light evaluations",
+            m.name()
+        );
+        assert_eq!(lists.overflowing, Some(0), "{}: {lists:?}", m.name());
+        assert!(
+            stats.light_evaluations.unwrap() * 10 < naive.light_evaluations.unwrap(),
+            "{}: the lists barely cull",
+            m.name()
+        );
+    }
+}
+
+/// Demand past the pool's starting size: the first frame's lists that do not fit
+/// overflow (their pixels loop over every light, so the image is still right) and the
+/// stats count them; the pool then grows to what was measured and nothing overflows.
+#[test]
+fn the_list_pool_grows_to_what_a_frame_needed() {
+    let mut scene = plane_scene(
+        Material::default(),
+        LightKind::Point {
+            color: Vec3::ONE,
+            intensity: 1.0,
+            range: 2.0,
+            radius: 0.0,
+        },
+        Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0)),
+    );
+    // 2000 lights that each reach the whole view: 2000 entries in every list, past the
+    // 1024 a tile and 256 a cluster start with.
+    for i in 0..2000 {
+        let a = i as f32 * 2.399;
+        scene.lights.push(point(
+            Vec3::new(3.0 * a.cos(), 1.0 + (i % 7) as f32 * 0.1, 3.0 * a.sin()),
+            Vec3::new(0.004, 0.003, 0.002),
+            1.0,
+            100.0,
+        ));
+    }
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let (reference, naive) = render(&mut r, &scene, LightingMethod::DeferredNaive, 160, 90);
+    assert!(luma(&reference).0 > 5.0, "the reference image is black");
+    for m in [
+        LightingMethod::DeferredTiled,
+        LightingMethod::DeferredClustered,
+    ] {
+        let mut r = HeadlessRenderer::new(&ctx);
+        let (first_img, first) = render(&mut r, &scene, m, 160, 90);
+        let (img, then) = render(&mut r, &scene, m, 160, 90);
+        let (a, b) = (
+            first.light_lists.clone().unwrap(),
+            then.light_lists.clone().unwrap(),
+        );
+        eprintln!("pool growth: {}: {a:?} then {b:?}", m.name());
+        assert!(a.overflowing.unwrap() > 0, "{}: {a:?}", m.name());
+        assert!(a.entries_needed.unwrap() > a.pool_entries, "{a:?}");
+        assert_eq!(b.overflowing, Some(0), "{}: {b:?}", m.name());
+        assert!(b.pool_entries >= b.entries_needed.unwrap(), "{b:?}");
+        for (img, stats) in [(&first_img, &first), (&img, &then)] {
+            if let Err(e) = same_image(&reference, img) {
+                save_image(&format!("pool_growth_{}", m.name()), img);
+                panic!("{}: {e}", m.name());
+            }
+            assert_eq!(
+                stats.useful_light_evaluations,
+                naive.useful_light_evaluations,
+                "{}",
+                m.name()
+            );
+        }
+    }
 }
 
 /// The frame-specialised lighting shaders (uniform light table, point lights only)

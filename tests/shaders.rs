@@ -247,20 +247,12 @@ fn grid_constants_agree_between_rust_and_wgsl() {
     use lamplight::render::passes::clustered::*;
     assert_eq!(wgsl_const("common/tiles.wgsl", "TILE"), TILE);
     assert_eq!(
-        wgsl_const("common/tiles.wgsl", "TILE_CAPACITY"),
-        TILE_CAPACITY
-    );
-    assert_eq!(
         wgsl_const("common/clusters.wgsl", "CLUSTER_TILE"),
         CLUSTER_TILE
     );
     assert_eq!(
         wgsl_const("common/clusters.wgsl", "CLUSTER_SLICES"),
         CLUSTER_SLICES
-    );
-    assert_eq!(
-        wgsl_const("common/clusters.wgsl", "CLUSTER_CAPACITY"),
-        CLUSTER_CAPACITY
     );
 }
 

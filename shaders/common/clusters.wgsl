@@ -6,7 +6,6 @@
 // BENCHMARKS.md.)
 const CLUSTER_TILE: u32 = 16u;
 const CLUSTER_SLICES: u32 = 4u;
-const CLUSTER_CAPACITY: u32 = 256u;
 
 fn cluster_dims(view: View) -> vec3<u32> {
     let size = vec2<u32>(view.size.xy);

@@ -1,7 +1,7 @@
 // Shading shared by every lighting method, forward and deferred: a `Shading` built from a
 // surface (albedo, packed normal + material ID, pixel position and depth), the per-light
 // step, and the value written out. The includer declares `view`, `materials` and `lights`.
-#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO NO_LIGHTS POINT_LIGHTS_ONLY SHADOWS
+#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO LIGHT_WINDOWS NO_LIGHTS POINT_LIGHTS_ONLY SHADOWS
 #include "common/view.wgsl"
 #include "common/material.wgsl"
 #include "common/gbuffer.wgsl"
@@ -34,6 +34,10 @@ fn light_params(i: u32) -> vec4<f32> {
     return light_table.lights[i].params;
 }
 #else
+#if LIGHT_WINDOWS
+// The first of the uniform light windows (`common/list_shade.wgsl`).
+@group(0) @binding(3) var<uniform> light_table: LightTable;
+#endif
 fn light_position_range(i: u32) -> vec4<f32> {
     return lights[i].position_range;
 }
@@ -92,19 +96,29 @@ fn shading_from_surface(albedo: vec3<f32>, occlusion: f32, rm: vec2<f32>, n: vec
     return Shading(s, p, color, 0u, 0u, frag_xy);
 }
 
-// Evaluates light `i`, loading only what it needs: the position when the pixel is out
-// of range, then the radiance, and the direction and cone only for spot and directional
-// lights (none of that code under POINT_LIGHTS_ONLY). The arithmetic is
-// `light_incidence`'s (lights.wgsl), reusing `d`. Under SHADOWS its shadow map's
-// visibility multiplies in, so every method gets shadows.
+// Light `i`'s shading fields.
+fn shade_light(i: u32) -> ShadeLight {
+    return ShadeLight(light_position_range(i), light_radiance_type(i), light_direction_cos_outer(i), light_params(i));
+}
+
+// Evaluates light `i`.
 fn add_light(sh: ptr<function, Shading>, i: u32) {
+    add_light_with(sh, i, shade_light(i));
+}
+
+// Evaluates light `i`, whose shading fields are `light` (loaded by the caller: from the
+// uniform table, a uniform window of it, or the storage buffer; fields the code below
+// does not use are never loaded). No spot or directional code under
+// POINT_LIGHTS_ONLY. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`.
+// Under SHADOWS its shadow map's visibility multiplies in, so every method gets shadows.
+fn add_light_with(sh: ptr<function, Shading>, i: u32, light: ShadeLight) {
 #if LIGHTMAPS
-    if light_is_baked_here(i) {
+    if shading_lightmapped && light.params.y > 0.5 {
         return;
     }
 #endif
     (*sh).evaluated += 1u;
-    let pr = light_position_range(i);
+    let pr = light.position_range;
     let d = pr.xyz - (*sh).p;
     let d2 = dot(d, d);
 #if POINT_LIGHTS_ONLY
@@ -112,26 +126,27 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
     if d2 >= pr.w * pr.w {
         return;
     }
-    add_light_in_range(sh, i, pr, d, d2);
+    add_light_in_range(sh, i, light, d, d2);
 #else
     // Without branches: a SIMD driver runs a branch's code for every lane anyway, and
     // the range window and the clamped cosine are exactly zero where the early exits
     // would have left the light out.
     (*sh).useful += select(0u, 1u, d2 < pr.w * pr.w);
     let dist2 = max(d2, 1e-8);
-    let irradiance = light_radiance_type(i).rgb * (range_window(dist2, pr.w) / max(dist2, 1e-4));
+    let irradiance = light.radiance_type.rgb * (range_window(dist2, pr.w) / max(dist2, 1e-4));
     (*sh).color += brdf_cos_unbranched((*sh).s, d * inverseSqrt(dist2)) * irradiance;
 #endif
 #else
     if d2 >= pr.w * pr.w {
         return;
     }
-    add_light_in_range(sh, i, pr, d, d2);
+    add_light_in_range(sh, i, light, d, d2);
 #endif
 }
 
-fn add_light_in_range(sh: ptr<function, Shading>, i: u32, pr: vec4<f32>, d: vec3<f32>, d2: f32) {
-    let rt = light_radiance_type(i);
+fn add_light_in_range(sh: ptr<function, Shading>, i: u32, light: ShadeLight, d: vec3<f32>, d2: f32) {
+    let pr = light.position_range;
+    let rt = light.radiance_type;
     let ty = bitcast<u32>(rt.w);
 #if POINT_LIGHTS_ONLY
     let dist2 = max(d2, 1e-8);
@@ -141,18 +156,18 @@ fn add_light_in_range(sh: ptr<function, Shading>, i: u32, pr: vec4<f32>, d: vec3
     var l: vec3<f32>;
     var irradiance = rt.rgb;
     if ty == LIGHT_DIRECTIONAL {
-        l = -light_direction_cos_outer(i).xyz;
+        l = -light.direction_cos_outer.xyz;
     } else {
         let dist2 = max(d2, 1e-8);
         l = d * inverseSqrt(dist2);
         var atten = range_window(dist2, pr.w) / max(dist2, 1e-4);
         if ty == LIGHT_SPOT {
-            let dc = light_direction_cos_outer(i);
+            let dc = light.direction_cos_outer;
             let cos_axis = dot(-l, dc.xyz);
             if cos_axis <= dc.w {
                 return;
             }
-            let cos_inner = light_params(i).x;
+            let cos_inner = light.params.x;
             let t = clamp((cos_axis - dc.w) / max(cos_inner - dc.w, 1e-4), 0.0, 1.0);
             atten *= t * t;
         }

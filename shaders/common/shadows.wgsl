@@ -171,15 +171,20 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     // The disk's rotation for this pixel; trigonometry once, not per tap.
     let start = vec2<f32>(cos(angle), sin(angle));
     var dir = start;
-    for (var k = 0u; k < search_taps; k++) {
-        // Tap 0 at the receiver itself: where the light's centre is hidden (umbra) a
-        // blocker is found however small it is in the search disk.
-        let o = sqrt(f32(k) / f32(SHADOW_BLOCKER_TAPS)) * dir * search;
-        dir = next_disk_dir(dir);
-        let d = shadow_depth_at(m, uv + o);
-        if d > ndc.z + dot(grad, o) + bias {
-            blockers += 1.0;
-            blocker_sum += near / max(d, 1e-30);
+    // Only in frames with a PCSS light (view flag bit 3): a uniform branch, which even
+    // a SIMD driver skips, where the loop alone would run its first iteration for
+    // every shadowed evaluation.
+    if (view.flags.x & 8u) != 0u {
+        for (var k = 0u; k < search_taps; k++) {
+            // Tap 0 at the receiver itself: where the light's centre is hidden (umbra) a
+            // blocker is found however small it is in the search disk.
+            let o = sqrt(f32(k) / f32(SHADOW_BLOCKER_TAPS)) * dir * search;
+            dir = next_disk_dir(dir);
+            let d = shadow_depth_at(m, uv + o);
+            if d > ndc.z + dot(grad, o) + bias {
+                blockers += 1.0;
+                blocker_sum += near / max(d, 1e-30);
+            }
         }
     }
     // No blocker in the search region: lit, no filtering.
@@ -187,36 +192,28 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let z_block = blocker_sum / max(blockers, 1.0);
     let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
     radius = select(radius, clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV), pcss);
-    // Four taps on the rim first; when they agree (fully lit or fully shadowed, most
-    // pixels) the filter stops there. One loop, so a software rasteriser has one
-    // sampling site to run.
-    let rim_taps = select(0u, 4u, taps > 4u);
-    let total = select(0u, rim_taps + taps, filtering);
-    var sum = 0.0;
-    var rim = 0.0;
-    var decided = -1.0;
-    // Rim taps a quarter turn apart, then the disk, both from this pixel's rotation.
+    // Four taps on the rim first, straight-line (no loop, no per-tap branch); when they
+    // agree (fully lit or fully shadowed, most pixels) the filter stops there. Only
+    // pixels they leave undecided run the disk loop.
     var rim_dir = start;
+    var rim = 0.0;
+    let rim_on = filtering && taps > 4u;
+    if rim_on {
+        for (var q = 0u; q < 4u; q++) {
+            let o = rim_dir * radius;
+            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
+            rim += shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
+        }
+    }
+    let decided_now = rim_on && (rim == 0.0 || rim == 4.0);
+    let decided = select(-1.0, 0.25 * rim, decided_now);
+    let total = select(0u, taps, filtering && !decided_now);
+    var sum = 0.0;
     dir = start;
     for (var k = 0u; k < total; k++) {
-        var o: vec2<f32>;
-        if k < rim_taps {
-            o = rim_dir * radius;
-            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
-        } else {
-            o = disk_radius(k - rim_taps, taps) * dir * radius;
-            dir = next_disk_dir(dir);
-        }
-        let v = shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
-        if k < rim_taps {
-            rim += v;
-            if k + 1u == rim_taps && (rim == 0.0 || rim == f32(rim_taps)) {
-                decided = rim / f32(rim_taps);
-                break;
-            }
-        } else {
-            sum += v;
-        }
+        let o = disk_radius(k, taps) * dir * radius;
+        dir = next_disk_dir(dir);
+        sum += shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
     }
     let filtered = select(sum / f32(taps), decided, decided >= 0.0);
     return select(1.0, filtered, filtering);

@@ -3,10 +3,11 @@
 // range it spans), tests each, and appends itself. Under SPOT_CONES a spot light also
 // tests each cluster against its cone, so a narrow spot lists only the clusters its
 // cone can reach, not every one its bounding sphere touches. Under SHADOW_TILES it flags
-// the tiles where a shadow-mapped light is listed. Counts go past the
-// capacity on overflow so the shading pass can fall back for that cluster. Lists hold
-// 16-bit indices (`common/packed_lists.wgsl`).
-#flags SHADOW_TILES SPOT_CONES
+// the tiles where a shadow-mapped light is listed. It runs twice, counting each
+// cluster's entries (LIST_COUNT) and then, with the lists' offsets in the pool known,
+// filling them (`common/packed_lists.wgsl`); a cluster the pool cannot hold overflows,
+// and the shading pass lights it with every light.
+#flags SHADOW_TILES SPOT_CONES LIST_COUNT
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"
@@ -15,9 +16,9 @@
 @group(0) @binding(0) var<uniform> view: View;
 // Binding 0 (the depth texture) is part of the shared culling layout but unused here.
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
-@group(1) @binding(2) var<storage, read_write> cluster_counts: array<atomic<u32>>;
+@group(1) @binding(2) var<storage, read_write> list_heads: array<atomic<u32>>;
 @group(1) @binding(3) var<storage, read_write> list_words: array<atomic<u32>>;
-#include "common/packed_lists.wgsl"
+#include "common/list_writer.wgsl"
 @group(1) @binding(4) var<storage, read_write> tile_bounds: array<vec4<f32>>;
 #if SHADOW_TILES
 #include "common/light_shadows.wgsl"
@@ -131,18 +132,17 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>) {
                 hit = hit && cone_meets_sphere(cone, 0.5 * (box_lo + box_hi), 0.5 * length(box_hi - box_lo));
 #endif
                 if hit {
+                    let ci = cluster_index(dims, vec3<u32>(tx, ty, k));
+#if LIST_COUNT
 #if SHADOW_TILES
                     if shadowed {
                         atomicStore(&tile_shadowed[ty * dims.x + tx], 1u);
                     }
 #endif
-                    let ci = cluster_index(dims, vec3<u32>(tx, ty, k));
-                    // An index the list cannot hold overflows it at once.
-                    let add = select(CLUSTER_CAPACITY + 1u, 1u, list_entry_fits(i));
-                    let slot = atomicAdd(&cluster_counts[ci], add);
-                    if slot < CLUSTER_CAPACITY && add == 1u {
-                        store_list_entry(ci * CLUSTER_CAPACITY + slot, i);
-                    }
+                    count_list_entry(ci, i);
+#else
+                    append_list_entry(ci, i);
+#endif
                 }
             }
         }

@@ -3,8 +3,6 @@
 #include "common/fullscreen.wgsl"
 #include "common/clusters.wgsl"
 
-const LIST_CAPACITY: u32 = CLUSTER_CAPACITY;
-
 @group(1) @binding(9) var<storage, read> tile_bounds: array<vec4<f32>>;
 
 fn list_of(px: vec2<i32>, depth: f32) -> u32 {

@@ -1,9 +1,10 @@
 // Tiled culling: one workgroup per 16×16 tile finds the tile's depth bounds and culls
 // every light against the tile's sub-frustum into the tile's list (and under
-// SHADOW_TILES flags the tile when a shadow-mapped light is in it). A count above the
-// capacity marks an overflowing tile, which the shading pass lights with every light.
-// Lists hold 16-bit indices (`common/packed_lists.wgsl`).
-#flags SHADOW_TILES
+// SHADOW_TILES flags the tile when a shadow-mapped light is in it). It runs twice:
+// counting each tile's entries (LIST_COUNT), then, with the lists' offsets in the pool
+// known, filling them (`common/packed_lists.wgsl`). A tile the pool cannot hold
+// overflows, and the shading pass lights it with every light.
+#flags SHADOW_TILES LIST_COUNT
 #include "common/view.wgsl"
 #include "common/lights.wgsl"
 #include "common/culling.wgsl"
@@ -12,9 +13,9 @@
 @group(0) @binding(0) var<uniform> view: View;
 @group(1) @binding(0) var depth_texture: texture_2d<f32>;
 @group(1) @binding(1) var<storage, read> lights: array<Light>;
-@group(1) @binding(2) var<storage, read_write> tile_counts: array<u32>;
+@group(1) @binding(2) var<storage, read_write> list_heads: array<atomic<u32>>;
 @group(1) @binding(3) var<storage, read_write> list_words: array<atomic<u32>>;
-#include "common/packed_lists.wgsl"
+#include "common/list_writer.wgsl"
 #if SHADOW_TILES
 #include "common/light_shadows.wgsl"
 // Per tile: 1 once a shadow-mapped light is in its list.
@@ -23,7 +24,6 @@
 
 var<workgroup> depth_lo: atomic<u32>;
 var<workgroup> depth_hi: atomic<u32>;
-var<workgroup> tile_count: atomic<u32>;
 var<workgroup> tile_has_geometry: bool;
 var<workgroup> tile_frustum: SubFrustum;
 
@@ -32,7 +32,6 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
     if li == 0u {
         atomicStore(&depth_lo, 0x7f7fffffu);
         atomicStore(&depth_hi, 0u);
-        atomicStore(&tile_count, 0u);
     }
     workgroupBarrier();
     let size = vec2<u32>(view.size.xy);
@@ -62,22 +61,17 @@ fn cs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_i
         for (var i = li; i < view.light_count; i += TILE * TILE) {
             let sphere = lights[i].cull_sphere;
             if sphere_meets_sub_frustum(f, to_view_space(view, sphere.xyz), sphere.w) {
+#if LIST_COUNT
 #if SHADOW_TILES
                 if has_shadow_map(i) {
                     atomicStore(&tile_shadowed[tile], 1u);
                 }
 #endif
-                // An index the list cannot hold overflows it at once.
-                let add = select(TILE_CAPACITY + 1u, 1u, list_entry_fits(i));
-                let k = atomicAdd(&tile_count, add);
-                if k < TILE_CAPACITY && add == 1u {
-                    store_list_entry(tile * TILE_CAPACITY + k, i);
-                }
+                count_list_entry(tile, i);
+#else
+                append_list_entry(tile, i);
+#endif
             }
         }
-    }
-    workgroupBarrier();
-    if li == 0u {
-        tile_counts[tile] = atomicLoad(&tile_count);
     }
 }

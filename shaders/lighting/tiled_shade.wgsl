@@ -3,8 +3,6 @@
 #include "common/fullscreen.wgsl"
 #include "common/tiles.wgsl"
 
-const LIST_CAPACITY: u32 = TILE_CAPACITY;
-
 fn list_of(px: vec2<i32>, depth: f32) -> u32 {
     return tile_index(view, vec2<u32>(px) / TILE);
 }

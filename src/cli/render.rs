@@ -199,6 +199,9 @@ struct RenderReport {
     light_evaluations: Option<u64>,
     /// Those inside the light's range.
     useful_light_evaluations: Option<u64>,
+    /// The tiled or clustered light lists of the counted frame: pool, entries needed,
+    /// overflowing lists.
+    light_lists: Option<lamplight::render::LightListStats>,
     upload_bytes_first_frame: u64,
     upload_bytes_last_frame: u64,
     /// GPU memory of the view's targets, and of textures the pool keeps for reuse.
@@ -443,6 +446,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         environment: last.environment.clone(),
         light_evaluations: counted.light_evaluations,
         useful_light_evaluations: counted.useful_light_evaluations,
+        light_lists: counted.light_lists.clone(),
         // The warm-up uploads the scene, on the first frame's behalf.
         upload_bytes_first_frame: warm_up_upload + first.upload_bytes,
         upload_bytes_last_frame: last.upload_bytes,

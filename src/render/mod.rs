@@ -24,5 +24,6 @@ pub use headless::HeadlessRenderer;
 pub use renderer::{RenderError, Renderer, ViewId};
 pub use sanitize::{IgnoredEntity, sanitize_frame};
 pub use stats::{
-    ExposureStats, FrameStats, PassStats, ShadowAtlasStats, ShadowMapState, ShadowMapStats,
+    ExposureStats, FrameStats, LightListStats, PassStats, ShadowAtlasStats, ShadowMapState,
+    ShadowMapStats,
 };

@@ -155,10 +155,21 @@ pub fn resolve_method(frame: &FrameData) -> (LightingMethod, String) {
 }
 
 /// What [`FrameStats::shader_specialisations`] says about a frame's lighting flags.
-fn shader_specialisations(lights: usize, light_ubo: bool, point_lights_only: bool) -> Vec<String> {
+fn shader_specialisations(
+    lights: usize,
+    light_ubo: bool,
+    light_windows: bool,
+    point_lights_only: bool,
+) -> Vec<String> {
     let cap = super::passes::LIGHT_UBO_CAPACITY;
     let mut out = vec![if light_ubo {
         format!("LIGHT_UBO: {lights} lights fit the uniform light table ({cap}); shading reads it")
+    } else if light_windows {
+        format!(
+            "LIGHT_WINDOWS: {lights} lights in {} uniform windows of {cap}; the light lists \
+             are split by window and shading reads each window's binding",
+            lights.div_ceil(cap)
+        )
     } else {
         format!("storage lights: {lights} lights exceed the uniform light table ({cap})")
     }];
@@ -394,7 +405,15 @@ impl Renderer {
                 },
                 wgpu::BindGroupEntry {
                     binding: 3,
-                    resource: scene.light_ubo.as_entire_binding(),
+                    // The first window only (a uniform binding's guaranteed size).
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &scene.light_ubo,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(
+                            (super::passes::LIGHT_UBO_CAPACITY * super::scene_gpu::LIGHT_UBO_STRIDE)
+                                as u64,
+                        ),
+                    }),
                 },
                 wgpu::BindGroupEntry {
                     binding: 4,
@@ -575,8 +594,9 @@ impl Renderer {
             _ => None,
         };
         if let Some(grid) = grid {
-            let (lists, cap) = grid.lists(frame.view.width, frame.view.height);
-            let bytes = lists as u64 * cap as u64 * 2;
+            // The pool's starting size (it grows with demand, up to the limit).
+            let (lists, per_list) = grid.lists(frame.view.width, frame.view.height);
+            let bytes = lists as u64 * per_list as u64 * 2;
             let limits = self.ctx.device.limits();
             let max = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
             if bytes > max {
@@ -643,12 +663,20 @@ impl Renderer {
         let shadow_plan = self.shadows.plan(frame);
         let shadows_sampled = lit && shadow_plan.any_requested && shadow_plan.samples();
         let light_ubo = frame.lights.len() <= super::passes::LIGHT_UBO_CAPACITY;
+        let light_windows = !light_ubo
+            && frame.lights.len()
+                <= super::passes::LIGHT_WINDOWS_MAX * super::passes::LIGHT_UBO_CAPACITY
+            && matches!(
+                method,
+                LightingMethod::DeferredTiled | LightingMethod::DeferredClustered
+            );
         let point_lights_only = frame.lights.iter().all(|l| l.ty == LightType::Point);
         let mut flags = LightingFlags::default()
             .with(LightingFlags::COUNT, settings.count_light_evaluations)
             .with(LightingFlags::HEATMAP, debug == DebugView::LightHeatmap)
             .with(LightingFlags::SHADOWS, shadows_sampled)
             .with(LightingFlags::LIGHT_UBO, light_ubo)
+            .with(LightingFlags::LIGHT_WINDOWS, light_windows)
             .with(LightingFlags::POINT_LIGHTS_ONLY, point_lights_only)
             .with(LightingFlags::NO_LIGHTS, frame.lights.is_empty())
             .with(
@@ -718,8 +746,12 @@ impl Renderer {
             self.graph = Some(g);
             return Ok(stats);
         }
-        stats.shader_specialisations =
-            shader_specialisations(frame.lights.len(), light_ubo, point_lights_only);
+        stats.shader_specialisations = shader_specialisations(
+            frame.lights.len(),
+            light_ubo,
+            light_windows,
+            point_lights_only,
+        );
         if flags.contains(&"SHADOWS") {
             stats.shader_specialisations.push(if plan.split {
                 "SHADOWS on shadow-stencil tiles only: tiles whose light lists hold no \
@@ -818,7 +850,10 @@ impl Renderer {
         );
         uniform.flags[0] = has_emission as u32
             | (frame.view.settings.exact_surface as u32) << 1
-            | (has_ao as u32) << 2;
+            | (has_ao as u32) << 2
+            // A light filters with PCSS: without one, the blocker search (a uniform
+            // branch in `shadow_visibility`) is skipped outright.
+            | (plan.shadows.light_shadows.iter().any(|e| e[1] > 0 && e[2] == 3) as u32) << 3;
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
         stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;
@@ -982,6 +1017,9 @@ impl Renderer {
         if let Some(e) = RenderError::from_faults(faults) {
             self.graph = Some(g);
             return Err(e);
+        }
+        for (_, pass) in &mut self.passes {
+            pass.after_submit(device, wait, &mut stats);
         }
         if count_nonfinite {
             stats.nonfinite_pixels = self.nonfinite_counter.read(device);

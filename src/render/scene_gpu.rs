@@ -276,7 +276,10 @@ impl SceneGpu {
             lights: GrowableBuffer::new(device, "lights", storage),
             light_ubo: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("light table (uniform)"),
-                size: (super::passes::LIGHT_UBO_CAPACITY * LIGHT_UBO_STRIDE) as u64,
+                // Every uniform window (`LIGHT_WINDOWS`); bindings see one window each.
+                size: (super::passes::LIGHT_WINDOWS_MAX
+                    * super::passes::LIGHT_UBO_CAPACITY
+                    * LIGHT_UBO_STRIDE) as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
@@ -666,7 +669,7 @@ impl SceneGpu {
             bytes += (table.len() * size_of::<super::gpu_types::GpuLight>()) as u64;
             let shading: Vec<[[f32; 4]; 4]> = table
                 .iter()
-                .take(super::passes::LIGHT_UBO_CAPACITY)
+                .take(super::passes::LIGHT_WINDOWS_MAX * super::passes::LIGHT_UBO_CAPACITY)
                 .map(|l| {
                     [
                         l.position_range,

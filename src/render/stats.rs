@@ -128,6 +128,8 @@ pub struct FrameStats {
     pub light_evaluations: Option<u64>,
     /// Those of them inside the light's range (the useful work).
     pub useful_light_evaluations: Option<u64>,
+    /// The tiled or clustered light lists: their pool and what the frame needed.
+    pub light_lists: Option<LightListStats>,
     /// Bytes written to GPU buffers this frame (zero for a static scene after its first frame).
     pub upload_bytes: u64,
     /// CPU time from the start of encoding to GPU completion.
@@ -166,6 +168,27 @@ pub struct FrameStats {
     pub nonfinite_pixels: Option<u64>,
     /// The environment map: its size and prefilter time, or why the frame has none.
     pub environment: super::passes::environment::EnvironmentStats,
+}
+
+/// The light lists of tiled and clustered lighting, sized by demand each frame from one
+/// pool of 16-bit entries (`passes::clustered`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct LightListStats {
+    /// `tiles` or `clusters`.
+    pub grid: &'static str,
+    pub lists: u32,
+    /// Entries the pool holds this frame.
+    pub pool_entries: u64,
+    /// How many frames ago the numbers below were measured (0: this frame; `None`:
+    /// none came back yet).
+    pub measured_frames_ago: Option<u64>,
+    /// Entries the lists needed (each list rounded up to even).
+    pub entries_needed: Option<u64>,
+    /// Lists that overflowed (the pool was too small, or a light index past 65,535):
+    /// their pixels looped over every light.
+    pub overflowing: Option<u32>,
+    /// The longest list's entries.
+    pub longest: Option<u32>,
 }
 
 /// The transparency pass's work in one frame.

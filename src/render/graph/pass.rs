@@ -16,6 +16,9 @@ pub trait Pass: std::fmt::Debug + Send + Sync {
     fn name(&self) -> &'static str;
     fn declare(&self, plan: &FramePlan<'_>) -> PassDecl;
     fn record(&mut self, cx: &mut PassContext<'_>);
+    /// After the frame's submission (`waited`: and its completion): read back what the
+    /// frame measured into `stats`. Nothing by default.
+    fn after_submit(&mut self, _device: &wgpu::Device, _waited: bool, _stats: &mut FrameStats) {}
 }
 
 /// A game's own pass ([`crate::render::Renderer::add_pass`]): any [`Pass`].

@@ -34,6 +34,10 @@ use std::collections::HashMap;
 ///   most [`LIGHT_UBO_CAPACITY`] lights) instead of the storage buffer. SIMD drivers
 ///   gather uniform-buffer elements about twice as fast: storage-buffer loads go lane
 ///   by lane with a bounds check each;
+/// - `LIGHT_WINDOWS`: tiled and clustered shading of frames with more lights than the
+///   uniform table holds, up to [`LIGHT_WINDOWS_MAX`] tables' worth: each list is split
+///   by window of [`LIGHT_UBO_CAPACITY`] lights, and each window's lights are read from
+///   its own uniform binding (the storage buffer's loads cost several times more);
 /// - `POINT_LIGHTS_ONLY`: no spot or directional code, for frames without such lights.
 ///   Drivers that run both sides of a branch (lavapipe) otherwise pay for the cone
 ///   test and its loads on every light;
@@ -42,7 +46,7 @@ use std::collections::HashMap;
 ///   loop is four masked light evaluations per pixel.
 /// - `ENVIRONMENT`: image-based light and the sky from the frame's environment map
 ///   (`common/environment.wgsl`); frames without one build none of that code.
-pub const LIGHTING_FLAG_BITS: [&str; 7] = [
+pub const LIGHTING_FLAG_BITS: [&str; 8] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
@@ -50,6 +54,7 @@ pub const LIGHTING_FLAG_BITS: [&str; 7] = [
     "POINT_LIGHTS_ONLY",
     "NO_LIGHTS",
     "ENVIRONMENT",
+    "LIGHT_WINDOWS",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
@@ -65,6 +70,7 @@ impl LightingFlags {
     pub const POINT_LIGHTS_ONLY: LightingFlags = LightingFlags(1 << 4);
     pub const NO_LIGHTS: LightingFlags = LightingFlags(1 << 5);
     pub const ENVIRONMENT: LightingFlags = LightingFlags(1 << 6);
+    pub const LIGHT_WINDOWS: LightingFlags = LightingFlags(1 << 7);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
@@ -88,6 +94,11 @@ impl LightingFlags {
 /// Lights the uniform light table holds: 64 bytes each in a 64 KiB buffer (the
 /// guaranteed uniform binding size).
 pub const LIGHT_UBO_CAPACITY: usize = 1024;
+
+/// Uniform light windows of [`LIGHT_UBO_CAPACITY`] lights each (`LIGHT_WINDOWS`): frames
+/// with up to this many tables' worth of lights shade light lists from uniform
+/// bindings (`shaders/common/packed_lists.wgsl`).
+pub const LIGHT_WINDOWS_MAX: usize = 8;
 
 /// Every combination of [`LIGHTING_FLAG_BITS`], indexed by its bits, each followed by
 /// `extra` (`LIGHTMAPS`, a forward-lists variant) when given. Built once per `extra`.
