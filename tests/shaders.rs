@@ -247,10 +247,6 @@ fn grid_constants_agree_between_rust_and_wgsl() {
     use lamplight::render::passes::clustered::*;
     assert_eq!(wgsl_const("common/tiles.wgsl", "TILE"), TILE);
     assert_eq!(
-        wgsl_const("common/tiles.wgsl", "TILE_CAPACITY"),
-        TILE_CAPACITY
-    );
-    assert_eq!(
         wgsl_const("common/clusters.wgsl", "CLUSTER_TILE"),
         CLUSTER_TILE
     );
@@ -258,16 +254,12 @@ fn grid_constants_agree_between_rust_and_wgsl() {
         wgsl_const("common/clusters.wgsl", "CLUSTER_SLICES"),
         CLUSTER_SLICES
     );
-    assert_eq!(
-        wgsl_const("common/clusters.wgsl", "CLUSTER_CAPACITY"),
-        CLUSTER_CAPACITY
-    );
 }
 
 #[test]
 fn lightmap_variants_are_validated_and_read_the_baked_target() {
     use lamplight::render::passes::{
-        LIGHTMAP_SHADERS, gbuffer, lighting_flag_sets, with_lightmaps,
+        LIGHTMAP_SHADERS, gbuffer, lighting_flag_sets, lighting_flags_possible, with_lightmaps,
     };
     let all = all_variants();
     let listed =
@@ -281,7 +273,8 @@ fn lightmap_variants_are_validated_and_read_the_baked_target() {
         assert!(listed(gbuffer::PATH, flags), "{flags:?}");
     }
     for path in LIGHTMAP_SHADERS {
-        for flags in lighting_flag_sets(None) {
+        let sets = lighting_flag_sets(None).iter().enumerate();
+        for (_, flags) in sets.filter(|(i, _)| lighting_flags_possible(*i)) {
             let f = with_lightmaps(flags);
             assert!(f.contains(&"LIGHTMAPS") && f.len() == flags.len() + 1);
             assert!(listed(path, f), "{path} {f:?} is never validated");

@@ -31,6 +31,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "common/tiles.wgsl",
     "common/list_shade.wgsl",
     "common/packed_lists.wgsl",
+    "common/list_writer.wgsl",
     "common/shade_entries.wgsl",
     "common/forward.wgsl",
     "common/shadows.wgsl",
@@ -46,6 +47,7 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "lighting/tiled_shade.wgsl",
     "lighting/cluster_assign.wgsl",
     "lighting/cluster_bounds.wgsl",
+    "lighting/list_offsets.wgsl",
     "lighting/clustered.wgsl",
     "lighting/volumes.wgsl",
     "lighting/volumes_resolve.wgsl",
@@ -106,14 +108,24 @@ pub fn all_variants() -> Vec<ShaderVariant> {
     let mut v = vec![
         ShaderVariant::new("lighting/cluster_assign.wgsl", &[]),
         ShaderVariant::new("lighting/cluster_assign.wgsl", &["SPOT_CONES"]),
-        ShaderVariant::new("lighting/cluster_assign.wgsl", &["SHADOW_TILES"]),
+        ShaderVariant::new("lighting/cluster_assign.wgsl", &["LIST_COUNT"]),
         ShaderVariant::new(
             "lighting/cluster_assign.wgsl",
-            &["SPOT_CONES", "SHADOW_TILES"],
+            &["SPOT_CONES", "LIST_COUNT"],
         ),
-        ShaderVariant::new("lighting/tiled.wgsl", &["SHADOW_TILES"]),
-        ShaderVariant::new("lighting/cluster_bounds.wgsl", &[]),
+        ShaderVariant::new(
+            "lighting/cluster_assign.wgsl",
+            &["SHADOW_TILES", "LIST_COUNT"],
+        ),
+        ShaderVariant::new(
+            "lighting/cluster_assign.wgsl",
+            &["SPOT_CONES", "SHADOW_TILES", "LIST_COUNT"],
+        ),
         ShaderVariant::new("lighting/tiled.wgsl", &[]),
+        ShaderVariant::new("lighting/tiled.wgsl", &["LIST_COUNT"]),
+        ShaderVariant::new("lighting/tiled.wgsl", &["SHADOW_TILES", "LIST_COUNT"]),
+        ShaderVariant::new("lighting/list_offsets.wgsl", &[]),
+        ShaderVariant::new("lighting/cluster_bounds.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &[]),
         ShaderVariant::new("tonemap/tonemap.wgsl", &["HEAT_COUNTS"]),
         super::passes::auto_exposure::VARIANT,
@@ -135,7 +147,12 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         super::passes::transparent::COMPOSITE_PATH,
         &[],
     ));
-    for lighting in 0..super::passes::lighting_flag_sets(None).len() {
+    let possible = || {
+        let sets = super::passes::lighting_flag_sets(None);
+        (0..sets.len()).filter(|&i| super::passes::lighting_flags_possible(i))
+    };
+    let possible_sets = || possible().map(|i| super::passes::lighting_flag_sets(None)[i]);
+    for lighting in possible() {
         for list in 0..super::passes::forward_lists::VARIANTS {
             for mode in crate::frame::Transparency::ALL {
                 for maps in [false, true] {
@@ -148,13 +165,13 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         }
     }
     for path in LIGHTING_SHADERS {
-        for flags in super::passes::lighting_flag_sets(None) {
+        for flags in possible_sets() {
             v.push(ShaderVariant::new(path, flags));
         }
     }
     // The forward shaders' textured and alpha-tested draws, with every lighting flag set.
     for path in ["forward/forward.wgsl", "forward/multipass.wgsl"] {
-        for flags in super::passes::lighting_flag_sets(None) {
+        for flags in possible_sets() {
             for kind in [&["MAPS"][..], &["MAPS", "ALPHA_MASK"]] {
                 v.push(ShaderVariant::new(
                     path,
@@ -164,7 +181,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         }
     }
     for path in super::passes::LIGHTMAP_SHADERS {
-        for flags in super::passes::lighting_flag_sets(None) {
+        for flags in possible_sets() {
             v.push(ShaderVariant::new(
                 path,
                 super::passes::with_lightmaps(flags),
@@ -172,7 +189,7 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         }
     }
     for variant in 0..super::passes::forward_lists::VARIANTS {
-        for lighting in 0..super::passes::lighting_flag_sets(None).len() {
+        for lighting in possible() {
             v.push(ShaderVariant::new(
                 super::passes::forward_lists::PATH,
                 super::passes::forward_lists::list_flags(variant, lighting),

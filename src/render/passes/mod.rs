@@ -35,6 +35,10 @@ use std::collections::HashMap;
 ///   most [`LIGHT_UBO_CAPACITY`] lights) instead of the storage buffer. SIMD drivers
 ///   gather uniform-buffer elements about twice as fast: storage-buffer loads go lane
 ///   by lane with a bounds check each;
+/// - `LIGHT_WINDOWS`: tiled and clustered shading of frames with more lights than the
+///   uniform table holds, up to [`LIGHT_WINDOWS_MAX`] tables' worth: each list is split
+///   by window of [`LIGHT_UBO_CAPACITY`] lights, and each window's lights are read from
+///   its own uniform binding (the storage buffer's loads cost several times more);
 /// - `POINT_LIGHTS_ONLY`: no spot or directional code, for frames without such lights.
 ///   Drivers that run both sides of a branch (lavapipe) otherwise pay for the cone
 ///   test and its loads on every light;
@@ -45,7 +49,7 @@ use std::collections::HashMap;
 ///   (`common/environment.wgsl`); frames without one build none of that code.
 /// - `PROBES`: image-based light from the frame's reflection probes
 ///   (`common/probes.wgsl`); frames without probes build none of that code.
-pub const LIGHTING_FLAG_BITS: [&str; 8] = [
+pub const LIGHTING_FLAG_BITS: [&str; 9] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
@@ -54,12 +58,13 @@ pub const LIGHTING_FLAG_BITS: [&str; 8] = [
     "NO_LIGHTS",
     "ENVIRONMENT",
     "PROBES",
+    "LIGHT_WINDOWS",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
 /// in that order.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub struct LightingFlags(u8);
+pub struct LightingFlags(u16);
 
 impl LightingFlags {
     pub const COUNT: LightingFlags = LightingFlags(1);
@@ -70,6 +75,7 @@ impl LightingFlags {
     pub const NO_LIGHTS: LightingFlags = LightingFlags(1 << 5);
     pub const ENVIRONMENT: LightingFlags = LightingFlags(1 << 6);
     pub const PROBES: LightingFlags = LightingFlags(1 << 7);
+    pub const LIGHT_WINDOWS: LightingFlags = LightingFlags(1 << 8);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
@@ -93,6 +99,20 @@ impl LightingFlags {
 /// Lights the uniform light table holds: 64 bytes each in a 64 KiB buffer (the
 /// guaranteed uniform binding size).
 pub const LIGHT_UBO_CAPACITY: usize = 1024;
+
+/// Uniform light windows of [`LIGHT_UBO_CAPACITY`] lights each (`LIGHT_WINDOWS`): frames
+/// with up to this many tables' worth of lights shade light lists from uniform
+/// bindings (`shaders/common/packed_lists.wgsl`).
+pub const LIGHT_WINDOWS_MAX: usize = 8;
+
+/// Whether a frame can ask for the [`LIGHTING_FLAG_BITS`] combination `bits`:
+/// `LIGHT_WINDOWS` is chosen only when the lights overflow the uniform table, so never
+/// with `LIGHT_UBO` or `NO_LIGHTS`. The shader validation skips the others.
+pub fn lighting_flags_possible(bits: usize) -> bool {
+    let has = |f: LightingFlags| bits & f.0 as usize != 0;
+    !(has(LightingFlags::LIGHT_WINDOWS)
+        && (has(LightingFlags::LIGHT_UBO) || has(LightingFlags::NO_LIGHTS)))
+}
 
 /// Every combination of [`LIGHTING_FLAG_BITS`], indexed by its bits, each followed by
 /// `extra` (`LIGHTMAPS`, a forward-lists variant) when given. Built once per `extra`.
