@@ -344,6 +344,47 @@ pub struct ViewSettings {
     pub count_nonfinite: bool,
     /// Screen-space ambient occlusion of the ambient and baked light.
     pub ambient_occlusion: AmbientOcclusion,
+    /// Levels of detail and occlusion culling of the G-buffer's instances.
+    pub geometry: GeometrySettings,
+}
+
+/// How the G-buffer pass reduces the geometry it draws.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct GeometrySettings {
+    /// Draw each instance at the coarsest level of detail whose simplification error,
+    /// projected to the screen, stays within `lod_error_px` (with hysteresis).
+    pub lod: bool,
+    /// The largest projected error of a chosen level, in pixels.
+    pub lod_error_px: f32,
+    /// Draw every instance at this level (clamped to its mesh's coarsest), whatever its
+    /// size on screen: for tests and comparisons. Ignores `lod`.
+    pub force_lod: Option<u32>,
+    /// Skip instances hidden behind the previous frame's depth (only while the view,
+    /// the instances and their levels are those of that frame, so it stays exact).
+    pub occlusion: bool,
+}
+
+impl GeometrySettings {
+    pub const DEFAULT: GeometrySettings = GeometrySettings {
+        lod: true,
+        lod_error_px: 0.5,
+        force_lod: None,
+        occlusion: true,
+    };
+    /// Everything at full detail, nothing culled.
+    pub const FULL: GeometrySettings = GeometrySettings {
+        lod: false,
+        lod_error_px: 0.5,
+        force_lod: None,
+        occlusion: false,
+    };
+}
+
+impl Default for GeometrySettings {
+    fn default() -> Self {
+        GeometrySettings::DEFAULT
+    }
 }
 
 /// Ambient occlusion, as lamplight defines it for both the screen-space pass and the
@@ -727,6 +768,7 @@ impl Default for ViewSettings {
             transparency: Transparency::Sorted,
             count_nonfinite: false,
             ambient_occlusion: AmbientOcclusion::DEFAULT,
+            geometry: GeometrySettings::DEFAULT,
         }
     }
 }

@@ -142,6 +142,17 @@ knobs! {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.shadows.cache = v,
     }
+    /// Levels of detail in the G-buffer (default true); false draws full detail.
+    lod: bool {
+        check: |_v| Ok(()),
+        apply: |frame, v| frame.view.settings.geometry.lod = v,
+    }
+    /// Occlusion culling of the G-buffer's instances against the previous frame's depth
+    /// (default true).
+    occlusion: bool {
+        check: |_v| Ok(()),
+        apply: |frame, v| frame.view.settings.geometry.occlusion = v,
+    }
 }
 
 #[cfg(test)]
@@ -165,7 +176,9 @@ mod tests {
                 "ao",
                 "shadow_filter",
                 "shadow_taps",
-                "shadow_cache"
+                "shadow_cache",
+                "lod",
+                "occlusion"
             ]
         );
         let m: RenderKnobs = toml::from_str("method = \"deferred-tiled\"").unwrap();

@@ -67,6 +67,18 @@ pub struct RenderArgs {
     /// stores them (what the G-buffer's encoding costs: compare with a deferred render)
     #[arg(long)]
     pub exact_surface: bool,
+    /// Levels of detail in the G-buffer: on (each instance at the coarsest level whose
+    /// projected error is under half a pixel) | off (full detail)
+    #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
+    pub lod: bool,
+    /// Occlusion culling of the G-buffer's instances against the previous frame's depth
+    /// (exact: only while the camera and instances are unchanged): on | off
+    #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
+    pub occlusion: bool,
+    /// Draw every instance at this level of detail (0: full), whatever its size: to
+    /// compare levels
+    #[arg(long)]
+    pub force_lod: Option<u32>,
     /// Write the last frame's graph (passes, resources, edges, dropped passes with
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
@@ -122,6 +134,14 @@ fn parse_transparency(s: &str) -> Result<Transparency, String> {
             Transparency::ALL.map(|v| v.name()).join(", ")
         )
     })
+}
+
+fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("`{s}` is not on or off")),
+    }
 }
 
 fn parse_lightmap_filter(s: &str) -> Result<LightmapFilter, String> {
@@ -189,6 +209,9 @@ struct RenderReport {
     instances_drawn: u32,
     instances_total: usize,
     triangles: u64,
+    /// The G-buffer's levels of detail (instances and triangles per level) and
+    /// occlusion culling (tested, culled, or why not) in the last frame.
+    geometry: lamplight::render::geometry::GeometryStats,
     lights: u32,
     method: &'static str,
     method_reason: String,
@@ -267,6 +290,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         exact_surface: a.exact_surface,
         transparency: a.transparency,
         ambient_occlusion: a.ao.settings()?,
+        geometry: lamplight::frame::GeometrySettings {
+            lod: a.lod,
+            occlusion: a.occlusion,
+            force_lod: a.force_lod,
+            ..Default::default()
+        },
         shadows: ShadowConfig {
             filter: a.shadow_filter,
             taps: a.shadow_taps,
@@ -436,6 +465,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         instances_drawn: last.instances_drawn,
         instances_total,
         triangles: last.triangles,
+        geometry: last.geometry.clone(),
         lights: last.lights,
         method: last.method,
         method_reason: last.method_reason.clone(),

@@ -3,6 +3,7 @@
 pub mod context;
 pub mod counters;
 pub mod gbuffer;
+pub mod geometry;
 pub mod gpu_types;
 pub mod graph;
 pub mod headless;

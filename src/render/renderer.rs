@@ -86,6 +86,8 @@ struct ViewState {
     times: Option<FrameTimes>,
     /// Submissions still in flight, oldest first.
     in_flight: VecDeque<wgpu::SubmissionIndex>,
+    /// Levels of detail and the depth of the view's last frame, for occlusion culling.
+    geometry: super::geometry::ViewGeometry,
 }
 
 /// A pass's place in the frame: lamplight's own passes in stage order, a game's right
@@ -535,6 +537,7 @@ impl Renderer {
             exposure: None,
             times: None,
             in_flight: VecDeque::new(),
+            geometry: Default::default(),
         });
         self.views.len() - 1
     }
@@ -810,6 +813,8 @@ impl Renderer {
         stats.material_warnings = self.scene.material_warnings();
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
+        stats.geometry = state.geometry.select(device, queue, frame, &mut self.scene);
+        self.scene.depth_copy = state.geometry.copy_to.clone();
         let mut uniform = ViewUniform::new(
             &frame.view,
             self.scene.light_count,
@@ -936,6 +941,8 @@ impl Renderer {
         }
         state.timer.resolve(&mut encoder);
         let index = queue.submit([encoder.finish()]);
+        self.scene.depth_copy = None;
+        state.geometry.submitted(&index);
         let count_nonfinite = g.runs("nonfinite_count");
         let wait = self.frames_in_flight == 0 || count || count_nonfinite;
         if wait {

@@ -23,6 +23,10 @@ pub struct GpuMesh {
     pub surface: wgpu::Buffer,
     pub indices: wgpu::Buffer,
     pub index_count: u32,
+    /// Per level of detail (0: the full mesh): its range of `indices` (first, count).
+    pub lods: Vec<(u32, u32)>,
+    /// Per level: the simplifier's object-space error (0 for level 0).
+    pub lod_errors: Vec<f32>,
 }
 
 /// A run of visible instances sharing mesh and material: one instanced draw.
@@ -31,6 +35,8 @@ pub struct Draw {
     /// The transform mirrors (negative determinant), so the winding is reversed.
     pub mirrored: bool,
     pub mesh: u32,
+    /// Level of detail of the mesh (0: full detail; `GpuMesh::lods`).
+    pub lod: u32,
     pub material: u32,
     pub first_instance: u32,
     pub instance_count: u32,
@@ -155,6 +161,18 @@ pub struct SceneGpu {
     pub light_count: u32,
     /// Draws of the instances that are not lightmapped (all of them without lightmaps).
     pub draws: Vec<Draw>,
+    /// Per slot of the instance buffer: the frame's instance index.
+    pub slot_instances: Vec<u32>,
+    /// The instance buffer's contents.
+    pub gpu_instances: Vec<GpuInstance>,
+    /// The G-buffer's draws of this view: `draws` at their chosen levels of detail,
+    /// occluded instances left out, indexing `gbuffer_instances` when
+    /// `gbuffer_reduced` (else `draws` over `instances`).
+    pub gbuffer_draws: Vec<Draw>,
+    pub gbuffer_instances: GrowableBuffer,
+    pub gbuffer_reduced: bool,
+    /// Where the G-buffer pass copies its depth for the next frame's occlusion test.
+    pub depth_copy: Option<(wgpu::Buffer, u32)>,
     /// Draws of the lightmapped visible instances; empty without lightmaps.
     pub lightmap_draws: Vec<LightmapDraw>,
     /// Lightmap entries of this frame's instances that could not be used, and why.
@@ -282,6 +300,16 @@ impl SceneGpu {
             }),
             light_count: 0,
             draws: Vec::new(),
+            slot_instances: Vec::new(),
+            gpu_instances: Vec::new(),
+            gbuffer_draws: Vec::new(),
+            gbuffer_instances: GrowableBuffer::new(
+                device,
+                "gbuffer instances",
+                wgpu::BufferUsages::VERTEX,
+            ),
+            gbuffer_reduced: false,
+            depth_copy: None,
             lightmap_draws: Vec::new(),
             lightmaps_ignored: Vec::new(),
             lightmap_vertices: None,
@@ -360,11 +388,24 @@ impl SceneGpu {
                     contents: bytemuck::cast_slice(&v),
                     usage: wgpu::BufferUsages::VERTEX,
                 });
-                let idx: &[u32] = if mesh.indices.is_empty() {
-                    &[0, 0, 0]
-                } else {
-                    &mesh.indices
-                };
+                // The levels of detail follow the full mesh in one index buffer.
+                let mut lods = vec![(0u32, mesh.indices.len() as u32)];
+                let mut lod_errors = vec![0.0f32];
+                let mut all = mesh.indices.clone();
+                let n = mesh.positions.len();
+                for l in &mesh.lods {
+                    if l.indices.is_empty()
+                        || !l.indices.len().is_multiple_of(3)
+                        || l.indices.iter().any(|&k| k as usize >= n)
+                        || !l.error.is_finite()
+                    {
+                        break;
+                    }
+                    lods.push((all.len() as u32, l.indices.len() as u32));
+                    lod_errors.push(l.error.max(*lod_errors.last().expect("level 0")));
+                    all.extend_from_slice(&l.indices);
+                }
+                let idx: &[u32] = if all.is_empty() { &[0, 0, 0] } else { &all };
                 let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                     label: Some("mesh indices"),
                     contents: bytemuck::cast_slice(idx),
@@ -401,6 +442,8 @@ impl SceneGpu {
                     surface,
                     indices,
                     index_count: mesh.indices.len() as u32,
+                    lods,
+                    lod_errors,
                 });
             }
             let colour = super::textures::colour_uses(&frame.assets);
@@ -603,6 +646,7 @@ impl SceneGpu {
             });
             self.draws.clear();
             self.lightmap_draws.clear();
+            self.slot_instances.clone_from(&order);
             let mut gpu = Vec::with_capacity(order.len().max(1));
             for (slot, &i) in order.iter().enumerate() {
                 let inst = &frame.instances[i as usize];
@@ -631,6 +675,7 @@ impl SceneGpu {
                     _ => self.draws.push(Draw {
                         mirrored,
                         mesh: inst.mesh.0,
+                        lod: 0,
                         material,
                         first_instance: slot as u32,
                         instance_count: 1,
@@ -640,6 +685,7 @@ impl SceneGpu {
             if gpu.is_empty() {
                 gpu.push(bytemuck::Zeroable::zeroed());
             }
+            self.gpu_instances.clone_from(&gpu);
             if self
                 .instances
                 .write(device, queue, bytemuck::cast_slice(&gpu))

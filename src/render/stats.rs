@@ -116,7 +116,11 @@ pub struct FrameStats {
     pub ambient_occlusion: AoStats,
     pub draws: u32,
     pub instances_drawn: u32,
+    /// Triangles of the visible instances at full detail (what the shadow and forward
+    /// passes draw); the G-buffer's own count is in `geometry`.
     pub triangles: u64,
+    /// Levels of detail and occlusion culling of the G-buffer's instances.
+    pub geometry: super::geometry::GeometryStats,
     pub lights: u32,
     /// The lighting method that ran, and why it was chosen.
     pub method: &'static str,

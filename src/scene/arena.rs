@@ -136,7 +136,7 @@ pub fn arena_scene(layout: &ArenaLayout) -> Scene {
     let mut mesh = |name: &str, (p, n, i): Geometry| {
         scene
             .assets
-            .add_mesh(MeshData::new(name, p, Some(n), None, i))
+            .add_mesh(MeshData::new(name, p, Some(n), None, i).with_lods())
     };
     let meshes: [MeshId; 3] = [
         mesh("floor", floor()),

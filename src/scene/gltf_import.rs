@@ -1471,6 +1471,8 @@ impl Importer<'_, '_> {
                     None => generate_tangents(&data, &normal_map),
                 });
             }
+            // Levels of detail at load: the G-buffer draws the one a view needs.
+            data.lods = super::lod::generate(&data);
             out.push((self.scene.assets.add_mesh(data), material));
         }
         Ok(out)

@@ -3,6 +3,7 @@
 
 mod arena;
 mod gltf_import;
+pub mod lod;
 mod material;
 pub mod texture;
 
@@ -39,6 +40,9 @@ pub struct MeshData {
     pub indices: Vec<u32>,
     /// Object-space bounds of `positions`.
     pub bounds: Aabb,
+    /// Simplified levels of detail, coarser and coarser (the full mesh is level 0 and
+    /// not repeated here); empty when none were generated ([`lod::generate`]).
+    pub lods: Vec<lod::MeshLod>,
 }
 
 impl MeshData {
@@ -63,6 +67,7 @@ impl MeshData {
             tangents: None,
             indices,
             bounds,
+            lods: Vec::new(),
         }
     }
 }

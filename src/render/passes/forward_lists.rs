@@ -110,6 +110,7 @@ pub(crate) fn push_draw(
     draws.push(Draw {
         mirrored,
         mesh,
+        lod: 0,
         material,
         first_instance: slot,
         instance_count: 1,
@@ -158,6 +159,7 @@ pub fn group_by_variant(
             out.draws.push(Draw {
                 mirrored,
                 mesh,
+                lod: 0,
                 material,
                 first_instance: slot as u32,
                 instance_count: 1,

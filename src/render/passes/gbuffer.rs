@@ -291,8 +291,13 @@ pub(crate) fn draw_instances<'p>(
             pass.set_vertex_buffer(2, mesh.surface.slice(..));
         }
         pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+        let (first, count) = mesh
+            .lods
+            .get(d.lod as usize)
+            .copied()
+            .unwrap_or((0, mesh.index_count));
         pass.draw_indexed(
-            0..mesh.index_count,
+            first..first + count,
             0,
             d.first_instance..d.first_instance + d.instance_count,
         );
@@ -575,32 +580,72 @@ impl GBufferPass {
         });
         pass.set_bind_group(0, cx.view_group, &[]);
         pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
-        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
         let groups = &self.material_groups.as_ref().expect("prepared").1;
         let unbaked = kind_table(&self.pipelines, cx.scene, unbaked_key);
+        // The view's levels of detail, occluded instances left out (`render::geometry`).
+        let (instances, draws) = if cx.scene.gbuffer_reduced {
+            (&cx.scene.gbuffer_instances.buffer, &cx.scene.gbuffer_draws)
+        } else {
+            (&cx.scene.instances.buffer, &cx.scene.draws)
+        };
+        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, instances.slice(..));
         draw_instances(
             &mut pass,
             cx.scene,
-            &cx.scene.draws,
+            draws,
             |kind| for_kind(&unbaked, kind),
             groups,
         );
+        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
+        self.draw_lightmapped(&mut pass, cx.scene, lightmapped, lightmapped_key, groups);
+        drop(pass);
+        // The depth the next frame's occlusion test reads (`render::geometry`).
+        if let Some((buffer, row_bytes)) = &cx.scene.depth_copy {
+            let depth = &cx.targets.depth.texture;
+            cx.encoder.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: depth,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::DepthOnly,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(*row_bytes),
+                        rows_per_image: None,
+                    },
+                },
+                depth.size(),
+            );
+        }
+    }
+
+    /// The lightmapped instances' draws (never reduced: their corners carry atlas UVs).
+    fn draw_lightmapped(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        scene: &SceneGpu,
+        lightmapped: bool,
+        lightmapped_key: impl Fn(&'static [&'static str]) -> &'static [&'static str],
+        groups: &[wgpu::BindGroup],
+    ) {
         let (true, Some(vertices), Some(lm)) =
-            (lightmapped, &cx.scene.lightmap_vertices, &self.lightmaps)
+            (lightmapped, &scene.lightmap_vertices, &self.lightmaps)
         else {
             return;
         };
-        let baked = kind_table(&self.pipelines, cx.scene, lightmapped_key);
+        let baked = kind_table(&self.pipelines, scene, lightmapped_key);
         let Some((_, atlas_groups)) = &lm.atlas_groups else {
             return;
         };
         pass.set_vertex_buffer(0, vertices.slice(..));
-        for d in &cx.scene.lightmap_draws {
+        for d in &scene.lightmap_draws {
             let Some(atlas) = atlas_groups.get(d.atlas as usize) else {
                 continue;
             };
-            let kind = cx
-                .scene
+            let kind = scene
                 .material_kinds
                 .get(d.material as usize)
                 .copied()
