@@ -368,14 +368,14 @@ pub struct GeometrySettings {
 impl GeometrySettings {
     pub const DEFAULT: GeometrySettings = GeometrySettings {
         lod: true,
-        lod_error_px: 0.5,
+        lod_error_px: 1.0,
         force_lod: None,
         occlusion: true,
     };
     /// Everything at full detail, nothing culled.
     pub const FULL: GeometrySettings = GeometrySettings {
         lod: false,
-        lod_error_px: 0.5,
+        lod_error_px: 1.0,
         force_lod: None,
         occlusion: false,
     };

@@ -68,13 +68,17 @@ pub struct RenderArgs {
     #[arg(long)]
     pub exact_surface: bool,
     /// Levels of detail in the G-buffer: on (each instance at the coarsest level whose
-    /// projected error is under half a pixel) | off (full detail)
+    /// projected error is under --lod-error pixels) | off (full detail)
     #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
     pub lod: bool,
     /// Occlusion culling of the G-buffer's instances against the previous frame's depth
     /// (exact: only while the camera and instances are unchanged): on | off
     #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
     pub occlusion: bool,
+    /// The largest projected error, in pixels, of the level of detail an instance is
+    /// drawn at
+    #[arg(long, default_value_t = lamplight::frame::GeometrySettings::DEFAULT.lod_error_px, value_parser = parse_pixels)]
+    pub lod_error: f32,
     /// Draw every instance at this level of detail (0: full), whatever its size: to
     /// compare levels
     #[arg(long)]
@@ -134,6 +138,13 @@ fn parse_transparency(s: &str) -> Result<Transparency, String> {
             Transparency::ALL.map(|v| v.name()).join(", ")
         )
     })
+}
+
+fn parse_pixels(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number of pixels")),
+    }
 }
 
 fn parse_on_off(s: &str) -> Result<bool, String> {
@@ -294,7 +305,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             lod: a.lod,
             occlusion: a.occlusion,
             force_lod: a.force_lod,
-            ..Default::default()
+            lod_error_px: a.lod_error,
         },
         shadows: ShadowConfig {
             filter: a.shadow_filter,

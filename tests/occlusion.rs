@@ -1,0 +1,177 @@
+//! Occlusion culling (issue 24.4): frames drawn with culling are bit-identical to
+//! frames drawing everything, on several views of the walled arena
+//! (`assets/scenes/arena_occluded_256.gltf`), including the one where the walls hide
+//! most instances, which culls some; a camera move or moving instances fall back to
+//! drawing everything.
+
+mod common;
+
+use common::gpu;
+use glam::{Mat4, Vec3};
+use lamplight::frame::{Exposure, FrameData, GeometrySettings, ViewData, ViewSettings};
+use lamplight::render::HeadlessRenderer;
+use lamplight::scene::{Scene, load_gltf};
+use std::path::Path;
+use std::sync::Arc;
+
+const W: u32 = 480;
+const H: u32 = 270;
+
+fn scene() -> Scene {
+    load_gltf(Path::new("assets/scenes/arena_occluded_256.gltf")).unwrap()
+}
+
+/// Levels of detail stay on in the first test (both renderers see the same frames, so
+/// choose the same levels); the second test's renderers see different histories, so
+/// turns them off: hysteresis would differ, not culling.
+fn settings(occlusion: bool) -> ViewSettings {
+    with_lod(occlusion, true)
+}
+
+fn with_lod(occlusion: bool, lod: bool) -> ViewSettings {
+    ViewSettings {
+        exposure: Exposure::Manual(1.0),
+        geometry: GeometrySettings {
+            occlusion,
+            lod,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+/// The frame from camera `camera` of the scene, or looking from `eye` at `target`.
+fn frame(scene: &Scene, view: View, occlusion: bool) -> FrameData {
+    let mut s = scene.clone();
+    match view {
+        View::Camera(name) => {
+            let i = s.cameras.iter().position(|c| c.name == name).unwrap();
+            s.cameras.swap(0, i);
+        }
+        View::Look(eye, target) => {
+            s.cameras
+                .insert(0, common::camera_looking_at(eye, target, 60.0));
+        }
+    }
+    FrameData::from_scene(&s, W, H, settings(occlusion))
+}
+
+#[derive(Clone, Copy)]
+enum View {
+    Camera(&'static str),
+    Look(Vec3, Vec3),
+}
+
+/// Renders `frames` frames of `frame`; the last image and its culled count.
+fn render(r: &mut HeadlessRenderer, frame: &FrameData, frames: u32) -> (image::RgbaImage, u32) {
+    let mut culled = 0;
+    for _ in 0..frames {
+        culled = r.render(frame).unwrap().geometry.occlusion_culled;
+    }
+    (r.read_image().unwrap(), culled)
+}
+
+#[test]
+fn culled_frames_are_bit_identical_to_drawing_everything() {
+    let ctx = gpu();
+    let scene = scene();
+    let views = [
+        ("occluded", View::Camera("occluded")),
+        ("overview", View::Camera("camera")),
+        (
+            "side",
+            View::Look(Vec3::new(-36.0, 2.0, 10.0), Vec3::new(0.0, 1.0, 0.0)),
+        ),
+        (
+            "low",
+            View::Look(Vec3::new(0.0, 0.8, 31.0), Vec3::new(0.0, 0.8, 0.0)),
+        ),
+    ];
+    let mut culled_total = 0;
+    for (name, view) in views {
+        let mut on = HeadlessRenderer::new(&ctx);
+        let mut off = HeadlessRenderer::new(&ctx);
+        let f_on = frame(&scene, view, true);
+        let (reference, none) = render(&mut off, &frame(&scene, view, false), 1);
+        assert_eq!(none, 0);
+        let first = on.render(&f_on).unwrap().geometry;
+        assert_eq!(
+            first.occlusion_culled, 0,
+            "nothing to test against on frame 1"
+        );
+        assert!(first.occlusion_reason.is_some());
+        let (image, culled) = render(&mut on, &f_on, 2);
+        common::save_image(&format!("occlusion_{name}"), &image);
+        assert!(
+            image.as_raw() == reference.as_raw(),
+            "view {name}: culling {culled} instances changed the image"
+        );
+        if name == "occluded" {
+            assert!(
+                culled >= 50,
+                "the walls hide most instances: {culled} culled"
+            );
+            // The image is not empty: the gap shows the arena.
+            let lit = image.pixels().filter(|p| p.0[..3].iter().any(|&c| c > 40));
+            assert!(lit.count() > (W * H / 20) as usize);
+        }
+        culled_total += culled;
+    }
+    assert!(culled_total > 0);
+}
+
+#[test]
+fn a_moved_camera_or_moved_instances_draw_everything() {
+    let ctx = gpu();
+    let scene = scene();
+    let mut base = frame(&scene, View::Camera("occluded"), true);
+    base.view.settings = with_lod(true, false);
+    let mut r = HeadlessRenderer::new(&ctx);
+    render(&mut r, &base, 2);
+    // The camera steps sideways through the gap: last frame's depth no longer applies.
+    let mut moved = base.clone();
+    let world = Mat4::from_translation(Vec3::new(1.0, 0.0, -4.0)) * base.view.world_from_view;
+    moved.view = ViewData {
+        world_from_view: world,
+        view_from_world: world.inverse(),
+        ..base.view
+    };
+    let stats = r.render(&moved).unwrap().geometry;
+    assert_eq!(stats.occlusion_culled, 0);
+    assert!(
+        stats
+            .occlusion_reason
+            .as_deref()
+            .is_some_and(|r| r.contains("camera moved")),
+        "{stats:?}"
+    );
+    let moved_image = r.read_image().unwrap();
+    let mut off = HeadlessRenderer::new(&ctx);
+    let mut moved_off = moved.clone();
+    moved_off.view.settings = with_lod(false, false);
+    let (reference, _) = render(&mut off, &moved_off, 1);
+    assert!(moved_image.as_raw() == reference.as_raw());
+
+    // Back at the walls, culling again; then the walls slide away: what they hid is
+    // drawn that very frame, with nothing culled.
+    let (_, culled) = render(&mut r, &base, 2);
+    assert!(culled > 0, "culling resumes once the camera is still again");
+    let mut opened = base.clone();
+    let mut instances = (*base.instances).clone();
+    for inst in instances.iter_mut().rev().take(2) {
+        inst.world = Mat4::from_translation(Vec3::new(0.0, -20.0, 0.0)) * inst.world;
+        inst.bounds = inst
+            .bounds
+            .transformed(&Mat4::from_translation(Vec3::new(0.0, -20.0, 0.0)));
+    }
+    opened.instances = Arc::new(instances);
+    opened.instances_generation += 1;
+    let stats = r.render(&opened).unwrap().geometry;
+    assert_eq!(stats.occlusion_culled, 0, "{stats:?}");
+    let image = r.read_image().unwrap();
+    let mut off = HeadlessRenderer::new(&ctx);
+    let mut opened_off = opened.clone();
+    opened_off.view.settings = with_lod(false, false);
+    let (reference, _) = render(&mut off, &opened_off, 1);
+    assert!(image.as_raw() == reference.as_raw());
+}
