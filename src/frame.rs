@@ -366,13 +366,16 @@ pub struct GeometrySettings {
 }
 
 impl GeometrySettings {
-    pub const DEFAULT: GeometrySettings = GeometrySettings {
+    /// Levels of detail and occlusion culling on: what `render` and the benches use
+    /// unless told `--lod off` / `--occlusion off` (`lod = false` / `occlusion = false`).
+    pub const REDUCED: GeometrySettings = GeometrySettings {
         lod: true,
         lod_error_px: 1.0,
         force_lod: None,
         occlusion: true,
     };
-    /// Everything at full detail, nothing culled.
+    /// Everything at full detail, nothing culled: the library's default, so that every
+    /// lighting method draws the same geometry (the forward passes draw full detail).
     pub const FULL: GeometrySettings = GeometrySettings {
         lod: false,
         lod_error_px: 1.0,
@@ -383,7 +386,7 @@ impl GeometrySettings {
 
 impl Default for GeometrySettings {
     fn default() -> Self {
-        GeometrySettings::DEFAULT
+        GeometrySettings::FULL
     }
 }
 
@@ -768,7 +771,7 @@ impl Default for ViewSettings {
             transparency: Transparency::Sorted,
             count_nonfinite: false,
             ambient_occlusion: AmbientOcclusion::DEFAULT,
-            geometry: GeometrySettings::DEFAULT,
+            geometry: GeometrySettings::FULL,
         }
     }
 }

@@ -215,7 +215,7 @@ fn arena_frames_with_levels_are_within_flip_of_full_detail_and_switch_rarely() {
         h,
         settings(GeometrySettings {
             occlusion: false,
-            ..Default::default()
+            ..GeometrySettings::REDUCED
         }),
     );
     let mut r = HeadlessRenderer::new(&ctx);
@@ -297,7 +297,7 @@ fn a_far_too_coarse_level_up_close_fails_the_flip_bound() {
         1,
     );
     // Chosen by projected error up close: full detail, the same image.
-    let auto = FrameData::from_scene(&scene, w, h, settings(GeometrySettings::default()));
+    let auto = FrameData::from_scene(&scene, w, h, settings(GeometrySettings::REDUCED));
     let chosen = render(&mut r, &auto, 1);
     let s = r.render(&auto).unwrap();
     assert_eq!(s.geometry.instances_per_level[0], 2, "{:?}", s.geometry);
@@ -309,7 +309,7 @@ fn a_far_too_coarse_level_up_close_fails_the_flip_bound() {
         h,
         settings(GeometrySettings {
             force_lod: Some(9),
-            ..Default::default()
+            ..GeometrySettings::REDUCED
         }),
     );
     let coarse = render(&mut r, &forced, 1);

@@ -28,13 +28,17 @@ fn settings(occlusion: bool) -> ViewSettings {
     with_lod(occlusion, true)
 }
 
+/// Lit by deferred-naive: every pixel sums its lights in one fixed order (the light-list
+/// methods build their lists with atomics, whose order can move a pixel by 1/255 between
+/// renderers even when the G-buffers are identical).
 fn with_lod(occlusion: bool, lod: bool) -> ViewSettings {
     ViewSettings {
         exposure: Exposure::Manual(1.0),
+        lighting: lamplight::frame::LightingMethod::DeferredNaive,
         geometry: GeometrySettings {
             occlusion,
             lod,
-            ..Default::default()
+            ..GeometrySettings::REDUCED
         },
         ..Default::default()
     }
@@ -60,6 +64,19 @@ fn frame(scene: &Scene, view: View, occlusion: bool) -> FrameData {
 enum View {
     Camera(&'static str),
     Look(Vec3, Vec3),
+}
+
+/// Panics, with how many pixels differ and by how much, unless `a` and `b` are equal.
+fn assert_same(a: &image::RgbaImage, b: &image::RgbaImage, what: &str) {
+    let diff: Vec<u8> = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| x.abs_diff(*y))
+        .collect();
+    let n = diff.chunks(4).filter(|p| p.iter().any(|&d| d > 0)).count();
+    let max = diff.iter().copied().max().unwrap_or(0);
+    assert!(n == 0, "{what}: {n} pixels differ, by up to {max}/255");
 }
 
 /// Renders `frames` frames of `frame`; the last image and its culled count.
@@ -102,9 +119,10 @@ fn culled_frames_are_bit_identical_to_drawing_everything() {
         assert!(first.occlusion_reason.is_some());
         let (image, culled) = render(&mut on, &f_on, 2);
         common::save_image(&format!("occlusion_{name}"), &image);
-        assert!(
-            image.as_raw() == reference.as_raw(),
-            "view {name}: culling {culled} instances changed the image"
+        assert_same(
+            &image,
+            &reference,
+            &format!("view {name}, {culled} instances culled"),
         );
         if name == "occluded" {
             assert!(
@@ -150,7 +168,7 @@ fn a_moved_camera_or_moved_instances_draw_everything() {
     let mut moved_off = moved.clone();
     moved_off.view.settings = with_lod(false, false);
     let (reference, _) = render(&mut off, &moved_off, 1);
-    assert!(moved_image.as_raw() == reference.as_raw());
+    assert_same(&moved_image, &reference, "the moved camera");
 
     // Back at the walls, culling again; then the walls slide away: what they hid is
     // drawn that very frame, with nothing culled.
@@ -173,5 +191,5 @@ fn a_moved_camera_or_moved_instances_draw_everything() {
     let mut opened_off = opened.clone();
     opened_off.view.settings = with_lod(false, false);
     let (reference, _) = render(&mut off, &opened_off, 1);
-    assert!(image.as_raw() == reference.as_raw());
+    assert_same(&image, &reference, "the walls slid away");
 }

@@ -142,13 +142,13 @@ knobs! {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.shadows.cache = v,
     }
-    /// Levels of detail in the G-buffer (default true); false draws full detail.
+    /// Levels of detail in the G-buffer (default false, the library's default: full detail).
     lod: bool {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.geometry.lod = v,
     }
     /// Occlusion culling of the G-buffer's instances against the previous frame's depth
-    /// (default true).
+    /// (default false).
     occlusion: bool {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.geometry.occlusion = v,

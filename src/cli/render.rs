@@ -77,7 +77,7 @@ pub struct RenderArgs {
     pub occlusion: bool,
     /// The largest projected error, in pixels, of the level of detail an instance is
     /// drawn at
-    #[arg(long, default_value_t = lamplight::frame::GeometrySettings::DEFAULT.lod_error_px, value_parser = parse_pixels)]
+    #[arg(long, default_value_t = lamplight::frame::GeometrySettings::REDUCED.lod_error_px, value_parser = parse_pixels)]
     pub lod_error: f32,
     /// Draw every instance at this level of detail (0: full), whatever its size: to
     /// compare levels
