@@ -28,6 +28,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     transparency: lamplight::frame::Transparency::Oit,
     count_nonfinite: false,
     ambient_occlusion: lamplight::frame::AmbientOcclusion::DEFAULT,
+    geometry: lamplight::frame::GeometrySettings::FULL,
 };
 
 fn box_mesh(name: &str, half: Vec3) -> MeshData {
