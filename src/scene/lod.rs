@@ -131,8 +131,11 @@ pub fn surface_distance(positions: &[[f32; 3]], from: &[u32], to: &[u32], radius
             cell(a.min(b).min(c) - radius),
             cell(a.max(b).max(c) + radius),
         );
-        if (hi - lo).max_element() > 64 {
-            return f32::INFINITY; // a triangle far larger than the search radius
+        // A triangle far larger than the search radius (a mangled or huge mesh): no
+        // measurement, so no level, rather than a grid of millions of cells.
+        let span = (hi - lo + 1).as_i64vec3();
+        if span.min_element() <= 0 || span.x * span.y * span.z > 512 {
+            return f32::INFINITY;
         }
         for x in lo.x..=hi.x {
             for y in lo.y..=hi.y {
