@@ -79,6 +79,22 @@ pub struct RenderArgs {
     /// stores them (what the G-buffer's encoding costs: compare with a deferred render)
     #[arg(long)]
     pub exact_surface: bool,
+    /// Levels of detail in the G-buffer: on (each instance at the coarsest level whose
+    /// projected error is under --lod-error pixels) | off (full detail)
+    #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
+    pub lod: bool,
+    /// Occlusion culling of the G-buffer's instances against the previous frame's depth
+    /// (exact: only while the camera and instances are unchanged): on | off
+    #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
+    pub occlusion: bool,
+    /// The largest projected error, in pixels, of the level of detail an instance is
+    /// drawn at
+    #[arg(long, default_value_t = lamplight::frame::GeometrySettings::REDUCED.lod_error_px, value_parser = parse_pixels)]
+    pub lod_error: f32,
+    /// Draw every instance at this level of detail (0: full), whatever its size: to
+    /// compare levels
+    #[arg(long)]
+    pub force_lod: Option<u32>,
     /// Write the last frame's graph (passes, resources, edges, dropped passes with
     /// their reasons) as Graphviz DOT: `dot -Tpng FILE -o graph.png` draws it.
     #[arg(long)]
@@ -135,6 +151,21 @@ fn parse_transparency(s: &str) -> Result<Transparency, String> {
             Transparency::ALL.map(|v| v.name()).join(", ")
         )
     })
+}
+
+fn parse_pixels(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number of pixels")),
+    }
+}
+
+fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("`{s}` is not on or off")),
+    }
 }
 
 fn parse_lightmap_filter(s: &str) -> Result<LightmapFilter, String> {
@@ -202,6 +233,9 @@ struct RenderReport {
     instances_drawn: u32,
     instances_total: usize,
     triangles: u64,
+    /// The G-buffer's levels of detail (instances and triangles per level) and
+    /// occlusion culling (tested, culled, or why not) in the last frame.
+    geometry: lamplight::render::geometry::GeometryStats,
     lights: u32,
     method: &'static str,
     method_reason: String,
@@ -296,6 +330,12 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         exact_surface: a.exact_surface,
         transparency: a.transparency,
         ambient_occlusion: a.ao.settings()?,
+        geometry: lamplight::frame::GeometrySettings {
+            lod: a.lod,
+            occlusion: a.occlusion,
+            force_lod: a.force_lod,
+            lod_error_px: a.lod_error,
+        },
         shadows: ShadowConfig {
             filter: a.shadow_filter,
             taps: a.shadow_taps,
@@ -465,6 +505,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         instances_drawn: last.instances_drawn,
         instances_total,
         triangles: last.triangles,
+        geometry: last.geometry.clone(),
         lights: last.lights,
         method: last.method,
         method_reason: last.method_reason.clone(),
