@@ -108,31 +108,32 @@ fn levels_have_fewer_triangles_and_stay_within_the_reported_error() {
 
 #[test]
 fn open_borders_are_kept() {
-    // A bumpy 24 × 24 grid: its 96 border vertices bound every level.
-    let n = 24u32;
-    let mut pos = Vec::new();
-    for y in 0..=n {
-        for x in 0..=n {
-            let (fx, fy) = (x as f32 / n as f32, y as f32 / n as f32);
-            pos.push([fx, 0.02 * (fx * 9.0).sin() * (fy * 7.0).cos(), fy]);
-        }
-    }
-    let mut idx = Vec::new();
-    for y in 0..n {
-        for x in 0..n {
-            let a = y * (n + 1) + x;
-            idx.extend([a, a + n + 1, a + 1, a + 1, a + n + 1, a + n + 2]);
-        }
-    }
-    let grid = MeshData::new("grid", pos.clone(), None, None, idx);
-    let lods = generate(&grid);
-    assert!(!lods.is_empty(), "a 1152-triangle grid gets levels");
-    let border: Vec<u32> = (0..pos.len() as u32)
-        .filter(|&i| {
-            let (x, y) = (i % (n + 1), i / (n + 1));
-            x == 0 || y == 0 || x == n || y == n
-        })
+    // The arena's sphere cut at its equator: the 32 equator vertices are an open
+    // border, and every level must keep them.
+    let sphere = lamplight::scene::uv_sphere(16, 32);
+    let pos = sphere.positions.clone();
+    let y = |i: u32| pos[i as usize][1];
+    let idx: Vec<u32> = sphere
+        .indices
+        .chunks_exact(3)
+        .filter(|t| t.iter().all(|&i| y(i) > -1e-4))
+        .flatten()
+        .copied()
         .collect();
+    let border: Vec<u32> = {
+        let mut b: Vec<u32> = idx.iter().copied().filter(|&i| y(i).abs() < 1e-4).collect();
+        b.sort_unstable();
+        b.dedup();
+        b
+    };
+    assert!(
+        border.len() >= 32,
+        "the cut has an equator: {}",
+        border.len()
+    );
+    let dome = MeshData::new("dome", pos.clone(), Some(sphere.normals.clone()), None, idx);
+    let lods = generate(&dome);
+    assert!(!lods.is_empty(), "a 512-triangle dome gets levels");
     for (k, l) in lods.iter().enumerate() {
         for b in &border {
             assert!(l.indices.contains(b), "level {k} dropped border vertex {b}");

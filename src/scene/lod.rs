@@ -133,7 +133,9 @@ pub fn surface_distance(positions: &[[f32; 3]], from: &[u32], to: &[u32], radius
         );
         // A triangle far larger than the search radius (a mangled or huge mesh): no
         // measurement, so no level, rather than a grid of millions of cells.
-        let span = (hi - lo + 1).as_i64vec3();
+        // (in i64: cells of far-out or non-finite points saturate to i32's ends, where
+        // an i32 difference wraps)
+        let span = hi.as_i64vec3() - lo.as_i64vec3() + 1;
         if span.min_element() <= 0 || span.x * span.y * span.z > 512 {
             return f32::INFINITY;
         }
