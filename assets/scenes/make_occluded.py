@@ -6,21 +6,8 @@ between the walls. Most of the 256 instances are hidden behind the walls from th
 Run from this directory: python3 make_occluded.py
 """
 import json
-import math
 
-
-def look_rotation(eye, target):
-    """Quaternion (x, y, z, w) turning -Z towards target - eye."""
-    d = [t - e for t, e in zip(target, eye)]
-    n = math.sqrt(sum(c * c for c in d))
-    d = [c / n for c in d]
-    f = [0.0, 0.0, -1.0]
-    axis = [f[1] * d[2] - f[2] * d[1], f[2] * d[0] - f[0] * d[2], f[0] * d[1] - f[1] * d[0]]
-    s = math.sqrt(sum(c * c for c in axis))
-    angle = math.atan2(s, sum(a * b for a, b in zip(f, d)))
-    axis = [c / s for c in axis]
-    h = math.sin(angle / 2)
-    return [axis[0] * h, axis[1] * h, axis[2] * h, math.cos(angle / 2)]
+from make_shadow_scenes import look_rotation
 
 
 def main():
