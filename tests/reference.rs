@@ -697,39 +697,8 @@ fn cli_writes_exr_and_preview() {
     let dir = std::env::temp_dir().join(format!("lamplight-ref-cli-{}", std::process::id()));
     let (exr, png) = (dir.join("ref.exr"), dir.join("ref.png"));
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes/arena_0.gltf");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
-        .args([
-            "reference",
-            scene,
-            "--size",
-            "40x24",
-            "--spp",
-            "2",
-            "--quiet",
-        ])
-        .args(["--effects", "shadows,ao=0.5", "--out"])
-        .arg(&exr)
-        .arg("--preview")
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let img = HdrImage::load(&exr).unwrap();
-    assert_eq!((img.width, img.height), (40, 24));
-    assert_eq!(image::open(&png).unwrap().width(), 40);
-    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
-        .args(["reference", scene, "--effects", "fog", "--out"])
-        .arg(&exr)
-        .output()
-        .unwrap();
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown effect"));
-    // `--out` picks the format by extension: a PNG is the display image, not EXR bytes
-    let run = |out: &std::path::Path| {
+    // A 40×24, 2-spp reference of the scene writing `out`, with `extra` arguments.
+    let run = |out: &std::path::Path, extra: &[&std::ffi::OsStr]| {
         std::process::Command::new(env!("CARGO_BIN_EXE_lamplight"))
             .args([
                 "reference",
@@ -742,11 +711,33 @@ fn cli_writes_exr_and_preview() {
             ])
             .arg("--out")
             .arg(out)
+            .args(extra)
             .output()
             .unwrap()
     };
+    let out = run(
+        &exr,
+        &[
+            "--effects".as_ref(),
+            "shadows,ao=0.5".as_ref(),
+            "--preview".as_ref(),
+            png.as_os_str(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = HdrImage::load(&exr).unwrap();
+    assert_eq!((img.width, img.height), (40, 24));
+    assert_eq!(image::open(&png).unwrap().width(), 40);
+    let bad = run(&exr, &["--effects".as_ref(), "fog".as_ref()]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown effect"));
+    // `--out` picks the format by extension: a PNG is the display image, not EXR bytes
     let direct = dir.join("direct.png");
-    let o = run(&direct);
+    let o = run(&direct, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let shown = image::open(&direct).expect("a real PNG").to_rgba8();
     assert_eq!(shown.dimensions(), (40, 24));
@@ -758,7 +749,7 @@ fn cli_writes_exr_and_preview() {
         lit > 40 * 24 / 4,
         "the display image is mostly black: {lit} lit pixels"
     );
-    let o = run(&dir.join("ref.tiff"));
+    let o = run(&dir.join("ref.tiff"), &[]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("use .exr"));
     assert!(!dir.join("ref.tiff").exists());

@@ -93,6 +93,41 @@ pub(crate) fn float_texture(dim: wgpu::TextureViewDimension) -> wgpu::BindingTyp
     }
 }
 
+/// A compute-written 2D array of cube faces (one mip) in [`CUBE_FORMAT`].
+pub(crate) fn cube_storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::WriteOnly,
+            format: CUBE_FORMAT,
+            view_dimension: wgpu::TextureViewDimension::D2Array,
+        },
+        count: None,
+    }
+}
+
+/// The prefilter's group: the source (`source`: an equirect or a captured cube), its
+/// sampler, the parameters and the mip it writes.
+pub(crate) fn prefilter_layout(
+    device: &wgpu::Device,
+    label: &str,
+    source: wgpu::TextureViewDimension,
+) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &[
+            layout_entry(0, float_texture(source)),
+            layout_entry(
+                1,
+                wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            ),
+            super::uniform_entry(2),
+            cube_storage_entry(3),
+        ],
+    })
+}
+
 /// The view group's environment entries (bindings 16–19).
 pub fn view_layout_entries() -> [wgpu::BindGroupLayoutEntry; 4] {
     [
@@ -204,27 +239,11 @@ impl EnvironmentGpu {
             mipmap_filter: wgpu::MipmapFilterMode::Linear,
             ..Default::default()
         });
-        let prefilter_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("environment prefilter"),
-            entries: &[
-                layout_entry(0, float_texture(wgpu::TextureViewDimension::D2)),
-                layout_entry(
-                    1,
-                    wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                ),
-                super::uniform_entry(2),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::StorageTexture {
-                        access: wgpu::StorageTextureAccess::WriteOnly,
-                        format: CUBE_FORMAT,
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                    },
-                    count: None,
-                },
-            ],
-        });
+        let prefilter_layout = prefilter_layout(
+            device,
+            "environment prefilter",
+            wgpu::TextureViewDimension::D2,
+        );
         EnvironmentGpu {
             uniform,
             cube_view: cube_view(&placeholder),

@@ -9,7 +9,8 @@
 //! never declare.
 
 use super::environment::{
-    CUBE_FORMAT, PREFILTER_PATH, PREFILTER_SAMPLES, PrefilterParams, float_texture, layout_entry,
+    CUBE_FORMAT, PREFILTER_PATH, PREFILTER_SAMPLES, PrefilterParams, cube_storage_entry,
+    float_texture, layout_entry, prefilter_layout,
 };
 use super::{ShaderVariant, compute_pipeline};
 use crate::probes::{CAPTURE_SIZE, CaptureRecord, MAX_PROBES, ProbeShape, ReflectionProbe};
@@ -147,19 +148,6 @@ fn cube_array(
     })
 }
 
-fn storage_array_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::StorageTexture {
-            access: wgpu::StorageTextureAccess::WriteOnly,
-            format: CUBE_FORMAT,
-            view_dimension: wgpu::TextureViewDimension::D2Array,
-        },
-        count: None,
-    }
-}
-
 /// A 2D-array view of `layers` layers from `base` at one mip (a storage target).
 fn layer_view(t: &wgpu::Texture, mip: u32, base: u32, layers: u32) -> wgpu::TextureView {
     t.create_view(&wgpu::TextureViewDescriptor {
@@ -203,7 +191,7 @@ impl ProbesGpu {
                     count: None,
                 },
                 super::uniform_entry(1),
-                storage_array_entry(2),
+                cube_storage_entry(2),
                 wgpu::BindGroupLayoutEntry {
                     binding: 3,
                     visibility: wgpu::ShaderStages::COMPUTE,
@@ -216,18 +204,8 @@ impl ProbesGpu {
                 },
             ],
         });
-        let prefilter_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("probe prefilter"),
-            entries: &[
-                layout_entry(0, float_texture(wgpu::TextureViewDimension::Cube)),
-                layout_entry(
-                    1,
-                    wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                ),
-                super::uniform_entry(2),
-                storage_array_entry(3),
-            ],
-        });
+        let prefilter_layout =
+            prefilter_layout(device, "probe prefilter", wgpu::TextureViewDimension::Cube);
         ProbesGpu {
             table,
             cubes_view: placeholder.create_view(&wgpu::TextureViewDescriptor {
