@@ -245,12 +245,7 @@ impl Environment {
             let theta = (y as f32 + 0.5) / h * PI;
             let d_omega = (2.0 * PI / w) * (PI / h) * theta.sin();
             for x in 0..self.width {
-                let phi = ((x as f32 + 0.5) / w - 0.5) * 2.0 * PI;
-                let d = Vec3::new(
-                    theta.sin() * phi.cos(),
-                    theta.cos(),
-                    theta.sin() * phi.sin(),
-                );
+                let d = texel_direction(x, y, self.width, self.height);
                 let l = self.texel(x, y) * d_omega;
                 for (ci, b) in c.iter_mut().zip(sh9_basis(d)) {
                     *ci += l * b;
@@ -318,6 +313,18 @@ pub fn direction_to_uv(d: Vec3) -> (f32, f32) {
     let u = d.z.atan2(d.x) / (2.0 * PI) + 0.5;
     let v = d.y.clamp(-1.0, 1.0).acos() / PI;
     (u, v)
+}
+
+/// The unit direction through the centre of texel (x, y) of a `w`×`h` equirect (the
+/// inverse of [`direction_to_uv`]).
+pub fn texel_direction(x: u32, y: u32, w: u32, h: u32) -> Vec3 {
+    let theta = (y as f32 + 0.5) / h as f32 * PI;
+    let phi = ((x as f32 + 0.5) / w as f32 - 0.5) * 2.0 * PI;
+    Vec3::new(
+        theta.sin() * phi.cos(),
+        theta.cos(),
+        theta.sin() * phi.sin(),
+    )
 }
 
 /// The nine real SH basis functions at unit direction `d`.

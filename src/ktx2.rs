@@ -350,14 +350,8 @@ pub fn equirect_from_cube(cube: &Cube) -> (u32, u32, Vec<[f32; 3]>) {
     let (w, h) = (4 * cube.size, 2 * cube.size);
     let mut texels = Vec::with_capacity((w * h) as usize);
     for y in 0..h {
-        let theta = (y as f32 + 0.5) / h as f32 * std::f32::consts::PI;
         for x in 0..w {
-            let phi = ((x as f32 + 0.5) / w as f32 - 0.5) * 2.0 * std::f32::consts::PI;
-            let d = Vec3::new(
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                theta.sin() * phi.sin(),
-            );
+            let d = crate::environment::texel_direction(x, y, w, h);
             texels.push(cube.sample(d).to_array());
         }
     }

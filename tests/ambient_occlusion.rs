@@ -458,7 +458,7 @@ fn a_still_view_accumulates_ao_and_a_moved_camera_or_object_starts_over() {
     let frame = FrameData::from_scene(&s, W, H, settings(DebugView::Ao, ssao(R)));
     let trace = lamplight::trace::TraceScene::build(&frame);
     let reference = lamplight::reference::render_ao_aov(&trace, &frame, R, 128, 1).unwrap();
-    let mut render = |r: &mut HeadlessRenderer, f: &FrameData| {
+    let render = |r: &mut HeadlessRenderer, f: &FrameData| {
         let stats = r.render(f).expect("frame renders");
         let img = r.read_image().expect("readback");
         let v: Vec<f32> = img.pixels().map(|p| p[0] as f32 / 255.0).collect();

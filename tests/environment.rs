@@ -575,14 +575,8 @@ fn sky_with_sun(radius_deg: f32, radiance: f32) -> Environment {
     let (w, h) = (sky.width, sky.height);
     let mut texels = sky.texels.clone();
     for y in 0..h {
-        let theta = (y as f32 + 0.5) / h as f32 * std::f32::consts::PI;
         for x in 0..w {
-            let phi = ((x as f32 + 0.5) / w as f32 - 0.5) * 2.0 * std::f32::consts::PI;
-            let d = Vec3::new(
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                theta.sin() * phi.sin(),
-            );
+            let d = lamplight::environment::texel_direction(x, y, w, h);
             if d.dot(sun) > cos {
                 for c in &mut texels[(y * w + x) as usize] {
                     *c += radiance;

@@ -288,13 +288,7 @@ mod tests {
         let mut t = Vec::new();
         for y in 0..h {
             for x in 0..w {
-                let theta = (y as f32 + 0.5) / h as f32 * PI;
-                let phi = ((x as f32 + 0.5) / w as f32 - 0.5) * 2.0 * PI;
-                let d = Vec3::new(
-                    theta.sin() * phi.cos(),
-                    theta.cos(),
-                    theta.sin() * phi.sin(),
-                );
+                let d = crate::environment::texel_direction(x, y, w, h);
                 let l = if d.dot(sun) > 0.995 { 1000.0 } else { 1.0 };
                 t.push([l, l, l]);
             }
