@@ -37,7 +37,10 @@ fn shade_pixel(frag: vec4<f32>) -> vec4<f32> {
     let head = list_heads[list];
     let count = head.x;
 #if LIGHT_WINDOWS
-    // One loop per window of uniform lights, each reading its own binding. `windows`
+    // One loop per window of uniform lights, each reading its own binding, written out
+    // eight times: WGSL cannot index bindings, and a `switch` over the window inside one
+    // loop would cost every light all eight cases' loads on drivers that run every
+    // branch (lavapipe). `windows`
     // comes from the view uniform, so a driver skips the windows past it outright;
     // a list of which a part overflows lights with every light, from the storage buffer.
     let windows = light_windows(view.light_count);
