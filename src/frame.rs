@@ -1102,6 +1102,26 @@ pub struct FrameLightmaps {
     pub filter: LightmapFilter,
     /// Distinguishes lightmap sets; the renderer re-uploads when it changes.
     pub generation: u64,
+    /// Reflection probes' cubes baked with the lightmaps: a frame probe of the same
+    /// name and position is prefiltered from its baked cube instead of captured.
+    pub probes: Vec<BakedProbeCube>,
+}
+
+/// A reflection probe's cube map baked offline (`lamplight bake`, see
+/// [`crate::bake::probes`]), as the renderer takes it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakedProbeCube {
+    /// The probe's name ([`crate::probes::ReflectionProbe::name`]).
+    pub name: String,
+    /// Where the cube was baked from.
+    pub position: Vec3,
+    /// Side of the faces ([`crate::probes::CAPTURE_SIZE`]).
+    pub size: u32,
+    /// Mip 0 as f16 bits, RGBA per texel (alpha: the sky visibility), faces in KTX2
+    /// order (+X, −X, +Y, −Y, +Z, −Z, the order wgpu's cube layers take), rows top first.
+    pub texels: Arc<Vec<u16>>,
+    /// The file it was read from, for the stats.
+    pub file: String,
 }
 
 impl FrameData {

@@ -103,9 +103,9 @@ fn u64_at(b: &[u8], at: usize) -> u64 {
 }
 
 /// Parses a KTX2 cube map: the header, the level index (every level must lie inside
-/// the file and have its size), then mip 0 decoded. Returns the cube and the file's
-/// level count. Never panics; every problem is a [`Ktx2Error`].
-pub fn parse(bytes: &[u8]) -> Result<(Cube, u32, CubeFormat), Ktx2Error> {
+/// the file and have its size), then mip 0 decoded with its alpha. Returns the cube and
+/// the file's level count. Never panics; every problem is a [`Ktx2Error`].
+pub fn parse_rgba(bytes: &[u8]) -> Result<(CubeRgba, u32, CubeFormat), Ktx2Error> {
     let len = bytes.len() as u64;
     if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
         return Err(Ktx2Error::BadMagic);
@@ -189,20 +189,103 @@ pub fn parse(bytes: &[u8]) -> Result<(Cube, u32, CubeFormat), Ktx2Error> {
     let offset = u64_at(bytes, HEADER_BYTES) as usize;
     let face_texels = (width * width) as usize;
     let data = &bytes[offset..offset + face_texels * 6 * texel as usize];
-    let decode = |chunk: &[u8]| -> [f32; 3] {
-        match format {
-            CubeFormat::Rgb9e5 => rgb9e5_to_f32(u32::from_le_bytes(chunk.try_into().expect("4"))),
-            CubeFormat::Rgba16f => {
-                let h = |i: usize| f16_to_f32(u16::from_le_bytes([chunk[2 * i], chunk[2 * i + 1]]));
-                [h(0), h(1), h(2)]
+    let faces: [Vec<[f32; 4]>; 6] = std::array::from_fn(|f| {
+        let face = &data[f * face_texels * texel as usize..(f + 1) * face_texels * texel as usize];
+        face.chunks_exact(texel as usize)
+            .map(|c| decode_texel(format, c))
+            .collect()
+    });
+    Ok((CubeRgba { size: width, faces }, level_count, format))
+}
+
+/// Parses a KTX2 cube map (as [`parse`]) and returns its mip 0 as RGB.
+pub fn parse(bytes: &[u8]) -> Result<(Cube, u32, CubeFormat), Ktx2Error> {
+    let (c, levels, format) = parse_rgba(bytes)?;
+    let faces = c
+        .faces
+        .map(|f| f.into_iter().map(|t| [t[0], t[1], t[2]]).collect());
+    Ok((
+        Cube {
+            size: c.size,
+            faces,
+        },
+        levels,
+        format,
+    ))
+}
+
+/// One texel of `format` as linear RGBA (RGB9E5 has alpha 1).
+fn decode_texel(format: CubeFormat, chunk: &[u8]) -> [f32; 4] {
+    match format {
+        CubeFormat::Rgb9e5 => {
+            let [r, g, b] = rgb9e5_to_f32(u32::from_le_bytes(chunk.try_into().expect("4")));
+            [r, g, b, 1.0]
+        }
+        CubeFormat::Rgba16f => {
+            let h = |i: usize| f16_to_f32(u16::from_le_bytes([chunk[2 * i], chunk[2 * i + 1]]));
+            [h(0), h(1), h(2), h(3)]
+        }
+    }
+}
+
+/// A cube map's mip 0 with alpha (a baked reflection probe: radiance, and 1 where
+/// the probe sees the sky), faces in KTX2 order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CubeRgba {
+    pub size: u32,
+    pub faces: [Vec<[f32; 4]>; 6],
+}
+
+/// The unit direction through point `(s, t)` in [0, 1]² of `face` (KTX2 order; s
+/// across, t down): [`face_direction`] at any point of a texel.
+pub fn face_point_direction(face: usize, s: f32, t: f32) -> Vec3 {
+    let a = 2.0 * s - 1.0;
+    let b = 2.0 * t - 1.0;
+    match face {
+        0 => Vec3::new(1.0, -b, -a),
+        1 => Vec3::new(-1.0, -b, a),
+        2 => Vec3::new(a, 1.0, b),
+        3 => Vec3::new(a, -1.0, -b),
+        4 => Vec3::new(a, -b, 1.0),
+        _ => Vec3::new(-a, -b, -1.0),
+    }
+    .normalize()
+}
+
+/// `cube` as a KTX2 `R16G16B16A16_SFLOAT` file, mip 0 only, alpha kept (values are
+/// rounded to f16; non-finite ones as [`crate::render::scene_gpu::f16_bits`] maps them).
+pub fn encode_rgba16f(cube: &CubeRgba) -> Vec<u8> {
+    let format = CubeFormat::Rgba16f;
+    let dfd = dfd(format);
+    let index_end = HEADER_BYTES + LEVEL_ENTRY_BYTES;
+    let mut out = Vec::new();
+    out.extend(MAGIC);
+    for v in [format.vk_format(), 2, cube.size, cube.size, 0, 0, 6, 1, 0] {
+        out.extend(v.to_le_bytes());
+    }
+    out.extend((index_end as u32).to_le_bytes());
+    out.extend((dfd.len() as u32).to_le_bytes());
+    out.extend([0u8; 8]); // no key/value data
+    out.extend([0u8; 16]); // no supercompression global data
+    let index_at = out.len();
+    out.resize(index_end, 0);
+    out.extend(&dfd);
+    while out.len() % 8 != 0 {
+        out.push(0);
+    }
+    let start = out.len() as u64;
+    for face in &cube.faces {
+        for t in face {
+            for c in t {
+                out.extend(crate::render::scene_gpu::f16_bits(*c).to_le_bytes());
             }
         }
-    };
-    let faces: [Vec<[f32; 3]>; 6] = std::array::from_fn(|f| {
-        let face = &data[f * face_texels * texel as usize..(f + 1) * face_texels * texel as usize];
-        face.chunks_exact(texel as usize).map(decode).collect()
-    });
-    Ok((Cube { size: width, faces }, level_count, format))
+    }
+    let length = out.len() as u64 - start;
+    out[index_at..index_at + 8].copy_from_slice(&start.to_le_bytes());
+    out[index_at + 8..index_at + 16].copy_from_slice(&length.to_le_bytes());
+    out[index_at + 16..index_at + 24].copy_from_slice(&length.to_le_bytes());
+    out
 }
 
 /// An RGB9E5 texel as linear RGB.

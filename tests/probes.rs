@@ -295,3 +295,364 @@ fn ecs_component_reaches_the_frame() {
         Vec3::new(1.0, 2.0, 0.0)
     );
 }
+
+// ---- Probes baked with the lightmaps (`lamplight bake`, `bake::probes`) ----
+
+use lamplight::bake::manifest::Manifest;
+use lamplight::bake::{
+    BakeError, BakeSettings, LightmapError, ProbeBakeSettings, ProbeFileError, bake_to_dir_with,
+    load_frame_lightmaps,
+};
+use lamplight::ktx2::{CubeRgba, encode_rgba16f, parse_rgba};
+use std::path::PathBuf;
+
+/// A small bake of the closed room (coarse lightmaps, 4 rays per probe texel,
+/// reflections only, no environment), made once per test run; tests that damage it
+/// work on copies.
+fn room_bake() -> &'static PathBuf {
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir =
+            std::env::temp_dir().join(format!("lamplight-baked-probe-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (settings, probes) = room_bake_settings();
+        bake_to_dir_with(&room(), &settings, &probes, &dir, None, false).unwrap();
+        dir
+    })
+}
+
+/// Coarse lightmaps of every instance and light; 4 rays per probe texel, reflections.
+fn room_bake_settings() -> (BakeSettings, ProbeBakeSettings) {
+    let settings = BakeSettings {
+        texels_per_unit: 1.0,
+        samples: 4,
+        bounces: 0,
+        statics: lamplight::bake::Selection::All,
+        lights: lamplight::bake::Selection::All,
+        ..BakeSettings::default()
+    };
+    let probes = ProbeBakeSettings {
+        samples: 4,
+        effects: lamplight::reference::Effects::parse("reflections").unwrap(),
+        environment: None,
+    };
+    (settings, probes)
+}
+
+fn copy_bake(name: &str) -> PathBuf {
+    let to = std::env::temp_dir().join(format!(
+        "lamplight-baked-probe-{name}-{}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&to);
+    std::fs::create_dir_all(&to).unwrap();
+    for e in std::fs::read_dir(room_bake()).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+    to
+}
+
+fn read_manifest(dir: &Path) -> Manifest {
+    serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+fn write_manifest(dir: &Path, m: &Manifest) {
+    std::fs::write(
+        dir.join("manifest.json"),
+        serde_json::to_vec_pretty(m).unwrap(),
+    )
+    .unwrap();
+}
+
+fn sha256(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The RGBA16F writer and reader round-trip every texel, alpha included, within f16
+/// rounding; a damaged header and a truncated file are errors, not panics.
+#[test]
+fn ktx2_rgba16f_cube_round_trips_with_alpha() {
+    let size = 8u32;
+    let cube = CubeRgba {
+        size,
+        faces: std::array::from_fn(|f| {
+            (0..size * size)
+                .map(|i| {
+                    let v = (f as f32 + 1.0) * (i as f32 * 0.37 + 0.01);
+                    [v, v * 0.5, 1000.0 / (v + 1.0), (i % 3) as f32 / 2.0]
+                })
+                .collect()
+        }),
+    };
+    let bytes = encode_rgba16f(&cube);
+    let (back, levels, format) = parse_rgba(&bytes).unwrap();
+    assert_eq!((back.size, levels), (size, 1));
+    assert_eq!(format, lamplight::ktx2::CubeFormat::Rgba16f);
+    for (a, b) in cube.faces.iter().zip(&back.faces) {
+        for (x, y) in a.iter().zip(b) {
+            for c in 0..4 {
+                assert!(
+                    (x[c] - y[c]).abs() <= x[c].abs() / 1024.0 + 1e-6,
+                    "{x:?} {y:?}"
+                );
+            }
+        }
+    }
+    // The RGB reader sees the same cube.
+    let (rgb, _, _) = lamplight::ktx2::parse(&bytes).unwrap();
+    assert_eq!(
+        rgb.faces[3][5],
+        [
+            back.faces[3][5][0],
+            back.faces[3][5][1],
+            back.faces[3][5][2]
+        ]
+    );
+    let mut bad = bytes.clone();
+    bad[36] = 1; // faceCount
+    assert!(matches!(
+        parse_rgba(&bad),
+        Err(lamplight::ktx2::Ktx2Error::NotCube(1))
+    ));
+    assert!(parse_rgba(&bytes[..bytes.len() - 9]).is_err());
+}
+
+/// `bake` writes the probe's cube beside the atlases and lists it with its hash and
+/// settings; the manifest survives a JSON round trip, and loading hands the renderer
+/// the cube (the capture's size, finite texels, the room's walls: no sky).
+#[test]
+fn bake_lists_the_probe_cube_in_the_manifest() {
+    let dir = room_bake();
+    let m = read_manifest(dir);
+    assert_eq!(m.probes.len(), 1, "{:?}", m.probes);
+    let p = &m.probes[0];
+    assert_eq!(p.name, "room_probe");
+    assert_eq!(p.position, [0.0, 2.0, 0.0]);
+    assert_eq!(p.face_size, lamplight::probes::CAPTURE_SIZE);
+    assert_eq!(sha256(&std::fs::read(dir.join(&p.file)).unwrap()), p.sha256);
+    let ps = m.probe_settings.as_ref().expect("probe settings recorded");
+    assert_eq!((ps.samples, ps.effects.as_str()), (4, "reflections"));
+    let json = serde_json::to_string(&m).unwrap();
+    assert_eq!(serde_json::from_str::<Manifest>(&json).unwrap(), m);
+    let lm = load_frame_lightmaps(&room(), dir).unwrap();
+    let cube = &lm.lightmaps.probes[0];
+    assert_eq!(cube.name, "room_probe");
+    let n = (cube.size * cube.size) as usize;
+    assert_eq!(cube.texels.len(), 6 * 4 * n);
+    let texels: Vec<f32> = cube
+        .texels
+        .iter()
+        .map(|&h| lamplight::ktx2::f16_to_f32(h))
+        .collect();
+    assert!(texels.iter().all(|v| v.is_finite() && *v >= 0.0));
+    // Closed room: every texel sees a wall (alpha 0), and the walls are lit.
+    assert!(
+        texels.chunks(4).all(|t| t[3] == 0.0),
+        "the closed room's probe saw sky"
+    );
+    let mean = texels.chunks(4).map(|t| t[0] + t[1] + t[2]).sum::<f32>() / (6 * n) as f32;
+    assert!(mean > 0.01, "the baked cube is black: mean {mean}");
+    // Baking again is up to date (the probe file's hash is checked too).
+    let (settings, probes) = room_bake_settings();
+    let (r, _) = bake_to_dir_with(&room(), &settings, &probes, dir, None, false).unwrap();
+    assert!(
+        matches!(r, lamplight::bake::BakeReport::UpToDate { .. }),
+        "{r:?}"
+    );
+}
+
+/// A manifest written before probes were baked (no `probes`, no `probe_settings`, the
+/// input hash without the probe part, as that baker computed it) still loads, with no
+/// baked cube: the run time captures the probe.
+#[test]
+fn a_manifest_without_probes_still_loads() {
+    let dir = copy_bake("old");
+    let mut m = read_manifest(&dir);
+    let settings = lamplight::bake::BakeSettings {
+        statics: lamplight::bake::Selection::parse(&m.settings.statics).unwrap(),
+        lights: lamplight::bake::Selection::parse(&m.settings.lights).unwrap(),
+        texels_per_unit: m.settings.texels_per_unit,
+        samples: m.settings.samples,
+        bounces: m.settings.bounces,
+        seed: m.settings.seed,
+        padding: m.settings.padding,
+        max_atlas_size: m.settings.max_atlas_size,
+        denoise: m.settings.denoise,
+    };
+    m.input_hash = lamplight::bake::input_hash_with(&room(), &settings, None).unwrap();
+    std::fs::remove_file(dir.join(&m.probes[0].file)).unwrap();
+    m.probes.clear();
+    m.probe_settings = None;
+    write_manifest(&dir, &m);
+    let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+    assert!(!text.contains("\"probes\"") && !text.contains("probe_settings"));
+    let lm = load_frame_lightmaps(&room(), &dir).expect("an old manifest loads");
+    assert!(lm.lightmaps.probes.is_empty());
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let f = lm.probes_only().apply(frame(&room(), false));
+    let (_, stats) = render(&mut r, &f, "baked_probe_old_manifest");
+    let p = &stats.probes.probes[0];
+    assert!(p.captured && !p.baked, "{p:?}");
+    // The same hash edit on the new manifest (probes still listed) is a mismatch: the
+    // probe part of the hash is checked.
+    let mut m2 = read_manifest(room_bake());
+    m2.input_hash = m.input_hash.clone();
+    let dir2 = copy_bake("old2");
+    write_manifest(&dir2, &m2);
+    assert!(matches!(
+        load_frame_lightmaps(&room(), &dir2),
+        Err(LightmapError::SceneMismatch { .. })
+    ));
+}
+
+fn probe_error(dir: &Path) -> ProbeFileError {
+    match load_frame_lightmaps(&room(), dir) {
+        Err(LightmapError::Load(BakeError::Probe(e))) => e,
+        other => panic!("expected a baked-probe error, got {:?}", other.map(|_| ())),
+    }
+}
+
+/// A missing, damaged, replaced or wrong-size probe cube is a typed error naming the
+/// probe, never a panic or a silently black probe.
+#[test]
+fn a_damaged_probe_cube_is_a_typed_error() {
+    let m = read_manifest(room_bake());
+    let file = m.probes[0].file.clone();
+    // Missing.
+    let dir = copy_bake("missing");
+    std::fs::remove_file(dir.join(&file)).unwrap();
+    let e = probe_error(&dir);
+    assert!(matches!(e, ProbeFileError::Missing { .. }), "{e}");
+    assert!(e.to_string().contains("room_probe"), "{e}");
+    // One byte changed: the hash says so.
+    let dir = copy_bake("flipped");
+    let mut bytes = std::fs::read(dir.join(&file)).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x40;
+    std::fs::write(dir.join(&file), &bytes).unwrap();
+    assert!(matches!(
+        probe_error(&dir),
+        ProbeFileError::HashMismatch { .. }
+    ));
+    // Garbage listed with its own hash: not a KTX2 cube.
+    let dir = copy_bake("garbage");
+    let garbage = b"this is not a cube map at all".to_vec();
+    std::fs::write(dir.join(&file), &garbage).unwrap();
+    let mut m2 = m.clone();
+    m2.probes[0].sha256 = sha256(&garbage);
+    write_manifest(&dir, &m2);
+    assert!(matches!(probe_error(&dir), ProbeFileError::Corrupt { .. }));
+    // A valid cube of the wrong face size, listed with its hash.
+    let dir = copy_bake("size");
+    let small = encode_rgba16f(&CubeRgba {
+        size: 64,
+        faces: std::array::from_fn(|_| vec![[0.5, 0.5, 0.5, 0.0]; 64 * 64]),
+    });
+    std::fs::write(dir.join(&file), &small).unwrap();
+    let mut m3 = m.clone();
+    m3.probes[0].sha256 = sha256(&small);
+    write_manifest(&dir, &m3);
+    let e = probe_error(&dir);
+    assert!(
+        matches!(e, ProbeFileError::FaceSize { found: 64, .. }),
+        "{e}"
+    );
+}
+
+/// Mean luminance over the pixels whose camera ray first hits a metal (metallic >= 0.5).
+fn metal_mean(f: &FrameData, img: &HdrImage) -> f32 {
+    let trace = lamplight::trace::TraceScene::build(f);
+    let (mut sum, mut n) = (0.0f32, 0u32);
+    for y in 0..f.view.height {
+        for x in 0..f.view.width {
+            let (o, d) = pixel_ray(f, x, y);
+            let ray = lamplight::trace::Ray::new(o, d);
+            let Some(hit) = trace.intersect(&ray) else {
+                continue;
+            };
+            let sh = trace.surface(&ray, &hit);
+            let m = &f.assets.materials[sh.material as usize];
+            if m.metallic >= 0.5 {
+                let c = img.pixels[(y * f.view.width + x) as usize];
+                sum += 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 200, "only {n} metal pixels in view");
+    sum / n as f32
+}
+
+/// Whether the metals show a probe's light: brighter than with probes off by a margin.
+fn metals_show_probe(with: f32, off: f32) -> Result<(), String> {
+    if with > off * 1.5 + 0.01 {
+        Ok(())
+    } else {
+        Err(format!("metals {with:.4} vs {off:.4} without probes"))
+    }
+}
+
+/// `render --lightmaps` with a baked probe: the stats say it was baked (not captured)
+/// and why, and the metals reflect the baked cube. No environment, so without probes
+/// the metals' specular sees nothing; the check fails on a frame whose baked cube was
+/// replaced by a black one (the renderer does use the cube it is given, not a capture).
+#[test]
+fn a_frame_is_shaded_with_the_baked_cube() {
+    let lm = load_frame_lightmaps(&room(), room_bake())
+        .unwrap()
+        .probes_only();
+    let base = frame(&room(), false);
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let f = lm.apply(base.clone());
+    let (baked, stats) = render(&mut r, &f, "baked_probe_frame");
+    let p = &stats.probes.probes[0];
+    assert!(p.baked && !p.captured, "{p:?}");
+    assert!(
+        p.reason.contains("baked") && p.reason.contains(".ktx2"),
+        "{}",
+        p.reason
+    );
+    // The next frame reuses the prefiltered cube.
+    let again = r.render(&f).unwrap();
+    assert!(
+        again.probes.probes[0]
+            .reason
+            .contains("prefiltered at frame"),
+        "{:?}",
+        again.probes
+    );
+    let mut none = room();
+    none.probes.clear();
+    let off_frame = frame(&none, false);
+    let (off, _) = render(&mut r, &off_frame, "baked_probe_off");
+    let (with, without) = (metal_mean(&f, &baked), metal_mean(&off_frame, &off));
+    eprintln!("metals: baked probe {with:.4}, probes off {without:.4}");
+    metals_show_probe(with, without).unwrap();
+    // A black baked cube: the same check fails.
+    let mut black = (*lm.lightmaps).clone();
+    black.probes[0].texels = Arc::new(vec![0u16; black.probes[0].texels.len()]);
+    black.generation = lamplight::frame::next_generation();
+    let mut lm_black = lm.clone();
+    lm_black.lightmaps = Arc::new(black);
+    let fb = lm_black.apply(base.clone());
+    let (dark, sb) = render(&mut r, &fb, "baked_probe_black");
+    assert!(sb.probes.probes[0].baked);
+    let dark_mean = metal_mean(&fb, &dark);
+    eprintln!("metals: black baked cube {dark_mean:.4}");
+    assert!(
+        metals_show_probe(dark_mean, without).is_err(),
+        "the check passes a black cube: {dark_mean} vs {without}"
+    );
+    // And the capture of the same probe (no bake) lights the metals too, but is not
+    // the baked frame.
+    let (captured, sc) = render(&mut r, &base, "baked_probe_captured");
+    assert!(sc.probes.probes[0].captured && !sc.probes.probes[0].baked);
+    assert!(baked.pixels != captured.pixels);
+}

@@ -21,12 +21,15 @@ use std::path::Path;
 pub struct Lightmaps {
     pub manifest: Manifest,
     pub atlases: Vec<HdrImage>,
+    /// The baked reflection probes' cubes, checked (see [`super::probes::load_probe`]).
+    pub probes: Vec<crate::frame::BakedProbeCube>,
     /// Scene instance index to manifest entry.
     by_instance: HashMap<usize, usize>,
 }
 
 impl Lightmaps {
-    /// Reads `dir/manifest.json` and its atlases, checking sizes and hashes.
+    /// Reads `dir/manifest.json`, its atlases and its baked probes' cubes, checking
+    /// sizes and hashes.
     pub fn load(dir: &Path) -> Result<Lightmaps, BakeError> {
         let path = dir.join(MANIFEST_FILE);
         let bytes = std::fs::read(&path).map_err(|e| io_err(&path, e))?;
@@ -50,7 +53,14 @@ impl Lightmaps {
             }
             atlases.push(img);
         }
-        Ok(Lightmaps::new(manifest, atlases))
+        let probes = manifest
+            .probes
+            .iter()
+            .map(|e| super::probes::load_probe(dir, e))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut lm = Lightmaps::new(manifest, atlases);
+        lm.probes = probes;
+        Ok(lm)
     }
 
     /// From a manifest and atlases in memory.
@@ -64,6 +74,7 @@ impl Lightmaps {
         Lightmaps {
             manifest,
             atlases,
+            probes: Vec::new(),
             by_instance,
         }
     }

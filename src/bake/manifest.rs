@@ -75,6 +75,37 @@ pub struct BakeFigures {
     pub texel_samples_per_second: f64,
 }
 
+/// How the reflection probes were baked (see [`crate::bake::probes`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProbeSettingsEntry {
+    /// Rays per cube texel.
+    pub samples: u32,
+    /// The reference effects they were traced with (`Effects`' text form).
+    pub effects: String,
+    /// Side of the cube faces (the run time's capture size).
+    pub face_size: u32,
+    /// The environment the probes saw (`SOURCE sha256:HASH`), or none (the ambient).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub environment: Option<String>,
+}
+
+/// One baked reflection probe: its cube map file (KTX2, RGBA16F, mip 0: radiance
+/// before prefiltering, alpha the sky visibility).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProbeEntry {
+    /// The probe's name (its glTF node); the run time matches probes by name.
+    pub name: String,
+    /// Where it was baked from; a probe moved since is captured at run time instead.
+    pub position: [f32; 3],
+    /// File name inside the bake directory.
+    pub file: String,
+    pub face_size: u32,
+    /// SHA-256 of the file's bytes.
+    pub sha256: String,
+    /// Tracing time of this probe.
+    pub seconds: f64,
+}
+
 /// The whole manifest.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -89,4 +120,10 @@ pub struct Manifest {
     pub instances: Vec<InstanceEntry>,
     pub figures: BakeFigures,
     pub warnings: Vec<String>,
+    /// Baked reflection probes (absent in bakes of scenes without probes, and in
+    /// manifests written before probes were baked: those still load).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub probes: Vec<ProbeEntry>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub probe_settings: Option<ProbeSettingsEntry>,
 }

@@ -25,6 +25,7 @@ pub mod lookup;
 pub mod manifest;
 mod merge;
 mod post;
+pub mod probes;
 mod raster;
 pub mod runtime;
 pub mod shares;
@@ -39,8 +40,8 @@ use crate::scene::{Material, Scene};
 use crate::trace::TraceScene;
 use glam::{Vec2, Vec3};
 use manifest::{
-    AtlasEntry, BAKER_VERSION, BakeFigures, InstanceEntry, MANIFEST_FILE, Manifest, SettingsEntry,
-    UvSource,
+    AtlasEntry, BAKER_VERSION, BakeFigures, InstanceEntry, MANIFEST_FILE, Manifest,
+    ProbeSettingsEntry, SettingsEntry, UvSource,
 };
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
@@ -53,6 +54,7 @@ use uv::{InstanceGeometry, Layout};
 pub use build_step::{BuildStepError, BuildStepReport, bake_if_changed, build_step, scene_inputs};
 pub use lookup::{Lightmaps, bicubic, bilinear, render_lightmapped, render_lightmapped_with};
 pub use merge::{MergeError, MergeOptions, merge_dir, merge_dir_with};
+pub use probes::{ProbeBakeSettings, ProbeFileError};
 pub use runtime::{LightmapError, SceneLightmaps, frame_lightmaps, load_frame_lightmaps};
 pub use shares::{SchedulerShare, TileEnvError, tile_from_env, tile_from_vars};
 pub use status::{BakeStatus, SetStatus, ShareState, StaleSet, bake_status};
@@ -273,6 +275,9 @@ pub enum BakeError {
     Scheduler(#[from] TileEnvError),
     #[error(transparent)]
     Merge(#[from] merge::MergeError),
+    /// A baked reflection probe's cube is missing, damaged or of the wrong size.
+    #[error(transparent)]
+    Probe(#[from] ProbeFileError),
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> BakeError {
@@ -328,6 +333,8 @@ pub struct BakeOutput {
     pub manifest: Manifest,
     /// Mean bilinear difference across seams before and after stitching.
     pub seam_error: (f64, f64),
+    /// The baked reflection probes (file hashes filled in when written).
+    pub probes: Vec<probes::BakedProbe>,
 }
 
 /// A planned bake: layout, texels and the scene to trace, ready to run in shares.
@@ -343,9 +350,24 @@ pub struct BakeJob<'a> {
     emitters: Vec<Emitter>,
     input_hash: String,
     warnings: Vec<String>,
+    probes: ProbeBakeSettings,
 }
 
 impl<'a> BakeJob<'a> {
+    /// The same job baking the scene's reflection probes with `probes` (the default:
+    /// [`ProbeBakeSettings::default`]); the input hash follows.
+    pub fn with_probes(mut self, probes: ProbeBakeSettings) -> BakeJob<'a> {
+        self.input_hash = input_hash(
+            self.scene,
+            &self.settings,
+            &self.statics,
+            &self.baked_lights,
+            probe_entry(self.scene, &probes).as_ref(),
+        );
+        self.probes = probes;
+        self
+    }
+
     /// Validates the settings, selects static instances and baked lights, lays out the
     /// lightmaps, rasterises the texels and builds the BVH of the static geometry.
     pub fn new(scene: &'a Scene, settings: &BakeSettings) -> Result<BakeJob<'a>, BakeError> {
@@ -388,7 +410,14 @@ impl<'a> BakeJob<'a> {
                     .into(),
             );
         }
-        let input_hash = input_hash(scene, s, &statics, &baked_lights);
+        let probes = ProbeBakeSettings::default();
+        let input_hash = input_hash(
+            scene,
+            s,
+            &statics,
+            &baked_lights,
+            probe_entry(scene, &probes).as_ref(),
+        );
         Ok(BakeJob {
             scene,
             settings: *s,
@@ -401,6 +430,7 @@ impl<'a> BakeJob<'a> {
             emitters,
             input_hash,
             warnings,
+            probes,
         })
     }
 
@@ -565,17 +595,30 @@ impl<'a> BakeJob<'a> {
             })
             .collect();
         let samples = self.texels.len() as f64 * s.samples as f64;
+        let probes = probes::bake_probes(
+            self.scene,
+            &self.trace,
+            &self.statics,
+            &self.probes,
+            s.seed,
+            &self.input_hash,
+            false,
+        );
+        let mut manifest = self.manifest(BakeFigures {
+            texels: self.texels.len() as u64,
+            invalid_texels: invalid,
+            triangles: self.trace.triangle_count() as u64,
+            seconds: raw.seconds,
+            texel_samples_per_second: samples / raw.seconds.max(1e-9),
+        });
+        manifest.probes = probes.iter().map(|p| p.entry.clone()).collect();
+        manifest.probe_settings = probe_entry(self.scene, &self.probes);
         Ok(BakeOutput {
             atlases,
             covered,
-            manifest: self.manifest(BakeFigures {
-                texels: self.texels.len() as u64,
-                invalid_texels: invalid,
-                triangles: self.trace.triangle_count() as u64,
-                seconds: raw.seconds,
-                texel_samples_per_second: samples / raw.seconds.max(1e-9),
-            }),
+            manifest,
             seam_error: (before / norm, after / norm),
+            probes,
         })
     }
 
@@ -646,6 +689,8 @@ impl<'a> BakeJob<'a> {
             instances,
             figures,
             warnings: self.warnings.clone(),
+            probes: Vec::new(),
+            probe_settings: None,
         }
     }
 }
@@ -705,10 +750,34 @@ fn select(scene: &Scene, s: &BakeSettings) -> Result<(Vec<usize>, Vec<usize>), B
 }
 
 /// The content hash [`BakeJob::input_hash`] would give, without laying anything out.
+/// Probes baked with the default [`ProbeBakeSettings`] (when the scene has any).
 pub fn input_hash_of(scene: &Scene, settings: &BakeSettings) -> Result<String, BakeError> {
+    input_hash_with(
+        scene,
+        settings,
+        probe_entry(scene, &ProbeBakeSettings::default()).as_ref(),
+    )
+}
+
+/// [`input_hash_of`] for probes baked as `probes` records (`None`: none baked, as in
+/// manifests written before probes were baked, whose hashes this reproduces).
+pub fn input_hash_with(
+    scene: &Scene,
+    settings: &BakeSettings,
+    probes: Option<&ProbeSettingsEntry>,
+) -> Result<String, BakeError> {
     let settings = &settings.resolve(scene).0;
     let (statics, baked_lights) = select(scene, settings)?;
-    Ok(input_hash(scene, settings, &statics, &baked_lights))
+    Ok(input_hash(scene, settings, &statics, &baked_lights, probes))
+}
+
+/// What a bake of `scene` records of its probe settings: `None` without probes to bake.
+pub fn probe_entry(scene: &Scene, probes: &ProbeBakeSettings) -> Option<ProbeSettingsEntry> {
+    if scene.probes.is_empty() {
+        None
+    } else {
+        probes.entry()
+    }
 }
 
 /// The texel density that gives about `budget` lightmap texels over the surface of the
@@ -833,6 +902,7 @@ fn input_hash(
     s: &BakeSettings,
     statics: &[usize],
     baked_lights: &[usize],
+    probes: Option<&ProbeSettingsEntry>,
 ) -> String {
     let mut h = Sha256::new();
     h.update(BAKER_VERSION.to_le_bytes());
@@ -881,6 +951,17 @@ fn input_hash(
     for &i in baked_lights {
         let l = LightData::new(&scene.lights[i].kind, &scene.lights[i].world);
         h.update(format!("{l:?}").as_bytes());
+    }
+    // Only bakes with probes hash them (and every light, which their cubes show):
+    // bakes without keep the hashes they always had.
+    if let Some(p) = probes {
+        h.update(b"probes");
+        h.update(serde_json::to_vec(p).unwrap_or_default());
+        probes::hash_probes(&mut h, &scene.probes);
+        for l in &scene.lights {
+            let l = LightData::new(&l.kind, &l.world);
+            h.update(format!("{l:?}").as_bytes());
+        }
     }
     h.finalize()
         .iter()
@@ -948,6 +1029,9 @@ pub fn is_up_to_date(dir: &Path, input_hash: &str) -> bool {
         && m.atlases
             .iter()
             .all(|a| std::fs::read(dir.join(&a.file)).is_ok_and(|b| sha256_hex(&b) == a.sha256))
+        && m.probes
+            .iter()
+            .all(|p| std::fs::read(dir.join(&p.file)).is_ok_and(|b| sha256_hex(&b) == p.sha256))
 }
 
 /// Bakes into `dir` (or, with `tile`, writes that share under `dir/shares/`). Does
@@ -962,8 +1046,33 @@ pub fn bake_to_dir(
     tile: Option<Tile>,
     progress: bool,
 ) -> Result<(BakeReport, Vec<String>), BakeError> {
+    bake_to_dir_with(
+        scene,
+        settings,
+        &ProbeBakeSettings::default(),
+        dir,
+        tile,
+        progress,
+    )
+}
+
+/// [`bake_to_dir`] baking the scene's reflection probes with `probes`. A share
+/// (`tile`) takes only the default probe settings: the merge bakes the probes.
+pub fn bake_to_dir_with(
+    scene: &Scene,
+    settings: &BakeSettings,
+    probes: &ProbeBakeSettings,
+    dir: &Path,
+    tile: Option<Tile>,
+    progress: bool,
+) -> Result<(BakeReport, Vec<String>), BakeError> {
+    if tile.is_some() && !scene.probes.is_empty() && *probes != ProbeBakeSettings::default() {
+        return Err(BakeError::Share(
+            "probe settings other than the defaults do not go with --tile: bake-merge bakes the probes, with the defaults".into(),
+        ));
+    }
     // Checked before any layout or BVH work: an up-to-date bake costs a hash.
-    let hash = input_hash_of(scene, settings)?;
+    let hash = input_hash_with(scene, settings, probe_entry(scene, probes).as_ref())?;
     if is_up_to_date(dir, &hash) {
         return Ok((
             BakeReport::UpToDate {
@@ -979,7 +1088,7 @@ pub fn bake_to_dir(
         }
     }
     let started = shares::now_unix();
-    let job = BakeJob::new(scene, settings)?;
+    let job = BakeJob::new(scene, settings)?.with_probes(probes.clone());
     let warnings = job.warnings.clone();
     match tile {
         Some(tile) => {
@@ -1017,7 +1126,13 @@ pub fn write_output(dir: &Path, mut out: BakeOutput) -> Result<BakeReport, BakeE
     let previous: Vec<String> = std::fs::read(dir.join(MANIFEST_FILE))
         .ok()
         .and_then(|b| serde_json::from_slice::<Manifest>(&b).ok())
-        .map(|m| m.atlases.into_iter().map(|a| a.file).collect())
+        .map(|m| {
+            m.atlases
+                .into_iter()
+                .map(|a| a.file)
+                .chain(m.probes.into_iter().map(|p| p.file))
+                .collect()
+        })
         .unwrap_or_default();
     let mut paths = Vec::new();
     for (entry, img) in out.manifest.atlases.iter_mut().zip(&out.atlases) {
@@ -1027,11 +1142,19 @@ pub fn write_output(dir: &Path, mut out: BakeOutput) -> Result<BakeReport, BakeE
         entry.sha256 = sha256_hex(&bytes);
         paths.push(path);
     }
+    for (entry, p) in out.manifest.probes.iter_mut().zip(&out.probes) {
+        let path = dir.join(&entry.file);
+        let bytes = crate::ktx2::encode_rgba16f(&p.cube);
+        crate::io::write_atomic(&path, &bytes).map_err(|e| io_err(&path, e))?;
+        entry.sha256 = sha256_hex(&bytes);
+    }
     let manifest_path = dir.join(MANIFEST_FILE);
     let json = serde_json::to_vec_pretty(&out.manifest).map_err(|e| io_err(&manifest_path, e))?;
     crate::io::write_atomic(&manifest_path, &json).map_err(|e| io_err(&manifest_path, e))?;
     for old in previous {
-        if !out.manifest.atlases.iter().any(|a| a.file == old) {
+        let kept = out.manifest.atlases.iter().any(|a| a.file == old)
+            || out.manifest.probes.iter().any(|p| p.file == old);
+        if !kept {
             let _ = std::fs::remove_file(dir.join(old));
         }
     }

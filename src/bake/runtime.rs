@@ -3,7 +3,7 @@
 //! and lights it covers.
 
 use super::manifest::{BAKER_VERSION, UvSource};
-use super::{BakeError, BakeSettings, Lightmaps, input_hash_of};
+use super::{BakeError, BakeSettings, Lightmaps, input_hash_with};
 use crate::frame::{
     FrameData, FrameLightmaps, LightmapAtlas, LightmapEntry, LightmapFilter, next_generation,
 };
@@ -57,6 +57,14 @@ impl SceneLightmaps {
         self
     }
 
+    /// Only the bake's reflection probes: no instance lightmapped, no light baked (to
+    /// set baked probes against captured ones with nothing else changed).
+    pub fn probes_only(mut self) -> SceneLightmaps {
+        self.entry_of_instance.iter_mut().for_each(|e| *e = None);
+        self.baked_lights.clear();
+        self
+    }
+
     /// Lights `frame` (built from the same scene by [`FrameData::from_scene`], whose
     /// instances and lights are the scene's in order) with these lightmaps.
     pub fn apply(&self, frame: FrameData) -> FrameData {
@@ -80,7 +88,8 @@ pub fn load_frame_lightmaps(scene: &Scene, dir: &Path) -> Result<SceneLightmaps,
         });
     }
     let settings = BakeSettings::from_entry(&m.settings)?;
-    let hash = input_hash_of(scene, &settings)?;
+    // Probes count in the hash only when the bake baked them (older manifests did not).
+    let hash = input_hash_with(scene, &settings, m.probe_settings.as_ref())?;
     if hash != m.input_hash {
         return Err(LightmapError::SceneMismatch {
             dir: dir.display().to_string(),
@@ -167,6 +176,7 @@ pub fn frame_lightmaps(scene: &Scene, lm: &Lightmaps) -> Result<SceneLightmaps, 
             entries,
             filter: LightmapFilter::Bilinear,
             generation: next_generation(),
+            probes: lm.probes.clone(),
         }),
         entry_of_instance,
         baked_lights: m

@@ -3,8 +3,8 @@
 
 use super::CliError;
 use lamplight::bake::{
-    BakeReport, BakeSettings, DEFAULT_TEXEL_BUDGET, MergeOptions, Selection, Tile, bake_status,
-    bake_to_dir, merge_dir_with, texels_per_unit_for_budget, tile_from_env,
+    BakeReport, BakeSettings, DEFAULT_TEXEL_BUDGET, MergeOptions, ProbeBakeSettings, Selection,
+    Tile, bake_status, bake_to_dir_with, merge_dir_with, texels_per_unit_for_budget, tile_from_env,
 };
 use std::path::PathBuf;
 
@@ -78,6 +78,19 @@ pub struct BakeArgs {
     /// PREVIEW-<atlas>.png.
     #[arg(long)]
     pub preview: Option<PathBuf>,
+    /// Rays per texel of each reflection probe's baked cube (glTF `lamplight_probe`
+    /// nodes; 6 x 128² texels each, traced on the CPU); 0: bake no probes (the run time
+    /// captures them).
+    #[arg(long, default_value_t = 64)]
+    pub probe_samples: u32,
+    /// What the probes' rays trace, as `reference --effects` (reflections always on).
+    /// Default: shadows,reflections,gi=2.
+    #[arg(long, value_parser = lamplight::reference::Effects::parse)]
+    pub probe_effects: Option<lamplight::reference::Effects>,
+    /// The environment map (.hdr, .exr, .ktx2) the baked probes see; without it, the
+    /// view's default uniform ambient. The run time's `--environment` should match.
+    #[arg(long)]
+    pub environment: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -209,8 +222,37 @@ pub fn run(a: BakeArgs) -> Result<(), CliError> {
             settings.texels_per_unit
         );
     }
-    let (r, w) = bake_to_dir(&scene, &settings, &a.out, tile, !a.quiet)?;
+    let mut probes = ProbeBakeSettings {
+        samples: a.probe_samples,
+        ..ProbeBakeSettings::default()
+    };
+    if let Some(e) = a.probe_effects {
+        probes.effects = e;
+    }
+    if let Some(path) = &a.environment {
+        let env = lamplight::environment::Environment::load(path, 1.0)?;
+        for w in env.warnings() {
+            eprintln!("warning: {w}");
+        }
+        probes.environment = Some(env.shared());
+    }
+    let (r, w) = bake_to_dir_with(&scene, &settings, &probes, &a.out, tile, !a.quiet)?;
+    let written = matches!(r, BakeReport::Written { .. });
     report(r, w);
+    if written {
+        let maps = lamplight::bake::Lightmaps::load(&a.out)
+            .map_err(|e| CliError::Invalid(e.to_string()))?;
+        for p in &maps.manifest.probes {
+            println!(
+                "baked probe `{}`: 6 x {}² texels, {} rays each, in {:.2} s -> {}",
+                p.name,
+                p.face_size,
+                a.probe_samples,
+                p.seconds,
+                a.out.join(&p.file).display()
+            );
+        }
+    }
     if let Some(p) = &a.preview {
         let maps = lamplight::bake::Lightmaps::load(&a.out)
             .map_err(|e| CliError::Invalid(e.to_string()))?;

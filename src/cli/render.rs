@@ -16,6 +16,8 @@ pub enum ProbesMode {
     On,
     Off,
     Infinite,
+    /// Captured at run time even where `--lightmaps` holds a baked cube.
+    Capture,
 }
 
 #[derive(clap::Args, Debug)]
@@ -64,8 +66,14 @@ pub struct RenderArgs {
     /// baked light from the lightmaps and are not lit again by the baked lights.
     #[arg(long)]
     pub lightmaps: Option<PathBuf>,
-    /// The file's reflection probes (glTF extras `lamplight_probe`): on | off (left
-    /// out) | infinite (read as infinitely distant cubes: no parallax correction).
+    /// With --lightmaps: take only its baked reflection probes, no lightmapped
+    /// instances or baked lights (compares baked and captured probes alone).
+    #[arg(long, requires = "lightmaps")]
+    pub lightmaps_probes_only: bool,
+    /// The file's reflection probes (glTF extras `lamplight_probe`): on (the cubes
+    /// `--lightmaps` baked, else captured) | off (left out) | infinite (read as
+    /// infinitely distant cubes: no parallax correction) | capture (captured at run
+    /// time even where the bake holds a cube).
     #[arg(long, value_enum, default_value = "on")]
     pub probes: ProbesMode,
     /// How lightmaps are filtered: bilinear | bicubic (cubic B-spline, smoother).
@@ -296,11 +304,6 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    match a.probes {
-        ProbesMode::On => {}
-        ProbesMode::Off => scene.probes.clear(),
-        ProbesMode::Infinite => scene.probes.iter_mut().for_each(|p| p.parallax = false),
-    }
     let defaults = SceneDefaults::apply(
         &mut scene,
         a.look.camera.as_deref(),
@@ -309,10 +312,24 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     )?;
     let lightmaps = match &a.lightmaps {
         Some(dir) => {
-            Some(lamplight::bake::load_frame_lightmaps(&scene, dir)?.with_filter(a.lightmap_filter))
+            let mut l =
+                lamplight::bake::load_frame_lightmaps(&scene, dir)?.with_filter(a.lightmap_filter);
+            if a.lightmaps_probes_only {
+                l = l.probes_only();
+            }
+            if a.probes == ProbesMode::Capture {
+                std::sync::Arc::make_mut(&mut l.lightmaps).probes.clear();
+            }
+            Some(l)
         }
         None => None,
     };
+    // After the lightmaps: the bake's hash covers the probes as the file has them.
+    match a.probes {
+        ProbesMode::On | ProbesMode::Capture => {}
+        ProbesMode::Off => scene.probes.clear(),
+        ProbesMode::Infinite => scene.probes.iter_mut().for_each(|p| p.parallax = false),
+    }
     let environment = a.look.load_environment()?;
     let ctx = GpuContext::headless()?;
     // The same path a game takes: the plugin's systems extract the frame, its render system draws it.

@@ -107,6 +107,18 @@ impl<'a> Integrator<'a> {
         self.path(ray, rng, c)
     }
 
+    /// The radiance arriving along `ray`, traced as a camera ray is (its first hit
+    /// culls and discards what the G-buffer pass does), and whether that first ray saw
+    /// no geometry (the sky): one sample of a cube map texel seen from the ray's origin.
+    pub fn ray_sample(&self, ray: Ray, rng: &mut Rng, c: &mut Counters) -> (Vec3, bool) {
+        c.rays += 1;
+        let sky = self
+            .scene
+            .intersect_with(&ray, &self.materials.camera_filter())
+            .is_none();
+        (self.path(ray, rng, c), sky)
+    }
+
     fn path(&self, mut ray: Ray, rng: &mut Rng, c: &mut Counters) -> Vec3 {
         let e = &self.effects;
         let mut radiance = Vec3::ZERO;

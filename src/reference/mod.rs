@@ -344,6 +344,75 @@ pub fn render_reference_in(
     ))
 }
 
+/// A cube map of side `size` seen from `origin` (faces in KTX2 order, as
+/// [`crate::ktx2::face_direction`] maps texels): each texel the mean radiance of
+/// `settings.spp` camera rays jittered over it (starting `near` from `origin`), traced
+/// with `settings.effects` through `scene` under `frame`'s lights, materials,
+/// environment and ambient (its view is not used); alpha the fraction of those rays
+/// that saw no geometry. What `lamplight bake` stores for a reflection probe. Texel `k`
+/// draws its random numbers from `(seed, k)`: the same cube whatever the thread count.
+pub fn render_cube(
+    scene: &TraceScene,
+    frame: &FrameData,
+    settings: &ReferenceSettings,
+    origin: glam::Vec3,
+    size: u32,
+    near: f32,
+) -> Result<crate::ktx2::CubeRgba, ReferenceError> {
+    if size == 0 || size > crate::ktx2::MAX_FACE {
+        return Err(ReferenceError::ZeroSize {
+            width: size,
+            height: size,
+        });
+    }
+    if settings.spp == 0 {
+        return Err(ReferenceError::ZeroSpp);
+    }
+    if !origin.is_finite() {
+        return Err(ReferenceError::Camera);
+    }
+    let integrator = Integrator::new(scene, frame, settings);
+    let n = size as usize;
+    let faces: [Vec<[f32; 4]>; 6] = std::array::from_fn(|face| {
+        let mut texels = vec![[0.0f32; 4]; n * n];
+        texels.par_chunks_mut(n).enumerate().for_each(|(y, row)| {
+            let mut counters = integrator::Counters::default();
+            for (x, out) in row.iter_mut().enumerate() {
+                let k = ((face * n + y) * n + x) as u64;
+                let mut sum = glam::DVec3::ZERO;
+                let (mut sky, mut taken) = (0u32, 0u32);
+                for s in 0..settings.spp {
+                    let mut rng = Rng::for_sample(settings.seed, k, s as u64);
+                    let (jx, jy) = (rng.next_f32(), rng.next_f32());
+                    let dir = crate::ktx2::face_point_direction(
+                        face,
+                        (x as f32 + jx) / size as f32,
+                        (y as f32 + jy) / size as f32,
+                    );
+                    let ray = crate::trace::Ray {
+                        origin,
+                        dir,
+                        t_min: near,
+                        t_max: f32::INFINITY,
+                    };
+                    let (v, saw_sky) = integrator.ray_sample(ray, &mut rng, &mut counters);
+                    sky += saw_sky as u32;
+                    if v.is_finite() {
+                        sum += v.max(glam::Vec3::ZERO).as_dvec3();
+                        taken += 1;
+                    }
+                }
+                let mean = (sum / taken.max(1) as f64)
+                    .as_vec3()
+                    .min(glam::Vec3::splat(65000.0));
+                *out = [mean.x, mean.y, mean.z, sky as f32 / settings.spp as f32];
+            }
+        });
+        texels
+    });
+    Ok(crate::ktx2::CubeRgba { size, faces })
+}
+
 fn validate(frame: &FrameData, settings: &ReferenceSettings) -> Result<(), ReferenceError> {
     let (width, height) = (frame.view.width, frame.view.height);
     if width == 0 || height == 0 {

@@ -686,6 +686,59 @@ impl Renderer {
         self.probes
             .write_table(&self.ctx.queue, &valid, compensation);
         for (slot, p) in valid.iter().enumerate() {
+            let (baked, why_not) = baked_cube(frame, p);
+            if let Some(b) = baked {
+                let generation = frame.lightmaps.as_ref().map_or(0, |l| l.generation);
+                // A capture taken before the lightmaps came is not kept: without them
+                // again, the probe captures anew.
+                self.probes.records.remove(&p.name);
+                let mut entry = super::passes::probes::ProbeStats {
+                    name: p.name.clone(),
+                    shape: p.proxy.name(),
+                    parallax: p.parallax,
+                    update: p.update.name(),
+                    slot: slot as u32,
+                    captured: false,
+                    baked: true,
+                    ..Default::default()
+                };
+                match self.probes.baked.get(&p.name) {
+                    Some(&(g, s, at)) if g == generation && s == slot => {
+                        entry.reason = format!(
+                            "baked: its cube {} from the lightmaps' bake, prefiltered at frame {at} (not captured)",
+                            b.file
+                        );
+                        entry.captured_at_frame = at;
+                    }
+                    _ => {
+                        let start = Instant::now();
+                        let ctx = self.ctx.clone();
+                        self.probes.upload_baked(&ctx.queue, &b.texels);
+                        self.probes.prefilter(
+                            &ctx.device,
+                            &ctx.queue,
+                            self.environment.sampler(),
+                            slot,
+                        );
+                        ctx.wait_idle();
+                        if let Some(e) = RenderError::from_faults(ctx.errors.take()) {
+                            return Err(e);
+                        }
+                        entry.prefilter_ms = Some(start.elapsed().as_secs_f64() * 1e3);
+                        entry.reason = format!(
+                            "baked: its cube {} from the lightmaps' bake, uploaded and prefiltered (not captured)",
+                            b.file
+                        );
+                        entry.captured_at_frame = clock;
+                        self.probes
+                            .baked
+                            .insert(p.name.clone(), (generation, slot, clock));
+                    }
+                }
+                stats.probes.push(entry);
+                continue;
+            }
+            self.probes.baked.remove(&p.name);
             let signature = p.content_signature(frame);
             let last = self
                 .probes
@@ -693,7 +746,10 @@ impl Renderer {
                 .get(&p.name)
                 .filter(|(_, s)| *s == slot)
                 .map(|(r, _)| r);
-            let (capture, reason) = capture_decision(p, last, signature, clock);
+            let (capture, mut reason) = capture_decision(p, last, signature, clock);
+            if let Some(w) = why_not {
+                reason = format!("{reason}; {w}");
+            }
             let mut entry = super::passes::probes::ProbeStats {
                 name: p.name.clone(),
                 shape: p.proxy.name(),
@@ -1452,4 +1508,45 @@ fn pass_stats(
         }
     }
     out.into_iter().map(|(p, _)| p).collect()
+}
+
+/// The baked cube the frame's lightmaps carry for `probe` (same name, baked where it
+/// stands, of the capture size), or why one of its name is not used.
+fn baked_cube<'f>(
+    frame: &'f FrameData,
+    probe: &crate::probes::ReflectionProbe,
+) -> (Option<&'f crate::frame::BakedProbeCube>, Option<String>) {
+    let Some(b) = frame
+        .lightmaps
+        .as_ref()
+        .and_then(|l| l.probes.iter().find(|b| b.name == probe.name))
+    else {
+        return (None, None);
+    };
+    if b.position.distance(probe.position) > 1e-4 {
+        return (
+            None,
+            Some(format!(
+                "its baked cube {} was baked at {:?}, the probe is at {:?}: captured instead",
+                b.file,
+                b.position.to_array(),
+                probe.position.to_array()
+            )),
+        );
+    }
+    let texels = 6 * 4 * (crate::probes::CAPTURE_SIZE * crate::probes::CAPTURE_SIZE) as usize;
+    if b.size != crate::probes::CAPTURE_SIZE || b.texels.len() != texels {
+        return (
+            None,
+            Some(format!(
+                "its baked cube {} has {}x{} faces, the capture's are {}x{}: captured instead",
+                b.file,
+                b.size,
+                b.size,
+                crate::probes::CAPTURE_SIZE,
+                crate::probes::CAPTURE_SIZE
+            )),
+        );
+    }
+    (Some(b), None)
 }

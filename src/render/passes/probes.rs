@@ -76,6 +76,9 @@ pub struct ProbeStats {
     pub slot: u32,
     /// Whether this frame captured it, and why (not).
     pub captured: bool,
+    /// Its cube comes from the lightmaps' bake (`lamplight bake`) instead of a
+    /// capture; `reason` says which file and when it was prefiltered.
+    pub baked: bool,
     pub reason: String,
     /// This frame's capture: wall clock from the first face to the prefiltered cube, the
     /// GPU waited for (six face frames, copies, mips, prefilter).
@@ -119,6 +122,8 @@ pub struct ProbesGpu {
     prefilter: Option<wgpu::ComputePipeline>,
     /// Each probe's last capture and slot, by name.
     pub(crate) records: HashMap<String, (CaptureRecord, usize)>,
+    /// Each baked probe's lightmaps generation, slot and the frame it was prefiltered.
+    pub(crate) baked: HashMap<String, (u64, usize, u64)>,
     /// Counts the frames that had probes (the `Every(n)` policy's clock).
     pub(crate) frame: u64,
     /// Bumped when the bound resources change (the view group is rebuilt).
@@ -143,7 +148,9 @@ fn cube_array(
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
         format: CUBE_FORMAT,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::STORAGE_BINDING
+            | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     })
 }
@@ -219,6 +226,7 @@ impl ProbesGpu {
             capture: None,
             prefilter: None,
             records: HashMap::new(),
+            baked: HashMap::new(),
             frame: 0,
             version: 0,
         }
@@ -336,6 +344,31 @@ impl ProbesGpu {
             pass.dispatch_workgroups(g, g, 1);
         }
         queue.submit([encoder.finish()]);
+    }
+
+    /// Writes a baked cube (`texels`: f16 RGBA, six [`CAPTURE_SIZE`]² faces in layer
+    /// order) into the capture cube's mip 0, as [`Self::copy_face`] does for a capture.
+    pub(crate) fn upload_baked(&mut self, queue: &wgpu::Queue, texels: &[u16]) {
+        let source = self.source.as_ref().expect("ensure_textures ran");
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: source,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(texels),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(CAPTURE_SIZE * 8),
+                rows_per_image: Some(CAPTURE_SIZE),
+            },
+            wgpu::Extent3d {
+                width: CAPTURE_SIZE,
+                height: CAPTURE_SIZE,
+                depth_or_array_layers: 6,
+            },
+        );
     }
 
     /// Builds the capture cube's mips and prefilters it into `slot`'s six layers of the
