@@ -656,3 +656,29 @@ fn a_frame_is_shaded_with_the_baked_cube() {
     assert!(sc.probes.probes[0].captured && !sc.probes.probes[0].baked);
     assert!(baked.pixels != captured.pixels);
 }
+
+/// The ECS path (what `render --lightmaps` runs): `SceneApp::set_lightmaps` makes the
+/// bake the `LoadedLightmaps`, whose baked cube reaches the renderer; removing the
+/// lightmaps again makes the probe capture.
+#[test]
+fn ecs_lightmaps_carry_the_baked_cube() {
+    use lamplight::ecs::prelude::*;
+    let lm = load_frame_lightmaps(&room(), room_bake())
+        .unwrap()
+        .probes_only();
+    let ctx = gpu();
+    let mut app = SceneApp::new(&room(), W, H);
+    app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
+        &ctx,
+    ))));
+    app.set_lightmaps(Some(&lm));
+    app.update();
+    let stats = app.last_frame().stats.clone().expect("a frame");
+    let p = &stats.probes.probes[0];
+    assert!(p.baked && !p.captured, "{p:?}");
+    app.set_lightmaps(None);
+    app.update();
+    let stats = app.last_frame().stats.clone().expect("a frame");
+    let p = &stats.probes.probes[0];
+    assert!(p.captured && !p.baked, "{p:?}");
+}

@@ -18,7 +18,8 @@
 //! Steps: [`uv`] (lightmap UVs, packing), [`raster`] (texels), [`transport`] (light),
 //! [`post`] (fill, denoise, dilate, stitch), [`manifest`] (the index); writing is
 //! atomic and content-hashed ([`bake_to_dir`]), shares merge ([`merge_dir`]).
-//! [`build_step`] runs a bake from a game's `build.rs`.
+//! [`build_step`] runs a bake from a game's `build.rs`. [`probes`] bakes the scene's
+//! reflection probes' cubes beside the atlases.
 
 mod build_step;
 pub mod lookup;

@@ -4,7 +4,9 @@
 use super::manifest::SettingsEntry;
 use super::merge::{difference, group, matches_scene};
 use super::shares::{self, Found, ShareHeader, marker_process_alive};
-use super::{BakeError, BakeSettings, MANIFEST_FILE, Manifest, Tile, input_hash_of, is_up_to_date};
+use super::{
+    BakeError, BakeSettings, MANIFEST_FILE, Manifest, Tile, input_hash_with, is_up_to_date,
+};
 use crate::scene::Scene;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -159,7 +161,7 @@ pub fn bake_status(dir: &Path, scene: Option<&Scene>) -> Result<BakeStatus, Bake
         (Some(_), Some(i)) => is_up_to_date(dir, &sets[i].hash),
         (Some(m), None) => match scene {
             Some(scene) => BakeSettings::from_entry(&m.settings)
-                .and_then(|s| input_hash_of(scene, &s))
+                .and_then(|s| input_hash_with(scene, &s, m.probe_settings.as_ref()))
                 .is_ok_and(|h| is_up_to_date(dir, &h)),
             None => is_up_to_date(dir, &m.input_hash),
         },

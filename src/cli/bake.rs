@@ -27,7 +27,8 @@ fn parse_tile(s: &str) -> Result<TileArg, String> {
 pub struct BakeArgs {
     /// A .gltf or .glb file.
     pub scene: PathBuf,
-    /// Output directory: manifest.json plus linear irradiance atlases (.exr).
+    /// Output directory: manifest.json plus linear irradiance atlases (.exr) and the
+    /// scene's reflection probes' baked cubes (.ktx2).
     #[arg(long)]
     pub out: PathBuf,
     /// Lightmap texels per world unit. Default: from --texel-budget and the static
