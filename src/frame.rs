@@ -722,6 +722,11 @@ pub struct ShadowConfig {
     /// Reuse a map while its light and the casters in its volume are unchanged.
     /// Off, every map is drawn every frame (to time the drawing).
     pub cache: bool,
+    /// Keep each map's static casters' depth ([`InstanceData::static_caster`]) in a
+    /// static-depth atlas, so a map whose only moved casters are dynamic restores it and
+    /// redraws just the dynamic ones. Off (or with `cache` off), such a map is drawn
+    /// whole.
+    pub static_cache: bool,
 }
 
 impl ShadowConfig {
@@ -733,7 +738,7 @@ impl ShadowConfig {
     pub const PCSS_TAPS: u32 = 8;
 
     /// The defaults: auto filter, each filter's default taps, 4096 maps, atlas pages of
-    /// 4096² (at most 4), 4 cascades, at most 4096², cached.
+    /// 4096² (at most 4), 4 cascades, at most 4096², cached (static casters apart).
     pub const DEFAULT: ShadowConfig = ShadowConfig {
         filter: ShadowFilter::Auto,
         taps: None,
@@ -743,6 +748,7 @@ impl ShadowConfig {
         cascades: 4,
         max_resolution: 4096,
         cache: true,
+        static_cache: true,
     };
 }
 
@@ -880,6 +886,12 @@ pub struct InstanceData {
     /// Entry of [`FrameData::lightmaps`] this (static) instance takes its baked light
     /// from; `None`: lit only by the lights.
     pub lightmap: Option<u32>,
+    /// Its mobility as a shadow caster: a static caster (glTF node extras
+    /// `{"lamplight_static": true}`, the ECS `StaticCaster`) is expected to stay put, so
+    /// each shadow map keeps its static casters' depth apart and redraws only the
+    /// dynamic ones over it when only they moved. A static caster may still move: the
+    /// maps that see it then draw their static depth again.
+    pub static_caster: bool,
 }
 
 impl InstanceData {
@@ -891,6 +903,7 @@ impl InstanceData {
             material,
             bounds,
             lightmap: None,
+            static_caster: false,
         }
     }
 }
@@ -1109,10 +1122,20 @@ impl FrameData {
     pub fn from_scene(scene: &Scene, width: u32, height: u32, settings: ViewSettings) -> FrameData {
         let aspect = width.max(1) as f32 / height.max(1) as f32;
         let view = ViewData::from_camera(&scene.camera_for_aspect(aspect), width, height, settings);
+        let mut is_static = vec![false; scene.instances.len()];
+        for &k in &scene.static_instances {
+            if let Some(s) = is_static.get_mut(k) {
+                *s = true;
+            }
+        }
         let instances: Vec<InstanceData> = scene
             .instances
             .iter()
-            .map(|i| InstanceData::new(&scene.assets, i.mesh, i.material, i.world))
+            .enumerate()
+            .map(|(k, i)| InstanceData {
+                static_caster: is_static[k],
+                ..InstanceData::new(&scene.assets, i.mesh, i.material, i.world)
+            })
             .collect();
         let frustum = view.frustum();
         let visible = (0..instances.len() as u32)

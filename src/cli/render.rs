@@ -60,6 +60,14 @@ pub struct RenderArgs {
     /// shadow map of theirs is drawn again each frame: the moving-lights cost).
     #[arg(long)]
     pub animate_lights: bool,
+    /// Every instance not marked static (glTF node extras `lamplight_static`) moves on
+    /// its own small circle, 1/30 s of animation per frame: the dynamic shadow casters.
+    #[arg(long)]
+    pub animate_dynamic: bool,
+    /// Draw a shadow map whose dynamic casters moved whole, instead of restoring its
+    /// static casters' depth from the static-depth atlas and redrawing only the dynamic ones.
+    #[arg(long)]
+    pub no_static_shadow_cache: bool,
     /// A bake directory of this scene (`lamplight bake`): its static instances take their
     /// baked light from the lightmaps and are not lit again by the baked lights.
     #[arg(long)]
@@ -340,6 +348,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
             filter: a.shadow_filter,
             taps: a.shadow_taps,
             cache: !a.no_shadow_cache,
+            static_cache: !a.no_static_shadow_cache,
             ..ShadowConfig::DEFAULT
         },
         ..app.view_settings()
@@ -359,6 +368,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.animate_lights {
         app.animate_point_lights();
     }
+    if a.animate_dynamic {
+        app.animate_dynamic_instances();
+    }
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -377,7 +389,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     };
     let mut frame_index = 0u32;
     let mut next_frame = || -> Result<FrameStats, CliError> {
-        if a.animate_lights {
+        if a.animate_lights || a.animate_dynamic {
             app.set_time(frame_index as f32 / 30.0);
             frame_index += 1;
         }

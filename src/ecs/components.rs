@@ -318,6 +318,12 @@ pub struct LightVolume {
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Lightmapped(pub u32);
 
+/// A static shadow caster (`InstanceData::static_caster`): shadow maps keep its depth
+/// apart from the dynamic casters', so moving those redraws only them. Spawned for the
+/// glTF nodes marked `{"lamplight_static": true}`.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct StaticCaster;
+
 /// A light whose light is in the lightmaps: [`Lightmapped`] instances skip it.
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct BakedLight;

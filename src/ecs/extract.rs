@@ -155,12 +155,13 @@ type InstanceItem<'a> = (
     &'a WorldBounds,
     Option<&'a Lightmapped>,
     Option<&'a Visibility>,
+    Has<StaticCaster>,
 );
 
 /// Brings the instance table up to date: removes entities that stopped being instances
 /// (despawned, lost a required component, or [`Visibility::Hidden`]) and rewrites only
 /// those whose [`Transform`], [`MeshHandle`], [`MaterialHandle`], [`WorldBounds`],
-/// [`Lightmapped`] or [`Visibility`] changed to a different value.
+/// [`Lightmapped`], [`Visibility`] or [`StaticCaster`] changed to a different value.
 #[allow(clippy::type_complexity)]
 pub fn extract_instances(
     changed: Query<
@@ -174,6 +175,7 @@ pub fn extract_instances(
                 Changed<WorldBounds>,
                 Changed<Lightmapped>,
                 Changed<Visibility>,
+                Changed<StaticCaster>,
             )>,
         ),
     >,
@@ -185,6 +187,7 @@ pub fn extract_instances(
         RemovedComponents<MaterialHandle>,
         RemovedComponents<Lightmapped>,
         RemovedComponents<Visibility>,
+        RemovedComponents<StaticCaster>,
     ),
     mut table: ResMut<SlotTable<InstanceData>>,
     mut stats: ResMut<EcsStats>,
@@ -201,11 +204,16 @@ pub fn extract_instances(
         }
     }
     let mut updated = 0;
-    // Members that lost their lightmap or their visibility (absent = visible) are
-    // written again from their current components.
-    let again: Vec<Entity> = removed.3.read().chain(removed.4.read()).collect();
+    // Members that lost their lightmap, their visibility (absent = visible) or their
+    // StaticCaster are written again from their current components.
+    let again: Vec<Entity> = removed
+        .3
+        .read()
+        .chain(removed.4.read())
+        .chain(removed.5.read())
+        .collect();
     let again = again.into_iter().filter_map(|e| all.get(e).ok());
-    for (entity, transform, mesh, material, bounds, lightmap, visibility) in
+    for (entity, transform, mesh, material, bounds, lightmap, visibility, is_static) in
         changed.iter().chain(again)
     {
         if !Visibility::is_visible(visibility) {
@@ -218,6 +226,7 @@ pub fn extract_instances(
             material: material.0,
             bounds: bounds.0,
             lightmap: lightmap.map(|l| l.0),
+            static_caster: is_static,
         };
         updated += table.upsert(entity, instance) as usize;
     }

@@ -30,7 +30,7 @@ pub use components::{
     AssetStore, BakedLight, Camera, CameraExposure, CameraShadows, CastsShadows, DirectionalLight,
     EcsStats, ExtractedFrame, ExtractedViews, ImageView, LightVolume, Lightmapped,
     LoadedEnvironment, LoadedLightmaps, MaterialHandle, MeshHandle, PointLight, ReflectionProbe,
-    RenderSize, SpotLight, Transform, Visibility, WorldBounds,
+    RenderSize, SpotLight, StaticCaster, Transform, Visibility, WorldBounds,
 };
 pub use extract::{
     SlotTable, build_frame, build_views, extract_instances, extract_lights, release_previous_frame,
@@ -40,7 +40,7 @@ pub use plugin::{LamplightPlugin, spawn_scene};
 pub use render::{
     FrameRendered, LastFrameStats, RenderOutput, ViewImage, ViewImages, render_frame,
 };
-pub use scene_app::{MovingLight, SceneApp, apply_lightmaps};
+pub use scene_app::{MovingInstance, MovingLight, SceneApp, apply_lightmaps};
 pub use visibility::{
     CameraFeatures, InstanceFilter, VisibleEntities, update_visibility, view_data, view_data_with,
 };

@@ -125,7 +125,8 @@ impl LamplightPlugin {
 
 /// Adds a loaded scene to `world`: appends its assets to the [`AssetStore`] (offsetting
 /// mesh, material and texture ids by what the store already holds; an empty store takes
-/// them unchanged) and spawns one entity per instance, one per light, and one for the
+/// them unchanged) and spawns one entity per instance (the static ones
+/// [`StaticCaster`]), one per light, and one for the
 /// scene's first camera. A scene without cameras spawns the default camera of
 /// [`Scene::camera`] when the world has no camera yet, so that it renders like
 /// `FrameData::from_scene`. Returns the spawned entities: instances, lights, then camera.
@@ -164,16 +165,18 @@ pub fn spawn_scene(world: &mut World, scene: &Scene) -> Vec<Entity> {
     };
 
     let mut spawned = Vec::with_capacity(scene.instances.len() + scene.lights.len() + 1);
-    for instance in &scene.instances {
-        spawned.push(
-            world
-                .spawn((
-                    Transform::from_matrix(instance.world),
-                    MeshHandle(MeshId(instance.mesh.0 + mesh_base)),
-                    MaterialHandle(MaterialId(instance.material.0 + material_base)),
-                ))
-                .id(),
-        );
+    let is_static: std::collections::HashSet<usize> =
+        scene.static_instances.iter().copied().collect();
+    for (k, instance) in scene.instances.iter().enumerate() {
+        let mut entity = world.spawn((
+            Transform::from_matrix(instance.world),
+            MeshHandle(MeshId(instance.mesh.0 + mesh_base)),
+            MaterialHandle(MaterialId(instance.material.0 + material_base)),
+        ));
+        if is_static.contains(&k) {
+            entity.insert(StaticCaster);
+        }
+        spawned.push(entity.id());
     }
     for (i, light) in scene.lights.iter().enumerate() {
         let transform = Transform::from_matrix(light.world);

@@ -3,7 +3,8 @@
 
 use super::components::{
     BakedLight, Camera, CastsShadows, DirectionalLight, ExtractedFrame, Lightmapped,
-    LoadedEnvironment, LoadedLightmaps, PointLight, RenderSize, SpotLight, Transform,
+    LoadedEnvironment, LoadedLightmaps, MeshHandle, PointLight, RenderSize, SpotLight,
+    StaticCaster, Transform,
 };
 use super::plugin::{LamplightPlugin, spawn_scene};
 use super::render::{LastFrameStats, RenderOutput};
@@ -21,6 +22,24 @@ pub struct MovingLight {
     pub index: usize,
 }
 
+/// Moves its instance on a small deterministic circle (radius [`MovingInstance::RADIUS`],
+/// horizontal) around `base`.
+#[derive(Component, Clone, Copy, Debug)]
+pub struct MovingInstance {
+    pub base: Vec3,
+    pub index: usize,
+}
+
+impl MovingInstance {
+    pub const RADIUS: f32 = 0.75;
+
+    /// Where it is at `seconds`.
+    pub fn position(&self, seconds: f32) -> Vec3 {
+        let a = seconds * 1.3 + self.index as f32 * 2.39996;
+        self.base + Vec3::new(a.cos(), 0.0, a.sin()) * Self::RADIUS
+    }
+}
+
 /// Seconds since the app started, as the light animation sees it.
 #[derive(Resource, Clone, Copy, Debug, Default)]
 struct AnimationTime(f32);
@@ -31,6 +50,18 @@ fn animate_lights(time: Res<AnimationTime>, mut lights: Query<(&MovingLight, &mu
     }
     for (m, mut t) in &mut lights {
         t.translation = arena_light_position(m.base, m.index, time.0);
+    }
+}
+
+fn animate_instances(
+    time: Res<AnimationTime>,
+    mut instances: Query<(&MovingInstance, &mut Transform)>,
+) {
+    if !time.is_changed() {
+        return;
+    }
+    for (m, mut t) in &mut instances {
+        t.translation = m.position(time.0);
     }
 }
 
@@ -82,7 +113,7 @@ impl SceneApp {
         LamplightPlugin.install(&mut world, &mut schedule);
         world.insert_resource(RenderSize { width, height });
         world.init_resource::<AnimationTime>();
-        schedule.add_systems(animate_lights.before(LamplightSet::Bounds));
+        schedule.add_systems((animate_lights, animate_instances).before(LamplightSet::Bounds));
         let spawned = spawn_scene(&mut world, scene);
         let instances = spawned[..scene.instances.len()].to_vec();
         let lights =
@@ -129,6 +160,22 @@ impl SceneApp {
             .collect();
         for (index, (e, base)) in lights.into_iter().enumerate() {
             self.world.entity_mut(e).insert(MovingLight { base, index });
+        }
+    }
+
+    /// Makes every instance that is not a [`StaticCaster`] move on its own small circle
+    /// ([`MovingInstance`]) as time advances: the dynamic shadow casters.
+    pub fn animate_dynamic_instances(&mut self) {
+        let moving: Vec<(Entity, Vec3)> = self
+            .world
+            .query_filtered::<(Entity, &Transform), (With<MeshHandle>, Without<StaticCaster>)>()
+            .iter(&self.world)
+            .map(|(e, t)| (e, t.translation))
+            .collect();
+        for (index, (e, base)) in moving.into_iter().enumerate() {
+            self.world
+                .entity_mut(e)
+                .insert(MovingInstance { base, index });
         }
     }
 

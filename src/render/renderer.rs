@@ -1335,10 +1335,12 @@ impl Renderer {
         stats.timings_frames_late = times.map(|t| state.timer.frame() - t.frame);
         stats.passes = pass_stats(&g, times.map_or(&[][..], |t| &t.passes), None);
         stats.passes.insert(0, probe_pass_stats(&stats.probes));
-        let drawn = stats
-            .shadow_maps
-            .iter()
-            .any(|m| m.state == super::stats::ShadowMapState::Rendered);
+        let drawn = stats.shadow_maps.iter().any(|m| {
+            matches!(
+                m.state,
+                super::stats::ShadowMapState::Rendered | super::stats::ShadowMapState::Restored
+            )
+        });
         if g.runs("shadows") {
             if !drawn {
                 if let Some(p) = stats.passes.iter_mut().find(|p| p.name == "shadows") {
@@ -1356,6 +1358,8 @@ impl Renderer {
         stats.shadow_atlas = ShadowAtlasStats {
             rendered: stats.shadow_atlas.rendered,
             reused: stats.shadow_atlas.reused,
+            restored: stats.shadow_atlas.restored,
+            static_drawn: stats.shadow_atlas.static_drawn,
             ..shadow_plan.atlas.clone()
         };
         let (scene, lm_draws) = (&self.scene, &self.scene.lightmap_draws);

@@ -22,6 +22,9 @@ pub enum ShadowMapState {
     Rendered,
     /// Last frame's map still holds: neither the light nor a caster in its volume changed.
     Reused,
+    /// Only dynamic casters in its frustum moved: its static casters' depth was copied
+    /// from the static-depth atlas and only the dynamic casters drawn over it.
+    Restored,
     /// No map: see the reason.
     Skipped,
 }
@@ -61,9 +64,15 @@ pub struct ShadowAtlasStats {
     pub downscaled_levels: u32,
     /// Maps per resolution (texels per side).
     pub resolutions: std::collections::BTreeMap<u32, u32>,
-    /// Maps drawn, reused and skipped this frame (see `FrameStats::shadow_maps`).
+    /// Maps drawn whole, reused and restored this frame (see `FrameStats::shadow_maps`):
+    /// `restored` maps copied their static casters' depth from the static-depth atlas
+    /// and drew only their dynamic casters.
     pub rendered: u32,
     pub reused: u32,
+    pub restored: u32,
+    /// Maps whose static casters' depth was drawn into the static-depth atlas this frame
+    /// (some of the `rendered` ones: they hold static and dynamic casters).
+    pub static_drawn: u32,
 }
 
 /// An instance's lightmap entry the renderer could not use: the instance is drawn and

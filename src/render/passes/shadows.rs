@@ -14,6 +14,16 @@
 //! screen go first), its block size (on-screen size, hysteresis) and block, then
 //! [`ShadowPass`] reuses it (its block still holds the same light and casters) or
 //! renders it.
+//!
+//! Static and dynamic casters are cached apart: a map whose casters are both static
+//! (`InstanceData::static_caster`, the glTF node extras `lamplight_static`) and dynamic
+//! keeps its static casters' depth in the same block of a static-depth atlas. When only
+//! its dynamic casters moved, the block is restored from there (wgpu copies depth only
+//! as whole subresources, so the copy is a draw writing `frag_depth`,
+//! `shaders/shadows/restore.wgsl`) and only the dynamic casters are drawn over it; when
+//! a static caster, the light or the map's projection changed, the static depth is
+//! drawn again first. Reverse-Z with a `Greater` test keeps the nearest depth whatever
+//! the order, so the result is the depth drawing every caster at once gives, bit for bit.
 
 use crate::frame::{FrameData, LightData, LightType, ShadowConfig, ShadowFilter};
 use crate::math::Frustum;
@@ -71,6 +81,11 @@ pub struct PlannedMap {
     pub gpu: GpuShadowMap,
     /// Equal keys mean equal depth contents.
     pub key: u64,
+    /// When its casters are both static ([`crate::frame::InstanceData::static_caster`])
+    /// and dynamic: the key of the static casters' depth alone (their meshes and
+    /// transforms, the map's projection and resolution). Equal keys mean equal static
+    /// depth, which the static-depth atlas then restores instead of drawing it again.
+    pub static_key: Option<u64>,
 }
 
 impl PlannedMap {
@@ -207,6 +222,36 @@ fn frustum_casters(frame: &FrameData, casters: &[u32], clip_from_world: &DMat4) 
         .collect()
 }
 
+/// The key of a map's static casters' depth (see [`PlannedMap::static_key`]): `None`
+/// unless `casters` holds both static and dynamic instances.
+fn static_key(
+    frame: &FrameData,
+    casters: &[u32],
+    clip_from_world: &DMat4,
+    res: u32,
+) -> Option<u64> {
+    let statics = casters
+        .iter()
+        .filter(|&&k| frame.instances[k as usize].static_caster);
+    let n = statics.clone().count();
+    if n == 0 || n == casters.len() {
+        return None;
+    }
+    let mut h = DefaultHasher::new();
+    res.hash(&mut h);
+    for x in clip_from_world.to_cols_array() {
+        x.to_bits().hash(&mut h);
+    }
+    for &k in statics {
+        let inst = &frame.instances[k as usize];
+        k.hash(&mut h);
+        inst.mesh.0.hash(&mut h);
+        inst.material.0.hash(&mut h);
+        hash_f32s(&mut h, &inst.world.to_cols_array());
+    }
+    Some(h.finish())
+}
+
 /// On-screen importance of a light's volume: about its angular size from the camera.
 fn importance(frame: &FrameData, light: &LightData) -> f32 {
     match light.bounding_sphere() {
@@ -284,12 +329,20 @@ impl LightSlot {
         self.size
     }
 
-    fn release(&mut self, alloc: &mut AtlasAllocator, held: &mut HashMap<Block, u64>) {
+    fn release(&mut self, alloc: &mut AtlasAllocator, held: &mut HashMap<Block, Held>) {
         for b in self.blocks.drain(..).flatten() {
             alloc.free(b);
             held.remove(&b);
         }
     }
+}
+
+/// What one block holds: the key of the map last drawn into it, and the static key of
+/// the static casters' depth last drawn into the same block of the static-depth atlas.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Held {
+    pub(crate) live: u64,
+    pub(crate) static_depth: Option<u64>,
 }
 
 /// The shadow atlas's state between frames: block allocations, each light's size with its
@@ -298,9 +351,10 @@ impl LightSlot {
 pub struct ShadowPlanner {
     alloc: AtlasAllocator,
     slots: HashMap<u32, LightSlot>,
-    /// Per allocated block: the key of the map last drawn into it. A freed block loses its
-    /// entry, so a block is reused only while it stayed with its map since the drawing.
-    pub(crate) held: HashMap<Block, u64>,
+    /// Per allocated block: what it holds in the atlas and in the static-depth atlas. A
+    /// freed block loses its entry, so a block is reused only while it stayed with its
+    /// map since the drawing.
+    pub(crate) held: HashMap<Block, Held>,
     max_layer_size: u32,
     max_layers: u32,
 }
@@ -650,6 +704,7 @@ fn light_maps(
     let mut push =
         |name: String, clip_from_world: DMat4, params: [f32; 4], split: [f32; 4], key| {
             let casters = frustum_casters(frame, list, &clip_from_world);
+            let static_key = static_key(frame, &casters, &clip_from_world, res);
             maps.push(PlannedMap {
                 light: li,
                 name,
@@ -667,6 +722,7 @@ fn light_maps(
                     split,
                 },
                 key,
+                static_key,
             });
         };
     match (light.ty, layers) {
@@ -826,6 +882,13 @@ pub struct ShadowPass {
     pipeline: wgpu::RenderPipeline,
     /// Writes the far depth over one block (a map's viewport) before its casters.
     clear: wgpu::RenderPipeline,
+    /// Copies one block of the static-depth atlas into the same block of the atlas
+    /// (`shaders/shadows/restore.wgsl`), and its group's layout (one static page).
+    restore: wgpu::RenderPipeline,
+    restore_layout: wgpu::BindGroupLayout,
+    /// Per block of a map with static and dynamic casters: the static casters' depth
+    /// (same pages and blocks as the atlas); made when first needed.
+    static_atlas: Option<StaticAtlas>,
     layout: wgpu::BindGroupLayout,
     /// Alpha-tested casters: `ALPHA_MASK`, group 1 the instance material group; built on
     /// first use.
@@ -858,6 +921,66 @@ pub struct ShadowPass {
 }
 
 const VIEW_STRIDE: u64 = 256;
+
+/// The restore pass's shader.
+pub const RESTORE_VARIANT: ShaderVariant = ShaderVariant::new("shadows/restore.wgsl", &[]);
+
+/// How a drawn map's block is filled.
+#[derive(Clone, Copy, Debug)]
+enum Fill {
+    /// Far depth, then every caster.
+    Whole,
+    /// The static depth copied from the static-depth atlas, then the dynamic casters.
+    Restore,
+    /// The static casters drawn into the static-depth atlas (this static key), then
+    /// restored and the dynamic casters drawn over them.
+    StaticFirst(u64),
+}
+
+/// One draw into a block: of map `map` (index into the drawn maps and the views),
+/// into the static-depth atlas or the atlas, starting from a copy of the static depth
+/// or the far depth, the caster slots `range` of the caster ids.
+#[derive(Clone, Copy, Debug)]
+struct Job {
+    map: usize,
+    into_static: bool,
+    restore: bool,
+    range: (u32, u32),
+}
+
+/// The static-depth atlas: a depth texture laid out like the shadow atlas, its pages as
+/// attachments, and per page the restore pass's group reading it.
+#[derive(Debug)]
+struct StaticAtlas {
+    _texture: wgpu::Texture,
+    page_views: Vec<wgpu::TextureView>,
+    groups: Vec<wgpu::BindGroup>,
+}
+
+impl StaticAtlas {
+    fn new(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, size: u32, layers: u32) -> Self {
+        let (texture, _, page_views) =
+            ShadowPass::pages(device, "static-depth atlas", size, layers);
+        let groups = page_views
+            .iter()
+            .map(|v| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("shadows.restore"),
+                    layout,
+                    entries: &[wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(v),
+                    }],
+                })
+            })
+            .collect();
+        StaticAtlas {
+            _texture: texture,
+            page_views,
+            groups,
+        }
+    }
+}
 
 /// How casters write a map: reverse-Z, nearer wins.
 fn caster_depth() -> wgpu::DepthStencilState {
@@ -942,11 +1065,55 @@ impl ShadowPass {
             })
         };
         let storage = wgpu::BufferUsages::STORAGE;
-        let (atlas, atlas_view, page_views) = Self::pages(device, 1, 1);
+        let (atlas, atlas_view, page_views) = Self::pages(device, "shadow atlas", 1, 1);
+        let restore_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shadows.restore"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let restore = {
+            let module = create_module(device, &RESTORE_VARIANT);
+            let pl = super::pipeline_layout(device, RESTORE_VARIANT.path, &[&restore_layout]);
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(RESTORE_VARIANT.path),
+                layout: Some(&pl),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    depth_compare: Some(wgpu::CompareFunction::Always),
+                    ..caster_depth()
+                }),
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs"),
+                    compilation_options: Default::default(),
+                    targets: &[],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
         let limits = device.limits();
         ShadowPass {
             pipeline,
             clear,
+            restore,
+            restore_layout,
+            static_atlas: None,
             layout,
             casters: GrowableBuffer::new(device, "shadow casters", storage),
             casters_key: None,
@@ -981,11 +1148,12 @@ impl ShadowPass {
 
     fn pages(
         device: &wgpu::Device,
+        label: &str,
         size: u32,
         layers: u32,
     ) -> (wgpu::Texture, wgpu::TextureView, Vec<wgpu::TextureView>) {
         let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("shadow atlas"),
+            label: Some(label),
             size: wgpu::Extent3d {
                 width: size,
                 height: size,
@@ -1026,18 +1194,20 @@ impl ShadowPass {
     }
 
     /// Writes the tables the lighting passes read (every frame: they are small) and
-    /// renders the maps whose block does not already hold them. Returns the stats of
-    /// every planned map and the bytes uploaded.
-    fn run(&mut self, cx: &mut PassContext<'_>) -> (Vec<ShadowMapStats>, u64) {
+    /// renders the maps whose block does not already hold them (restoring the static
+    /// casters' depth where only dynamic casters moved). Returns the stats of every
+    /// planned map, the bytes uploaded and the maps whose static depth was drawn.
+    fn run(&mut self, cx: &mut PassContext<'_>) -> (Vec<ShadowMapStats>, u64, u32) {
         let mut bytes = 0u64;
         let alloc = self.planner.allocator();
         let (size, layers) = (alloc.page_size(), alloc.pages().max(1));
         if size != self.page_size || layers > self.page_views.len() as u32 {
-            let (t, v, l) = Self::pages(cx.device, size, layers);
+            let (t, v, l) = Self::pages(cx.device, "shadow atlas", size, layers);
             self.atlas = t;
             self.atlas_view = v;
             self.page_views = l;
             self.page_size = size;
+            self.static_atlas = None;
             self.planner.forget_contents();
             self.version += 1;
         }
@@ -1061,35 +1231,77 @@ impl ShadowPass {
             as u64;
         bytes += self.upload_casters(cx);
 
-        // Which maps to draw.
+        // Which maps to draw, and how each block is filled.
+        let cfg = cx.plan.frame.view.settings.shadows;
+        let instances = &cx.plan.frame.instances;
+        let is_static = |i: u32| instances.get(i as usize).is_some_and(|x| x.static_caster);
         let mut stats = Vec::new();
-        let mut draw: Vec<&PlannedMap> = Vec::new();
+        let mut draw: Vec<(&PlannedMap, Fill)> = Vec::new();
+        let mut static_drawn = 0u32;
         for m in &cx.plan.shadows.maps {
-            let (state, reason) = match m.block {
-                None => (
-                    ShadowMapState::Skipped,
-                    Some(
+            let Some(b) = m.block else {
+                stats.push(ShadowMapStats {
+                    light: m.light,
+                    map: m.name.clone(),
+                    resolution: m.resolution,
+                    state: ShadowMapState::Skipped,
+                    reason: Some(
                         "no shadow caster in this map's frustum: everything it covers is lit"
                             .into(),
                     ),
-                ),
-                Some(b)
-                    if cx.plan.frame.view.settings.shadows.cache
-                        && self.planner.held.get(&b) == Some(&m.key) =>
-                {
-                    (
-                        ShadowMapState::Reused,
-                        Some("the light and the casters in its volume are unchanged".into()),
-                    )
-                }
-                Some(b) => {
-                    draw.push(m);
-                    let why = match self.planner.held.get(&b) {
-                        None => "its block is new (the light got a map or changed size)",
-                        Some(_) if !cx.plan.frame.view.settings.shadows.cache => "caching is off",
-                        Some(_) => "the light or a caster in its volume moved",
-                    };
-                    (ShadowMapState::Rendered, Some(why.into()))
+                    block: None,
+                });
+                continue;
+            };
+            let held = self.planner.held.get(&b).copied();
+            let held_static = held.and_then(|h| h.static_depth);
+            let (state, reason) = if cfg.cache && held.map(|h| h.live) == Some(m.key) {
+                (
+                    ShadowMapState::Reused,
+                    "the light and the casters in its volume are unchanged".to_string(),
+                )
+            } else {
+                let why = match held {
+                    None => "its block is new (the light got a map or changed size)",
+                    Some(_) if !cfg.cache => "caching is off",
+                    Some(_) => "the light or a caster in its volume moved",
+                };
+                let statics = m.casters.iter().filter(|&&i| is_static(i)).count();
+                let dynamics = m.casters.len() - statics;
+                match m.static_key.filter(|_| cfg.cache && cfg.static_cache) {
+                    Some(k) if held_static == Some(k) => {
+                        draw.push((m, Fill::Restore));
+                        (
+                            ShadowMapState::Restored,
+                            format!(
+                                "only dynamic casters in its frustum moved: the depth of its \
+                                 {statics} static casters was copied from the static-depth \
+                                 atlas and its {dynamics} dynamic casters drawn over it"
+                            ),
+                        )
+                    }
+                    Some(k) => {
+                        draw.push((m, Fill::StaticFirst(k)));
+                        static_drawn += 1;
+                        let what = if held_static.is_some() {
+                            "the light, a static caster in its frustum or its projection \
+                             changed: the depth of its"
+                        } else {
+                            "the static-depth atlas held none of it: the depth of its"
+                        };
+                        (
+                            ShadowMapState::Rendered,
+                            format!(
+                                "{why}; {what} {statics} static casters was drawn into the \
+                                 static-depth atlas and its {dynamics} dynamic casters over \
+                                 a copy"
+                            ),
+                        )
+                    }
+                    None => {
+                        draw.push((m, Fill::Whole));
+                        (ShadowMapState::Rendered, why.to_string())
+                    }
                 }
             };
             stats.push(ShadowMapStats {
@@ -1097,28 +1309,46 @@ impl ShadowPass {
                 map: m.name.clone(),
                 resolution: m.resolution,
                 state,
-                reason,
-                block: m.block.map(|b| [b.page, b.x, b.y, b.size]),
+                reason: Some(reason),
+                block: Some([b.page, b.x, b.y, b.size]),
             });
         }
         stats.extend(cx.plan.shadows.skipped.iter().cloned());
         if draw.is_empty() {
-            return (stats, bytes);
+            return (stats, bytes, static_drawn);
         }
-        // Per drawn map, its casters' slots in caster-buffer order, so each run of one
-        // mesh is one contiguous instance range.
+        // The jobs: a map drawn whole into its block; its static casters into the
+        // static-depth atlas; the static depth copied into its block, then its dynamic
+        // casters. Each job's casters are slots in caster-buffer order, so each run of
+        // one mesh is one contiguous instance range.
         let mut ids: Vec<u32> = Vec::new();
-        let mut ranges: Vec<(u32, u32)> = Vec::with_capacity(draw.len());
-        for m in &draw {
-            let start = ids.len() as u32;
-            ids.extend(
-                m.casters
-                    .iter()
-                    .filter_map(|&i| self.slot_of.get(i as usize).copied())
-                    .filter(|&s| s != u32::MAX),
-            );
-            ids[start as usize..].sort_unstable();
-            ranges.push((start, ids.len() as u32));
+        let mut jobs: Vec<Job> = Vec::with_capacity(draw.len());
+        for (k, (m, fill)) in draw.iter().enumerate() {
+            let mut job = |into_static: bool, restore: bool, keep: &dyn Fn(u32) -> bool| {
+                let start = ids.len() as u32;
+                ids.extend(
+                    m.casters
+                        .iter()
+                        .filter(|&&i| keep(i))
+                        .filter_map(|&i| self.slot_of.get(i as usize).copied())
+                        .filter(|&s| s != u32::MAX),
+                );
+                ids[start as usize..].sort_unstable();
+                jobs.push(Job {
+                    map: k,
+                    into_static,
+                    restore,
+                    range: (start, ids.len() as u32),
+                });
+            };
+            match fill {
+                Fill::Whole => job(false, false, &|_| true),
+                Fill::Restore => job(false, true, &|i| !is_static(i)),
+                Fill::StaticFirst(_) => {
+                    job(true, false, &is_static);
+                    job(false, true, &|i| !is_static(i));
+                }
+            }
         }
         if ids.is_empty() {
             ids.push(0);
@@ -1142,7 +1372,7 @@ impl ShadowPass {
         }
         let cam = cx.plan.frame.view.position();
         let mut data = vec![0u8; VIEW_STRIDE as usize * draw.len()];
-        for (k, m) in draw.iter().enumerate() {
+        for (k, (m, _)) in draw.iter().enumerate() {
             let v = GpuShadowView {
                 clip_from_camera: m.gpu.clip_from_camera,
                 camera: cam.extend(0.0).to_array(),
@@ -1181,22 +1411,26 @@ impl ShadowPass {
         if self.caster_draws.iter().any(|d| d.3.is_some()) {
             self.prepare_masked(cx.device, cx.scene);
         }
+        if jobs.iter().any(|j| j.into_static || j.restore) && self.static_atlas.is_none() {
+            self.static_atlas = Some(StaticAtlas::new(
+                cx.device,
+                &self.restore_layout,
+                self.page_size,
+                self.page_views.len() as u32,
+            ));
+        }
         let group = &self.group.as_ref().expect("built above").1;
-        // One render pass per page, each map in its block's viewport: first the far
-        // depth over the block, then its casters.
-        let mut order: Vec<usize> = (0..draw.len()).collect();
-        order.sort_by_key(|&k| draw[k].block.map(|b| b.page));
+        // One render pass per page, the static-depth atlas's first (the restores read
+        // them), each map in its block's viewport: first the far depth or the copied
+        // static depth over the block, then its casters.
+        let page_of = |j: &Job| draw[j.map].0.block.map_or(0, |b| b.page);
+        jobs.sort_by_key(|j| (!j.into_static, page_of(j)));
+        let mut passes: Vec<(bool, u32)> =
+            jobs.iter().map(|j| (j.into_static, page_of(j))).collect();
+        passes.dedup();
         let span = cx.timer.span_slot("shadows");
-        let pages: Vec<u32> = {
-            let mut p: Vec<u32> = order
-                .iter()
-                .filter_map(|&k| draw[k].block.map(|b| b.page))
-                .collect();
-            p.dedup();
-            p
-        };
-        let last = pages.len().saturating_sub(1);
-        for (pi, &page) in pages.iter().enumerate() {
+        let last = passes.len().saturating_sub(1);
+        for (pi, &(into_static, page)) in passes.iter().enumerate() {
             // Middle passes write no timestamp (wgpu wants at least one index per set).
             let timestamps = span.filter(|_| pi == 0 || pi == last).map(|(qs, s)| {
                 wgpu::RenderPassTimestampWrites {
@@ -1205,11 +1439,20 @@ impl ShadowPass {
                     end_of_pass_write_index: (pi == last).then_some(s * 2 + 1),
                 }
             });
+            let target = if into_static {
+                &self.static_atlas.as_ref().expect("made above").page_views[page as usize]
+            } else {
+                &self.page_views[page as usize]
+            };
             let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("shadow atlas page"),
+                label: Some(if into_static {
+                    "static-depth atlas page"
+                } else {
+                    "shadow atlas page"
+                }),
                 color_attachments: &[],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.page_views[page as usize],
+                    view: target,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Load,
                         store: wgpu::StoreOp::Store,
@@ -1220,13 +1463,13 @@ impl ShadowPass {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            for &k in order
+            for j in jobs
                 .iter()
-                .filter(|&&k| draw[k].block.map(|b| b.page) == Some(page))
+                .filter(|j| j.into_static == into_static && page_of(j) == page)
             {
-                let m = draw[k];
+                let m = draw[j.map].0;
                 let b = m.block.expect("drawn maps have blocks");
-                let offset = [(k as u64 * VIEW_STRIDE) as u32];
+                let offset = [(j.map as u64 * VIEW_STRIDE) as u32];
                 pass.set_viewport(
                     b.x as f32,
                     b.y as f32,
@@ -1236,16 +1479,22 @@ impl ShadowPass {
                     1.0,
                 );
                 pass.set_scissor_rect(b.x, b.y, m.resolution, m.resolution);
-                pass.set_pipeline(&self.clear);
-                pass.set_bind_group(0, group, &offset);
+                if j.restore {
+                    let statics = self.static_atlas.as_ref().expect("made above");
+                    pass.set_pipeline(&self.restore);
+                    pass.set_bind_group(0, &statics.groups[page as usize], &[]);
+                } else {
+                    pass.set_pipeline(&self.clear);
+                    pass.set_bind_group(0, group, &offset);
+                }
                 pass.draw(0..3, 0..1);
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, group, &offset);
                 let mut opaque = true;
-                let (start, end) = ranges[k];
+                let (start, end) = j.range;
                 let slots = &ids[start as usize..end as usize];
                 for &(mesh, first, count, masked) in &self.caster_draws {
-                    // This map's casters of the run: a contiguous range of its sorted slots.
+                    // This job's casters of the run: a contiguous range of its sorted slots.
                     let a = slots.partition_point(|&s| s < first);
                     let z = slots.partition_point(|&s| s < first + count);
                     if a == z {
@@ -1276,12 +1525,23 @@ impl ShadowPass {
             }
             drop(pass);
         }
-        for m in &draw {
+        for (m, fill) in &draw {
             if let Some(b) = m.block {
-                self.planner.held.insert(b, m.key);
+                let kept = self.planner.held.get(&b).and_then(|h| h.static_depth);
+                let static_depth = match fill {
+                    Fill::StaticFirst(k) => Some(*k),
+                    _ => kept,
+                };
+                self.planner.held.insert(
+                    b,
+                    Held {
+                        live: m.key,
+                        static_depth,
+                    },
+                );
             }
         }
-        (stats, bytes)
+        (stats, bytes, static_drawn)
     }
 
     /// Uploads every casting instance's transform, grouped by mesh (when the instances
@@ -1414,7 +1674,7 @@ impl Pass for ShadowPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
-        let (maps, bytes) = self.run(cx);
+        let (maps, bytes, static_drawn) = self.run(cx);
         cx.stats.upload_bytes += bytes;
         cx.stats.shadow_atlas.rendered = maps
             .iter()
@@ -1424,6 +1684,11 @@ impl Pass for ShadowPass {
             .iter()
             .filter(|m| m.state == ShadowMapState::Reused)
             .count() as u32;
+        cx.stats.shadow_atlas.restored = maps
+            .iter()
+            .filter(|m| m.state == ShadowMapState::Restored)
+            .count() as u32;
+        cx.stats.shadow_atlas.static_drawn = static_drawn;
         cx.stats.shadow_maps = maps;
     }
 }
