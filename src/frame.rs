@@ -719,7 +719,7 @@ pub struct ShadowConfig {
     pub cascades: u32,
     /// Largest map resolution; lights asking for more are clamped to it.
     pub max_resolution: u32,
-    /// Reuse a map while its light and the casters in its volume are unchanged.
+    /// Reuse a map while its light and the casters in its frustum are unchanged.
     /// Off, every map is drawn every frame (to time the drawing).
     pub cache: bool,
     /// Keep each map's static casters' depth ([`InstanceData::static_caster`]) in a

@@ -20,7 +20,7 @@ pub struct PassStats {
 pub enum ShadowMapState {
     /// Drawn this frame.
     Rendered,
-    /// Last frame's map still holds: neither the light nor a caster in its volume changed.
+    /// Last frame's map still holds: neither the light nor a caster in its frustum changed.
     Reused,
     /// Only dynamic casters in its frustum moved: its static casters' depth was copied
     /// from the static-depth atlas and only the dynamic casters drawn over it.

@@ -188,11 +188,10 @@ fn casts(frame: &FrameData, i: usize) -> bool {
     !mats.get(m).is_some_and(|m| m.is_blended())
 }
 
-/// Per light: the casting instances whose bounds meet the light's volume, and their
-/// indices hashed with their transforms and meshes; `None` when there is none.
-fn light_casters(frame: &FrameData, light: &LightData) -> Option<(u64, Vec<u32>)> {
+/// Per light: the casting instances whose bounds meet the light's volume; `None` when
+/// there is none.
+fn light_casters(frame: &FrameData, light: &LightData) -> Option<Vec<u32>> {
     let sphere = light.bounding_sphere();
-    let mut h = DefaultHasher::new();
     let mut list = Vec::new();
     for (i, inst) in frame.instances.iter().enumerate() {
         if inst.bounds.is_empty() || !casts(frame, i) {
@@ -205,11 +204,8 @@ fn light_casters(frame: &FrameData, light: &LightData) -> Option<(u64, Vec<u32>)
             }
         }
         list.push(i as u32);
-        i.hash(&mut h);
-        inst.mesh.0.hash(&mut h);
-        hash_f32s(&mut h, &inst.world.to_cols_array());
     }
-    (!list.is_empty()).then(|| (h.finish(), list))
+    (!list.is_empty()).then_some(list)
 }
 
 /// Those of `casters` whose bounds meet the frustum of `clip_from_world`.
@@ -222,34 +218,28 @@ fn frustum_casters(frame: &FrameData, casters: &[u32], clip_from_world: &DMat4) 
         .collect()
 }
 
-/// The key of a map's static casters' depth (see [`PlannedMap::static_key`]): `None`
-/// unless `casters` holds both static and dynamic instances.
-fn static_key(
+/// A hash of what a map's depth holds: `base` (light, resolution, map), its projection
+/// and those of `casters` that `keep` picks (index, mesh, material, transform).
+fn depth_key(
     frame: &FrameData,
+    base: u64,
     casters: &[u32],
     clip_from_world: &DMat4,
-    res: u32,
-) -> Option<u64> {
-    let statics = casters
-        .iter()
-        .filter(|&&k| frame.instances[k as usize].static_caster);
-    let n = statics.clone().count();
-    if n == 0 || n == casters.len() {
-        return None;
-    }
+    keep: impl Fn(u32) -> bool,
+) -> u64 {
     let mut h = DefaultHasher::new();
-    res.hash(&mut h);
+    base.hash(&mut h);
     for x in clip_from_world.to_cols_array() {
         x.to_bits().hash(&mut h);
     }
-    for &k in statics {
+    for &k in casters.iter().filter(|&&k| keep(k)) {
         let inst = &frame.instances[k as usize];
         k.hash(&mut h);
         inst.mesh.0.hash(&mut h);
         inst.material.0.hash(&mut h);
         hash_f32s(&mut h, &inst.world.to_cols_array());
     }
-    Some(h.finish())
+    h.finish()
 }
 
 /// On-screen importance of a light's volume: about its angular size from the camera.
@@ -414,7 +404,7 @@ impl ShadowPlanner {
             ..Default::default()
         };
         let frustum = frame.view.frustum();
-        let mut candidates: Vec<(u32, f32, u32, u64, Vec<u32>)> = Vec::new();
+        let mut candidates: Vec<(u32, f32, u32, Vec<u32>)> = Vec::new();
         for (li, light) in frame.lights.iter().enumerate() {
             if !light.shadows.enabled {
                 continue;
@@ -450,7 +440,7 @@ impl ShadowPlanner {
                     .push(skip("the light's volume is outside the view".into()));
                 continue;
             }
-            let Some((casters, list)) = light_casters(frame, light) else {
+            let Some(list) = light_casters(frame, light) else {
                 out.skipped
                     .push(skip("no shadow caster in the light's volume".into()));
                 continue;
@@ -460,7 +450,7 @@ impl ShadowPlanner {
                 LightType::Spot if light.cos_outer.acos() <= SPOT_MAX_HALF_ANGLE => 1,
                 _ => 6,
             };
-            candidates.push((li as u32, importance(frame, light), layers, casters, list));
+            candidates.push((li as u32, importance(frame, light), layers, list));
         }
         candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
 
@@ -517,9 +507,7 @@ impl ShadowPlanner {
             }
         }
         let mut next_map = 0u32;
-        for (rank, ((li, _, layers, casters, list), &size)) in
-            candidates.iter().zip(&sizes).enumerate()
-        {
+        for (rank, ((li, _, layers, list), &size)) in candidates.iter().zip(&sizes).enumerate() {
             let (li, layers) = (*li, *layers);
             let light = &frame.lights[li as usize];
             let over = |why: String| ShadowMapStats {
@@ -552,7 +540,7 @@ impl ShadowPlanner {
                 } else {
                     s.min(req)
                 };
-                let mut maps = light_maps(frame, light, li, res, layers, *casters, list);
+                let mut maps = light_maps(frame, light, li, res, layers, list);
                 slot.blocks.resize(maps.len(), None);
                 let mut ok = true;
                 for (m, b) in maps.iter_mut().zip(slot.blocks.iter_mut()) {
@@ -644,21 +632,21 @@ pub fn plan(frame: &FrameData, max_layer_size: u32, max_layers: u32) -> ShadowPl
 }
 
 /// The maps of one light at `res`, their blocks still to assign; `list` holds the casters
-/// in the light's volume, `casters` their hash.
+/// in the light's volume. A map's key covers the casters in its frustum only, so a
+/// caster moving elsewhere in the volume leaves it cached (unless it changes the near
+/// plane, which is in the projection).
 fn light_maps(
     frame: &FrameData,
     light: &LightData,
     li: u32,
     res: u32,
     layers: u32,
-    casters: u64,
     list: &[u32],
 ) -> Vec<PlannedMap> {
     let cam = frame.view.position().as_dvec3();
     let base_key = {
         let mut h = DefaultHasher::new();
         light_hash(light).hash(&mut h);
-        casters.hash(&mut h);
         res.hash(&mut h);
         h.finish()
     };
@@ -704,7 +692,11 @@ fn light_maps(
     let mut push =
         |name: String, clip_from_world: DMat4, params: [f32; 4], split: [f32; 4], key| {
             let casters = frustum_casters(frame, list, &clip_from_world);
-            let static_key = static_key(frame, &casters, &clip_from_world, res);
+            let is_static = |k: u32| frame.instances[k as usize].static_caster;
+            let statics = casters.iter().filter(|&&k| is_static(k)).count();
+            let static_key = (statics > 0 && statics < casters.len())
+                .then(|| depth_key(frame, key, &casters, &clip_from_world, is_static));
+            let key = depth_key(frame, key, &casters, &clip_from_world, |_| true);
             maps.push(PlannedMap {
                 light: li,
                 name,
@@ -1258,7 +1250,7 @@ impl ShadowPass {
             let (state, reason) = if cfg.cache && held.map(|h| h.live) == Some(m.key) {
                 (
                     ShadowMapState::Reused,
-                    "the light and the casters in its volume are unchanged".to_string(),
+                    "the light and the casters in its frustum are unchanged".to_string(),
                 )
             } else {
                 let why = match held {
