@@ -521,7 +521,8 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
         "a change outside the volume keeps the maps"
     );
 
-    // Moving a caster inside it renders them again.
+    // Moving a caster inside it renders again the maps whose frustum holds it; the
+    // others keep theirs, and the image is a fresh renderer's.
     let inst = &mut Arc::make_mut(&mut f.instances)[2];
     inst.world = Mat4::from_translation(Vec3::new(0.3, 0.0, 0.0)) * inst.world;
     inst.bounds = inst
@@ -529,11 +530,20 @@ fn a_static_scene_reuses_its_maps_and_changes_render_them_again() {
         .transformed(&Mat4::from_translation(Vec3::new(0.3, 0.0, 0.0)));
     f.instances_generation = generation();
     let fourth = r.render(&f).unwrap();
+    let redrawn = fourth.shadow_maps_in(ShadowMapState::Rendered);
+    assert!(redrawn >= 1, "{:?}", fourth.shadow_maps);
     assert_eq!(
-        fourth.shadow_maps_in(ShadowMapState::Rendered),
+        redrawn + fourth.shadow_maps_in(ShadowMapState::Reused),
         rendered,
         "{:?}",
         fourth.shadow_maps
+    );
+    let mut fresh = HeadlessRenderer::new(&ctx);
+    fresh.keep_hdr(true);
+    fresh.render(&f).unwrap();
+    assert_eq!(
+        r.read_hdr().unwrap().pixels,
+        fresh.read_hdr().unwrap().pixels
     );
 
     // So does moving the light.
