@@ -283,6 +283,7 @@ fn the_arena_with_moving_spheres_is_the_same_split_or_whole_and_a_lost_restore_s
         brighter += (la > lb) as u32;
         darker += (la < lb) as u32;
     }
+    eprintln!("lost restore: {brighter} pixels brighter, {darker} darker");
     assert!(
         brighter > 200,
         "the static shadows should vanish: {brighter} brighter pixels"
@@ -294,6 +295,7 @@ fn the_arena_with_moving_spheres_is_the_same_split_or_whole_and_a_lost_restore_s
     let skipped = broken_restore("skipped", "    discard;\n    return 0.0;");
     let (img, _) = render_arena("skipped", &[], Some(&skipped));
     let changed = img.iter().zip(&split).filter(|(a, b)| a != b).count();
+    eprintln!("skipped restore: {changed} channels differ");
     assert!(
         changed > 50,
         "a skipped restore should show: {changed} channels differ"

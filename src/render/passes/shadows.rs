@@ -327,12 +327,55 @@ impl LightSlot {
     }
 }
 
-/// What one block holds: the key of the map last drawn into it, and the static key of
-/// the static casters' depth last drawn into the same block of the static-depth atlas.
+/// What one block holds: the key of the map last drawn into it, the static key of the
+/// static casters' depth last drawn into the same block of the static-depth atlas, and
+/// the texels (block-local x0, y0, x1, y1) outside which the two blocks are equal: where
+/// the map's dynamic casters were drawn, or the whole block when it was drawn whole.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Held {
     pub(crate) live: u64,
     pub(crate) static_depth: Option<u64>,
+    pub(crate) dirty: [u32; 4],
+}
+
+/// The texels of map `m` (block-local x0, y0, x1, y1, one texel of margin) its dynamic
+/// casters' bounds cover; the whole map when a corner is behind the light or not finite.
+fn dynamic_rect(frame: &FrameData, m: &PlannedMap) -> [u32; 4] {
+    let res = m.resolution as f64;
+    let whole = [0, 0, m.resolution, m.resolution];
+    let (mut lo, mut hi) = (glam::DVec2::INFINITY, glam::DVec2::NEG_INFINITY);
+    for &k in &m.casters {
+        let inst = &frame.instances[k as usize];
+        if inst.static_caster {
+            continue;
+        }
+        let (a, b) = (inst.bounds.min.as_dvec3(), inst.bounds.max.as_dvec3());
+        for c in 0..8 {
+            let p = DVec3::new(
+                if c & 1 == 0 { a.x } else { b.x },
+                if c & 2 == 0 { a.y } else { b.y },
+                if c & 4 == 0 { a.z } else { b.z },
+            );
+            let q = m.clip_from_world * p.extend(1.0);
+            // Framebuffer y runs down, clip y up.
+            let t = glam::DVec2::new(q.x / q.w * 0.5 + 0.5, 0.5 - q.y / q.w * 0.5) * res;
+            if !(q.w > 0.0) || !t.is_finite() {
+                return whole;
+            }
+            lo = lo.min(t);
+            hi = hi.max(t);
+        }
+    }
+    if lo.x > hi.x {
+        return [0; 4];
+    }
+    let c = |v: f64| v.clamp(0.0, res) as u32;
+    [
+        c(lo.x.floor() - 1.0),
+        c(lo.y.floor() - 1.0),
+        c(hi.x.ceil() + 1.0),
+        c(hi.y.ceil() + 1.0),
+    ]
 }
 
 /// The shadow atlas's state between frames: block allocations, each light's size with its
@@ -922,8 +965,9 @@ pub const RESTORE_VARIANT: ShaderVariant = ShaderVariant::new("shadows/restore.w
 enum Fill {
     /// Far depth, then every caster.
     Whole,
-    /// The static depth copied from the static-depth atlas, then the dynamic casters.
-    Restore,
+    /// The static depth copied from the static-depth atlas over these block-local
+    /// texels (where the block and the static depth differ), then the dynamic casters.
+    Restore([u32; 4]),
     /// The static casters drawn into the static-depth atlas (this static key), then
     /// restored and the dynamic casters drawn over them.
     StaticFirst(u64),
@@ -936,7 +980,9 @@ enum Fill {
 struct Job {
     map: usize,
     into_static: bool,
-    restore: bool,
+    /// Texels (block-local x0, y0, x1, y1) the static depth is copied over first;
+    /// `None`: the far depth over the whole block.
+    restore: Option<[u32; 4]>,
     range: (u32, u32),
 }
 
@@ -1262,13 +1308,16 @@ impl ShadowPass {
                 let dynamics = m.casters.len() - statics;
                 match m.static_key.filter(|_| cfg.cache && cfg.static_cache) {
                     Some(k) if held_static == Some(k) => {
-                        draw.push((m, Fill::Restore));
+                        let r = held.map_or([0; 4], |h| h.dirty);
+                        draw.push((m, Fill::Restore(r)));
+                        let (w, h) = (r[2].saturating_sub(r[0]), r[3].saturating_sub(r[1]));
                         (
                             ShadowMapState::Restored,
                             format!(
                                 "only dynamic casters in its frustum moved: the depth of its \
                                  {statics} static casters was copied from the static-depth \
-                                 atlas and its {dynamics} dynamic casters drawn over it"
+                                 atlas over the {w}×{h} texels its dynamic casters had \
+                                 covered, and its {dynamics} dynamic casters drawn over it"
                             ),
                         )
                     }
@@ -1316,29 +1365,31 @@ impl ShadowPass {
         let mut ids: Vec<u32> = Vec::new();
         let mut jobs: Vec<Job> = Vec::with_capacity(draw.len());
         for (k, (m, fill)) in draw.iter().enumerate() {
-            let mut job = |into_static: bool, restore: bool, keep: &dyn Fn(u32) -> bool| {
-                let start = ids.len() as u32;
-                ids.extend(
-                    m.casters
-                        .iter()
-                        .filter(|&&i| keep(i))
-                        .filter_map(|&i| self.slot_of.get(i as usize).copied())
-                        .filter(|&s| s != u32::MAX),
-                );
-                ids[start as usize..].sort_unstable();
-                jobs.push(Job {
-                    map: k,
-                    into_static,
-                    restore,
-                    range: (start, ids.len() as u32),
-                });
-            };
+            let mut job =
+                |into_static: bool, restore: Option<[u32; 4]>, keep: &dyn Fn(u32) -> bool| {
+                    let start = ids.len() as u32;
+                    ids.extend(
+                        m.casters
+                            .iter()
+                            .filter(|&&i| keep(i))
+                            .filter_map(|&i| self.slot_of.get(i as usize).copied())
+                            .filter(|&s| s != u32::MAX),
+                    );
+                    ids[start as usize..].sort_unstable();
+                    jobs.push(Job {
+                        map: k,
+                        into_static,
+                        restore,
+                        range: (start, ids.len() as u32),
+                    });
+                };
             match fill {
-                Fill::Whole => job(false, false, &|_| true),
-                Fill::Restore => job(false, true, &|i| !is_static(i)),
+                Fill::Whole => job(false, None, &|_| true),
+                Fill::Restore(r) => job(false, Some(*r), &|i| !is_static(i)),
                 Fill::StaticFirst(_) => {
-                    job(true, false, &is_static);
-                    job(false, true, &|i| !is_static(i));
+                    let all = [0, 0, m.resolution, m.resolution];
+                    job(true, None, &is_static);
+                    job(false, Some(all), &|i| !is_static(i));
                 }
             }
         }
@@ -1403,7 +1454,8 @@ impl ShadowPass {
         if self.caster_draws.iter().any(|d| d.3.is_some()) {
             self.prepare_masked(cx.device, cx.scene);
         }
-        if jobs.iter().any(|j| j.into_static || j.restore) && self.static_atlas.is_none() {
+        if jobs.iter().any(|j| j.into_static || j.restore.is_some()) && self.static_atlas.is_none()
+        {
             self.static_atlas = Some(StaticAtlas::new(
                 cx.device,
                 &self.restore_layout,
@@ -1470,16 +1522,25 @@ impl ShadowPass {
                     0.0,
                     1.0,
                 );
-                pass.set_scissor_rect(b.x, b.y, m.resolution, m.resolution);
-                if j.restore {
-                    let statics = self.static_atlas.as_ref().expect("made above");
-                    pass.set_pipeline(&self.restore);
-                    pass.set_bind_group(0, &statics.groups[page as usize], &[]);
-                } else {
-                    pass.set_pipeline(&self.clear);
-                    pass.set_bind_group(0, group, &offset);
+                match j.restore {
+                    Some(r) => {
+                        // Only where the block and the static depth differ.
+                        if r[2] > r[0] && r[3] > r[1] {
+                            let statics = self.static_atlas.as_ref().expect("made above");
+                            pass.set_scissor_rect(b.x + r[0], b.y + r[1], r[2] - r[0], r[3] - r[1]);
+                            pass.set_pipeline(&self.restore);
+                            pass.set_bind_group(0, &statics.groups[page as usize], &[]);
+                            pass.draw(0..3, 0..1);
+                        }
+                        pass.set_scissor_rect(b.x, b.y, m.resolution, m.resolution);
+                    }
+                    None => {
+                        pass.set_scissor_rect(b.x, b.y, m.resolution, m.resolution);
+                        pass.set_pipeline(&self.clear);
+                        pass.set_bind_group(0, group, &offset);
+                        pass.draw(0..3, 0..1);
+                    }
                 }
-                pass.draw(0..3, 0..1);
                 pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, group, &offset);
                 let mut opaque = true;
@@ -1520,15 +1581,18 @@ impl ShadowPass {
         for (m, fill) in &draw {
             if let Some(b) = m.block {
                 let kept = self.planner.held.get(&b).and_then(|h| h.static_depth);
-                let static_depth = match fill {
-                    Fill::StaticFirst(k) => Some(*k),
-                    _ => kept,
+                let (static_depth, dirty) = match fill {
+                    Fill::StaticFirst(k) => (Some(*k), dynamic_rect(cx.plan.frame, m)),
+                    Fill::Restore(_) => (kept, dynamic_rect(cx.plan.frame, m)),
+                    // Drawn whole, with whatever static casters it has now.
+                    Fill::Whole => (kept, [0, 0, m.resolution, m.resolution]),
                 };
                 self.planner.held.insert(
                     b,
                     Held {
                         live: m.key,
                         static_depth,
+                        dirty,
                     },
                 );
             }
