@@ -18,9 +18,10 @@
 //! Static and dynamic casters are cached apart: a map whose casters are both static
 //! (`InstanceData::static_caster`, the glTF node extras `lamplight_static`) and dynamic
 //! keeps its static casters' depth in the same block of a static-depth atlas. When only
-//! its dynamic casters moved, the block is restored from there (wgpu copies depth only
-//! as whole subresources, so the copy is a draw writing `frag_depth`,
-//! `shaders/shadows/restore.wgsl`) and only the dynamic casters are drawn over it; when
+//! its dynamic casters moved, the block is restored from there over the texels they
+//! covered when it was last drawn (wgpu copies depth only as whole subresources, so the
+//! copy is a scissored draw writing `frag_depth`, `shaders/shadows/restore.wgsl`) and
+//! only the dynamic casters are drawn over it; when
 //! a static caster, the light or the map's projection changed, the static depth is
 //! drawn again first. Reverse-Z with a `Greater` test keeps the nearest depth whatever
 //! the order, so the result is the depth drawing every caster at once gives, bit for bit.
