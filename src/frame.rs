@@ -337,6 +337,8 @@ pub struct ViewSettings {
     pub shadows: ShadowConfig,
     /// Post-process anti-aliasing of the display image, after tonemapping.
     pub anti_aliasing: AntiAliasing,
+    /// What MLAA's and SMAA's edge detection looks at: display luma or scene depth.
+    pub aa_edges: AaEdges,
     /// How blended (`alphaMode: BLEND`) surfaces are composited.
     pub transparency: Transparency,
     /// Count the HDR target's NaN and infinite pixels on the GPU into the stats
@@ -586,17 +588,53 @@ pub enum AntiAliasing {
     /// area under the reconstructed silhouette, a blend with the neighbours.
     Mlaa,
     /// SMAA 1x (Jimenez et al. 2012): MLAA's passes with local contrast adaptation in
-    /// the edge detection, diagonal patterns and sharp-corner preservation.
+    /// the edge detection, diagonal patterns and sharp-corner preservation; the edge
+    /// search reads two pixels per bilinear fetch and decodes the last one with a search
+    /// texture, and the blend weights come from a precomputed area texture (both
+    /// generated at start-up, `render::smaa_tables`).
     Smaa,
+    /// SMAA with the area computed in the shader from the same silhouette, and the edge
+    /// search one pixel at a time (no textures).
+    SmaaAnalytic,
+}
+
+/// The edge detection of MLAA and SMAA.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum AaEdges {
+    /// Steps in display luma: every visible edge, shading and texture included.
+    #[default]
+    Luma,
+    /// Steps in depth that no plane through either side explains: geometric edges only,
+    /// found also between surfaces of the same colour, and blind to texture and shadow edges.
+    Depth,
+}
+
+impl AaEdges {
+    pub const ALL: [AaEdges; 2] = [AaEdges::Luma, AaEdges::Depth];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AaEdges::Luma => "luma",
+            AaEdges::Depth => "depth",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<AaEdges> {
+        AaEdges::ALL.into_iter().find(|v| v.name() == s)
+    }
 }
 
 impl AntiAliasing {
-    pub const ALL: [AntiAliasing; 5] = [
+    pub const ALL: [AntiAliasing; 6] = [
         AntiAliasing::Auto,
         AntiAliasing::Off,
         AntiAliasing::Fxaa,
         AntiAliasing::Mlaa,
         AntiAliasing::Smaa,
+        AntiAliasing::SmaaAnalytic,
     ];
 
     pub fn name(self) -> &'static str {
@@ -606,6 +644,7 @@ impl AntiAliasing {
             AntiAliasing::Fxaa => "fxaa",
             AntiAliasing::Mlaa => "mlaa",
             AntiAliasing::Smaa => "smaa",
+            AntiAliasing::SmaaAnalytic => "smaa-analytic",
         }
     }
 
@@ -795,6 +834,7 @@ impl Default for ViewSettings {
             exact_surface: false,
             shadows: ShadowConfig::DEFAULT,
             anti_aliasing: AntiAliasing::Auto,
+            aa_edges: AaEdges::Luma,
             transparency: Transparency::Sorted,
             count_nonfinite: false,
             ambient_occlusion: AmbientOcclusion::DEFAULT,

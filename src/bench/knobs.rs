@@ -114,10 +114,16 @@ knobs! {
             frame.lights_generation = frame.lights_generation.wrapping_add(1 << 40);
         },
     }
-    /// Anti-aliasing of the display image: `off`, `fxaa`, `mlaa` or `smaa`.
+    /// Anti-aliasing of the display image: `off`, `fxaa`, `mlaa`, `smaa` or
+    /// `smaa-analytic`.
     aa: crate::frame::AntiAliasing {
         check: |_v| Ok(()),
         apply: |frame, v| frame.view.settings.anti_aliasing = v,
+    }
+    /// MLAA's and SMAA's edge detection: `luma` or `depth`.
+    aa_edges: crate::frame::AaEdges {
+        check: |_v| Ok(()),
+        apply: |frame, v| frame.view.settings.aa_edges = v,
     }
     /// Ambient occlusion: `mode` (`off`, `ssao`), `radius` (m), `quality` (`low` ..
     /// `ultra`), `intensity`, as `ViewSettings::ambient_occlusion`.

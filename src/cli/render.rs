@@ -3,7 +3,7 @@
 use super::{CliError, SceneDefaults, median, parse_method, parse_size, parse_view};
 use lamplight::ecs::{RenderOutput, SceneApp};
 use lamplight::frame::{
-    AntiAliasing, DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter,
+    AaEdges, AntiAliasing, DebugView, LightingMethod, LightmapFilter, ShadowConfig, ShadowFilter,
     ShadowSettings, Transparency, ViewSettings,
 };
 use lamplight::render::{ExposureStats, FrameStats, GpuContext, HeadlessRenderer, ShadowMapStats};
@@ -103,6 +103,10 @@ pub struct RenderArgs {
     /// (auto: smaa on a hardware GPU, off on a CPU adapter; off under --ssaa)
     #[arg(long, default_value = "auto", value_parser = parse_aa)]
     pub aa: AntiAliasing,
+    /// What MLAA's and SMAA's edge detection looks at: luma (display luma) | depth
+    /// (depth steps: geometric edges only)
+    #[arg(long, default_value = "luma", value_parser = parse_aa_edges)]
+    pub aa_edges: AaEdges,
     /// Supersampling ground truth: render N (4, 16 or 64) samples per pixel on a grid,
     /// at sqrt(N) times the size, and box-filter down in linear light.
     #[arg(long, default_value_t = 1, value_parser = parse_ssaa)]
@@ -122,6 +126,15 @@ fn parse_aa(s: &str) -> Result<AntiAliasing, String> {
         format!(
             "unknown anti-aliasing `{s}`; one of: {}",
             AntiAliasing::ALL.map(|v| v.name()).join(", ")
+        )
+    })
+}
+
+fn parse_aa_edges(s: &str) -> Result<AaEdges, String> {
+    AaEdges::parse(s).ok_or_else(|| {
+        format!(
+            "unknown edge detection `{s}`; one of: {}",
+            AaEdges::ALL.map(|v| v.name()).join(", ")
         )
     })
 }
@@ -325,6 +338,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         } else {
             a.aa
         },
+        aa_edges: a.aa_edges,
         debug_view: a.view,
         lighting: a.method,
         exact_surface: a.exact_surface,

@@ -14,6 +14,7 @@ pub mod sanitize;
 pub mod scene_gpu;
 pub mod shader_lib;
 pub mod shadow_atlas;
+pub mod smaa_tables;
 pub mod stats;
 pub mod surface;
 pub mod targets;

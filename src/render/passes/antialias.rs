@@ -1,25 +1,103 @@
 //! Post-process anti-aliasing of the display image ([`crate::frame::AntiAliasing`]):
 //! FXAA in one pass, MLAA and SMAA 1x in three (edges, blend weights, blend). It reads
 //! the display image the tonemap pass (or a fused lighting pass) wrote and writes the
-//! next one, so a game's passes after tonemapping see the anti-aliased image.
+//! next one, so a game's passes after tonemapping see the anti-aliased image. SMAA's
+//! area and search textures are generated once ([`crate::render::smaa_tables`]) and kept
+//! here; with [`AaEdges::Depth`] the edge pass reads the depth buffer instead of luma.
 
-use crate::frame::AntiAliasing;
+use crate::frame::{AaEdges, AntiAliasing};
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
 use crate::render::shader_lib::ShaderVariant;
+use crate::render::smaa_tables;
 use crate::render::targets::Target;
+use wgpu::util::DeviceExt;
 
 pub const FXAA: ShaderVariant = ShaderVariant::new("post/fxaa.wgsl", &[]);
 pub const MLAA: ShaderVariant = ShaderVariant::new("post/mlaa.wgsl", &[]);
-pub const SMAA: ShaderVariant = ShaderVariant::new("post/mlaa.wgsl", &["SMAA"]);
+pub const SMAA: ShaderVariant = ShaderVariant::new("post/mlaa.wgsl", &["SMAA", "AREA_TEX"]);
+pub const SMAA_ANALYTIC: ShaderVariant = ShaderVariant::new("post/mlaa.wgsl", &["SMAA"]);
+pub const MLAA_DEPTH: ShaderVariant = ShaderVariant::new("post/mlaa.wgsl", &["DEPTH_EDGES"]);
+pub const SMAA_DEPTH: ShaderVariant =
+    ShaderVariant::new("post/mlaa.wgsl", &["SMAA", "AREA_TEX", "DEPTH_EDGES"]);
+pub const SMAA_ANALYTIC_DEPTH: ShaderVariant =
+    ShaderVariant::new("post/mlaa.wgsl", &["SMAA", "DEPTH_EDGES"]);
 
 /// The edges (left, top) and the blend weights between MLAA's passes.
 const EDGES_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg8Unorm;
 const WEIGHTS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 /// Every variant the pass can build, for the shader validation test.
-pub fn variants() -> [ShaderVariant; 3] {
-    [FXAA, MLAA, SMAA]
+pub fn variants() -> [ShaderVariant; 7] {
+    [
+        FXAA,
+        MLAA,
+        SMAA,
+        SMAA_ANALYTIC,
+        MLAA_DEPTH,
+        SMAA_DEPTH,
+        SMAA_ANALYTIC_DEPTH,
+    ]
+}
+
+/// The variant of a three-pass mode with its edge detection.
+fn morphological_variant(mode: AntiAliasing, edges: AaEdges) -> ShaderVariant {
+    let depth = edges == AaEdges::Depth;
+    match (mode, depth) {
+        (AntiAliasing::Smaa, false) => SMAA,
+        (AntiAliasing::Smaa, true) => SMAA_DEPTH,
+        (AntiAliasing::SmaaAnalytic, false) => SMAA_ANALYTIC,
+        (AntiAliasing::SmaaAnalytic, true) => SMAA_ANALYTIC_DEPTH,
+        (_, false) => MLAA,
+        (_, true) => MLAA_DEPTH,
+    }
+}
+
+/// SMAA's area and search textures, uploaded once.
+#[derive(Debug)]
+struct Tables {
+    area: wgpu::TextureView,
+    search: wgpu::TextureView,
+}
+
+impl Tables {
+    fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> Tables {
+        let upload = |label, side, data: &[u8]| {
+            device
+                .create_texture_with_data(
+                    queue,
+                    &wgpu::TextureDescriptor {
+                        label: Some(label),
+                        size: wgpu::Extent3d {
+                            width: side,
+                            height: side,
+                            depth_or_array_layers: 1,
+                        },
+                        mip_level_count: 1,
+                        sample_count: 1,
+                        dimension: wgpu::TextureDimension::D2,
+                        format: wgpu::TextureFormat::Rg8Unorm,
+                        usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                        view_formats: &[],
+                    },
+                    wgpu::util::TextureDataOrder::LayerMajor,
+                    data,
+                )
+                .create_view(&Default::default())
+        };
+        Tables {
+            area: upload(
+                "smaa area",
+                smaa_tables::AREA_SIZE,
+                &smaa_tables::area_texture(),
+            ),
+            search: upload(
+                "smaa search",
+                smaa_tables::SEARCH_SIZE,
+                &smaa_tables::search_texture(),
+            ),
+        }
+    }
 }
 
 #[derive(Debug)]
@@ -44,14 +122,17 @@ struct Intermediate {
 #[derive(Debug)]
 pub struct AntiAliasPass {
     output: wgpu::TextureFormat,
-    /// Display image and bilinear sampler (FXAA); two textures (MLAA's passes).
+    /// Display image and bilinear sampler (FXAA); two textures (MLAA's passes); the
+    /// edges, sampler and SMAA's tables (SMAA's weights); the depth (depth edges).
     fxaa_layout: wgpu::BindGroupLayout,
     pair_layout: wgpu::BindGroupLayout,
+    tables_layout: wgpu::BindGroupLayout,
+    depth_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     /// Built on first use: a game that never anti-aliases compiles none of them.
     fxaa: Option<wgpu::RenderPipeline>,
-    mlaa: Option<Morphological>,
-    smaa: Option<Morphological>,
+    morphological: Vec<((AntiAliasing, AaEdges), Morphological)>,
+    tables: Option<Tables>,
     intermediate: Option<Intermediate>,
 }
 
@@ -77,6 +158,27 @@ impl AntiAliasPass {
             label: Some("mlaa"),
             entries: &[texture(0), texture(1)],
         });
+        let tables_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("smaa weights"),
+            entries: &[
+                texture(0),
+                texture(1),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+                texture(3),
+                texture(4),
+            ],
+        });
+        let depth_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("aa depth edges"),
+            entries: &[super::texture_entry(5, wgpu::TextureSampleType::Depth)],
+        });
+        // Clamped at the border (the default address mode), linear: MLAA's bilinear
+        // edge fetches and FXAA.
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("antialias"),
             mag_filter: wgpu::FilterMode::Linear,
@@ -87,10 +189,12 @@ impl AntiAliasPass {
             output,
             fxaa_layout,
             pair_layout,
+            tables_layout,
+            depth_layout,
             sampler,
             fxaa: None,
-            mlaa: None,
-            smaa: None,
+            morphological: Vec::new(),
+            tables: None,
             intermediate: None,
         }
     }
@@ -105,10 +209,16 @@ impl AntiAliasPass {
         depth_stencil: Option<wgpu::DepthStencilState>,
     ) -> wgpu::RenderPipeline {
         // Sampling an sRGB-format display image returns linear values.
-        let constants = [(
+        let linear = (
             "DISPLAY_LINEAR",
             if self.output.is_srgb() { 1.0 } else { 0.0 },
-        )];
+        );
+        let distances = ("AREA_DISTANCES", smaa_tables::AREA_DISTANCES as f64);
+        let constants: &[(&str, f64)] = if variant.flags.contains(&"AREA_TEX") {
+            &[linear, distances]
+        } else {
+            &[linear]
+        };
         super::fullscreen_pipeline_with(
             device,
             variant,
@@ -116,7 +226,7 @@ impl AntiAliasPass {
             format,
             entry,
             depth_stencil,
-            &constants,
+            constants,
         )
     }
 
@@ -128,6 +238,10 @@ impl AntiAliasPass {
     ) -> Morphological {
         use super::shadow_stencil::{face, stencil_equal, stencil_state};
         let layouts = [view_layout, &self.pair_layout];
+        let depth = variant.flags.contains(&"DEPTH_EDGES");
+        let edge_layouts = [view_layout, &self.depth_layout];
+        let tables = variant.flags.contains(&"AREA_TEX");
+        let weight_layouts = [view_layout, &self.tables_layout];
         let mark = stencil_state(
             face(
                 wgpu::CompareFunction::Always,
@@ -144,12 +258,19 @@ impl AntiAliasPass {
         );
         let (v, l) = (variant, &layouts);
         Morphological {
-            edges: self.pipeline(device, v, "fs_edges", l, EDGES_FORMAT, Some(mark)),
+            edges: self.pipeline(
+                device,
+                v,
+                "fs_edges",
+                if depth { &edge_layouts } else { l },
+                EDGES_FORMAT,
+                Some(mark),
+            ),
             weights: self.pipeline(
                 device,
                 v,
                 "fs_weights",
-                l,
+                if tables { &weight_layouts } else { l },
                 WEIGHTS_FORMAT,
                 Some(stencil_equal()),
             ),
@@ -201,10 +322,16 @@ impl Pass for AntiAliasPass {
             .writes([Resource::DISPLAY])
             .skip_if(skip(plan));
         match plan.anti_aliasing() {
-            AntiAliasing::Mlaa | AntiAliasing::Smaa => decl
-                .subpass("aa_edges")
-                .subpass("aa_weights")
-                .subpass("aa_blend"),
+            AntiAliasing::Mlaa | AntiAliasing::Smaa | AntiAliasing::SmaaAnalytic => {
+                let decl = if plan.frame.view.settings.aa_edges == AaEdges::Depth {
+                    decl.reads([Resource::DEPTH])
+                } else {
+                    decl
+                };
+                decl.subpass("aa_edges")
+                    .subpass("aa_weights")
+                    .subpass("aa_blend")
+            }
             _ => decl,
         }
     }
@@ -240,18 +367,33 @@ impl Pass for AntiAliasPass {
             super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, &group], None);
             return;
         }
-        let smaa = mode == AntiAliasing::Smaa;
-        if (if smaa { &self.smaa } else { &self.mlaa }).is_none() {
-            let built =
-                self.morphological(device, cx.view_layout, if smaa { &SMAA } else { &MLAA });
-            *(if smaa { &mut self.smaa } else { &mut self.mlaa }) = Some(built);
+        let edges = cx.plan.frame.view.settings.aa_edges;
+        let key = (mode, edges);
+        let variant = morphological_variant(mode, edges);
+        if !self.morphological.iter().any(|(k, _)| *k == key) {
+            let built = self.morphological(device, cx.view_layout, &variant);
+            self.morphological.push((key, built));
         }
+        let tables = variant.flags.contains(&"AREA_TEX");
+        if tables && self.tables.is_none() {
+            self.tables = Some(Tables::new(device, cx.queue));
+        }
+        let depth = match edges {
+            AaEdges::Depth => match cx.read(Resource::DEPTH) {
+                Some(d) => Some(d),
+                None => return,
+            },
+            AaEdges::Luma => None,
+        };
         let size = (cx.plan.frame.view.width, cx.plan.frame.view.height);
         self.intermediate(device, size);
         let t = self.intermediate.as_ref().expect("made above");
-        let p = if smaa { &self.smaa } else { &self.mlaa }
-            .as_ref()
-            .expect("built above");
+        let p = &self
+            .morphological
+            .iter()
+            .find(|(k, _)| *k == key)
+            .expect("built above")
+            .1;
         let pair = |label, a: &wgpu::TextureView, b: &wgpu::TextureView| {
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(label),
@@ -268,19 +410,43 @@ impl Pass for AntiAliasPass {
                 ],
             })
         };
+        let edge_group = match depth {
+            Some(depth) => device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("aa depth edges"),
+                layout: &self.depth_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: wgpu::BindingResource::TextureView(depth),
+                }],
+            }),
+            None => pair("aa edges", input, input),
+        };
+        let weight_group = match (&self.tables, tables) {
+            (Some(tables), true) => {
+                let view = |binding, view| wgpu::BindGroupEntry {
+                    binding,
+                    resource: wgpu::BindingResource::TextureView(view),
+                };
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("smaa weights"),
+                    layout: &self.tables_layout,
+                    entries: &[
+                        view(0, &t.edges.view),
+                        view(1, input),
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: wgpu::BindingResource::Sampler(&self.sampler),
+                        },
+                        view(3, &tables.area),
+                        view(4, &tables.search),
+                    ],
+                })
+            }
+            _ => pair("aa weights", &t.edges.view, input),
+        };
         let steps = [
-            (
-                "aa_edges",
-                &p.edges,
-                pair("aa edges", input, input),
-                &t.edges.view,
-            ),
-            (
-                "aa_weights",
-                &p.weights,
-                pair("aa weights", &t.edges.view, input),
-                &t.weights.view,
-            ),
+            ("aa_edges", &p.edges, edge_group, &t.edges.view),
+            ("aa_weights", &p.weights, weight_group, &t.weights.view),
             (
                 "aa_blend",
                 &p.blend,
