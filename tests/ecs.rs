@@ -25,6 +25,7 @@ const SETTINGS: ViewSettings = ViewSettings {
     exact_surface: false,
     shadows: lamplight::frame::ShadowConfig::DEFAULT,
     anti_aliasing: lamplight::frame::AntiAliasing::Off,
+    aa_edges: lamplight::frame::AaEdges::Luma,
     transparency: lamplight::frame::Transparency::Oit,
     count_nonfinite: false,
     ambient_occlusion: lamplight::frame::AmbientOcclusion::DEFAULT,
