@@ -389,3 +389,60 @@ fn resized_and_moved_maps_are_never_stale() {
     // And the comparison can fail: a fresh renderer's image of the unmoved box differs.
     assert_ne!(before, expected);
 }
+
+/// The uniform shadow tables (`SHADOW_UBO`) against the storage tables on arena_256,
+/// whose 1512 maps need all three uniform windows: with every lighting method the image
+/// is the storage path's, bit for bit, and the stats say which path each frame took. A
+/// map read from the wrong window (or the wrong rows of it) shadows some light with
+/// another's map, which changes pixels.
+#[test]
+fn uniform_shadow_windows_shade_like_the_storage_tables() {
+    use lamplight::frame::LightingMethod;
+    let base = arena(256, 320, 180);
+    let ctx = gpu();
+    let mut uniform = HeadlessRenderer::new(&ctx);
+    let mut storage = HeadlessRenderer::new(&ctx);
+    storage.renderer.set_uniform_shadow_tables(false);
+    for r in [&mut uniform, &mut storage] {
+        r.keep_hdr(true);
+    }
+    let mut unshadowed = base.clone();
+    for l in Arc::make_mut(&mut unshadowed.lights) {
+        l.shadows = ShadowSettings::default();
+    }
+    for method in LightingMethod::ALL {
+        if !lamplight::render::renderer::implemented(method) || method == LightingMethod::Auto {
+            continue;
+        }
+        let mut f = base.clone();
+        f.view.settings.lighting = method;
+        let (su, a) = render(&mut uniform, &f);
+        let (ss, b) = render(&mut storage, &f);
+        let says = |s: &lamplight::render::FrameStats, what: &str| {
+            s.shader_specialisations.iter().any(|l| l.contains(what))
+        };
+        assert!(
+            says(&su, "SHADOW_UBO") && says(&su, "1512 maps' shadow entries in 3 uniform windows"),
+            "{method:?}: {:?}",
+            su.shader_specialisations
+        );
+        assert!(
+            says(
+                &ss,
+                "storage shadow tables: uniform shadow tables turned off"
+            ),
+            "{method:?}: {:?}",
+            ss.shader_specialisations
+        );
+        let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+        assert_eq!(
+            differ, 0,
+            "{method:?}: {differ} channels differ from the storage path"
+        );
+        // Not vacuous: the shadows change the image.
+        let mut u = unshadowed.clone();
+        u.view.settings.lighting = method;
+        let (_, plain) = render(&mut storage, &u);
+        assert_ne!(plain, a, "{method:?}: the frame is shadowed");
+    }
+}

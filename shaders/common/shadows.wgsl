@@ -1,5 +1,6 @@
 // Shadow-map visibility (flag SHADOWS), multiplied into every light in `add_light`.
 // Mirrors `render::gpu_types::GpuShadowMap`. The includer declares `view`.
+#flags SHADOW_UBO
 //
 // Bias without hand tuning: the receiver moves along its normal by a fraction of the
 // world size of a shadow texel there, and each tap's reference depth follows the
@@ -42,6 +43,66 @@ const GOLDEN_ANGLE: f32 = 2.39996323;
 @group(0) @binding(4) var<storage, read> shadow_maps: array<ShadowMap>;
 
 #include "common/light_shadows.wgsl"
+
+#if SHADOW_UBO
+// The same tables in uniform windows of 4096 rows (`passes::SHADOW_TABLE_WINDOWS`,
+// `ShadowPlan::uniform_table`): light i's entry in rows 2i, 2i + 1 of window 0; map k
+// in the 7 rows of slot view.flags.y + k, 585 slots a window (none across two);
+// view.flags.z windows are in use. SIMD drivers gather uniform elements several times
+// faster than they load storage ones.
+const SHADOW_WINDOW_ROWS: u32 = 4096u;
+const SHADOW_WINDOW_SLOTS: u32 = 585u;
+struct ShadowWindow {
+    rows: array<vec4<u32>, SHADOW_WINDOW_ROWS>,
+}
+@group(0) @binding(6) var<uniform> shadow_window_0: ShadowWindow;
+@group(0) @binding(7) var<uniform> shadow_window_1: ShadowWindow;
+@group(0) @binding(8) var<uniform> shadow_window_2: ShadowWindow;
+
+// A map from its 7 rows: the matrix's columns, viewport, extent (w: the least caster
+// depth, `split.x`), params.
+fn shadow_map_of_rows(c0: vec4<u32>, c1: vec4<u32>, c2: vec4<u32>, c3: vec4<u32>, viewport: vec4<u32>, extent: vec4<u32>, params: vec4<u32>) -> ShadowMap {
+    let clip = mat4x4<f32>(bitcast<vec4<f32>>(c0), bitcast<vec4<f32>>(c1), bitcast<vec4<f32>>(c2), bitcast<vec4<f32>>(c3));
+    let e = bitcast<vec4<f32>>(extent);
+    return ShadowMap(clip, bitcast<vec4<f32>>(viewport), e, bitcast<vec4<f32>>(params), vec4<f32>(e.w, 0.0, 0.0, 0.0));
+}
+
+fn light_shadow(i: u32) -> LightShadow {
+    return LightShadow(shadow_window_0.rows[2u * i], bitcast<vec4<f32>>(shadow_window_0.rows[2u * i + 1u]));
+}
+
+// Map `index`. Windows past the frame's count are skipped (a uniform branch); within
+// it, every window's rows are loaded and the pixel keeps its own (WGSL cannot index
+// bindings).
+fn shadow_map(index: u32) -> ShadowMap {
+    let s = view.flags.y + index;
+    let w = s / SHADOW_WINDOW_SLOTS;
+    let k = (s % SHADOW_WINDOW_SLOTS) * 7u;
+    var m = shadow_map_of_rows(shadow_window_0.rows[k], shadow_window_0.rows[k + 1u], shadow_window_0.rows[k + 2u], shadow_window_0.rows[k + 3u], shadow_window_0.rows[k + 4u], shadow_window_0.rows[k + 5u], shadow_window_0.rows[k + 6u]);
+    let windows = view.flags.z;
+    if windows > 1u {
+        let m1 = shadow_map_of_rows(shadow_window_1.rows[k], shadow_window_1.rows[k + 1u], shadow_window_1.rows[k + 2u], shadow_window_1.rows[k + 3u], shadow_window_1.rows[k + 4u], shadow_window_1.rows[k + 5u], shadow_window_1.rows[k + 6u]);
+        if w == 1u {
+            m = m1;
+        }
+    }
+    if windows > 2u {
+        let m2 = shadow_map_of_rows(shadow_window_2.rows[k], shadow_window_2.rows[k + 1u], shadow_window_2.rows[k + 2u], shadow_window_2.rows[k + 3u], shadow_window_2.rows[k + 4u], shadow_window_2.rows[k + 5u], shadow_window_2.rows[k + 6u]);
+        if w == 2u {
+            m = m2;
+        }
+    }
+    return m;
+}
+#else
+fn light_shadow(i: u32) -> LightShadow {
+    return light_shadows[i];
+}
+
+fn shadow_map(index: u32) -> ShadowMap {
+    return shadow_maps[index];
+}
+#endif
 
 // Which of the light's maps covers `p` (camera-relative), -1 for none. Straight-line
 // code: lavapipe runs both sides of every branch and a loop's first iteration whatever
@@ -107,9 +168,9 @@ fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
 // straight-line (a pixel without a map to sample just gets no taps), and there is one
 // blocker loop and one filter loop, whatever the filter.
 fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l: vec3<f32>) -> f32 {
-    let ls = light_shadows[i];
+    let ls = light_shadow(i);
     let index = shadow_map_index(ls, ty, light_position, sh.p);
-    let m = shadow_maps[u32(max(index, 0))];
+    let m = shadow_map(u32(max(index, 0)));
     let res = m.viewport.w;
     let ortho = m.params.x > 0.5;
     let n = sh.s.n;

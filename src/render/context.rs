@@ -137,7 +137,14 @@ impl GpuContext {
         }
         let retains_freed_memory =
             adapter.get_info().device_type == wgpu::DeviceType::Cpu && retain_freed_memory();
-        let limits = wgpu::Limits::default().using_resolution(adapter.limits());
+        let mut limits = wgpu::Limits::default().using_resolution(adapter.limits());
+        // The uniform shadow tables (`SHADOW_UBO`) bind a few uniform buffers more than
+        // the default allows, where the adapter can (lavapipe: 15).
+        limits.max_uniform_buffers_per_shader_stage = adapter
+            .limits()
+            .max_uniform_buffers_per_shader_stage
+            .min(crate::render::passes::UNIFORM_BUFFERS_WITH_SHADOW_TABLES)
+            .max(limits.max_uniform_buffers_per_shader_stage);
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("lamplight"),

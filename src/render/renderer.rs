@@ -108,6 +108,12 @@ pub struct Renderer {
     output_format: wgpu::TextureFormat,
     view_layout: wgpu::BindGroupLayout,
     shadows: ShadowPass,
+    /// The view group binds the uniform shadow tables (group 0, 6–8): the device allows
+    /// [`super::passes::UNIFORM_BUFFERS_WITH_SHADOW_TABLES`] uniform buffers per stage.
+    /// Without them, or when [`Renderer::set_uniform_shadow_tables`] turned them off,
+    /// shadows read the storage tables.
+    shadow_tables_bound: bool,
+    shadow_tables_on: bool,
     /// The environment map's prefiltered cube, SH and BRDF table (group 0, 16–19).
     environment: super::passes::environment::EnvironmentGpu,
     /// The reflection probes' cubes and table (group 0, 20–21).
@@ -237,6 +243,22 @@ impl Renderer {
         let fragment = wgpu::ShaderStages::FRAGMENT;
         let env_entries = super::passes::environment::view_layout_entries();
         let probe_entries = super::passes::probes::view_layout_entries();
+        let shadow_tables_bound = device.limits().max_uniform_buffers_per_shader_stage
+            >= super::passes::UNIFORM_BUFFERS_WITH_SHADOW_TABLES;
+        let table_entries: Vec<wgpu::BindGroupLayoutEntry> = (0
+            ..super::passes::SHADOW_TABLE_WINDOWS as u32)
+            .filter(|_| shadow_tables_bound)
+            .map(|w| wgpu::BindGroupLayoutEntry {
+                binding: 6 + w,
+                visibility: fragment,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
         let view_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("view"),
             // The view, then the shadow maps the SHADOWS variants sample.
@@ -281,7 +303,11 @@ impl Renderer {
                 // The reflection probes (`PROBES` variants): 20 table, 21 cube array.
                 probe_entries[0],
                 probe_entries[1],
-            ],
+            ]
+            .into_iter()
+            // The uniform shadow tables (`SHADOW_UBO` variants): 6, 7, 8.
+            .chain(table_entries)
+            .collect::<Vec<_>>(),
         });
         let shadows = ShadowPass::new(device);
         let mut scene = SceneGpu::new(device, &ctx.queue);
@@ -354,6 +380,8 @@ impl Renderer {
             graph: None,
             view_layout,
             shadows,
+            shadow_tables_bound,
+            shadow_tables_on: true,
             environment: super::passes::environment::EnvironmentGpu::new(device, &ctx.queue),
             probes: super::passes::probes::ProbesGpu::new(device),
             output_format,
@@ -390,6 +418,14 @@ impl Renderer {
         self.frames_in_flight
     }
 
+    /// Whether shadowed frames may read the shadow tables from uniform windows
+    /// (`SHADOW_UBO`, on by default where the device allows it); off, they read the
+    /// storage tables. For comparing the two paths.
+    pub fn set_uniform_shadow_tables(&mut self, on: bool) {
+        self.shadow_tables_on = on;
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn view_group(
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
@@ -398,9 +434,21 @@ impl Renderer {
         scene: &SceneGpu,
         environment: &super::passes::environment::EnvironmentGpu,
         probes: &super::passes::probes::ProbesGpu,
+        shadow_tables: bool,
     ) -> wgpu::BindGroup {
         let [e16, e17, e18, e19] = environment.bindings();
         let [p20, p21] = probes.bindings();
+        let window = (super::passes::SHADOW_WINDOW_ROWS * 16) as u64;
+        let tables = (0..super::passes::SHADOW_TABLE_WINDOWS as u32)
+            .filter(|_| shadow_tables)
+            .map(|w| wgpu::BindGroupEntry {
+                binding: 6 + w,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &shadows.table,
+                    offset: w as u64 * window,
+                    size: wgpu::BufferSize::new(window),
+                }),
+            });
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("view"),
             layout,
@@ -443,7 +491,10 @@ impl Renderer {
                 e19,
                 p20,
                 p21,
-            ],
+            ]
+            .into_iter()
+            .chain(tables)
+            .collect::<Vec<_>>(),
         })
     }
 
@@ -943,6 +994,12 @@ impl Renderer {
                 LightingMethod::DeferredTiled | LightingMethod::DeferredClustered
             );
         let point_lights_only = frame.lights.iter().all(|l| l.ty == LightType::Point);
+        // The shadow tables as uniform windows where they fit (with the uniform light
+        // table only: the light-list windows take the uniform bindings otherwise).
+        let shadow_table =
+            (shadows_sampled && light_ubo && self.shadow_tables_bound && self.shadow_tables_on)
+                .then(|| shadow_plan.uniform_layout())
+                .flatten();
         let mut flags = LightingFlags::default()
             .with(LightingFlags::COUNT, settings.count_light_evaluations)
             .with(LightingFlags::HEATMAP, debug == DebugView::LightHeatmap)
@@ -956,6 +1013,7 @@ impl Renderer {
                 frame.environment.is_some() && debug == DebugView::Final,
             )
             .with(LightingFlags::PROBES, stats.probes.enabled)
+            .with(LightingFlags::SHADOW_UBO, shadow_table.is_some())
             .names();
         if has_lightmaps && method.is_deferred() {
             flags = with_lightmaps(flags);
@@ -1033,6 +1091,28 @@ impl Renderer {
                     .into()
             } else {
                 "SHADOWS on every pixel (see the shadow_stencil pass)".into()
+            });
+            let (lights, maps) = (shadow_plan.light_shadows.len(), shadow_plan.maps.len());
+            stats.shader_specialisations.push(match shadow_table {
+                Some(t) => format!(
+                    "SHADOW_UBO: {lights} lights' and {maps} maps' shadow entries in {} \
+                     uniform windows of 64 KiB; shading reads them there",
+                    t.windows
+                ),
+                None => format!(
+                    "storage shadow tables: {}",
+                    if !self.shadow_tables_bound {
+                        "the device binds too few uniform buffers per stage".to_string()
+                    } else if !self.shadow_tables_on {
+                        "uniform shadow tables turned off".to_string()
+                    } else if !light_ubo {
+                        format!("{lights} lights exceed the uniform light table")
+                    } else {
+                        format!(
+                            "{lights} lights' and {maps} maps' entries exceed the uniform windows"
+                        )
+                    }
+                ),
             });
         }
 
@@ -1144,6 +1224,10 @@ impl Renderer {
             // A light filters with PCSS: without one, the blocker search (a uniform
             // branch in `shadow_visibility`) is skipped outright.
             | (plan.shadows.light_shadows.iter().any(|e| e[1] > 0 && e[2] == 3) as u32) << 3;
+        if let Some(t) = shadow_table {
+            uniform.flags[1] = t.map_slot;
+            uniform.flags[2] = t.windows;
+        }
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;
         stats.draws = (self.scene.draws.len() + self.scene.lightmap_draws.len()) as u32;
@@ -1211,6 +1295,7 @@ impl Renderer {
                     &self.scene,
                     &self.environment,
                     &self.probes,
+                    self.shadow_tables_bound,
                 );
                 state.group = Some((version, group));
             }

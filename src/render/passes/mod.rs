@@ -49,7 +49,13 @@ use std::collections::HashMap;
 ///   (`common/environment.wgsl`); frames without one build none of that code.
 /// - `PROBES`: image-based light from the frame's reflection probes
 ///   (`common/probes.wgsl`); frames without probes build none of that code.
-pub const LIGHTING_FLAG_BITS: [&str; 9] = [
+/// - `SHADOW_UBO`: with `SHADOWS` and `LIGHT_UBO`, the shadow tables (each light's
+///   entry, each map's) read from up to [`SHADOW_TABLE_WINDOWS`] uniform bindings of
+///   64 KiB instead of the storage buffers, whose lane-by-lane loads made most of a
+///   cached shadowed frame's cost (BENCHMARKS.md, issue 24 item 1). Frames whose
+///   tables do not fit, or devices that cannot bind the extra uniform buffers, keep the
+///   storage path.
+pub const LIGHTING_FLAG_BITS: [&str; 10] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
@@ -59,6 +65,7 @@ pub const LIGHTING_FLAG_BITS: [&str; 9] = [
     "ENVIRONMENT",
     "PROBES",
     "LIGHT_WINDOWS",
+    "SHADOW_UBO",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
@@ -76,6 +83,7 @@ impl LightingFlags {
     pub const ENVIRONMENT: LightingFlags = LightingFlags(1 << 6);
     pub const PROBES: LightingFlags = LightingFlags(1 << 7);
     pub const LIGHT_WINDOWS: LightingFlags = LightingFlags(1 << 8);
+    pub const SHADOW_UBO: LightingFlags = LightingFlags(1 << 9);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
@@ -105,13 +113,28 @@ pub const LIGHT_UBO_CAPACITY: usize = 1024;
 /// bindings (`shaders/common/packed_lists.wgsl`).
 pub const LIGHT_WINDOWS_MAX: usize = 8;
 
+/// The shadow tables' uniform windows (`SHADOW_UBO`): 64 KiB each, 4096 rows of 16
+/// bytes. Window 0 starts with each light's entry (2 rows), then come the maps, 7 rows
+/// each, never across two windows ([`shadows::ShadowPlan::uniform_table`]). Three
+/// windows hold 256 lights and 1681 maps, or 1024 lights and 1462.
+pub const SHADOW_TABLE_WINDOWS: usize = 3;
+/// Rows of 16 bytes in one shadow-table window.
+pub const SHADOW_WINDOW_ROWS: usize = 4096;
+/// Uniform buffers a fragment stage binds with the shadow tables: the light-list
+/// shading's 12 (view, light table, environment, probes, materials, 7 light windows)
+/// plus [`SHADOW_TABLE_WINDOWS`]. Devices that allow fewer keep the storage path.
+pub const UNIFORM_BUFFERS_WITH_SHADOW_TABLES: u32 = 12 + SHADOW_TABLE_WINDOWS as u32;
+
 /// Whether a frame can ask for the [`LIGHTING_FLAG_BITS`] combination `bits`:
 /// `LIGHT_WINDOWS` is chosen only when the lights overflow the uniform table, so never
-/// with `LIGHT_UBO` or `NO_LIGHTS`. The shader validation skips the others.
+/// with `LIGHT_UBO` or `NO_LIGHTS`; `SHADOW_UBO` only with `SHADOWS` and `LIGHT_UBO`.
+/// The shader validation skips the others.
 pub fn lighting_flags_possible(bits: usize) -> bool {
     let has = |f: LightingFlags| bits & f.0 as usize != 0;
     !(has(LightingFlags::LIGHT_WINDOWS)
         && (has(LightingFlags::LIGHT_UBO) || has(LightingFlags::NO_LIGHTS)))
+        && !(has(LightingFlags::SHADOW_UBO)
+            && !(has(LightingFlags::SHADOWS) && has(LightingFlags::LIGHT_UBO)))
 }
 
 /// Every combination of [`LIGHTING_FLAG_BITS`], indexed by its bits, each followed by
@@ -194,9 +217,14 @@ pub fn kind_index(kind: crate::render::scene_gpu::MaterialKind) -> usize {
     }
 }
 
-/// `flags` without `SHADOWS`: the variant for pixels no shadow-mapped light reaches.
+/// `flags` without `SHADOWS` (and `SHADOW_UBO`): the variant for pixels no
+/// shadow-mapped light reaches.
 pub fn without_shadows(flags: &'static [&'static str]) -> &'static [&'static str] {
-    let rest: Vec<&str> = flags.iter().copied().filter(|f| *f != "SHADOWS").collect();
+    let rest: Vec<&str> = flags
+        .iter()
+        .copied()
+        .filter(|f| *f != "SHADOWS" && *f != "SHADOW_UBO")
+        .collect();
     [None, Some("LIGHTMAPS")]
         .into_iter()
         .flat_map(lighting_flag_sets)

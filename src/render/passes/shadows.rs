@@ -101,6 +101,62 @@ impl ShadowPlan {
     pub fn samples(&self) -> bool {
         !self.maps.is_empty()
     }
+
+    /// Where the maps start in the uniform shadow tables (`SHADOW_UBO`) and how many
+    /// windows the tables take, or `None` when they do not fit (see
+    /// [`super::SHADOW_TABLE_WINDOWS`]).
+    pub fn uniform_layout(&self) -> Option<UniformTableLayout> {
+        let per_window = super::SHADOW_WINDOW_ROWS / SHADOW_UBO_MAP_ROWS;
+        let map_slot = (2 * self.light_shadows.len()).div_ceil(SHADOW_UBO_MAP_ROWS);
+        let slots = map_slot + self.maps.len().max(1);
+        let windows = slots.div_ceil(per_window);
+        (windows <= super::SHADOW_TABLE_WINDOWS).then_some(UniformTableLayout {
+            map_slot: map_slot as u32,
+            windows: windows as u32,
+        })
+    }
+
+    /// The uniform shadow tables' bytes as `layout` lays them out, up to the last row
+    /// in use: light i's entry in rows 2i and 2i + 1 of window 0, map k in the 7 rows
+    /// of slot `layout.map_slot + k` (a window holds 585 slots; none crosses windows):
+    /// the matrix's columns, the viewport, the extent with the least caster depth
+    /// (`split.x`) in w, the params.
+    pub fn uniform_table(&self, layout: UniformTableLayout) -> Vec<u32> {
+        let per_window = super::SHADOW_WINDOW_ROWS / SHADOW_UBO_MAP_ROWS;
+        let slot_row = |s: usize| {
+            (s / per_window) * super::SHADOW_WINDOW_ROWS + (s % per_window) * SHADOW_UBO_MAP_ROWS
+        };
+        let end = slot_row(layout.map_slot as usize + self.maps.len());
+        let mut rows = vec![[0u32; 4]; end.max(2 * self.light_shadows.len())];
+        for (i, e) in self.light_shadows.iter().enumerate() {
+            rows[2 * i].copy_from_slice(&e[..4]);
+            rows[2 * i + 1].copy_from_slice(&e[4..]);
+        }
+        let bits = |v: [f32; 4]| v.map(f32::to_bits);
+        for (k, m) in self.maps.iter().enumerate() {
+            let r = slot_row(layout.map_slot as usize + k);
+            let g = &m.gpu;
+            for c in 0..4 {
+                rows[r + c] = bits(g.clip_from_camera[c]);
+            }
+            rows[r + 4] = bits(g.viewport);
+            rows[r + 5] = bits([g.extent[0], g.extent[1], g.extent[2], g.split[0]]);
+            rows[r + 6] = bits(g.params);
+        }
+        rows.into_iter().flatten().collect()
+    }
+}
+
+/// Rows of 16 bytes a map takes in the uniform shadow tables (`ShadowMap` less its
+/// unused fields: its least caster depth rides in the extent's w).
+pub const SHADOW_UBO_MAP_ROWS: usize = 7;
+
+/// Where the uniform shadow tables (`SHADOW_UBO`) put the maps: map 0's slot (view
+/// flags y) and the windows in use (view flags z).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UniformTableLayout {
+    pub map_slot: u32,
+    pub windows: u32,
 }
 
 fn light_name(l: &LightData) -> &'static str {
@@ -853,6 +909,9 @@ pub struct ShadowPass {
     pub linear: wgpu::Sampler,
     pub maps: GrowableBuffer,
     pub light_shadows: GrowableBuffer,
+    /// The uniform shadow tables (`SHADOW_UBO`): [`super::SHADOW_TABLE_WINDOWS`] windows
+    /// of 64 KiB, written in frames that read them.
+    pub table: wgpu::Buffer,
     /// Bumped when the atlas or a buffer the lighting passes bind is recreated.
     pub version: u64,
 }
@@ -975,6 +1034,12 @@ impl ShadowPass {
             linear: sampler("shadow pcf", wgpu::FilterMode::Linear),
             maps: GrowableBuffer::new(device, "shadow maps", storage),
             light_shadows: GrowableBuffer::new(device, "light shadows", storage),
+            table: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("shadow tables (uniform)"),
+                size: (super::SHADOW_TABLE_WINDOWS * super::SHADOW_WINDOW_ROWS * 16) as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
             version: 1,
         }
     }
@@ -1059,6 +1124,15 @@ impl ShadowPass {
         }
         bytes += (gpu.len() * size_of::<GpuShadowMap>() + cx.plan.shadows.light_shadows.len() * 32)
             as u64;
+        // The same tables as uniform windows, in frames that read those.
+        if cx.plan.flags.contains(&"SHADOW_UBO") {
+            if let Some(layout) = cx.plan.shadows.uniform_layout() {
+                let table = cx.plan.shadows.uniform_table(layout);
+                cx.queue
+                    .write_buffer(&self.table, 0, bytemuck::cast_slice(&table));
+                bytes += table.len() as u64 * 4;
+            }
+        }
         bytes += self.upload_casters(cx);
 
         // Which maps to draw.
