@@ -1,6 +1,6 @@
 // Shadow-map visibility (flag SHADOWS), multiplied into every light in `add_light`.
 // Mirrors `render::gpu_types::GpuShadowMap`. The includer declares `view`.
-#flags SHADOW_UBO
+#flags POINT_LIGHTS_ONLY SHADOW_UBO SHADOW_WINDOWS
 //
 // Bias without hand tuning: the receiver moves along its normal by a fraction of the
 // world size of a shadow texel there, and each tap's reference depth follows the
@@ -47,17 +47,19 @@ const GOLDEN_ANGLE: f32 = 2.39996323;
 #if SHADOW_UBO
 // The same tables in uniform windows of 4096 rows (`passes::SHADOW_TABLE_WINDOWS`,
 // `ShadowPlan::uniform_table`): light i's entry in rows 2i, 2i + 1 of window 0; map k
-// in the 7 rows of slot view.flags.y + k, 585 slots a window (none across two);
-// view.flags.z windows are in use. SIMD drivers gather uniform elements several times
-// faster than they load storage ones.
+// in the 7 rows of slot view.flags.y + k, 585 slots a window (none across two); the
+// maps of SHADOW_WINDOWS frames go on into windows 1 and 2. SIMD drivers gather
+// uniform elements several times faster than they load storage ones.
 const SHADOW_WINDOW_ROWS: u32 = 4096u;
 const SHADOW_WINDOW_SLOTS: u32 = 585u;
 struct ShadowWindow {
     rows: array<vec4<u32>, SHADOW_WINDOW_ROWS>,
 }
 @group(0) @binding(6) var<uniform> shadow_window_0: ShadowWindow;
+#if SHADOW_WINDOWS
 @group(0) @binding(7) var<uniform> shadow_window_1: ShadowWindow;
 @group(0) @binding(8) var<uniform> shadow_window_2: ShadowWindow;
+#endif
 
 // A map from its 7 rows: the matrix's columns, viewport, extent (w: the least caster
 // depth, `split.x`), params.
@@ -71,27 +73,23 @@ fn light_shadow(i: u32) -> LightShadow {
     return LightShadow(shadow_window_0.rows[2u * i], bitcast<vec4<f32>>(shadow_window_0.rows[2u * i + 1u]));
 }
 
-// Map `index`. Windows past the frame's count are skipped (a uniform branch); within
-// it, every window's rows are loaded and the pixel keeps its own (WGSL cannot index
-// bindings).
+// Map `index`. Under SHADOW_WINDOWS every window's rows are loaded and the pixel keeps
+// its own (WGSL cannot index bindings; a branch would run every side's loads anyway).
 fn shadow_map(index: u32) -> ShadowMap {
     let s = view.flags.y + index;
-    let w = s / SHADOW_WINDOW_SLOTS;
     let k = (s % SHADOW_WINDOW_SLOTS) * 7u;
     var m = shadow_map_of_rows(shadow_window_0.rows[k], shadow_window_0.rows[k + 1u], shadow_window_0.rows[k + 2u], shadow_window_0.rows[k + 3u], shadow_window_0.rows[k + 4u], shadow_window_0.rows[k + 5u], shadow_window_0.rows[k + 6u]);
-    let windows = view.flags.z;
-    if windows > 1u {
-        let m1 = shadow_map_of_rows(shadow_window_1.rows[k], shadow_window_1.rows[k + 1u], shadow_window_1.rows[k + 2u], shadow_window_1.rows[k + 3u], shadow_window_1.rows[k + 4u], shadow_window_1.rows[k + 5u], shadow_window_1.rows[k + 6u]);
-        if w == 1u {
-            m = m1;
-        }
+#if SHADOW_WINDOWS
+    let w = s / SHADOW_WINDOW_SLOTS;
+    let m1 = shadow_map_of_rows(shadow_window_1.rows[k], shadow_window_1.rows[k + 1u], shadow_window_1.rows[k + 2u], shadow_window_1.rows[k + 3u], shadow_window_1.rows[k + 4u], shadow_window_1.rows[k + 5u], shadow_window_1.rows[k + 6u]);
+    let m2 = shadow_map_of_rows(shadow_window_2.rows[k], shadow_window_2.rows[k + 1u], shadow_window_2.rows[k + 2u], shadow_window_2.rows[k + 3u], shadow_window_2.rows[k + 4u], shadow_window_2.rows[k + 5u], shadow_window_2.rows[k + 6u]);
+    if w == 1u {
+        m = m1;
     }
-    if windows > 2u {
-        let m2 = shadow_map_of_rows(shadow_window_2.rows[k], shadow_window_2.rows[k + 1u], shadow_window_2.rows[k + 2u], shadow_window_2.rows[k + 3u], shadow_window_2.rows[k + 4u], shadow_window_2.rows[k + 5u], shadow_window_2.rows[k + 6u]);
-        if w == 2u {
-            m = m2;
-        }
+    if w == 2u {
+        m = m2;
     }
+#endif
     return m;
 }
 #else
@@ -108,12 +106,15 @@ fn shadow_map(index: u32) -> ShadowMap {
 // code: lavapipe runs both sides of every branch and a loop's first iteration whatever
 // the condition, so a cascade loop would cost every shadowed light's every pixel.
 fn shadow_map_index(ls: LightShadow, ty: u32, light_pos: vec3<f32>, p: vec3<f32>) -> i32 {
+#if POINT_LIGHTS_ONLY
+#else
     // Cascades: the first whose split reaches the point's view depth.
     let depth = -to_view_space(view, p).z;
     let used = vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(ls.map.y);
     let past = select(vec4<u32>(0u), vec4<u32>(1u), (vec4<f32>(depth) > ls.splits) & used);
     let k = past.x + past.y + past.z + past.w;
     let cascade = select(-1, i32(ls.map.x + k), k < ls.map.y);
+#endif
     // Cube faces +X, -X, +Y, -Y, +Z, -Z.
     let d = p - light_pos;
     let a = abs(d);
@@ -125,7 +126,12 @@ fn shadow_map_index(ls: LightShadow, ty: u32, light_pos: vec3<f32>, p: vec3<f32>
         x_major,
     );
     let local = select(i32(ls.map.x), i32(ls.map.x + face), ls.map.y >= 6u);
+#if POINT_LIGHTS_ONLY
+    // No cascades to pick (and no view-space depth to compute for them).
+    return local;
+#else
     return select(local, cascade, ty == LIGHT_DIRECTIONAL);
+#endif
 }
 
 // Interleaved gradient noise: a per-pixel rotation of the tap disk.

@@ -1014,6 +1014,10 @@ impl Renderer {
             )
             .with(LightingFlags::PROBES, stats.probes.enabled)
             .with(LightingFlags::SHADOW_UBO, shadow_table.is_some())
+            .with(
+                LightingFlags::SHADOW_WINDOWS,
+                shadow_table.is_some_and(|t| t.windows > 1),
+            )
             .names();
         if has_lightmaps && method.is_deferred() {
             flags = with_lightmaps(flags);
@@ -1226,7 +1230,6 @@ impl Renderer {
             | (plan.shadows.light_shadows.iter().any(|e| e[1] > 0 && e[2] == 3) as u32) << 3;
         if let Some(t) = shadow_table {
             uniform.flags[1] = t.map_slot;
-            uniform.flags[2] = t.windows;
         }
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;

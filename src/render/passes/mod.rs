@@ -55,7 +55,12 @@ use std::collections::HashMap;
 ///   cached shadowed frame's cost (BENCHMARKS.md, issue 24 item 1). Frames whose
 ///   tables do not fit, or devices that cannot bind the extra uniform buffers, keep the
 ///   storage path.
-pub const LIGHTING_FLAG_BITS: [&str; 10] = [
+/// - `SHADOW_WINDOWS`: with `SHADOW_UBO`, the maps take more than the first window, so
+///   each map is loaded from every window and the pixel keeps its own (WGSL cannot
+///   index bindings). A flag, not a uniform branch: lavapipe runs a uniform branch's
+///   loads too, which cost one-window frames (arena_64) a quarter of their lighting
+///   pass.
+pub const LIGHTING_FLAG_BITS: [&str; 11] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
@@ -66,6 +71,7 @@ pub const LIGHTING_FLAG_BITS: [&str; 10] = [
     "PROBES",
     "LIGHT_WINDOWS",
     "SHADOW_UBO",
+    "SHADOW_WINDOWS",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
@@ -84,6 +90,7 @@ impl LightingFlags {
     pub const PROBES: LightingFlags = LightingFlags(1 << 7);
     pub const LIGHT_WINDOWS: LightingFlags = LightingFlags(1 << 8);
     pub const SHADOW_UBO: LightingFlags = LightingFlags(1 << 9);
+    pub const SHADOW_WINDOWS: LightingFlags = LightingFlags(1 << 10);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
@@ -127,7 +134,8 @@ pub const UNIFORM_BUFFERS_WITH_SHADOW_TABLES: u32 = 12 + SHADOW_TABLE_WINDOWS as
 
 /// Whether a frame can ask for the [`LIGHTING_FLAG_BITS`] combination `bits`:
 /// `LIGHT_WINDOWS` is chosen only when the lights overflow the uniform table, so never
-/// with `LIGHT_UBO` or `NO_LIGHTS`; `SHADOW_UBO` only with `SHADOWS` and `LIGHT_UBO`.
+/// with `LIGHT_UBO` or `NO_LIGHTS`; `SHADOW_UBO` only with `SHADOWS` and `LIGHT_UBO`,
+/// `SHADOW_WINDOWS` only with `SHADOW_UBO`.
 /// The shader validation skips the others.
 pub fn lighting_flags_possible(bits: usize) -> bool {
     let has = |f: LightingFlags| bits & f.0 as usize != 0;
@@ -135,6 +143,7 @@ pub fn lighting_flags_possible(bits: usize) -> bool {
         && (has(LightingFlags::LIGHT_UBO) || has(LightingFlags::NO_LIGHTS)))
         && !(has(LightingFlags::SHADOW_UBO)
             && !(has(LightingFlags::SHADOWS) && has(LightingFlags::LIGHT_UBO)))
+        && !(has(LightingFlags::SHADOW_WINDOWS) && !has(LightingFlags::SHADOW_UBO))
 }
 
 /// Every combination of [`LIGHTING_FLAG_BITS`], indexed by its bits, each followed by
@@ -217,13 +226,13 @@ pub fn kind_index(kind: crate::render::scene_gpu::MaterialKind) -> usize {
     }
 }
 
-/// `flags` without `SHADOWS` (and `SHADOW_UBO`): the variant for pixels no
+/// `flags` without `SHADOWS` (and `SHADOW_UBO`, `SHADOW_WINDOWS`): the variant for pixels no
 /// shadow-mapped light reaches.
 pub fn without_shadows(flags: &'static [&'static str]) -> &'static [&'static str] {
     let rest: Vec<&str> = flags
         .iter()
         .copied()
-        .filter(|f| *f != "SHADOWS" && *f != "SHADOW_UBO")
+        .filter(|f| !matches!(*f, "SHADOWS" | "SHADOW_UBO" | "SHADOW_WINDOWS"))
         .collect();
     [None, Some("LIGHTMAPS")]
         .into_iter()

@@ -152,7 +152,7 @@ impl ShadowPlan {
 pub const SHADOW_UBO_MAP_ROWS: usize = 7;
 
 /// Where the uniform shadow tables (`SHADOW_UBO`) put the maps: map 0's slot (view
-/// flags y) and the windows in use (view flags z).
+/// flags y) and the windows in use (more than one: `SHADOW_WINDOWS`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct UniformTableLayout {
     pub map_slot: u32,
