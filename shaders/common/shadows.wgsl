@@ -259,28 +259,35 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let z_block = blocker_sum / max(blockers, 1.0);
     let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
     radius = select(radius, clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV), pcss);
-    // Four taps on the rim first, straight-line (no loop, no per-tap branch); when they
-    // agree (fully lit or fully shadowed, most pixels) the filter stops there. Only
-    // pixels they leave undecided run the disk loop.
+    // Four taps on the rim first; when they agree (fully lit or fully shadowed, most
+    // pixels) the filter stops there, otherwise the disk's taps follow. One loop for
+    // both: lavapipe runs a loop's first iteration and a branch's taps whatever the
+    // condition, so a separate rim branch would cost every evaluation its four taps
+    // and the disk loop's first one.
+    let rim_on = filtering && taps > 4u;
+    let first_disk = select(0u, 4u, rim_on);
+    let tap_count = select(0u, first_disk + taps, filtering);
     var rim_dir = start;
     var rim = 0.0;
-    let rim_on = filtering && taps > 4u;
-    if rim_on {
-        for (var q = 0u; q < 4u; q++) {
-            let o = rim_dir * radius;
-            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
-            rim += shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
-        }
-    }
-    let decided_now = rim_on && (rim == 0.0 || rim == 4.0);
-    let decided = select(-1.0, 0.25 * rim, decided_now);
-    let total = select(0u, taps, filtering && !decided_now);
     var sum = 0.0;
+    var decided = -1.0;
     dir = start;
-    for (var k = 0u; k < total; k++) {
-        let o = disk_radius(k, taps) * dir * radius;
-        dir = next_disk_dir(dir);
-        sum += shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
+    for (var k = 0u; k < tap_count; k++) {
+        let on_rim = k < first_disk;
+        let disk_tap = select(k - first_disk, 0u, on_rim);
+        let o = select(disk_radius(disk_tap, taps) * dir * radius, rim_dir * radius, on_rim);
+        let v = shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
+        if on_rim {
+            rim += v;
+            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
+            if k == 3u && (rim == 0.0 || rim == 4.0) {
+                decided = 0.25 * rim;
+                break;
+            }
+        } else {
+            sum += v;
+            dir = next_disk_dir(dir);
+        }
     }
     let filtered = select(sum / f32(taps), decided, decided >= 0.0);
     return select(1.0, filtered, filtering);
