@@ -1,5 +1,6 @@
 // Shadow-map visibility (flag SHADOWS), multiplied into every light in `add_light`.
 // Mirrors `render::gpu_types::GpuShadowMap`. The includer declares `view`.
+#flags POINT_LIGHTS_ONLY SHADOW_UBO SHADOW_WINDOWS
 //
 // Bias without hand tuning: the receiver moves along its normal by a fraction of the
 // world size of a shadow texel there, and each tap's reference depth follows the
@@ -43,16 +44,77 @@ const GOLDEN_ANGLE: f32 = 2.39996323;
 
 #include "common/light_shadows.wgsl"
 
+#if SHADOW_UBO
+// The same tables in uniform windows of 4096 rows (`passes::SHADOW_TABLE_WINDOWS`,
+// `ShadowPlan::uniform_table`): light i's entry in rows 2i, 2i + 1 of window 0; map k
+// in the 7 rows of slot view.flags.y + k, 585 slots a window (none across two); the
+// maps of SHADOW_WINDOWS frames go on into windows 1 and 2. SIMD drivers gather
+// uniform elements several times faster than they load storage ones.
+const SHADOW_WINDOW_ROWS: u32 = 4096u;
+const SHADOW_WINDOW_SLOTS: u32 = 585u;
+struct ShadowWindow {
+    rows: array<vec4<u32>, SHADOW_WINDOW_ROWS>,
+}
+@group(0) @binding(6) var<uniform> shadow_window_0: ShadowWindow;
+#if SHADOW_WINDOWS
+@group(0) @binding(7) var<uniform> shadow_window_1: ShadowWindow;
+@group(0) @binding(8) var<uniform> shadow_window_2: ShadowWindow;
+#endif
+
+// A map from its 7 rows: the matrix's columns, viewport, extent (w: the least caster
+// depth, `split.x`), params.
+fn shadow_map_of_rows(c0: vec4<u32>, c1: vec4<u32>, c2: vec4<u32>, c3: vec4<u32>, viewport: vec4<u32>, extent: vec4<u32>, params: vec4<u32>) -> ShadowMap {
+    let clip = mat4x4<f32>(bitcast<vec4<f32>>(c0), bitcast<vec4<f32>>(c1), bitcast<vec4<f32>>(c2), bitcast<vec4<f32>>(c3));
+    let e = bitcast<vec4<f32>>(extent);
+    return ShadowMap(clip, bitcast<vec4<f32>>(viewport), e, bitcast<vec4<f32>>(params), vec4<f32>(e.w, 0.0, 0.0, 0.0));
+}
+
+fn light_shadow(i: u32) -> LightShadow {
+    return LightShadow(shadow_window_0.rows[2u * i], bitcast<vec4<f32>>(shadow_window_0.rows[2u * i + 1u]));
+}
+
+// Map `index`. Under SHADOW_WINDOWS every window's rows are loaded and the pixel keeps
+// its own (WGSL cannot index bindings; a branch would run every side's loads anyway).
+fn shadow_map(index: u32) -> ShadowMap {
+    let s = view.flags.y + index;
+    let k = (s % SHADOW_WINDOW_SLOTS) * 7u;
+    var m = shadow_map_of_rows(shadow_window_0.rows[k], shadow_window_0.rows[k + 1u], shadow_window_0.rows[k + 2u], shadow_window_0.rows[k + 3u], shadow_window_0.rows[k + 4u], shadow_window_0.rows[k + 5u], shadow_window_0.rows[k + 6u]);
+#if SHADOW_WINDOWS
+    let w = s / SHADOW_WINDOW_SLOTS;
+    let m1 = shadow_map_of_rows(shadow_window_1.rows[k], shadow_window_1.rows[k + 1u], shadow_window_1.rows[k + 2u], shadow_window_1.rows[k + 3u], shadow_window_1.rows[k + 4u], shadow_window_1.rows[k + 5u], shadow_window_1.rows[k + 6u]);
+    let m2 = shadow_map_of_rows(shadow_window_2.rows[k], shadow_window_2.rows[k + 1u], shadow_window_2.rows[k + 2u], shadow_window_2.rows[k + 3u], shadow_window_2.rows[k + 4u], shadow_window_2.rows[k + 5u], shadow_window_2.rows[k + 6u]);
+    if w == 1u {
+        m = m1;
+    }
+    if w == 2u {
+        m = m2;
+    }
+#endif
+    return m;
+}
+#else
+fn light_shadow(i: u32) -> LightShadow {
+    return light_shadows[i];
+}
+
+fn shadow_map(index: u32) -> ShadowMap {
+    return shadow_maps[index];
+}
+#endif
+
 // Which of the light's maps covers `p` (camera-relative), -1 for none. Straight-line
 // code: lavapipe runs both sides of every branch and a loop's first iteration whatever
 // the condition, so a cascade loop would cost every shadowed light's every pixel.
 fn shadow_map_index(ls: LightShadow, ty: u32, light_pos: vec3<f32>, p: vec3<f32>) -> i32 {
+#if POINT_LIGHTS_ONLY
+#else
     // Cascades: the first whose split reaches the point's view depth.
     let depth = -to_view_space(view, p).z;
     let used = vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(ls.map.y);
     let past = select(vec4<u32>(0u), vec4<u32>(1u), (vec4<f32>(depth) > ls.splits) & used);
     let k = past.x + past.y + past.z + past.w;
     let cascade = select(-1, i32(ls.map.x + k), k < ls.map.y);
+#endif
     // Cube faces +X, -X, +Y, -Y, +Z, -Z.
     let d = p - light_pos;
     let a = abs(d);
@@ -64,7 +126,12 @@ fn shadow_map_index(ls: LightShadow, ty: u32, light_pos: vec3<f32>, p: vec3<f32>
         x_major,
     );
     let local = select(i32(ls.map.x), i32(ls.map.x + face), ls.map.y >= 6u);
+#if POINT_LIGHTS_ONLY
+    // No cascades to pick (and no view-space depth to compute for them).
+    return local;
+#else
     return select(local, cascade, ty == LIGHT_DIRECTIONAL);
+#endif
 }
 
 // Interleaved gradient noise: a per-pixel rotation of the tap disk.
@@ -107,9 +174,9 @@ fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
 // straight-line (a pixel without a map to sample just gets no taps), and there is one
 // blocker loop and one filter loop, whatever the filter.
 fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l: vec3<f32>) -> f32 {
-    let ls = light_shadows[i];
+    let ls = light_shadow(i);
     let index = shadow_map_index(ls, ty, light_position, sh.p);
-    let m = shadow_maps[u32(max(index, 0))];
+    let m = shadow_map(u32(max(index, 0)));
     let res = m.viewport.w;
     let ortho = m.params.x > 0.5;
     let n = sh.s.n;
@@ -192,28 +259,35 @@ fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l:
     let z_block = blocker_sum / max(blockers, 1.0);
     let penumbra = radius_world * max(z_recv - z_block, 0.0) / max(z_block, near) * uv_per_world;
     radius = select(radius, clamp(penumbra, radius, SHADOW_MAX_SEARCH_UV), pcss);
-    // Four taps on the rim first, straight-line (no loop, no per-tap branch); when they
-    // agree (fully lit or fully shadowed, most pixels) the filter stops there. Only
-    // pixels they leave undecided run the disk loop.
+    // Four taps on the rim first; when they agree (fully lit or fully shadowed, most
+    // pixels) the filter stops there, otherwise the disk's taps follow. One loop for
+    // both: lavapipe runs a loop's first iteration and a branch's taps whatever the
+    // condition, so a separate rim branch would cost every evaluation its four taps
+    // and the disk loop's first one.
+    let rim_on = filtering && taps > 4u;
+    let first_disk = select(0u, 4u, rim_on);
+    let tap_count = select(0u, first_disk + taps, filtering);
     var rim_dir = start;
     var rim = 0.0;
-    let rim_on = filtering && taps > 4u;
-    if rim_on {
-        for (var q = 0u; q < 4u; q++) {
-            let o = rim_dir * radius;
-            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
-            rim += shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
-        }
-    }
-    let decided_now = rim_on && (rim == 0.0 || rim == 4.0);
-    let decided = select(-1.0, 0.25 * rim, decided_now);
-    let total = select(0u, taps, filtering && !decided_now);
     var sum = 0.0;
+    var decided = -1.0;
     dir = start;
-    for (var k = 0u; k < total; k++) {
-        let o = disk_radius(k, taps) * dir * radius;
-        dir = next_disk_dir(dir);
-        sum += shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
+    for (var k = 0u; k < tap_count; k++) {
+        let on_rim = k < first_disk;
+        let disk_tap = select(k - first_disk, 0u, on_rim);
+        let o = select(disk_radius(disk_tap, taps) * dir * radius, rim_dir * radius, on_rim);
+        let v = shadow_compare(m, uv + o, ndc.z + dot(grad, o) + bias);
+        if on_rim {
+            rim += v;
+            rim_dir = vec2<f32>(-rim_dir.y, rim_dir.x);
+            if k == 3u && (rim == 0.0 || rim == 4.0) {
+                decided = 0.25 * rim;
+                break;
+            }
+        } else {
+            sum += v;
+            dir = next_disk_dir(dir);
+        }
     }
     let filtered = select(sum / f32(taps), decided, decided >= 0.0);
     return select(1.0, filtered, filtering);
