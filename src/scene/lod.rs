@@ -116,40 +116,34 @@ pub fn generate(mesh: &MeshData) -> Vec<MeshLod> {
 }
 
 /// The largest distance from a sample point of triangles `from` (vertices, edge
-/// midpoints, centres) to the surface of triangles `to`; infinite when some point has
-/// no triangle of `to` within `radius`.
+/// midpoints, centres) to the surface of triangles `to`, found through a
+/// bounding-volume hierarchy; infinite when some point has no triangle of `to` within
+/// `radius`.
 pub fn surface_distance(positions: &[[f32; 3]], from: &[u32], to: &[u32], radius: f32) -> f32 {
     use glam::Vec3;
-    use std::collections::HashMap;
     let v = |i: u32| Vec3::from(positions[i as usize]);
-    let cell = |p: Vec3| (p / radius).floor().as_ivec3();
-    // Each triangle of `to` in every cell its bounds, grown by `radius`, touch.
-    let mut grid: HashMap<glam::IVec3, Vec<u32>> = HashMap::new();
-    for (t, tri) in to.chunks_exact(3).enumerate() {
-        let (a, b, c) = (v(tri[0]), v(tri[1]), v(tri[2]));
-        let (lo, hi) = (
-            cell(a.min(b).min(c) - radius),
-            cell(a.max(b).max(c) + radius),
-        );
-        // A triangle far larger than the search radius (a mangled or huge mesh): no
-        // measurement, so no level, rather than a grid of millions of cells.
-        // (in i64: cells of far-out or non-finite points saturate to i32's ends, where
-        // an i32 difference wraps)
-        let span = hi.as_i64vec3() - lo.as_i64vec3() + 1;
+    if to.len() < 3 || !(radius > 0.0) {
+        return f32::INFINITY;
+    }
+    // A triangle far larger than the search radius (over 512 radius-sized cells once
+    // grown by it): no measurement, so no level. Such levels' measurements cost the
+    // most and pay the least (third-party spheres of big triangles took 30 s to load).
+    // (in i64: cells of far-out or non-finite points saturate to i32's ends)
+    let cell = |p: Vec3| (p / radius).floor().as_ivec3().as_i64vec3();
+    for t in to.chunks_exact(3) {
+        let (a, b, c) = (v(t[0]), v(t[1]), v(t[2]));
+        let span = cell(a.max(b).max(c) + radius) - cell(a.min(b).min(c) - radius) + 1;
         if span.min_element() <= 0 || span.x * span.y * span.z > 512 {
             return f32::INFINITY;
         }
-        for x in lo.x..=hi.x {
-            for y in lo.y..=hi.y {
-                for z in lo.z..=hi.z {
-                    grid.entry(glam::IVec3::new(x, y, z))
-                        .or_default()
-                        .push(t as u32);
-                }
-            }
-        }
     }
+    let bvh = Bvh::new(
+        to.chunks_exact(3)
+            .map(|t| [v(t[0]), v(t[1]), v(t[2])])
+            .collect(),
+    );
     let mut worst = 0.0f32;
+    let mut stack = Vec::new();
     for tri in from.chunks_exact(3) {
         let (a, b, c) = (v(tri[0]), v(tri[1]), v(tri[2]));
         for p in [
@@ -161,21 +155,94 @@ pub fn surface_distance(positions: &[[f32; 3]], from: &[u32], to: &[u32], radius
             (c + a) * 0.5,
             (a + b + c) / 3.0,
         ] {
-            let d = grid.get(&cell(p)).map_or(f32::INFINITY, |ts| {
-                ts.iter()
-                    .map(|&t| {
-                        let k = 3 * t as usize;
-                        point_triangle(p, v(to[k]), v(to[k + 1]), v(to[k + 2]))
-                    })
-                    .fold(f32::INFINITY, f32::min)
-            });
-            if d > radius {
+            let d = bvh.nearest(p, radius, &mut stack);
+            if !(d <= radius) {
                 return f32::INFINITY;
             }
             worst = worst.max(d);
         }
     }
     worst
+}
+
+/// A bounding-volume hierarchy over triangles for nearest-surface queries.
+struct Bvh {
+    triangles: Vec<[glam::Vec3; 3]>,
+    /// (bounds low, bounds high, first child or first triangle, triangle count; 0: inner
+    /// node whose children are `first` and `first + 1`)
+    nodes: Vec<(glam::Vec3, glam::Vec3, u32, u32)>,
+}
+
+impl Bvh {
+    fn new(mut triangles: Vec<[glam::Vec3; 3]>) -> Bvh {
+        let mut bvh = Bvh {
+            triangles: Vec::new(),
+            nodes: vec![(glam::Vec3::ZERO, glam::Vec3::ZERO, 0, 0)],
+        };
+        let mut stack = vec![(0usize, 0usize, triangles.len())];
+        while let Some((node, start, end)) = stack.pop() {
+            let part = &mut triangles[start..end];
+            let (lo, hi) = part.iter().flatten().fold(
+                (glam::Vec3::INFINITY, glam::Vec3::NEG_INFINITY),
+                |(lo, hi), &p| (lo.min(p), hi.max(p)),
+            );
+            if part.len() <= 4 {
+                bvh.nodes[node] = (lo, hi, start as u32, part.len() as u32);
+                continue;
+            }
+            let centre = |t: &[glam::Vec3; 3]| t[0] + t[1] + t[2];
+            let extent = hi - lo;
+            let axis = if extent.x >= extent.y && extent.x >= extent.z {
+                0
+            } else if extent.y >= extent.z {
+                1
+            } else {
+                2
+            };
+            let mid = part.len() / 2;
+            part.select_nth_unstable_by(mid, |a, b| centre(a)[axis].total_cmp(&centre(b)[axis]));
+            let first = bvh.nodes.len();
+            bvh.nodes.push((lo, hi, 0, 0));
+            bvh.nodes.push((lo, hi, 0, 0));
+            bvh.nodes[node] = (lo, hi, first as u32, 0);
+            stack.push((first, start, start + mid));
+            stack.push((first + 1, start + mid, end));
+        }
+        bvh.triangles = triangles;
+        bvh
+    }
+
+    /// Distance from `p` to the nearest triangle, or infinity when none is within
+    /// `limit`.
+    fn nearest(&self, p: glam::Vec3, limit: f32, stack: &mut Vec<usize>) -> f32 {
+        let box_distance =
+            |lo: glam::Vec3, hi: glam::Vec3| (lo - p).max(p - hi).max(glam::Vec3::ZERO).length();
+        let mut best = f32::INFINITY;
+        stack.clear();
+        stack.push(0);
+        while let Some(n) = stack.pop() {
+            let (lo, hi, first, count) = self.nodes[n];
+            if !(box_distance(lo, hi) <= best.min(limit)) {
+                continue;
+            }
+            if count > 0 {
+                for t in &self.triangles[first as usize..(first + count) as usize] {
+                    best = best.min(point_triangle(p, t[0], t[1], t[2]));
+                }
+            } else {
+                let (a, b) = (first as usize, first as usize + 1);
+                let da = box_distance(self.nodes[a].0, self.nodes[a].1);
+                let db = box_distance(self.nodes[b].0, self.nodes[b].1);
+                // The nearer child is searched first (pushed last).
+                if da < db {
+                    stack.extend([b, a]);
+                } else {
+                    stack.extend([a, b]);
+                }
+            }
+        }
+        if best <= limit { best } else { f32::INFINITY }
+    }
 }
 
 /// Distance from `p` to triangle `abc` (degenerate ones: to their edges).
