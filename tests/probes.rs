@@ -312,8 +312,8 @@ use std::path::PathBuf;
 fn room_bake() -> &'static PathBuf {
     static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     DIR.get_or_init(|| {
-        let dir =
-            std::env::temp_dir().join(format!("lamplight-baked-probe-{}", std::process::id()));
+        // In target/tmp, replaced by each run (not left behind in /tmp).
+        let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("baked-probe");
         let _ = std::fs::remove_dir_all(&dir);
         let (settings, probes) = room_bake_settings();
         bake_to_dir_with(&room(), &settings, &probes, &dir, None, false).unwrap();
@@ -340,10 +340,7 @@ fn room_bake_settings() -> (BakeSettings, ProbeBakeSettings) {
 }
 
 fn copy_bake(name: &str) -> PathBuf {
-    let to = std::env::temp_dir().join(format!(
-        "lamplight-baked-probe-{name}-{}",
-        std::process::id()
-    ));
+    let to = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("baked-probe-{name}"));
     let _ = std::fs::remove_dir_all(&to);
     std::fs::create_dir_all(&to).unwrap();
     for e in std::fs::read_dir(room_bake()).unwrap() {

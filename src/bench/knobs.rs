@@ -179,6 +179,7 @@ mod tests {
                 "method",
                 "shadow_resolution",
                 "aa",
+                "aa_edges",
                 "ao",
                 "shadow_filter",
                 "shadow_taps",
