@@ -216,6 +216,7 @@ fn soak(a: &DemoOptions, scene: &DemoScene, seconds: f64) -> Result<(), DemoErro
         csv: a.soak_out.clone(),
         max_rss_slope_mib_per_min: crate::soak::MAX_RSS_SLOPE_MIB_PER_MIN,
         max_gpu_slope_mib_per_min: crate::soak::MAX_GPU_SLOPE_MIB_PER_MIN,
+        max_gpu_rise_mib: None,
     };
     let report = crate::soak::run(&mut app, &scene.scene, &options);
     let write = |path: PathBuf, bytes: &[u8]| {

@@ -24,6 +24,11 @@ pub struct SoakOptions {
     pub max_rss_slope_mib_per_min: f64,
     /// Largest growth of GPU memory (allocator and renderer pools), MiB per minute.
     pub max_gpu_slope_mib_per_min: f64,
+    /// For runs too short to fit a slope through the allocator's swings (it moves
+    /// between about 28 and 35 MiB over minutes with no leak, BENCHMARKS.md "Soak"):
+    /// judge the allocator by how far the second half rises above the first half's
+    /// peak, at most this many MiB, instead of by its slope.
+    pub max_gpu_rise_mib: Option<f64>,
 }
 
 /// One second of the soak.
@@ -247,15 +252,32 @@ pub fn judge(samples: &[SoakSample], o: &SoakOptions) -> (f64, f64, f64, Option<
     let rss = per_min(&|s| s.rss_mib);
     let gpu = per_min(&|s| s.gpu_allocated_mib.unwrap_or(0.0));
     let renderer = per_min(&|s| s.renderer_mib);
+    // Short runs: the allocator by its rise over the first half's peak, the pools by
+    // their slope; long runs: both by their slopes.
+    let peak = |xs: &[&SoakSample]| {
+        xs.iter()
+            .map(|s| s.gpu_allocated_mib.unwrap_or(0.0))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let first: Vec<&SoakSample> = samples[..samples.len() / 2].iter().collect();
+    let rise = peak(&half) - peak(&first);
+    let gpu_slope = if o.max_gpu_rise_mib.is_some() {
+        renderer
+    } else {
+        gpu.max(renderer)
+    };
     let failure = if rss > o.max_rss_slope_mib_per_min {
         Some(format!(
             "resident memory grows {rss:.2} MiB/min over the second half (limit {})",
             o.max_rss_slope_mib_per_min
         ))
-    } else if gpu.max(renderer) > o.max_gpu_slope_mib_per_min {
+    } else if let Some(limit) = o.max_gpu_rise_mib.filter(|&l| rise > l) {
         Some(format!(
-            "GPU memory grows {:.2} MiB/min over the second half (limit {})",
-            gpu.max(renderer),
+            "GPU allocator rises {rise:.2} MiB above the first half's peak (limit {limit})"
+        ))
+    } else if gpu_slope > o.max_gpu_slope_mib_per_min {
+        Some(format!(
+            "GPU memory grows {gpu_slope:.2} MiB/min over the second half (limit {})",
             o.max_gpu_slope_mib_per_min
         ))
     } else {

@@ -12,7 +12,8 @@ use std::time::Duration;
 /// The stated limits for the ten-minute run. A one-minute run is still warming up on
 /// lavapipe (resident memory steps up as the driver JIT-compiles and keeps per-frame
 /// memory, for several minutes; see BENCHMARKS.md), so it gets looser ones that still
-/// catch a leak of a few tens of KiB per frame. 64, not 32: with the SSAO, environment
+/// catch a leak of a few tens of KiB per frame (the allocator by its rise, see
+/// below). 64, not 32: with the SSAO, environment
 /// and shadow-atlas variants, one late 26 MiB JIT step inside the 30 s window read as
 /// +47 MiB/min on an idle machine (flat before and after it).
 fn options(seconds: u64) -> SoakOptions {
@@ -30,6 +31,10 @@ fn options(seconds: u64) -> SoakOptions {
         } else {
             lamplight::soak::MAX_GPU_SLOPE_MIB_PER_MIN
         },
+        // 8 MiB over the ~550 frames of a one-minute run's second half: a leak of
+        // 15 KiB a frame. Its slope is no measure: the allocator swings between about 28
+        // and 37 MiB over tens of seconds without leaking (BENCHMARKS.md "Soak").
+        max_gpu_rise_mib: short.then_some(8.0),
     }
 }
 
@@ -104,4 +109,39 @@ fn soak_verdict_catches_a_leak_and_passes_noise() {
         .map(|t| sample(t as f64, 500.0 + [3.0, -3.0, 0.0][t % 3]))
         .collect();
     assert_eq!(judge(&flat, &o).3, None);
+}
+
+#[test]
+fn short_soak_verdict_passes_allocator_swings_and_catches_an_allocator_leak() {
+    let o = options(60);
+    let with_gpu = |t: usize, mib: f64| SoakSample {
+        gpu_allocated_mib: Some(mib),
+        ..sample(t as f64, 500.0)
+    };
+    // Swings of +-4 MiB over 40 s, as the allocator does without a leak: their slope
+    // over the second half reads about 13 MiB/min, and the verdict passes.
+    let swing: Vec<SoakSample> = (0..60)
+        .map(|t| {
+            with_gpu(
+                t,
+                32.0 + 4.0 * (t as f64 * std::f64::consts::TAU / 40.0).sin(),
+            )
+        })
+        .collect();
+    assert!(judge(&swing, &o).1.abs() > 4.0, "{}", judge(&swing, &o).1);
+    assert_eq!(judge(&swing, &o).3, None);
+    // 20 MiB/min of allocator growth under the same swings: caught.
+    let leak: Vec<SoakSample> = (0..60)
+        .map(|t| {
+            with_gpu(
+                t,
+                swing[t].gpu_allocated_mib.unwrap() + 20.0 * t as f64 / 60.0,
+            )
+        })
+        .collect();
+    assert!(
+        judge(&leak, &o)
+            .3
+            .is_some_and(|f| f.contains("GPU allocator rises"))
+    );
 }
