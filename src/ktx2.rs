@@ -333,17 +333,8 @@ pub fn f16_to_f32(h: u16) -> f32 {
 /// The unit direction through texel centre `(x, y)` of `face` (KTX2 order) of a cube
 /// of side `size`.
 pub fn face_direction(face: usize, x: u32, y: u32, size: u32) -> Vec3 {
-    let a = 2.0 * (x as f32 + 0.5) / size as f32 - 1.0;
-    let b = 2.0 * (y as f32 + 0.5) / size as f32 - 1.0;
-    match face {
-        0 => Vec3::new(1.0, -b, -a),
-        1 => Vec3::new(-1.0, -b, a),
-        2 => Vec3::new(a, 1.0, b),
-        3 => Vec3::new(a, -1.0, -b),
-        4 => Vec3::new(a, -b, 1.0),
-        _ => Vec3::new(-a, -b, -1.0),
-    }
-    .normalize()
+    let centre = |i: u32| (i as f32 + 0.5) / size as f32;
+    face_point_direction(face, centre(x), centre(y))
 }
 
 /// The face (KTX2 order) and its `(s, t)` in [0, 1]² that direction `d` hits.
