@@ -392,7 +392,7 @@ fn resized_and_moved_maps_are_never_stale() {
 
 /// The uniform shadow tables (`SHADOW_UBO`) against the storage tables on arena_256,
 /// whose 1512 maps need all three uniform windows: with every lighting method the image
-/// is the storage path's, bit for bit, and the stats say which path each frame took. A
+/// is the storage path's (up to a few channels of compiler rounding), and the stats say which path each frame took. A
 /// map read from the wrong window (or the wrong rows of it) shadows some light with
 /// another's map, which changes pixels.
 #[test]
@@ -434,10 +434,20 @@ fn uniform_shadow_windows_shade_like_the_storage_tables() {
             "{method:?}: {:?}",
             ss.shader_specialisations
         );
+        // The two paths are different shader variants, which the driver's compiler may
+        // round differently, so a PCF tap right at a depth edge can flip: a handful of
+        // channels may differ (CI saw 1 of 230400). A map read from the wrong window
+        // changes thousands (4524 when the third window's maps were read from the first).
         let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
-        assert_eq!(
-            differ, 0,
-            "{method:?}: {differ} channels differ from the storage path"
+        let max = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            differ <= a.len() / 10_000,
+            "{method:?}: {differ} of {} channels differ from the storage path (largest {max})",
+            a.len()
         );
         // Not vacuous: the shadows change the image.
         let mut u = unshadowed.clone();
