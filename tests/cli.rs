@@ -546,3 +546,28 @@ fn a_closed_output_pipe_ends_the_command_without_a_panic() {
         assert_ne!(o.status.code(), Some(101), "{err}");
     }
 }
+
+/// A machine whose only adapter is OpenGL (here: `WGPU_BACKEND=gl`) gets an error that
+/// names the missing Vulkan driver, not a shader-translation failure from the first pass.
+#[test]
+fn an_opengl_only_machine_is_told_to_install_vulkan() {
+    let d = scratch("gl");
+    let out = d.join("a.png");
+    let o = bin()
+        .env("WGPU_BACKEND", "gl")
+        .args([
+            "render",
+            asset("scenes/arena_64.gltf").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--size",
+            "64x36",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "rendered through OpenGL: {err}");
+    assert!(err.contains("mesa-vulkan-drivers"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists());
+}

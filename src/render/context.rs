@@ -6,9 +6,15 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
     #[error(
-        "no Vulkan/Metal/DX12/GL adapter found ({0}); on Linux without a GPU install Mesa's software driver: apt-get install mesa-vulkan-drivers"
+        "no Vulkan/Metal/DX12 adapter found ({0}); on Linux without a GPU install Mesa's software driver: apt-get install mesa-vulkan-drivers"
     )]
     NoAdapter(String),
+    /// Only an OpenGL adapter was found: its shading language lacks what the passes
+    /// use (loads from depth textures, storage buffers in fragment shaders).
+    #[error(
+        "only an OpenGL adapter was found (`{0}`), and lamplight needs Vulkan, Metal or DX12; on Linux without a GPU install Mesa's software driver: apt-get install mesa-vulkan-drivers"
+    )]
+    OpenGlOnly(String),
     #[error("the adapter `{adapter}` refused a device: {source}")]
     Device {
         adapter: String,
@@ -114,6 +120,9 @@ impl GpuContext {
             })
             .await
             .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        if adapter.get_info().backend == wgpu::Backend::Gl {
+            return Err(GpuError::OpenGlOnly(adapter.get_info().name));
+        }
         let timestamps = adapter.features().contains(
             wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
         );
