@@ -2,7 +2,9 @@
 // high finds the edge's orientation from the local gradient, walks along the edge in
 // both directions until the luma across it changes, and samples the image shifted
 // across the edge by how far the pixel is from the edge's nearer end; thin features
-// under a pixel get a sub-pixel blend from the 3x3 average. Reads the display image.
+// under a pixel get a sub-pixel blend from the 3x3 average. Reads the display image:
+// the colour as stored, the luma through a view of the same texels that does not decode
+// sRGB (the encoded values are the perceptual ones, and cheaper to read).
 #include "common/view.wgsl"
 #include "common/fullscreen.wgsl"
 #include "common/luma.wgsl"
@@ -10,6 +12,7 @@
 @group(0) @binding(0) var<uniform> view: View;
 @group(1) @binding(0) var color: texture_2d<f32>;
 @group(1) @binding(1) var bilinear: sampler;
+@group(1) @binding(2) var luma_source: texture_2d<f32>;
 
 // Below this contrast (relative to the brightest neighbour, or absolute in dark
 // regions) a pixel is left alone.
@@ -24,7 +27,7 @@ fn step_size(i: i32) -> f32 {
 }
 
 fn luma_at(uv: vec2<f32>) -> f32 {
-    return display_luma(textureSampleLevel(color, bilinear, uv, 0.0).rgb);
+    return display_luma(textureSampleLevel(luma_source, bilinear, uv, 0.0).rgb);
 }
 
 @fragment
@@ -32,7 +35,7 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let texel = view.size.zw;
     let uv = frag.xy * texel;
     let center = textureSampleLevel(color, bilinear, uv, 0.0);
-    let m = display_luma(center.rgb);
+    let m = luma_at(uv);
     let n = luma_at(uv + vec2<f32>(0.0, -1.0) * texel);
     let s = luma_at(uv + vec2<f32>(0.0, 1.0) * texel);
     let e = luma_at(uv + vec2<f32>(1.0, 0.0) * texel);

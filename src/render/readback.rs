@@ -14,7 +14,9 @@ pub fn offscreen_target(device: &wgpu::Device, width: u32, height: u32) -> Targe
         OFFSCREEN_FORMAT,
         width.max(1),
         height.max(1),
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST,
     )
 }
 

@@ -1323,7 +1323,11 @@ impl Renderer {
             format: self.output_format,
             width: w,
             height: h,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            // Copied from and into by the anti-aliasing blend (the pixels it leaves alone).
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::COPY_DST,
         };
         for &i in &g.order {
             let decl = &g.nodes[i].decl;

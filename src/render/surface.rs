@@ -40,6 +40,8 @@ impl SurfaceOutput {
             config.format = srgb;
         }
         config.present_mode = wgpu::PresentMode::AutoVsync;
+        // The anti-aliasing blend copies the pixels it leaves alone into the frame.
+        config.usage |= caps.usages & wgpu::TextureUsages::COPY_DST;
         if width > 0 && height > 0 {
             surface.configure(&ctx.device, &config);
         }

@@ -45,7 +45,8 @@ impl Target {
             dimension: wgpu::TextureDimension::D2,
             format,
             usage,
-            view_formats: &[],
+            // An sRGB texture can also be read as the encoded bytes (`Target::encoded`).
+            view_formats: &[format.remove_srgb_suffix()][..format.is_srgb() as usize],
         });
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
         Target {

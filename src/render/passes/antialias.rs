@@ -122,7 +122,7 @@ struct Intermediate {
 #[derive(Debug)]
 pub struct AntiAliasPass {
     output: wgpu::TextureFormat,
-    /// Display image and bilinear sampler (FXAA); two textures (MLAA's passes); the
+    /// Display image, bilinear sampler and its encoded view (FXAA); two textures (MLAA's passes); the
     /// edges, sampler and SMAA's tables (SMAA's weights); the depth (depth edges).
     fxaa_layout: wgpu::BindGroupLayout,
     pair_layout: wgpu::BindGroupLayout,
@@ -152,6 +152,7 @@ impl AntiAliasPass {
                     ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                     count: None,
                 },
+                texture(2),
             ],
         });
         let pair_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -208,11 +209,12 @@ impl AntiAliasPass {
         format: wgpu::TextureFormat,
         depth_stencil: Option<wgpu::DepthStencilState>,
     ) -> wgpu::RenderPipeline {
-        // Sampling an sRGB-format display image returns linear values.
-        let linear = (
-            "DISPLAY_LINEAR",
-            if self.output.is_srgb() { 1.0 } else { 0.0 },
-        );
+        // Sampling an sRGB-format display image returns linear values, except through
+        // the encoded view the luma edges read.
+        let encoded = self.reads_encoded() && (entry == "fs_edges" || variant == &FXAA);
+        let decodes = self.output.is_srgb() && !encoded;
+        let linear = ("DISPLAY_LINEAR", if decodes { 1.0 } else { 0.0 });
+
         let distances = ("AREA_DISTANCES", smaa_tables::AREA_DISTANCES as f64);
         let constants: &[(&str, f64)] = if variant.flags.contains(&"AREA_TEX") {
             &[linear, distances]
@@ -228,6 +230,23 @@ impl AntiAliasPass {
             depth_stencil,
             constants,
         )
+    }
+
+    /// Luma edges and FXAA read an sRGB display image through a view without the
+    /// decode: the encoded bytes are the perceptual values the edge thresholds want (and
+    /// what FXAA 3.11 filters), and on lavapipe decoding seven texels a pixel was half
+    /// the SMAA edge pass's time.
+    fn reads_encoded(&self) -> bool {
+        self.output.is_srgb()
+    }
+
+    /// `input` without the sRGB decode.
+    fn encoded_view(&self, input: &wgpu::TextureView) -> wgpu::TextureView {
+        input.texture().create_view(&wgpu::TextureViewDescriptor {
+            label: Some("display (encoded)"),
+            format: Some(self.output.remove_srgb_suffix()),
+            ..Default::default()
+        })
     }
 
     fn morphological(
@@ -347,6 +366,7 @@ impl Pass for AntiAliasPass {
                 let layouts = [cx.view_layout, &self.fxaa_layout];
                 self.fxaa = Some(self.pipeline(device, &FXAA, "fs", &layouts, self.output, None));
             }
+            let encoded = self.reads_encoded().then(|| self.encoded_view(input));
             let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("fxaa"),
                 layout: &self.fxaa_layout,
@@ -358,6 +378,12 @@ impl Pass for AntiAliasPass {
                     wgpu::BindGroupEntry {
                         binding: 1,
                         resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(
+                            encoded.as_ref().unwrap_or(input),
+                        ),
                     },
                 ],
             });
@@ -419,6 +445,10 @@ impl Pass for AntiAliasPass {
                     resource: wgpu::BindingResource::TextureView(depth),
                 }],
             }),
+            None if self.reads_encoded() => {
+                let encoded = self.encoded_view(input);
+                pair("aa edges", &encoded, &encoded)
+            }
             None => pair("aa edges", input, input),
         };
         let weight_group = match (&self.tables, tables) {
@@ -465,8 +495,31 @@ impl Pass for AntiAliasPass {
             None,
             None,
         ];
+        // Where both textures allow it, the unmarked pixels reach the output by a texture
+        // copy ahead of the blend pass (a memory copy, where the copy draw is a load and
+        // a store per pixel), and the blend draws over it.
+        let copied = copyable(input.texture(), output.texture());
         for ((label, pipeline, group, target), ops) in steps.iter().zip(stencil_ops) {
-            let timestamps = cx.timer.pass_writes(label);
+            let blend = *label == "aa_blend";
+            let timestamps = if blend && copied {
+                // Timed from before the copy to the blend pass's end.
+                let slot = cx.timer.span_slot(label);
+                if let Some((set, slot)) = slot {
+                    cx.encoder.write_timestamp(set, 2 * slot);
+                }
+                cx.encoder.copy_texture_to_texture(
+                    input.texture().as_image_copy(),
+                    output.texture().as_image_copy(),
+                    input.texture().size(),
+                );
+                slot.map(|(set, slot)| wgpu::RenderPassTimestampWrites {
+                    query_set: set,
+                    beginning_of_pass_write_index: None,
+                    end_of_pass_write_index: Some(2 * slot + 1),
+                })
+            } else {
+                cx.timer.pass_writes(label)
+            };
             let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(label),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -474,7 +527,11 @@ impl Pass for AntiAliasPass {
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        load: if blend && copied {
+                            wgpu::LoadOp::Load
+                        } else {
+                            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT)
+                        },
                         store: wgpu::StoreOp::Store,
                     },
                 })],
@@ -487,10 +544,18 @@ impl Pass for AntiAliasPass {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            if *label == "aa_blend" {
+            if blend && !copied {
                 super::draw_fullscreen_with(&mut pass, &p.copy, [cx.view_group, group], Some(1));
             }
             super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], Some(1));
         }
     }
+}
+
+/// Whether the blend's untouched pixels can be copied from `from` to `to`.
+fn copyable(from: &wgpu::Texture, to: &wgpu::Texture) -> bool {
+    from.usage().contains(wgpu::TextureUsages::COPY_SRC)
+        && to.usage().contains(wgpu::TextureUsages::COPY_DST)
+        && from.format() == to.format()
+        && from.size() == to.size()
 }
