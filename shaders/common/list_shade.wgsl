@@ -5,7 +5,7 @@
 // stays far below lavapipe's 65,535 loop iterations per shader invocation (see
 // `add_every_light`). Entries are 16-bit, two to a word (`common/packed_lists.wgsl`):
 // each iteration reads one word and evaluates its two lights.
-#flags LIGHT_UBO LIGHT_WINDOWS NO_LIGHTS SHADOW_WINDOWS
+#flags LIGHT_UBO LIGHT_WINDOWS NO_LIGHTS
 @group(1) @binding(6) var<storage, read> list_heads: array<vec2<u32>>;
 @group(1) @binding(7) var<storage, read> list_words: array<u32>;
 
@@ -214,33 +214,34 @@ fn shade_pixel(frag: vec4<f32>) -> vec4<f32> {
     }
 #else
 #if LIGHT_UBO
-    // Each list in `parts` (its shadow windows in SHADOW_WINDOWS frames, else one); a
-    // list of which a part overflows lights with every light. Under SHADOW_WINDOWS one
-    // call per window, each reading that window's shadow maps only (a constant `win`
-    // after inlining: WGSL cannot index bindings, and loading every window's rows to
-    // keep one cost each evaluation three times the table loads); a uniform branch
-    // skips the windows past `parts`.
-    let split = view.flags.y;
-    let parts = list_parts(view.light_count, split);
-    var overflow = false;
-    for (var w = 0u; w < parts; w++) {
-        overflow = overflow || list_heads[list * parts + w].x >= LIST_OVERFLOW;
+    // One loop for both cases: lavapipe runs a loop's first iteration even when no
+    // pixel of the SIMD group enters it, so a separate fallback loop would cost every
+    // pixel four light evaluations. At most LIGHT_UBO_CAPACITY iterations.
+    let overflow = count >= LIST_OVERFLOW;
+    let n = select(count, view.light_count, overflow);
+    // Exit test at the end (`break if`): a loop testing at the top runs one more
+    // iteration, its lanes all masked off, before a SIMD driver sees that none is left.
+    if n > 0u {
+        let base = head.y / 2u;
+        var k = 0u;
+        loop {
+            var i = k;
+            var j = k + 1u;
+            if !overflow {
+                let w = list_words[base + k / 2u];
+                i = w & 0xffffu;
+                j = w >> 16u;
+            }
+            add_light(&sh, i);
+            if k + 1u < n {
+                add_light(&sh, j);
+            }
+            continuing {
+                k += 2u;
+                break if k >= n;
+            }
+        }
     }
-#if SHADOW_WINDOWS
-    shade_list_part(&sh, list, parts, 0u, overflow, 0u);
-    if parts > 1u {
-        shade_list_part(&sh, list, parts, 1u, overflow, 1u);
-    }
-    if parts > 2u {
-        shade_list_part(&sh, list, parts, 2u, overflow, 2u);
-    }
-#else
-    // Parts without shadow windows: the variant without shadows in a SHADOW_WINDOWS
-    // frame (tiles no shadow-mapped light reaches); one part otherwise.
-    for (var w = 0u; w < parts; w++) {
-        shade_list_part(&sh, list, parts, w, overflow, SHADOW_WINDOW_ANY);
-    }
-#endif
 #else
     if count >= LIST_OVERFLOW {
         add_every_light(&sh);
@@ -264,41 +265,3 @@ fn shade_pixel(frag: vec4<f32>) -> vec4<f32> {
 #endif
     return finish_shading(sh);
 }
-
-#if LIGHT_UBO
-// Part `w` of `parts` of list `list`, or with `overflow` every light of shadow window w
-// (every light when `parts` is 1), its shadow maps read from shadow window `win`. One
-// loop for both cases: lavapipe runs a loop's first iteration even when no pixel of the
-// SIMD group enters it, so a separate fallback loop would cost every pixel four light
-// evaluations. At most LIGHT_UBO_CAPACITY iterations.
-fn shade_list_part(sh: ptr<function, Shading>, list: u32, parts: u32, w: u32, overflow: bool, win: u32) {
-    let split = view.flags.y;
-    let h = list_heads[list * parts + w];
-    let lo = shadow_window_start(w, split);
-    let hi = select(shadow_window_start(w + 1u, split), view.light_count, w + 1u >= parts);
-    let n = select(h.x, hi - lo, overflow);
-    // Exit test at the end (`break if`): a loop testing at the top runs one more
-    // iteration, its lanes all masked off, before a SIMD driver sees that none is left.
-    if n > 0u {
-        let base = h.y / 2u;
-        var k = 0u;
-        loop {
-            var i = lo + k;
-            var j = lo + k + 1u;
-            if !overflow {
-                let word = list_words[base + k / 2u];
-                i = word & 0xffffu;
-                j = word >> 16u;
-            }
-            add_light_win(sh, i, shade_light(i), win);
-            if k + 1u < n {
-                add_light_win(sh, j, shade_light(j), win);
-            }
-            continuing {
-                k += 2u;
-                break if k >= n;
-            }
-        }
-    }
-}
-#endif

@@ -13,7 +13,7 @@ fn store_list_entry(entry: u32, i: u32) {
 // Counting: one more entry in (its window's part of) list `whole` for light `i` (an index too large for the
 // list overflows it).
 fn count_list_entry(whole: u32, i: u32) {
-    let list = sub_list(whole, i, view.light_count, view.flags.y);
+    let list = sub_list(whole, i, light_windows(view.light_count));
     if list_entry_fits(i) {
         atomicAdd(&list_heads[2u * list], 1u);
     } else {
@@ -24,7 +24,7 @@ fn count_list_entry(whole: u32, i: u32) {
 // Filling: light `i` appended to (its window's part of) list `whole` (nothing for an overflowing list, whose
 // count then stays at or above LIST_OVERFLOW).
 fn append_list_entry(whole: u32, i: u32) {
-    let list = sub_list(whole, i, view.light_count, view.flags.y);
+    let list = sub_list(whole, i, light_windows(view.light_count));
     let slot = atomicAdd(&list_heads[2u * list], 1u);
     if slot < LIST_OVERFLOW {
         store_list_entry(atomicLoad(&list_heads[2u * list + 1u]) + slot, i);

@@ -35,32 +35,7 @@ fn light_windows(lights: u32) -> u32 {
     return select(1u, (lights + LIGHT_WINDOW - 1u) / LIGHT_WINDOW, lights > LIGHT_WINDOW && lights <= LIGHT_WINDOW * LIGHT_WINDOWS_MAX);
 }
 
-// Shadow windows (SHADOW_WINDOWS frames, `passes::shadows::ShadowPlan::uniform_table`):
-// `split` (view flags y) holds the first light of shadow windows 1 and 2, 16 bits each
-// (0: unused). Window w's lights are those from its first light to the next window's,
-// and each list is split by shadow window as by light window above, so that the
-// shading reads each part's shadow maps from one uniform binding.
-fn shadow_window_start(w: u32, split: u32) -> u32 {
-    return select(select(split >> 16u, split & 0xffffu, w == 1u), 0u, w == 0u);
-}
-
-fn shadow_window_of(i: u32, split: u32) -> u32 {
-    let b1 = split & 0xffffu;
-    let b2 = split >> 16u;
-    return select(0u, 1u, b1 != 0u && i >= b1) + select(0u, 1u, b2 != 0u && i >= b2);
-}
-
-// Parts of each list: its light windows, or (frames within one light window) its
-// shadow windows.
-fn list_parts(lights: u32, split: u32) -> u32 {
-    let shadow = 1u + select(0u, 1u, (split & 0xffffu) != 0u) + select(0u, 1u, (split >> 16u) != 0u);
-    return select(shadow, light_windows(lights), lights > LIGHT_WINDOW);
-}
-
-// The part of list `list` that holds light `i` (`lights`, `split`: the view's light
-// count and flags y).
-fn sub_list(list: u32, i: u32, lights: u32, split: u32) -> u32 {
-    let parts = list_parts(lights, split);
-    let part = select(shadow_window_of(i, split), i / LIGHT_WINDOW, lights > LIGHT_WINDOW);
-    return list * parts + select(0u, part, parts > 1u);
+// The part of list `list` that holds light `i`.
+fn sub_list(list: u32, i: u32, windows: u32) -> u32 {
+    return list * windows + select(0u, i / LIGHT_WINDOW, windows > 1u);
 }

@@ -1,7 +1,7 @@
 // Shading shared by every lighting method, forward and deferred: a `Shading` built from a
 // surface (albedo, packed normal + material ID, pixel position and depth), the per-light
 // step, and the value written out. The includer declares `view`, `materials` and `lights`.
-#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO LIGHT_WINDOWS NO_LIGHTS POINT_LIGHTS_ONLY PROBES SHADOWS SHADOW_WINDOWS
+#flags ENVIRONMENT HEATMAP LIGHTMAPS LIGHT_UBO LIGHT_WINDOWS NO_LIGHTS POINT_LIGHTS_ONLY PROBES SHADOWS
 #include "common/view.wgsl"
 #include "common/material.wgsl"
 #include "common/gbuffer.wgsl"
@@ -121,16 +121,6 @@ fn add_light(sh: ptr<function, Shading>, i: u32) {
 // POINT_LIGHTS_ONLY. The arithmetic is `light_incidence`'s (lights.wgsl), reusing `d`.
 // Under SHADOWS its shadow map's visibility multiplies in, so every method gets shadows.
 fn add_light_with(sh: ptr<function, Shading>, i: u32, light: ShadeLight) {
-    add_light_win(sh, i, light, SHADOW_WINDOW_ANY);
-}
-
-// Which shadow window (`common/shadows.wgsl`) holds light `i`'s maps, for callers that
-// know it (a constant: the list shading's per-window loops); SHADOW_WINDOW_ANY loads
-// the map from every window and keeps its own.
-const SHADOW_WINDOW_ANY: u32 = 3u;
-
-// `add_light_with`, the light's shadow maps in shadow window `win`.
-fn add_light_win(sh: ptr<function, Shading>, i: u32, light: ShadeLight, win: u32) {
 #if LIGHTMAPS
     if shading_lightmapped && light.params.y > 0.5 {
         return;
@@ -145,7 +135,7 @@ fn add_light_win(sh: ptr<function, Shading>, i: u32, light: ShadeLight, win: u32
     if d2 >= pr.w * pr.w {
         return;
     }
-    add_light_in_range(sh, i, light, d, d2, win);
+    add_light_in_range(sh, i, light, d, d2);
 #else
     // Without branches: a SIMD driver runs a branch's code for every lane anyway, and
     // the range window and the clamped cosine are exactly zero where the early exits
@@ -159,11 +149,11 @@ fn add_light_win(sh: ptr<function, Shading>, i: u32, light: ShadeLight, win: u32
     if d2 >= pr.w * pr.w {
         return;
     }
-    add_light_in_range(sh, i, light, d, d2, win);
+    add_light_in_range(sh, i, light, d, d2);
 #endif
 }
 
-fn add_light_in_range(sh: ptr<function, Shading>, i: u32, light: ShadeLight, d: vec3<f32>, d2: f32, win: u32) {
+fn add_light_in_range(sh: ptr<function, Shading>, i: u32, light: ShadeLight, d: vec3<f32>, d2: f32) {
     let pr = light.position_range;
     let rt = light.radiance_type;
     let ty = bitcast<u32>(rt.w);
@@ -200,7 +190,7 @@ fn add_light_in_range(sh: ptr<function, Shading>, i: u32, light: ShadeLight, d: 
     if dot((*sh).s.n, l) <= 0.0 {
         return;
     }
-    irradiance *= shadow_visibility(*sh, pr.xyz, ty, i, l, win);
+    irradiance *= shadow_visibility(*sh, pr.xyz, ty, i, l);
 #endif
     (*sh).color += brdf_cos((*sh).s, l) * irradiance;
 }
@@ -212,45 +202,29 @@ fn add_every_light(sh: ptr<function, Shading>) {
 #if NO_LIGHTS
     // No loop: lavapipe would run the first iteration's four evaluations anyway.
 #else
-#if SHADOW_WINDOWS
-    // Each shadow window's lights (a range of light indices, `common/packed_lists.wgsl`)
-    // in its own loop reading that window's maps; uniform bounds, so a driver skips the
-    // empty ranges outright.
-    let split = view.flags.y;
-    let b1 = split & 0xffffu;
-    let b2 = select(view.light_count, split >> 16u, (split >> 16u) != 0u);
-    add_lights_in(sh, 0u, b1, 0u);
-    add_lights_in(sh, b1, b2, 1u);
-    add_lights_in(sh, b2, view.light_count, 2u);
-#else
-    add_lights_in(sh, 0u, view.light_count, SHADOW_WINDOW_ANY);
-#endif
-#endif
-}
-
-// Lights `lo` to `hi` (exclusive), their shadow maps in shadow window `win`.
-fn add_lights_in(sh: ptr<function, Shading>, lo: u32, hi: u32, win: u32) {
-    if hi <= lo {
+    let n = view.light_count;
+    if n == 0u {
         return;
     }
     // The exit test at the end: see `list_shade.wgsl`.
-    var i = lo;
+    var i = 0u;
     loop {
-        add_light_win(sh, i, shade_light(i), win);
-        if i + 1u < hi {
-            add_light_win(sh, i + 1u, shade_light(i + 1u), win);
+        add_light(sh, i);
+        if i + 1u < n {
+            add_light(sh, i + 1u);
         }
-        if i + 2u < hi {
-            add_light_win(sh, i + 2u, shade_light(i + 2u), win);
+        if i + 2u < n {
+            add_light(sh, i + 2u);
         }
-        if i + 3u < hi {
-            add_light_win(sh, i + 3u, shade_light(i + 3u), win);
+        if i + 3u < n {
+            add_light(sh, i + 3u);
         }
         continuing {
             i += 4u;
-            break if i >= hi;
+            break if i >= n;
         }
     }
+#endif
 }
 
 #if LIGHTMAPS

@@ -46,12 +46,10 @@ const GOLDEN_ANGLE: f32 = 2.39996323;
 
 #if SHADOW_UBO
 // The same tables in uniform windows of 4096 rows (`passes::SHADOW_TABLE_WINDOWS`,
-// `ShadowPlan::uniform_table`): light i's entry in rows 2i, 2i + 1 of window 0, its
-// first word the slot of its first map; map slot s in the 7 rows from (s % 585) * 7 of
-// window s / 585. Lights fill the windows in index order, all of a light's maps in one
-// window (view flags y: the first light of windows 1 and 2, see
-// `common/packed_lists.wgsl`); only SHADOW_WINDOWS frames use windows 1 and 2. SIMD
-// drivers gather uniform elements several times faster than they load storage ones.
+// `ShadowPlan::uniform_table`): light i's entry in rows 2i, 2i + 1 of window 0; map k
+// in the 7 rows of slot view.flags.y + k, 585 slots a window (none across two); the
+// maps of SHADOW_WINDOWS frames go on into windows 1 and 2. SIMD drivers gather
+// uniform elements several times faster than they load storage ones.
 const SHADOW_WINDOW_ROWS: u32 = 4096u;
 const SHADOW_WINDOW_SLOTS: u32 = 585u;
 struct ShadowWindow {
@@ -75,58 +73,31 @@ fn light_shadow(i: u32) -> LightShadow {
     return LightShadow(shadow_window_0.rows[2u * i], bitcast<vec4<f32>>(shadow_window_0.rows[2u * i + 1u]));
 }
 
-fn shadow_map_0(k: u32) -> ShadowMap {
-    return shadow_map_of_rows(shadow_window_0.rows[k], shadow_window_0.rows[k + 1u], shadow_window_0.rows[k + 2u], shadow_window_0.rows[k + 3u], shadow_window_0.rows[k + 4u], shadow_window_0.rows[k + 5u], shadow_window_0.rows[k + 6u]);
-}
-
-#if SHADOW_WINDOWS
-fn shadow_map_1(k: u32) -> ShadowMap {
-    return shadow_map_of_rows(shadow_window_1.rows[k], shadow_window_1.rows[k + 1u], shadow_window_1.rows[k + 2u], shadow_window_1.rows[k + 3u], shadow_window_1.rows[k + 4u], shadow_window_1.rows[k + 5u], shadow_window_1.rows[k + 6u]);
-}
-
-fn shadow_map_2(k: u32) -> ShadowMap {
-    return shadow_map_of_rows(shadow_window_2.rows[k], shadow_window_2.rows[k + 1u], shadow_window_2.rows[k + 2u], shadow_window_2.rows[k + 3u], shadow_window_2.rows[k + 4u], shadow_window_2.rows[k + 5u], shadow_window_2.rows[k + 6u]);
-}
-#endif
-
-// The map in slot `s`, from shadow window `win` (`add_light_win`). Callers pass a
-// constant, so after inlining only that window's loads remain; SHADOW_WINDOW_ANY (the
-// paths that cannot tell, e.g. forward per-object lists) loads the rows from every
-// window and keeps the slot's own (WGSL cannot index bindings).
-fn shadow_map(s: u32, win: u32) -> ShadowMap {
+// Map `index`. Under SHADOW_WINDOWS every window's rows are loaded and the pixel keeps
+// its own (WGSL cannot index bindings; a branch would run every side's loads anyway).
+fn shadow_map(index: u32) -> ShadowMap {
+    let s = view.flags.y + index;
     let k = (s % SHADOW_WINDOW_SLOTS) * 7u;
+    var m = shadow_map_of_rows(shadow_window_0.rows[k], shadow_window_0.rows[k + 1u], shadow_window_0.rows[k + 2u], shadow_window_0.rows[k + 3u], shadow_window_0.rows[k + 4u], shadow_window_0.rows[k + 5u], shadow_window_0.rows[k + 6u]);
 #if SHADOW_WINDOWS
-    var m: ShadowMap;
-    if win == 0u {
-        m = shadow_map_0(k);
-    } else if win == 1u {
-        m = shadow_map_1(k);
-    } else if win == 2u {
-        m = shadow_map_2(k);
-    } else {
-        let w = s / SHADOW_WINDOW_SLOTS;
-        let m0 = shadow_map_0(k);
-        let m1 = shadow_map_1(k);
-        let m2 = shadow_map_2(k);
-        m = m0;
-        if w == 1u {
-            m = m1;
-        }
-        if w == 2u {
-            m = m2;
-        }
+    let w = s / SHADOW_WINDOW_SLOTS;
+    let m1 = shadow_map_of_rows(shadow_window_1.rows[k], shadow_window_1.rows[k + 1u], shadow_window_1.rows[k + 2u], shadow_window_1.rows[k + 3u], shadow_window_1.rows[k + 4u], shadow_window_1.rows[k + 5u], shadow_window_1.rows[k + 6u]);
+    let m2 = shadow_map_of_rows(shadow_window_2.rows[k], shadow_window_2.rows[k + 1u], shadow_window_2.rows[k + 2u], shadow_window_2.rows[k + 3u], shadow_window_2.rows[k + 4u], shadow_window_2.rows[k + 5u], shadow_window_2.rows[k + 6u]);
+    if w == 1u {
+        m = m1;
     }
-    return m;
-#else
-    return shadow_map_0(k);
+    if w == 2u {
+        m = m2;
+    }
 #endif
+    return m;
 }
 #else
 fn light_shadow(i: u32) -> LightShadow {
     return light_shadows[i];
 }
 
-fn shadow_map(index: u32, win: u32) -> ShadowMap {
+fn shadow_map(index: u32) -> ShadowMap {
     return shadow_maps[index];
 }
 #endif
@@ -202,10 +173,10 @@ fn shadow_depth_at(m: ShadowMap, uv: vec2<f32>) -> f32 {
 // group and skip only loop iterations past the first that no pixel needs: the set-up is
 // straight-line (a pixel without a map to sample just gets no taps), and there is one
 // blocker loop and one filter loop, whatever the filter.
-fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l: vec3<f32>, win: u32) -> f32 {
+fn shadow_visibility(sh: Shading, light_position: vec3<f32>, ty: u32, i: u32, l: vec3<f32>) -> f32 {
     let ls = light_shadow(i);
     let index = shadow_map_index(ls, ty, light_position, sh.p);
-    let m = shadow_map(u32(max(index, 0)), win);
+    let m = shadow_map(u32(max(index, 0)));
     let res = m.viewport.w;
     let ortho = m.params.x > 0.5;
     let n = sh.s.n;

@@ -1154,19 +1154,6 @@ impl Renderer {
             });
             let (lights, maps) = (shadow_plan.light_shadows.len(), shadow_plan.maps.len());
             stats.shader_specialisations.push(match shadow_table {
-                Some(t) if t.windows > 1 => format!(
-                    "SHADOW_UBO: {lights} lights' and {maps} maps' shadow entries in {} \
-                     uniform windows of 64 KiB, by light (window 1 from light {}{}); the light \
-                     lists are split by window and shading reads each part's maps from its \
-                     window alone (SHADOW_WINDOWS)",
-                    t.windows,
-                    t.first_light[0],
-                    if t.windows > 2 {
-                        format!(", window 2 from light {}", t.first_light[1])
-                    } else {
-                        String::new()
-                    }
-                ),
                 Some(t) => format!(
                     "SHADOW_UBO: {lights} lights' and {maps} maps' shadow entries in {} \
                      uniform windows of 64 KiB; shading reads them there",
@@ -1298,7 +1285,7 @@ impl Renderer {
             // branch in `shadow_visibility`) is skipped outright.
             | (plan.shadows.light_shadows.iter().any(|e| e[1] > 0 && e[2] == 3) as u32) << 3;
         if let Some(t) = shadow_table {
-            uniform.flags[1] = t.first_light[0] | t.first_light[1] << 16;
+            uniform.flags[1] = t.map_slot;
         }
         queue.write_buffer(&state.buffer, 0, bytemuck::bytes_of(&uniform));
         stats.upload_bytes += size_of::<ViewUniform>() as u64;

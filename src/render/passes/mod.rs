@@ -55,14 +55,11 @@ use std::collections::HashMap;
 ///   cached shadowed frame's cost (BENCHMARKS.md, issue 24 item 1). Frames whose
 ///   tables do not fit, or devices that cannot bind the extra uniform buffers, keep the
 ///   storage path.
-/// - `SHADOW_WINDOWS`: with `SHADOW_UBO`, the maps take more than the first window.
-///   Lights fill the windows in index order, each light's maps in one window, and the
-///   light lists are split by window (view flags y, `common/packed_lists.wgsl`), so the
-///   tiled, clustered and naive loops read each part's maps from its own window's
-///   binding; other paths (forward, volumes) load a map from every window and keep its
-///   own (WGSL cannot index bindings). A flag, not a uniform branch: lavapipe runs a
-///   uniform branch's loads too, which cost one-window frames (arena_64) a quarter of
-///   their lighting pass.
+/// - `SHADOW_WINDOWS`: with `SHADOW_UBO`, the maps take more than the first window, so
+///   each map is loaded from every window and the pixel keeps its own (WGSL cannot
+///   index bindings). A flag, not a uniform branch: lavapipe runs a uniform branch's
+///   loads too, which cost one-window frames (arena_64) a quarter of their lighting
+///   pass.
 pub const LIGHTING_FLAG_BITS: [&str; 11] = [
     "COUNT",
     "HEATMAP",
@@ -125,9 +122,8 @@ pub const LIGHT_WINDOWS_MAX: usize = 8;
 
 /// The shadow tables' uniform windows (`SHADOW_UBO`): 64 KiB each, 4096 rows of 16
 /// bytes. Window 0 starts with each light's entry (2 rows), then come the maps, 7 rows
-/// each, a light's maps never across two windows ([`shadows::ShadowPlan::uniform_table`]).
-/// Three windows hold 256 lights and about 1670 maps (a light that would cross a
-/// window starts the next one), or 1024 lights and about 1450.
+/// each, never across two windows ([`shadows::ShadowPlan::uniform_table`]). Three
+/// windows hold 256 lights and 1681 maps, or 1024 lights and 1462.
 pub const SHADOW_TABLE_WINDOWS: usize = 3;
 /// Rows of 16 bytes in one shadow-table window.
 pub const SHADOW_WINDOW_ROWS: usize = 4096;

@@ -118,83 +118,46 @@ impl ShadowPlan {
         !self.maps.is_empty()
     }
 
-    /// Each light's first slot in the uniform shadow tables (`SHADOW_UBO`), the windows
-    /// they take, and the first light of windows 1 and 2 (0: window unused). Lights
-    /// go in index order, each light's maps in one window (a light whose maps would
-    /// cross into the next window starts there), so window w holds exactly the maps of
-    /// the lights from its first light to the next window's: the light-list shading
-    /// then walks each window's lights with loads from that window's binding only.
-    fn uniform_slots(&self) -> (Vec<u32>, usize, [u32; 2]) {
-        let per_window = super::SHADOW_WINDOW_ROWS / SHADOW_UBO_MAP_ROWS;
-        let mut slot = (2 * self.light_shadows.len()).div_ceil(SHADOW_UBO_MAP_ROWS);
-        let mut window = slot / per_window;
-        let mut first_light = [0u32; 2];
-        let mut slots = Vec::with_capacity(self.light_shadows.len());
-        for (li, e) in self.light_shadows.iter().enumerate() {
-            let n = e[1] as usize;
-            if n > 0 && (slot + n - 1) / per_window != slot / per_window {
-                slot = (slot / per_window + 1) * per_window;
-            }
-            while n > 0 && window < slot / per_window {
-                window += 1;
-                if let Some(f) = first_light.get_mut(window - 1) {
-                    *f = li as u32;
-                }
-            }
-            slots.push(slot as u32);
-            slot += n;
-        }
-        (slots, window + 1, first_light)
-    }
-
-    /// How the uniform shadow tables (`SHADOW_UBO`) lay out this plan, or `None` when
-    /// they do not fit (see [`super::SHADOW_TABLE_WINDOWS`]).
+    /// Where the maps start in the uniform shadow tables (`SHADOW_UBO`) and how many
+    /// windows the tables take, or `None` when they do not fit (see
+    /// [`super::SHADOW_TABLE_WINDOWS`]).
     pub fn uniform_layout(&self) -> Option<UniformTableLayout> {
-        let (_, windows, first_light) = self.uniform_slots();
-        // Light 0 starts in window 0 (its entry rows leave room): a window boundary at
-        // light 0 could not be told from "unused".
-        (windows <= super::SHADOW_TABLE_WINDOWS && (windows < 2 || first_light[0] > 0)).then_some(
-            UniformTableLayout {
-                windows: windows as u32,
-                first_light,
-            },
-        )
+        let per_window = super::SHADOW_WINDOW_ROWS / SHADOW_UBO_MAP_ROWS;
+        let map_slot = (2 * self.light_shadows.len()).div_ceil(SHADOW_UBO_MAP_ROWS);
+        let slots = map_slot + self.maps.len().max(1);
+        let windows = slots.div_ceil(per_window);
+        (windows <= super::SHADOW_TABLE_WINDOWS).then_some(UniformTableLayout {
+            map_slot: map_slot as u32,
+            windows: windows as u32,
+        })
     }
 
-    /// The uniform shadow tables' bytes, up to the last row in use: light i's entry in
-    /// rows 2i and 2i + 1 of window 0 with its first map's slot (not its map index) in
-    /// the first word, map j of a light in the 7 rows of slot first + j (a window
-    /// holds 585 slots; see `uniform_slots`): the matrix's columns, the viewport, the
-    /// extent with the least caster depth (`split.x`) in w, the params.
-    pub fn uniform_table(&self) -> Vec<u32> {
+    /// The uniform shadow tables' bytes as `layout` lays them out, up to the last row
+    /// in use: light i's entry in rows 2i and 2i + 1 of window 0, map k in the 7 rows
+    /// of slot `layout.map_slot + k` (a window holds 585 slots; none crosses windows):
+    /// the matrix's columns, the viewport, the extent with the least caster depth
+    /// (`split.x`) in w, the params.
+    pub fn uniform_table(&self, layout: UniformTableLayout) -> Vec<u32> {
         let per_window = super::SHADOW_WINDOW_ROWS / SHADOW_UBO_MAP_ROWS;
         let slot_row = |s: usize| {
             (s / per_window) * super::SHADOW_WINDOW_ROWS + (s % per_window) * SHADOW_UBO_MAP_ROWS
         };
-        let (slots, _, _) = self.uniform_slots();
-        let end = self
-            .light_shadows
-            .iter()
-            .zip(&slots)
-            .map(|(e, &s)| slot_row(s as usize + e[1] as usize))
-            .max()
-            .unwrap_or(0);
+        let end = slot_row(layout.map_slot as usize + self.maps.len());
         let mut rows = vec![[0u32; 4]; end.max(2 * self.light_shadows.len())];
-        let bits = |v: [f32; 4]| v.map(f32::to_bits);
-        for ((i, e), &slot) in self.light_shadows.iter().enumerate().zip(&slots) {
+        for (i, e) in self.light_shadows.iter().enumerate() {
             rows[2 * i].copy_from_slice(&e[..4]);
-            rows[2 * i][0] = slot;
             rows[2 * i + 1].copy_from_slice(&e[4..]);
-            for j in 0..e[1] as usize {
-                let r = slot_row(slot as usize + j);
-                let g = &self.maps[e[0] as usize + j].gpu;
-                for c in 0..4 {
-                    rows[r + c] = bits(g.clip_from_camera[c]);
-                }
-                rows[r + 4] = bits(g.viewport);
-                rows[r + 5] = bits([g.extent[0], g.extent[1], g.extent[2], g.split[0]]);
-                rows[r + 6] = bits(g.params);
+        }
+        let bits = |v: [f32; 4]| v.map(f32::to_bits);
+        for (k, m) in self.maps.iter().enumerate() {
+            let r = slot_row(layout.map_slot as usize + k);
+            let g = &m.gpu;
+            for c in 0..4 {
+                rows[r + c] = bits(g.clip_from_camera[c]);
             }
+            rows[r + 4] = bits(g.viewport);
+            rows[r + 5] = bits([g.extent[0], g.extent[1], g.extent[2], g.split[0]]);
+            rows[r + 6] = bits(g.params);
         }
         rows.into_iter().flatten().collect()
     }
@@ -204,13 +167,12 @@ impl ShadowPlan {
 /// unused fields: its least caster depth rides in the extent's w).
 pub const SHADOW_UBO_MAP_ROWS: usize = 7;
 
-/// How the uniform shadow tables (`SHADOW_UBO`) split the lights: the windows in use
-/// (more than one: `SHADOW_WINDOWS`) and the first light of windows 1 and 2 (0: window
-/// unused; view flags y, 16 bits each, which also split the light lists by window).
+/// Where the uniform shadow tables (`SHADOW_UBO`) put the maps: map 0's slot (view
+/// flags y) and the windows in use (more than one: `SHADOW_WINDOWS`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct UniformTableLayout {
+    pub map_slot: u32,
     pub windows: u32,
-    pub first_light: [u32; 2],
 }
 
 fn light_name(l: &LightData) -> &'static str {
@@ -1373,8 +1335,8 @@ impl ShadowPass {
             as u64;
         // The same tables as uniform windows, in frames that read those.
         if cx.plan.flags.contains(&"SHADOW_UBO") {
-            if cx.plan.shadows.uniform_layout().is_some() {
-                let table = cx.plan.shadows.uniform_table();
+            if let Some(layout) = cx.plan.shadows.uniform_layout() {
+                let table = cx.plan.shadows.uniform_table(layout);
                 cx.queue
                     .write_buffer(&self.table, 0, bytemuck::cast_slice(&table));
                 bytes += table.len() as u64 * 4;
