@@ -577,7 +577,7 @@ impl AoQuality {
 #[serde(rename_all = "kebab-case")]
 pub enum AntiAliasing {
     /// SMAA on a hardware GPU; off on a CPU adapter (lavapipe), where its three
-    /// full-screen passes cost a quarter of a 720p frame (BENCHMARKS.md "Anti-aliasing").
+    /// passes cost 12–17 % of a 720p frame (BENCHMARKS.md "Anti-aliasing").
     #[default]
     Auto,
     Off,

@@ -321,7 +321,7 @@ pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
             if plan.frame.view.settings.anti_aliasing == AntiAliasing::Auto {
                 plan.auto_off_reason(
                     "anti-aliasing",
-                    "SMAA's three full-screen passes cost a quarter of a 720p frame",
+                    "SMAA's three passes cost 12-17 % of a 720p frame",
                 )
             } else {
                 "anti-aliasing is off".to_string()
