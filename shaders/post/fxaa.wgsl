@@ -30,20 +30,58 @@ fn luma_at(uv: vec2<f32>) -> f32 {
     return display_luma(textureSampleLevel(luma_source, bilinear, uv, 0.0).rgb);
 }
 
+// The pixel's luma and its four neighbours' (m, n, s, e, w).
+struct Cross {
+    m: f32,
+    n: f32,
+    s: f32,
+    e: f32,
+    w: f32,
+}
+
+fn cross_at(uv: vec2<f32>, texel: vec2<f32>) -> Cross {
+    return Cross(
+        luma_at(uv),
+        luma_at(uv + vec2<f32>(0.0, -1.0) * texel),
+        luma_at(uv + vec2<f32>(0.0, 1.0) * texel),
+        luma_at(uv + vec2<f32>(1.0, 0.0) * texel),
+        luma_at(uv + vec2<f32>(-1.0, 0.0) * texel),
+    );
+}
+
+// Whether FXAA leaves the pixel as it is: too little contrast around it.
+fn unchanged(c: Cross) -> bool {
+    let lo = min(c.m, min(min(c.n, c.s), min(c.e, c.w)));
+    let hi = max(c.m, max(max(c.n, c.s), max(c.e, c.w)));
+    return hi - lo < max(EDGE_THRESHOLD_MIN, hi * EDGE_THRESHOLD);
+}
+
+// Marks (in the stencil) the pixels `fs` changes; `fs` then runs on those alone, over a
+// copy of the image. Writes nothing to its colour target.
+@fragment
+fn fs_mark(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    let texel = view.size.zw;
+    if unchanged(cross_at(frag.xy * texel, texel)) {
+        discard;
+    }
+    return vec4<f32>(0.0);
+}
+
 @fragment
 fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let texel = view.size.zw;
     let uv = frag.xy * texel;
     let center = textureSampleLevel(color, bilinear, uv, 0.0);
-    let m = luma_at(uv);
-    let n = luma_at(uv + vec2<f32>(0.0, -1.0) * texel);
-    let s = luma_at(uv + vec2<f32>(0.0, 1.0) * texel);
-    let e = luma_at(uv + vec2<f32>(1.0, 0.0) * texel);
-    let w = luma_at(uv + vec2<f32>(-1.0, 0.0) * texel);
+    let c = cross_at(uv, texel);
+    let m = c.m;
+    let n = c.n;
+    let s = c.s;
+    let e = c.e;
+    let w = c.w;
     let lo = min(m, min(min(n, s), min(e, w)));
     let hi = max(m, max(max(n, s), max(e, w)));
     let range = hi - lo;
-    if range < max(EDGE_THRESHOLD_MIN, hi * EDGE_THRESHOLD) {
+    if unchanged(c) {
         return center;
     }
     let nw = luma_at(uv + vec2<f32>(-1.0, -1.0) * texel);

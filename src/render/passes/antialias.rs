@@ -130,7 +130,9 @@ pub struct AntiAliasPass {
     depth_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     /// Built on first use: a game that never anti-aliases compiles none of them.
+    /// FXAA's full-screen pass, and its mark and stencil-tested passes.
     fxaa: Option<wgpu::RenderPipeline>,
+    fxaa_marked: Option<(wgpu::RenderPipeline, wgpu::RenderPipeline)>,
     morphological: Vec<((AntiAliasing, AaEdges), Morphological)>,
     tables: Option<Tables>,
     intermediate: Option<Intermediate>,
@@ -194,6 +196,7 @@ impl AntiAliasPass {
             depth_layout,
             sampler,
             fxaa: None,
+            fxaa_marked: None,
             morphological: Vec::new(),
             tables: None,
             intermediate: None,
@@ -314,6 +317,96 @@ impl AntiAliasPass {
     }
 }
 
+impl AntiAliasPass {
+    /// FXAA on the pixels it changes only: a pass marks them in the stencil (the same
+    /// contrast test `fs` returns early on), the image is copied to the output, and
+    /// `fs` draws over the marked pixels. On lavapipe, which runs a shader's every
+    /// instruction for each pixel whatever it returns early on, the full-screen pass
+    /// cost its edge walk everywhere.
+    fn fxaa_behind_stencil(
+        &mut self,
+        cx: &mut PassContext<'_>,
+        input: &wgpu::TextureView,
+        output: &wgpu::TextureView,
+        group: &wgpu::BindGroup,
+    ) {
+        use super::shadow_stencil::{face, stencil_equal, stencil_state};
+        let device = cx.device;
+        if self.fxaa_marked.is_none() {
+            let layouts = [cx.view_layout, &self.fxaa_layout];
+            let mark = stencil_state(
+                face(
+                    wgpu::CompareFunction::Always,
+                    wgpu::StencilOperation::Replace,
+                ),
+                0xff,
+            );
+            self.fxaa_marked = Some((
+                self.pipeline(device, &FXAA, "fs_mark", &layouts, EDGES_FORMAT, Some(mark)),
+                self.pipeline(
+                    device,
+                    &FXAA,
+                    "fs",
+                    &layouts,
+                    self.output,
+                    Some(stencil_equal()),
+                ),
+            ));
+        }
+        let size = (cx.plan.frame.view.width, cx.plan.frame.view.height);
+        self.intermediate(device, size);
+        let t = self.intermediate.as_ref().expect("made above");
+        let (mark, filter) = self.fxaa_marked.as_ref().expect("built above");
+        // One timing from before the copy to the filter's end.
+        let slot = cx.timer.span_slot("antialias");
+        if let Some((set, slot)) = slot {
+            cx.encoder.write_timestamp(set, 2 * slot);
+        }
+        cx.encoder.copy_texture_to_texture(
+            input.texture().as_image_copy(),
+            output.texture().as_image_copy(),
+            input.texture().size(),
+        );
+        let steps = [
+            (mark, &t.edges.view, wgpu::LoadOp::Clear(0)),
+            (filter, output, wgpu::LoadOp::Load),
+        ];
+        for (i, (pipeline, target, stencil_load)) in steps.into_iter().enumerate() {
+            let timestamps =
+                slot.filter(|_| i == 1)
+                    .map(|(set, slot)| wgpu::RenderPassTimestampWrites {
+                        query_set: set,
+                        beginning_of_pass_write_index: None,
+                        end_of_pass_write_index: Some(2 * slot + 1),
+                    });
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(if i == 0 { "fxaa mark" } else { "fxaa" }),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &t.stencil.view,
+                    depth_ops: None,
+                    stencil_ops: Some(wgpu::Operations {
+                        load: stencil_load,
+                        store: wgpu::StoreOp::Store,
+                    }),
+                }),
+                timestamp_writes: timestamps,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], Some(1));
+        }
+    }
+}
+
 /// Why the pass does not run this frame, if it does not.
 pub fn skip(plan: &FramePlan<'_>) -> Option<String> {
     plan.lit_skip().or_else(|| {
@@ -387,6 +480,10 @@ impl Pass for AntiAliasPass {
                     },
                 ],
             });
+            if copyable(input.texture(), output.texture()) {
+                self.fxaa_behind_stencil(cx, input, output, &group);
+                return;
+            }
             let pipeline = self.fxaa.as_ref().expect("built above");
             let timestamps = cx.timer.pass_writes("antialias");
             let mut pass = super::begin_overwrite(cx.encoder, "fxaa", output, None, timestamps);
