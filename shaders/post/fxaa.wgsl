@@ -49,11 +49,16 @@ fn cross_at(uv: vec2<f32>, texel: vec2<f32>) -> Cross {
     );
 }
 
-// Whether FXAA leaves the pixel as it is: too little contrast around it.
-fn unchanged(c: Cross) -> bool {
+// The luma range across the cross and its brightest luma.
+fn contrast(c: Cross) -> vec2<f32> {
     let lo = min(c.m, min(min(c.n, c.s), min(c.e, c.w)));
     let hi = max(c.m, max(max(c.n, c.s), max(c.e, c.w)));
-    return hi - lo < max(EDGE_THRESHOLD_MIN, hi * EDGE_THRESHOLD);
+    return vec2<f32>(hi - lo, hi);
+}
+
+// Whether FXAA leaves the pixel as it is: too little contrast around it.
+fn unchanged(k: vec2<f32>) -> bool {
+    return k.x < max(EDGE_THRESHOLD_MIN, k.y * EDGE_THRESHOLD);
 }
 
 // Marks (in the stencil) the pixels `fs` changes; `fs` then runs on those alone, over a
@@ -61,7 +66,7 @@ fn unchanged(c: Cross) -> bool {
 @fragment
 fn fs_mark(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let texel = view.size.zw;
-    if unchanged(cross_at(frag.xy * texel, texel)) {
+    if unchanged(contrast(cross_at(frag.xy * texel, texel))) {
         discard;
     }
     return vec4<f32>(0.0);
@@ -78,10 +83,9 @@ fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let s = c.s;
     let e = c.e;
     let w = c.w;
-    let lo = min(m, min(min(n, s), min(e, w)));
-    let hi = max(m, max(max(n, s), max(e, w)));
-    let range = hi - lo;
-    if unchanged(c) {
+    let k = contrast(c);
+    let range = k.x;
+    if unchanged(k) {
         return center;
     }
     let nw = luma_at(uv + vec2<f32>(-1.0, -1.0) * texel);

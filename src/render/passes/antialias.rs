@@ -11,6 +11,7 @@ use crate::render::graph::{PassDecl, Resource};
 use crate::render::shader_lib::ShaderVariant;
 use crate::render::smaa_tables;
 use crate::render::targets::Target;
+use crate::render::timing::GpuTimer;
 use wgpu::util::DeviceExt;
 
 pub const FXAA: ShaderVariant = ShaderVariant::new("post/fxaa.wgsl", &[]);
@@ -264,13 +265,6 @@ impl AntiAliasPass {
         let edge_layouts = [view_layout, &self.depth_layout];
         let tables = variant.flags.contains(&"AREA_TEX");
         let weight_layouts = [view_layout, &self.tables_layout];
-        let mark = stencil_state(
-            face(
-                wgpu::CompareFunction::Always,
-                wgpu::StencilOperation::Replace,
-            ),
-            0xff,
-        );
         let unmarked = stencil_state(
             face(
                 wgpu::CompareFunction::NotEqual,
@@ -286,7 +280,7 @@ impl AntiAliasPass {
                 "fs_edges",
                 if depth { &edge_layouts } else { l },
                 EDGES_FORMAT,
-                Some(mark),
+                Some(mark_state()),
             ),
             weights: self.pipeline(
                 device,
@@ -330,19 +324,13 @@ impl AntiAliasPass {
         output: &wgpu::TextureView,
         group: &wgpu::BindGroup,
     ) {
-        use super::shadow_stencil::{face, stencil_equal, stencil_state};
+        use super::shadow_stencil::stencil_equal;
         let device = cx.device;
         if self.fxaa_marked.is_none() {
             let layouts = [cx.view_layout, &self.fxaa_layout];
-            let mark = stencil_state(
-                face(
-                    wgpu::CompareFunction::Always,
-                    wgpu::StencilOperation::Replace,
-                ),
-                0xff,
-            );
+            let mark = Some(mark_state());
             self.fxaa_marked = Some((
-                self.pipeline(device, &FXAA, "fs_mark", &layouts, EDGES_FORMAT, Some(mark)),
+                self.pipeline(device, &FXAA, "fs_mark", &layouts, EDGES_FORMAT, mark),
                 self.pipeline(
                     device,
                     &FXAA,
@@ -358,50 +346,26 @@ impl AntiAliasPass {
         let t = self.intermediate.as_ref().expect("made above");
         let (mark, filter) = self.fxaa_marked.as_ref().expect("built above");
         // One timing from before the copy to the filter's end.
-        let slot = cx.timer.span_slot("antialias");
-        if let Some((set, slot)) = slot {
-            cx.encoder.write_timestamp(set, 2 * slot);
-        }
-        cx.encoder.copy_texture_to_texture(
-            input.texture().as_image_copy(),
-            output.texture().as_image_copy(),
-            input.texture().size(),
-        );
+        let mut end = timed_copy(cx.timer, cx.encoder, "antialias", input, output);
         let steps = [
-            (mark, &t.edges.view, wgpu::LoadOp::Clear(0)),
-            (filter, output, wgpu::LoadOp::Load),
+            ("fxaa mark", mark, &t.edges.view, wgpu::LoadOp::Clear(0)),
+            ("fxaa", filter, output, wgpu::LoadOp::Load),
         ];
-        for (i, (pipeline, target, stencil_load)) in steps.into_iter().enumerate() {
-            let timestamps =
-                slot.filter(|_| i == 1)
-                    .map(|(set, slot)| wgpu::RenderPassTimestampWrites {
-                        query_set: set,
-                        beginning_of_pass_write_index: None,
-                        end_of_pass_write_index: Some(2 * slot + 1),
-                    });
-            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some(if i == 0 { "fxaa mark" } else { "fxaa" }),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &t.stencil.view,
-                    depth_ops: None,
-                    stencil_ops: Some(wgpu::Operations {
-                        load: stencil_load,
-                        store: wgpu::StoreOp::Store,
-                    }),
-                }),
-                timestamp_writes: timestamps,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+        for (label, pipeline, target, stencil_load) in steps {
+            let timestamps = if label == "fxaa" { end.take() } else { None };
+            let stencil = wgpu::Operations {
+                load: stencil_load,
+                store: wgpu::StoreOp::Store,
+            };
+            let stencil = Some((&t.stencil.view, Some(stencil)));
+            let mut pass = super::begin_color_pass(
+                cx.encoder,
+                label,
+                target,
+                wgpu::LoadOp::Load,
+                stencil,
+                timestamps,
+            );
             super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], Some(1));
         }
     }
@@ -581,9 +545,9 @@ impl Pass for AntiAliasPass {
                 output,
             ),
         ];
-        // Edges clear and mark the stencil; weights and the blend test it (the blend's
-        // pass copies the unmarked pixels first: a load and a store, not the blend's
-        // five). On lavapipe this took the blend from as long as the edges to a fraction.
+        // Edges clear and mark the stencil; weights and the blend test it (the unmarked
+        // pixels reach the output by a copy, not by the blend's five loads). On lavapipe
+        // this took the blend from as long as the edges to a fraction.
         let stencil_ops = [
             Some(wgpu::Operations {
                 load: wgpu::LoadOp::Clear(0),
@@ -598,55 +562,58 @@ impl Pass for AntiAliasPass {
         let copied = copyable(input.texture(), output.texture());
         for ((label, pipeline, group, target), ops) in steps.iter().zip(stencil_ops) {
             let blend = *label == "aa_blend";
-            let timestamps = if blend && copied {
+            let (timestamps, load) = if blend && copied {
                 // Timed from before the copy to the blend pass's end.
-                let slot = cx.timer.span_slot(label);
-                if let Some((set, slot)) = slot {
-                    cx.encoder.write_timestamp(set, 2 * slot);
-                }
-                cx.encoder.copy_texture_to_texture(
-                    input.texture().as_image_copy(),
-                    output.texture().as_image_copy(),
-                    input.texture().size(),
-                );
-                slot.map(|(set, slot)| wgpu::RenderPassTimestampWrites {
-                    query_set: set,
-                    beginning_of_pass_write_index: None,
-                    end_of_pass_write_index: Some(2 * slot + 1),
-                })
+                let end = timed_copy(cx.timer, cx.encoder, label, input, output);
+                (end, wgpu::LoadOp::Load)
             } else {
-                cx.timer.pass_writes(label)
+                let clear = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+                (cx.timer.pass_writes(label), clear)
             };
-            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some(label),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: if blend && copied {
-                            wgpu::LoadOp::Load
-                        } else {
-                            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT)
-                        },
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &t.stencil.view,
-                    depth_ops: None,
-                    stencil_ops: ops,
-                }),
-                timestamp_writes: timestamps,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let stencil = Some((&t.stencil.view, ops));
+            let mut pass =
+                super::begin_color_pass(cx.encoder, label, target, load, stencil, timestamps);
             if blend && !copied {
                 super::draw_fullscreen_with(&mut pass, &p.copy, [cx.view_group, group], Some(1));
             }
             super::draw_fullscreen_with(&mut pass, pipeline, [cx.view_group, group], Some(1));
         }
     }
+}
+
+/// The stencil state of the passes that mark the pixels the later passes run on.
+fn mark_state() -> wgpu::DepthStencilState {
+    use super::shadow_stencil::{face, stencil_state};
+    let always = face(
+        wgpu::CompareFunction::Always,
+        wgpu::StencilOperation::Replace,
+    );
+    stencil_state(always, 0xff)
+}
+
+/// Starts timing `label` and copies `input` to `output` (the pixels the stencilled
+/// passes after it leave alone); the writes returned end the timing with a pass.
+fn timed_copy<'t>(
+    timer: &'t mut GpuTimer,
+    encoder: &mut wgpu::CommandEncoder,
+    label: &'static str,
+    input: &wgpu::TextureView,
+    output: &wgpu::TextureView,
+) -> Option<wgpu::RenderPassTimestampWrites<'t>> {
+    let slot = timer.span_slot(label);
+    if let Some((set, slot)) = slot {
+        encoder.write_timestamp(set, 2 * slot);
+    }
+    encoder.copy_texture_to_texture(
+        input.texture().as_image_copy(),
+        output.texture().as_image_copy(),
+        input.texture().size(),
+    );
+    slot.map(|(set, slot)| wgpu::RenderPassTimestampWrites {
+        query_set: set,
+        beginning_of_pass_write_index: None,
+        end_of_pass_write_index: Some(2 * slot + 1),
+    })
 }
 
 /// Whether the blend's untouched pixels can be copied from `from` to `to`.

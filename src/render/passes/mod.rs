@@ -747,6 +747,21 @@ pub(crate) fn begin_overwrite<'e>(
     tested: Option<&wgpu::TextureView>,
     timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
 ) -> wgpu::RenderPass<'e> {
+    let clear = wgpu::LoadOp::Clear(wgpu::Color::BLACK);
+    let tested = tested.map(|view| (view, None));
+    begin_color_pass(encoder, label, target, clear, tested, timestamps)
+}
+
+/// A render pass with one colour attachment loaded by `load`, and optionally a
+/// stencil attachment with its operations (`None`: read-only).
+pub(crate) fn begin_color_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    target: &wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+    stencil: Option<(&wgpu::TextureView, Option<wgpu::Operations<u32>>)>,
+    timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+) -> wgpu::RenderPass<'e> {
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some(label),
         color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -754,14 +769,16 @@ pub(crate) fn begin_overwrite<'e>(
             depth_slice: None,
             resolve_target: None,
             ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                load,
                 store: wgpu::StoreOp::Store,
             },
         })],
-        depth_stencil_attachment: tested.map(|view| wgpu::RenderPassDepthStencilAttachment {
-            view,
-            depth_ops: None,
-            stencil_ops: None,
+        depth_stencil_attachment: stencil.map(|(view, stencil_ops)| {
+            wgpu::RenderPassDepthStencilAttachment {
+                view,
+                depth_ops: None,
+                stencil_ops,
+            }
         }),
         timestamp_writes: timestamps,
         occlusion_query_set: None,
