@@ -3,6 +3,11 @@
 // splits the pass, a pixel the stencil rejects must not run the shader at all (nor add
 // to the light counters).
 
+// Set in the pipelines drawn behind the geometry-only depth test (`PixelTest::Geometry`),
+// where `shade_pixel`'s sky branch is dead: the driver then drops its code, which a SIMD
+// driver such as lavapipe would otherwise run for every pixel.
+override GEOMETRY_ONLY: bool = false;
+
 @fragment @early_depth_test(force)
 fn fs(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     return shade_pixel(frag);

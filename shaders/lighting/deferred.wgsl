@@ -7,7 +7,7 @@
 fn shade_pixel(frag: vec4<f32>) -> vec4<f32> {
     let px = vec2<i32>(frag.xy);
     let depth = textureLoad(depth_texture, px, 0).r;
-    if depth <= 0.0 {
+    if !GEOMETRY_ONLY && depth <= 0.0 {
         return sky(frag.xy);
     }
     var sh = begin_shading(px, frag.xy, depth);

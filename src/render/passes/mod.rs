@@ -570,6 +570,19 @@ fn fullscreen_pipeline_entry(
 ) -> wgpu::RenderPipeline {
     let encode_srgb = [("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 })];
     let constants: &[(&str, f64)] = if display { &encode_srgb } else { &[] };
+    fullscreen_pipeline_constants(device, variant, layouts, format, entry, test, constants)
+}
+
+/// [`fullscreen_pipeline_entry`] with pipeline-overridable `constants`.
+fn fullscreen_pipeline_constants(
+    device: &wgpu::Device,
+    variant: &ShaderVariant,
+    layouts: &[&wgpu::BindGroupLayout],
+    format: wgpu::TextureFormat,
+    entry: &str,
+    test: PixelTest,
+    constants: &[(&str, f64)],
+) -> wgpu::RenderPipeline {
     fullscreen_pipeline_with(
         device,
         variant,
@@ -679,8 +692,30 @@ impl ShadePipelines {
                 true,
             ),
         };
+        // Behind the geometry test the shader's sky branch is dead; the constant lets
+        // the driver drop it (lavapipe ran its cube read for every pixel: 15 ms of a
+        // 720p frame with an environment).
+        let encode_srgb = ("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 });
+        let geometry_only = (
+            "GEOMETRY_ONLY",
+            f64::from(u8::from(test == PixelTest::Geometry)),
+        );
+        let constants = [geometry_only, encode_srgb];
+        let constants = if display {
+            &constants[..]
+        } else {
+            &constants[..1]
+        };
         set[test as usize].get(flags, |f| {
-            fullscreen_pipeline_entry(device, &variant(f), layouts, format, entry, test, display)
+            fullscreen_pipeline_constants(
+                device,
+                &variant(f),
+                layouts,
+                format,
+                entry,
+                test,
+                constants,
+            )
         })
     }
 
