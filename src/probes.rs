@@ -349,6 +349,17 @@ impl ReflectionProbe {
         (inside / self.blend_distance).clamp(0.0, 1.0)
     }
 
+    /// Whether the probe's weight is 1 over all of `aabb`. The distance inside the
+    /// influence volume is concave, so its least over a box is at a corner.
+    pub fn covers(&self, aabb: &Aabb) -> bool {
+        (0..8).all(|k| {
+            let pick = |bit: usize, lo: f32, hi: f32| if k >> bit & 1 == 1 { hi } else { lo };
+            let (a, b) = (aabb.min, aabb.max);
+            let corner = Vec3::new(pick(0, a.x, b.x), pick(1, a.y, b.y), pick(2, a.z, b.z));
+            self.weight(corner) >= 1.0
+        })
+    }
+
     /// The direction the probe's cube is read in for a surface at `p` reflecting along
     /// unit `r`: towards where the ray leaves the proxy (parallax correction), or `r`
     /// itself without parallax or when `p` is outside the proxy.
@@ -483,6 +494,25 @@ mod tests {
         assert_eq!(p.weight(Vec3::ZERO), 1.0);
         assert!((p.weight(Vec3::new(1.25, 0.0, 0.0)) - 0.5).abs() < 1e-6);
         assert_eq!(p.weight(Vec3::new(1.6, 0.0, 0.0)), 0.0);
+    }
+
+    #[test]
+    fn covers_only_boxes_at_full_weight() {
+        let b = |min: [f32; 3], max: [f32; 3]| Aabb {
+            min: Vec3::from(min),
+            max: Vec3::from(max),
+        };
+        // Full weight within half extent 1 (influence 1.5, blend 0.5).
+        let p = ReflectionProbe::boxed("p", Vec3::ZERO, Vec3::splat(2.0));
+        assert!(p.covers(&b([-1.0; 3], [1.0; 3])));
+        assert!(p.covers(&b([-0.2, 0.0, 0.3], [0.9, 0.1, 0.4])));
+        // One corner in the fade, or outside.
+        assert!(!p.covers(&b([-1.0; 3], [1.0, 1.0, 1.1])));
+        assert!(!p.covers(&b([2.0; 3], [3.0; 3])));
+        let s = ReflectionProbe::sphere("s", Vec3::ZERO, 1.0);
+        // radius 1 grown by 0.5: full weight within 1; the unit cube's corner is at 1.73.
+        assert!(s.covers(&b([-0.5; 3], [0.5; 3])));
+        assert!(!s.covers(&b([-1.0; 3], [1.0; 3])));
     }
 
     #[test]

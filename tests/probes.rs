@@ -12,7 +12,7 @@ use glam::Vec3;
 use lamplight::environment::Environment;
 use lamplight::frame::{Exposure, FrameData, ViewSettings};
 use lamplight::hdr::HdrImage;
-use lamplight::probes::{ProbeError, ProbeUpdate, ReflectionProbe};
+use lamplight::probes::{ProbeError, ProbeShape, ProbeUpdate, ReflectionProbe};
 use lamplight::render::{FrameStats, HeadlessRenderer};
 use lamplight::scene::Scene;
 use std::path::Path;
@@ -190,6 +190,74 @@ fn a_frame_without_probes_has_no_probe_pass_and_says_why() {
     let p = &with.probes.probes[0];
     assert_eq!(p.name, "room_probe");
     assert!(p.capture_ms.is_some_and(|ms| ms > 0.0), "{p:?}");
+}
+
+/// Two probes: the loop over the table (`PROBE_LOOP`) and the one-probe straight-line
+/// code agree. A small probe first, where no visible surface lies, then the room's:
+/// every pixel takes the room probe's light in both frames. Were the loop to stop at the
+/// first probe, the two-probe frame would fall back to the sky (checked: it differs).
+/// The room probe has full weight on every instance, so both frames compile the
+/// environment fallback out (`PROBES_COVER`); a probe that covers half the room does not.
+#[test]
+fn a_second_probe_is_looped_over_and_full_cover_is_detected() {
+    let scene = room();
+    let ctx = gpu();
+    let mut r = HeadlessRenderer::new(&ctx);
+    let one = frame(&scene, true);
+    let (a, sa) = render(&mut r, &one, "probes_one");
+    let room_probe = scene.probes[0].clone();
+    // Up under the ceiling behind the camera, well away from every surface.
+    let mut small = ReflectionProbe::boxed("small", room_probe.position, Vec3::splat(0.2));
+    small.position.y += 1.5;
+    small.position.z += 3.0;
+    let two = one.clone().with_probes(vec![small, room_probe.clone()]);
+    let (b, sb) = render(&mut r, &two, "probes_two");
+    let specs = |s: &FrameStats| s.shader_specialisations.join(" | ");
+    assert!(
+        specs(&sa).contains("unrolled (no PROBE_LOOP)"),
+        "{}",
+        specs(&sa)
+    );
+    assert!(
+        specs(&sb).contains("PROBE_LOOP: image-based light from 2"),
+        "{}",
+        specs(&sb)
+    );
+    for s in [&sa, &sb] {
+        assert_eq!(s.probes.covered_by.as_deref(), Some("room_probe"));
+        assert!(specs(s).contains("PROBES_COVER"), "{}", specs(s));
+    }
+    let largest = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(x, y)| (0..3).map(move |c| (x[c] - y[c]).abs() / (1.0 + x[c].abs())))
+        .fold(0.0f32, f32::max);
+    assert!(
+        largest < 2e-3,
+        "one and two probes differ by {largest} (relative)"
+    );
+    // The sky instead of the room probe (the frame a loop stopping early would give).
+    let mut sky_only = scene.clone();
+    sky_only.probes.clear();
+    let (c, _) = render(&mut r, &frame(&sky_only, true), "probes_sky_only");
+    let sky_diff = mean_luminance(&c) - mean_luminance(&b);
+    assert!(
+        sky_diff.abs() > 0.05 * mean_luminance(&b),
+        "sky and probe frames alike: {sky_diff}"
+    );
+    // A probe over half the room covers only part of what is visible.
+    let mut half = room_probe;
+    half.name = "half".into();
+    let ProbeShape::Box { extent } = half.influence else {
+        panic!("a box probe")
+    };
+    half.influence = ProbeShape::Box {
+        extent: extent * Vec3::new(0.5, 1.0, 1.0),
+    };
+    let (_, sh) = render(&mut r, &one.clone().with_probes(vec![half]), "probes_half");
+    assert_eq!(sh.probes.covered_by, None);
+    assert!(!specs(&sh).contains("PROBES_COVER"), "{}", specs(&sh));
 }
 
 fn captured(stats: &FrameStats) -> (bool, String) {

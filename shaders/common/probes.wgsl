@@ -7,7 +7,7 @@
 // distance; probes are taken in order until their weights reach 1, and what is left
 // goes to the environment map (ENVIRONMENT) or the uniform ambient. Only variants built
 // with PROBES include this file. Mirrors `passes::probes::ProbeTable`.
-#flags ENVIRONMENT
+#flags ENVIRONMENT PROBE_LOOP PROBES_COVER
 #include "common/ibl.wgsl"
 
 struct Probe {
@@ -94,7 +94,13 @@ fn probe_light(s: Surface, p: vec3<f32>, occlusion: f32) -> ProbeLight {
     var specular = vec3<f32>(0.0);
     var sky = 0.0;
     var left = 1.0;
+#if PROBE_LOOP
     let count = u32(probe_table.params.x);
+#else
+    // One probe: a constant count, so the loop unrolls (lavapipe's loop over a uniform
+    // count of one cost as much as two copies of its body).
+    let count = 1u;
+#endif
     for (var i = 0u; i < count; i += 1u) {
         let pr = probe_table.probes[i];
         let w = min(probe_weight(pr, p), left);
@@ -108,11 +114,14 @@ fn probe_light(s: Surface, p: vec3<f32>, occlusion: f32) -> ProbeLight {
     }
     var out: ProbeLight;
 #if ENVIRONMENT
-    // Inside a probe's full influence (every pixel of a closed room: a uniform branch)
-    // the environment's cube is not read.
+#if PROBES_COVER
+    // A probe's full weight covers every visible instance (a closed room): no pixel
+    // leaves any, and no cube read that lavapipe would run whatever the branch said.
+#else
     if left > 0.0 {
         specular += left * environment_radiance(r, roughness);
     }
+#endif
     let irradiance = environment_irradiance(s.n) * (sky + left);
     out.diffuse = s.diffuse_color * (vec3<f32>(1.0) - albedo) * irradiance * occlusion;
 #else

@@ -833,6 +833,15 @@ impl Renderer {
             stats.probes.push(entry);
         }
         stats.enabled = true;
+        stats.covered_by = valid
+            .iter()
+            .find(|p| {
+                frame
+                    .visible
+                    .iter()
+                    .all(|&i| p.covers(&frame.instances[i as usize].bounds))
+            })
+            .map(|p| p.name.clone());
         Ok(stats)
     }
 
@@ -1069,6 +1078,17 @@ impl Renderer {
                 frame.environment.is_some() && debug == DebugView::Final,
             )
             .with(LightingFlags::PROBES, stats.probes.enabled)
+            .with(
+                LightingFlags::PROBE_LOOP,
+                // The table's count: a capture's face views are shaded with it too.
+                stats.probes.enabled && self.probes.table_count() > 1,
+            )
+            .with(
+                LightingFlags::PROBES_COVER,
+                stats.probes.covered_by.is_some()
+                    && frame.environment.is_some()
+                    && debug == DebugView::Final,
+            )
             .with(LightingFlags::SHADOW_UBO, shadow_table.is_some())
             .with(
                 LightingFlags::SHADOW_WINDOWS,
@@ -1197,16 +1217,27 @@ impl Renderer {
         stats
             .shader_specialisations
             .push(if flags.contains(&"PROBES") {
-                format!(
-                    "PROBES: image-based light from {} reflection probe(s)",
-                    stats.probes.probes.len()
-                )
+                match self.probes.table_count() {
+                    1 => "PROBES: image-based light from one reflection probe, its code \
+                          unrolled (no PROBE_LOOP)"
+                        .to_string(),
+                    n => {
+                        format!("PROBES, PROBE_LOOP: image-based light from {n} reflection probes")
+                    }
+                }
             } else {
                 format!(
                     "no PROBES: {}; the probe code is compiled out",
                     stats.probes.reason.as_deref().unwrap_or("no probes")
                 )
             });
+        if flags.contains(&"PROBES_COVER") {
+            stats.shader_specialisations.push(format!(
+                "PROBES_COVER: probe `{}` has full weight on every visible instance; the \
+                 environment's specular fallback is compiled out",
+                stats.probes.covered_by.as_deref().unwrap_or_default()
+            ));
+        }
         let state = &mut self.views[vi];
         if state
             .targets

@@ -60,7 +60,15 @@ use std::collections::HashMap;
 ///   index bindings). A flag, not a uniform branch: lavapipe runs a uniform branch's
 ///   loads too, which cost one-window frames (arena_64) a quarter of their lighting
 ///   pass.
-pub const LIGHTING_FLAG_BITS: [&str; 11] = [
+/// - `PROBE_LOOP`: with `PROBES`, more than one probe: the shader loops over the probe
+///   table's count. Without it the one probe's code is straight-line (a constant count
+///   the compiler unrolls): lavapipe spent about 40 ms more of a 720p frame on the loop
+///   over a uniform count of one than on the same code unrolled.
+/// - `PROBES_COVER`: with `PROBES` and `ENVIRONMENT`, one probe's weight is 1 on every
+///   visible instance ([`probes::ProbeFrameStats::covered_by`]), so no pixel needs the
+///   environment's specular fallback and its cube read (15 ms of a 720p frame on
+///   lavapipe, which runs a branch's code whatever its condition) is compiled out.
+pub const LIGHTING_FLAG_BITS: [&str; 13] = [
     "COUNT",
     "HEATMAP",
     "SHADOWS",
@@ -72,6 +80,8 @@ pub const LIGHTING_FLAG_BITS: [&str; 11] = [
     "LIGHT_WINDOWS",
     "SHADOW_UBO",
     "SHADOW_WINDOWS",
+    "PROBE_LOOP",
+    "PROBES_COVER",
 ];
 
 /// The variant key of the lighting shaders: one bit per [`LIGHTING_FLAG_BITS`] name,
@@ -91,6 +101,8 @@ impl LightingFlags {
     pub const LIGHT_WINDOWS: LightingFlags = LightingFlags(1 << 8);
     pub const SHADOW_UBO: LightingFlags = LightingFlags(1 << 9);
     pub const SHADOW_WINDOWS: LightingFlags = LightingFlags(1 << 10);
+    pub const PROBE_LOOP: LightingFlags = LightingFlags(1 << 11);
+    pub const PROBES_COVER: LightingFlags = LightingFlags(1 << 12);
 
     /// `self` with `flag` set when `on`.
     pub const fn with(self, flag: LightingFlags, on: bool) -> LightingFlags {
@@ -135,15 +147,20 @@ pub const UNIFORM_BUFFERS_WITH_SHADOW_TABLES: u32 = 12 + SHADOW_TABLE_WINDOWS as
 /// Whether a frame can ask for the [`LIGHTING_FLAG_BITS`] combination `bits`:
 /// `LIGHT_WINDOWS` is chosen only when the lights overflow the uniform table, so never
 /// with `LIGHT_UBO` or `NO_LIGHTS`; `SHADOW_UBO` only with `SHADOWS` and `LIGHT_UBO`,
-/// `SHADOW_WINDOWS` only with `SHADOW_UBO`.
+/// `SHADOW_WINDOWS` only with `SHADOW_UBO`, `PROBE_LOOP` only with `PROBES`,
+/// `PROBES_COVER` only with `PROBES` and `ENVIRONMENT`.
 /// The shader validation skips the others.
 pub fn lighting_flags_possible(bits: usize) -> bool {
+    use LightingFlags as F;
     let has = |f: LightingFlags| bits & f.0 as usize != 0;
-    !(has(LightingFlags::LIGHT_WINDOWS)
-        && (has(LightingFlags::LIGHT_UBO) || has(LightingFlags::NO_LIGHTS)))
-        && !(has(LightingFlags::SHADOW_UBO)
-            && !(has(LightingFlags::SHADOWS) && has(LightingFlags::LIGHT_UBO)))
-        && !(has(LightingFlags::SHADOW_WINDOWS) && !has(LightingFlags::SHADOW_UBO))
+    let implies = |a: bool, b: bool| !a || b;
+    implies(
+        has(F::LIGHT_WINDOWS),
+        !has(F::LIGHT_UBO) && !has(F::NO_LIGHTS),
+    ) && implies(has(F::SHADOW_UBO), has(F::SHADOWS) && has(F::LIGHT_UBO))
+        && implies(has(F::SHADOW_WINDOWS), has(F::SHADOW_UBO))
+        && implies(has(F::PROBE_LOOP), has(F::PROBES))
+        && implies(has(F::PROBES_COVER), has(F::PROBES) && has(F::ENVIRONMENT))
 }
 
 /// Every combination of [`LIGHTING_FLAG_BITS`], indexed by its bits, each followed by

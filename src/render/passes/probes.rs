@@ -106,6 +106,11 @@ pub struct ProbeFrameStats {
     /// Probes left out, with why (a [`crate::probes::ProbeError`], or over
     /// [`MAX_PROBES`]).
     pub rejected: Vec<String>,
+    /// A probe whose weight is 1 on every visible instance's bounds: no pixel leaves
+    /// weight to the environment, whose cube read is then compiled out
+    /// (`PROBES_COVER`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub covered_by: Option<String>,
 }
 
 #[derive(Debug)]
@@ -128,6 +133,8 @@ pub struct ProbesGpu {
     pub(crate) frame: u64,
     /// Bumped when the bound resources change (the view group is rebuilt).
     pub version: u64,
+    /// The probes in the table (`PROBE_LOOP` when more than one).
+    table_count: usize,
 }
 
 fn cube_array(
@@ -229,6 +236,7 @@ impl ProbesGpu {
             baked: HashMap::new(),
             frame: 0,
             version: 0,
+            table_count: 0,
         }
     }
 
@@ -271,7 +279,7 @@ impl ProbesGpu {
 
     /// Writes the probe table: `probes` in slot order, `compensation` on or off.
     pub(crate) fn write_table(
-        &self,
+        &mut self,
         queue: &wgpu::Queue,
         probes: &[&ReflectionProbe],
         compensation: bool,
@@ -287,6 +295,12 @@ impl ProbesGpu {
             0.0,
         ];
         queue.write_buffer(&self.table, 0, bytemuck::bytes_of(&t));
+        self.table_count = probes.len().min(MAX_PROBES);
+    }
+
+    /// The probes the table last written holds.
+    pub(crate) fn table_count(&self) -> usize {
+        self.table_count
     }
 
     /// Copies `hdr` (a face view's radiance, [`CAPTURE_SIZE`]²) into face `face` of the
