@@ -1065,6 +1065,7 @@ impl Renderer {
             (shadows_sampled && light_ubo && self.shadow_tables_bound && self.shadow_tables_on)
                 .then(|| shadow_plan.uniform_layout())
                 .flatten();
+        let environment_lit = frame.environment.is_some() && debug == DebugView::Final;
         let mut flags = LightingFlags::default()
             .with(LightingFlags::COUNT, settings.count_light_evaluations)
             .with(LightingFlags::HEATMAP, debug == DebugView::LightHeatmap)
@@ -1073,10 +1074,7 @@ impl Renderer {
             .with(LightingFlags::LIGHT_WINDOWS, light_windows)
             .with(LightingFlags::POINT_LIGHTS_ONLY, point_lights_only)
             .with(LightingFlags::NO_LIGHTS, frame.lights.is_empty())
-            .with(
-                LightingFlags::ENVIRONMENT,
-                frame.environment.is_some() && debug == DebugView::Final,
-            )
+            .with(LightingFlags::ENVIRONMENT, environment_lit)
             .with(LightingFlags::PROBES, stats.probes.enabled)
             .with(
                 LightingFlags::PROBE_LOOP,
@@ -1085,9 +1083,7 @@ impl Renderer {
             )
             .with(
                 LightingFlags::PROBES_COVER,
-                stats.probes.covered_by.is_some()
-                    && frame.environment.is_some()
-                    && debug == DebugView::Final,
+                stats.probes.covered_by.is_some() && environment_lit,
             )
             .with(LightingFlags::SHADOW_UBO, shadow_table.is_some())
             .with(

@@ -585,21 +585,8 @@ fn fullscreen_pipeline_entry(
     test: PixelTest,
     display: bool,
 ) -> wgpu::RenderPipeline {
-    let encode_srgb = [("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 })];
+    let encode_srgb = [encode_srgb_constant(format)];
     let constants: &[(&str, f64)] = if display { &encode_srgb } else { &[] };
-    fullscreen_pipeline_constants(device, variant, layouts, format, entry, test, constants)
-}
-
-/// [`fullscreen_pipeline_entry`] with pipeline-overridable `constants`.
-fn fullscreen_pipeline_constants(
-    device: &wgpu::Device,
-    variant: &ShaderVariant,
-    layouts: &[&wgpu::BindGroupLayout],
-    format: wgpu::TextureFormat,
-    entry: &str,
-    test: PixelTest,
-    constants: &[(&str, f64)],
-) -> wgpu::RenderPipeline {
     fullscreen_pipeline_with(
         device,
         variant,
@@ -609,6 +596,11 @@ fn fullscreen_pipeline_constants(
         test.state(),
         constants,
     )
+}
+
+/// The display shaders' `ENCODE_SRGB`: 1 where the target stores linear values.
+fn encode_srgb_constant(format: wgpu::TextureFormat) -> (&'static str, f64) {
+    ("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 })
 }
 
 /// A full-screen triangle's pipeline: fragment entry `entry` writing `format`, behind
@@ -712,27 +704,19 @@ impl ShadePipelines {
         // Behind the geometry test the shader's sky branch is dead; the constant lets
         // the driver drop it (lavapipe ran its cube read for every pixel: 15 ms of a
         // 720p frame with an environment).
-        let encode_srgb = ("ENCODE_SRGB", if format.is_srgb() { 0.0 } else { 1.0 });
         let geometry_only = (
             "GEOMETRY_ONLY",
             f64::from(u8::from(test == PixelTest::Geometry)),
         );
-        let constants = [geometry_only, encode_srgb];
+        let constants = [geometry_only, encode_srgb_constant(format)];
         let constants = if display {
             &constants[..]
         } else {
             &constants[..1]
         };
         set[test as usize].get(flags, |f| {
-            fullscreen_pipeline_constants(
-                device,
-                &variant(f),
-                layouts,
-                format,
-                entry,
-                test,
-                constants,
-            )
+            let (v, state) = (variant(f), test.state());
+            fullscreen_pipeline_with(device, &v, layouts, format, entry, state, constants)
         })
     }
 
