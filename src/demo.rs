@@ -200,6 +200,8 @@ fn new_app(s: &DemoScene, (w, h): (u32, u32), a: &DemoOptions) -> SceneApp {
         } else {
             v.ambient
         },
+        // Levels of detail and occlusion culling, as `render` has them (key C).
+        geometry: crate::frame::GeometrySettings::REDUCED,
         ..v
     });
     app
@@ -531,6 +533,23 @@ impl ApplicationHandler for Demo {
                                     ..settings
                                 });
                                 println!("ambient occlusion: {}", ao.mode.name());
+                            }
+                            KeyCode::KeyC => {
+                                let settings = self.app.view_settings();
+                                let reduced = settings.geometry.occlusion;
+                                let geometry = if reduced {
+                                    crate::frame::GeometrySettings::FULL
+                                } else {
+                                    crate::frame::GeometrySettings::REDUCED
+                                };
+                                self.app.set_view_settings(crate::frame::ViewSettings {
+                                    geometry,
+                                    ..settings
+                                });
+                                println!(
+                                    "levels of detail and occlusion culling: {}",
+                                    if reduced { "off" } else { "on" }
+                                );
                             }
                             KeyCode::Space => self.paused = !self.paused,
                             _ => {}

@@ -362,8 +362,10 @@ pub struct GeometrySettings {
     /// Draw every instance at this level (clamped to its mesh's coarsest), whatever its
     /// size on screen: for tests and comparisons. Ignores `lod`.
     pub force_lod: Option<u32>,
-    /// Skip instances hidden behind the previous frame's depth (only while the view,
-    /// the instances and their levels are those of that frame, so it stays exact).
+    /// Two-phase occlusion culling on the GPU: draw the instances visible last frame,
+    /// test the others against their depth, draw those not hidden. Exact whatever
+    /// moves (an instance is culled only where the finished frame hides it); needs
+    /// `INDIRECT_FIRST_INSTANCE` (otherwise everything is drawn and the stats say why).
     pub occlusion: bool,
 }
 

@@ -1,8 +1,9 @@
 //! Occlusion culling (issue 24.4): frames drawn with culling are bit-identical to
 //! frames drawing everything, on several views of the walled arena
 //! (`assets/scenes/arena_occluded_256.gltf`), including the one where the walls hide
-//! most instances, which culls some; a camera move or moving instances fall back to
-//! drawing everything.
+//! most instances, which culls some; a camera walking through the gap keeps culling
+//! frame after frame, and walls sliding away show what they hid that very frame
+//! (the second phase draws it).
 
 mod common;
 
@@ -138,42 +139,58 @@ fn culled_frames_are_bit_identical_to_drawing_everything() {
     assert!(culled_total > 0);
 }
 
-#[test]
-fn a_moved_camera_or_moved_instances_draw_everything() {
-    let ctx = gpu();
-    let scene = scene();
-    let mut base = frame(&scene, View::Camera("occluded"), true);
-    base.view.settings = with_lod(true, false);
-    let mut r = HeadlessRenderer::new(&ctx);
-    render(&mut r, &base, 2);
-    // The camera steps sideways through the gap: last frame's depth no longer applies.
-    let mut moved = base.clone();
-    let world = Mat4::from_translation(Vec3::new(1.0, 0.0, -4.0)) * base.view.world_from_view;
-    moved.view = ViewData {
+/// The camera `step` frames along a walk from behind the walls into the gap.
+fn walked(base: &FrameData, step: u32) -> FrameData {
+    let mut f = base.clone();
+    let t = step as f32;
+    let world = Mat4::from_translation(Vec3::new(0.15 * t, 0.0, -0.6 * t))
+        * Mat4::from_rotation_y(0.01 * t)
+        * base.view.world_from_view;
+    f.view = ViewData {
         world_from_view: world,
         view_from_world: world.inverse(),
         ..base.view
     };
-    let stats = r.render(&moved).unwrap().geometry;
-    assert_eq!(stats.occlusion_culled, 0);
-    assert!(
-        stats
-            .occlusion_reason
-            .as_deref()
-            .is_some_and(|r| r.contains("camera moved")),
-        "{stats:?}"
-    );
-    let moved_image = r.read_image().unwrap();
-    let mut off = HeadlessRenderer::new(&ctx);
-    let mut moved_off = moved.clone();
-    moved_off.view.settings = with_lod(false, false);
-    let (reference, _) = render(&mut off, &moved_off, 1);
-    assert_same(&moved_image, &reference, "the moved camera");
+    f
+}
 
-    // Back at the walls, culling again; then the walls slide away: what they hid is
-    // drawn that very frame, with nothing culled.
+#[test]
+fn a_moving_camera_keeps_culling_and_moved_walls_show_what_they_hid() {
+    let ctx = gpu();
+    let scene = scene();
+    let mut base = frame(&scene, View::Camera("occluded"), true);
+    base.view.settings = with_lod(true, false);
+    let mut off_base = base.clone();
+    off_base.view.settings = with_lod(false, false);
+    let mut r = HeadlessRenderer::new(&ctx);
+    let mut off = HeadlessRenderer::new(&ctx);
+    // Every frame of the walk moves the camera: each must equal drawing everything,
+    // and the walls still hide most of the arena, so each culls.
+    let mut culled_while_moving = Vec::new();
+    for step in 0..6 {
+        let stats = r.render(&walked(&base, step)).unwrap().geometry;
+        let image = r.read_image().unwrap();
+        off.render(&walked(&off_base, step)).unwrap();
+        let reference = off.read_image().unwrap();
+        assert_same(&image, &reference, &format!("walk step {step}: {stats:?}"));
+        assert_eq!(
+            stats.occlusion_tested,
+            stats.occlusion_early + stats.occlusion_late + stats.occlusion_culled,
+            "{stats:?}"
+        );
+        if step > 0 {
+            culled_while_moving.push(stats.occlusion_culled);
+        }
+    }
+    assert!(
+        culled_while_moving.iter().all(|&c| c >= 20),
+        "culling continues while the camera moves: {culled_while_moving:?}"
+    );
+
+    // Back behind the walls for two frames; then the walls drop away: what they hid
+    // is drawn that very frame by the second phase, and the image is exact.
     let (_, culled) = render(&mut r, &base, 2);
-    assert!(culled > 0, "culling resumes once the camera is still again");
+    assert!(culled > 0);
     let mut opened = base.clone();
     let mut instances = (*base.instances).clone();
     for inst in instances.iter_mut().rev().take(2) {
@@ -185,11 +202,13 @@ fn a_moved_camera_or_moved_instances_draw_everything() {
     opened.instances = Arc::new(instances);
     opened.instances_generation += 1;
     let stats = r.render(&opened).unwrap().geometry;
-    assert_eq!(stats.occlusion_culled, 0, "{stats:?}");
+    assert!(
+        stats.occlusion_late >= 50,
+        "the second phase draws what the walls hid: {stats:?}"
+    );
     let image = r.read_image().unwrap();
-    let mut off = HeadlessRenderer::new(&ctx);
     let mut opened_off = opened.clone();
     opened_off.view.settings = with_lod(false, false);
     let (reference, _) = render(&mut off, &opened_off, 1);
-    assert_same(&image, &reference, "the walls slid away");
+    assert_same(&image, &reference, "the walls dropped away");
 }

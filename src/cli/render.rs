@@ -66,6 +66,10 @@ pub struct RenderArgs {
     /// its own small circle, 1/30 s of animation per frame: the dynamic shadow casters.
     #[arg(long)]
     pub animate_dynamic: bool,
+    /// The camera sways sideways and turns, 1/30 s of animation per frame: every frame
+    /// is seen from a new place (what occlusion culling a moving view costs).
+    #[arg(long)]
+    pub animate_camera: bool,
     /// Draw a shadow map whose dynamic casters moved whole, instead of restoring its
     /// static casters' depth from the static-depth atlas and redrawing only the dynamic ones.
     #[arg(long)]
@@ -99,8 +103,9 @@ pub struct RenderArgs {
     /// projected error is under --lod-error pixels) | off (full detail)
     #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
     pub lod: bool,
-    /// Occlusion culling of the G-buffer's instances against the previous frame's depth
-    /// (exact: only while the camera and instances are unchanged): on | off
+    /// Two-phase occlusion culling of the G-buffer's instances on the GPU (exact: last
+    /// frame's visible instances are drawn first, the rest tested against their depth):
+    /// on | off
     #[arg(long, default_value = "on", value_parser = parse_on_off, action = clap::ArgAction::Set)]
     pub occlusion: bool,
     /// The largest projected error, in pixels, of the level of detail an instance is
@@ -402,6 +407,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.animate_dynamic {
         app.animate_dynamic_instances();
     }
+    if a.animate_camera {
+        app.animate_camera();
+    }
     app.set_output(RenderOutput::Headless(Box::new(HeadlessRenderer::new(
         &ctx,
     ))));
@@ -420,7 +428,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     };
     let mut frame_index = 0u32;
     let mut next_frame = || -> Result<FrameStats, CliError> {
-        if a.animate_lights || a.animate_dynamic {
+        if a.animate_lights || a.animate_dynamic || a.animate_camera {
             app.set_time(frame_index as f32 / 30.0);
             frame_index += 1;
         }

@@ -40,7 +40,7 @@ pub use plugin::{LamplightPlugin, spawn_scene};
 pub use render::{
     FrameRendered, LastFrameStats, RenderOutput, ViewImage, ViewImages, render_frame,
 };
-pub use scene_app::{MovingInstance, MovingLight, SceneApp, apply_lightmaps};
+pub use scene_app::{MovingCamera, MovingInstance, MovingLight, SceneApp, apply_lightmaps};
 pub use visibility::{
     CameraFeatures, InstanceFilter, VisibleEntities, update_visibility, view_data, view_data_with,
 };

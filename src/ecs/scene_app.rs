@@ -40,6 +40,39 @@ impl MovingInstance {
     }
 }
 
+/// Sways its camera from `base`: up to [`MovingCamera::SWAY`] metres sideways and
+/// [`MovingCamera::TURN`] radians of yaw, on a period of about nine seconds, so every
+/// frame sees the scene from a new place (what culling a moving view costs).
+#[derive(Component, Clone, Copy, Debug)]
+pub struct MovingCamera {
+    pub base: Transform,
+}
+
+impl MovingCamera {
+    pub const SWAY: f32 = 1.0;
+    pub const TURN: f32 = 0.1;
+
+    /// Its transform at `seconds`.
+    pub fn transform(&self, seconds: f32) -> Transform {
+        let s = (seconds * 0.7).sin();
+        let b = self.base;
+        Transform {
+            translation: b.translation + b.rotation * Vec3::X * (Self::SWAY * s),
+            rotation: b.rotation * glam::Quat::from_rotation_y(Self::TURN * s),
+            ..b
+        }
+    }
+}
+
+fn animate_camera(time: Res<AnimationTime>, mut cameras: Query<(&MovingCamera, &mut Transform)>) {
+    if !time.is_changed() {
+        return;
+    }
+    for (m, mut t) in &mut cameras {
+        *t = m.transform(time.0);
+    }
+}
+
 /// Seconds since the app started, as the light animation sees it.
 #[derive(Resource, Clone, Copy, Debug, Default)]
 struct AnimationTime(f32);
@@ -113,7 +146,9 @@ impl SceneApp {
         LamplightPlugin.install(&mut world, &mut schedule);
         world.insert_resource(RenderSize { width, height });
         world.init_resource::<AnimationTime>();
-        schedule.add_systems((animate_lights, animate_instances).before(LamplightSet::Bounds));
+        schedule.add_systems(
+            (animate_lights, animate_instances, animate_camera).before(LamplightSet::Bounds),
+        );
         let spawned = spawn_scene(&mut world, scene);
         let instances = spawned[..scene.instances.len()].to_vec();
         let lights =
@@ -161,6 +196,18 @@ impl SceneApp {
         for (index, (e, base)) in lights.into_iter().enumerate() {
             self.world.entity_mut(e).insert(MovingLight { base, index });
         }
+    }
+
+    /// Makes the active camera sway as time advances ([`MovingCamera`]).
+    pub fn animate_camera(&mut self) {
+        let base = self
+            .world
+            .get::<Transform>(self.camera)
+            .copied()
+            .unwrap_or_default();
+        self.world
+            .entity_mut(self.camera)
+            .insert(MovingCamera { base });
     }
 
     /// Makes every instance that is not a [`StaticCaster`] move on its own small circle

@@ -137,6 +137,13 @@ impl GpuContext {
         if float32_blendable {
             required_features |= wgpu::Features::FLOAT32_BLENDABLE;
         }
+        // Occlusion culling's indirect draws start at each instance's own slot.
+        if adapter
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE)
+        {
+            required_features |= wgpu::Features::INDIRECT_FIRST_INSTANCE;
+        }
         // Forward passes force the depth test ahead of their counting fragment shaders.
         if adapter
             .features()

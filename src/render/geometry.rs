@@ -1,17 +1,16 @@
 //! What the G-buffer pass draws of a view: each instance's level of detail (chosen by
-//! its projected simplification error, with hysteresis) and occlusion culling against
-//! a depth pyramid of the previous frame's G-buffer depth, read back to the CPU.
+//! its projected simplification error, with hysteresis) and two-phase occlusion culling
+//! on the GPU (`shaders/gbuffer/occlusion.wgsl`).
 //!
-//! Occlusion culling is exact, not approximate: the pyramid is used only while the
-//! view, the instances and their chosen levels are those of the frame whose depth it
-//! holds, so an instance is culled only where its nearest possible depth lies behind
-//! the farthest depth already drawn over every pixel it could cover. Any change (first
-//! frame, camera move or cut, moving instances, a level switch) draws everything and
-//! the stats say why.
+//! Occlusion culling is conservative whatever moved: the G-buffer first draws the
+//! instances that were visible in the view's previous frame, builds a depth pyramid of
+//! that partial depth, tests every instance's box against it and then draws those not
+//! hidden that the first draws missed. The partial depth is never nearer than the
+//! finished frame's, so an instance is culled only where the finished frame would
+//! hide it anyway; a moving camera or moving instances cost late draws, not errors.
 
 use super::scene_gpu::{Draw, SceneGpu};
 use crate::frame::FrameData;
-use glam::{Mat4, Vec3, Vec4};
 use serde::Serialize;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,8 +20,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// threshold), so an instance near a switching distance keeps its level.
 pub const HYSTERESIS: f32 = 0.7;
 
-/// Relative depth margin of the occlusion test (reverse-Z values compared in f32).
-const DEPTH_MARGIN: f32 = 1e-4;
+/// Levels of detail the occlusion shader counts drawn triangles for (a mesh's levels
+/// beyond it are counted with the last).
+pub const COUNTED_LEVELS: usize = 4;
 
 /// The G-buffer's geometry this frame: levels of detail and occlusion culling.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -40,133 +40,21 @@ pub struct GeometryStats {
     pub full_triangles: u64,
     /// Instances whose level changed since the view's previous frame.
     pub level_switches: u32,
-    /// Whether occlusion culling was asked for, instances tested, and those culled.
+    /// Whether occlusion culling was asked for, instances tested, and those culled
+    /// (drawn in neither phase).
     pub occlusion: bool,
     pub occlusion_tested: u32,
     pub occlusion_culled: u32,
-    /// Why no instance was tested this frame.
+    /// Instances drawn in the first phase (visible last frame) and in the second (not
+    /// hidden behind the first phase's depth, but not visible last frame).
+    pub occlusion_early: u32,
+    pub occlusion_late: u32,
+    /// Why no instance was tested, or why every one was drawn in the first phase.
     pub occlusion_reason: Option<String>,
-    /// CPU time reading the previous depth back and reducing it to a pyramid.
-    pub pyramid_ms: f64,
-    /// The G-buffer depth was copied out this frame for the next frame's test.
-    pub depth_copied: bool,
-}
-
-/// What the previous frame's depth must match to be tested against.
-#[derive(Clone, Debug, PartialEq)]
-struct Key {
-    clip_from_world: [u32; 16],
-    size: (u32, u32),
-    instances_generation: u64,
-    instances: usize,
-    visible: (usize, usize),
-    assets: usize,
-    lightmaps: Option<u64>,
-    /// Per instance slot of the frame's draws: its level.
-    levels: Vec<u8>,
-}
-
-#[derive(Debug)]
-struct Readback {
-    buffer: wgpu::Buffer,
-    size: (u32, u32),
-    row_bytes: u32,
-    /// The frame that filled it; `None` while idle.
-    pending: Option<(Key, wgpu::SubmissionIndex, Arc<AtomicBool>)>,
-}
-
-/// Max-reduced (farthest, reverse-Z minimum) depth, finest level first.
-#[derive(Debug)]
-pub struct DepthPyramid {
-    levels: Vec<(u32, u32, Vec<f32>)>,
-}
-
-impl DepthPyramid {
-    /// Builds the pyramid of a `width × height` reverse-Z depth image.
-    pub fn new(width: u32, height: u32, depth: Vec<f32>) -> DepthPyramid {
-        let mut levels = vec![(width, height, depth)];
-        loop {
-            let (w, h, d) = levels.last().expect("one level");
-            if *w <= 1 && *h <= 1 {
-                break;
-            }
-            let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
-            let mut next = Vec::with_capacity((nw * nh) as usize);
-            for y in 0..nh {
-                for x in 0..nw {
-                    let mut m = f32::INFINITY;
-                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                        let (sx, sy) = ((2 * x + dx).min(w - 1), (2 * y + dy).min(h - 1));
-                        m = m.min(d[(sy * w + sx) as usize]);
-                    }
-                    next.push(m);
-                }
-            }
-            levels.push((nw, nh, next));
-        }
-        DepthPyramid { levels }
-    }
-
-    /// The farthest depth over the pixels `x0..=x1`, `y0..=y1` of the finest level.
-    pub fn farthest(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> f32 {
-        let span = (x1 - x0).max(y1 - y0) + 1;
-        // A level where the rectangle covers at most 3×3 texels.
-        let mut l = 0usize;
-        while l + 1 < self.levels.len() && (span >> l) > 2 {
-            l += 1;
-        }
-        let (w, h, d) = &self.levels[l];
-        let mut m = f32::INFINITY;
-        for ty in (y0 >> l)..=((y1 >> l).min(h - 1)) {
-            for tx in (x0 >> l)..=((x1 >> l).min(w - 1)) {
-                m = m.min(d[(ty * w + tx) as usize]);
-            }
-        }
-        m
-    }
-}
-
-/// Whether an instance with world bounds `[min, max]` is hidden behind `pyramid`
-/// (a `size` image seen through `clip_from_world`): its nearest corner lies behind
-/// the farthest depth over every pixel its projection could touch.
-pub fn occluded(
-    pyramid: &DepthPyramid,
-    size: (u32, u32),
-    clip_from_world: &Mat4,
-    min: Vec3,
-    max: Vec3,
-) -> bool {
-    let (w, h) = (size.0 as f32, size.1 as f32);
-    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
-    let mut nearest = f32::MIN;
-    for k in 0..8 {
-        let p = Vec3::new(
-            if k & 1 == 0 { min.x } else { max.x },
-            if k & 2 == 0 { min.y } else { max.y },
-            if k & 4 == 0 { min.z } else { max.z },
-        );
-        let c: Vec4 = *clip_from_world * p.extend(1.0);
-        // A corner at or behind the eye: its projection is unbounded.
-        if !(c.w > 1e-4) || !c.is_finite() {
-            return false;
-        }
-        let (x, y, z) = (c.x / c.w, c.y / c.w, c.z / c.w);
-        let (px, py) = ((x * 0.5 + 0.5) * w, (0.5 - y * 0.5) * h);
-        x0 = x0.min(px);
-        x1 = x1.max(px);
-        y0 = y0.min(py);
-        y1 = y1.max(py);
-        nearest = nearest.max(z);
-    }
-    if x1 < 0.0 || y1 < 0.0 || x0 > w || y0 > h {
-        return false; // off screen: the frustum's business, not this test's
-    }
-    // Every pixel whose centre the projection may cover, one more each side.
-    let clamp = |v: f32, n: u32| (v.floor() as i64).clamp(0, n as i64 - 1) as u32;
-    let (ix0, iy0) = (clamp(x0 - 1.0, size.0), clamp(y0 - 1.0, size.1));
-    let (ix1, iy1) = (clamp(x1 + 1.0, size.0), clamp(y1 + 1.0, size.1));
-    let farthest = pyramid.farthest(ix0, iy0, ix1, iy1);
-    nearest * (1.0 + DEPTH_MARGIN) < farthest
+    /// The frame whose GPU counts the occlusion and per-level numbers are: 0 for this
+    /// frame; 1 or more where the renderer did not wait for the GPU (those of the
+    /// newest finished frame).
+    pub counts_frames_old: u32,
 }
 
 /// The level of an instance at `distance` (to its bounding sphere) whose mesh levels
@@ -194,28 +82,134 @@ pub fn choose_level(
     }
 }
 
-/// The per-view state behind [`GeometryStats`]: last levels and the depth read back.
+/// One run of the G-buffer's indirect draws: `draw`'s state at its level, over the
+/// argument entries `first..first + count` (one per instance slot).
+#[derive(Clone, Copy, Debug)]
+pub struct IndirectGroup {
+    pub draw: Draw,
+    pub first: u32,
+    pub count: u32,
+}
+
+/// This frame's GPU occlusion culling, for the G-buffer pass (`passes::occlusion`).
+#[derive(Clone, Debug)]
+pub struct OcclusionFrame {
+    pub groups: Vec<IndirectGroup>,
+    /// Argument entries (instance slots).
+    pub count: u32,
+    pub params: wgpu::Buffer,
+    pub entries: wgpu::Buffer,
+    pub visible: wgpu::Buffer,
+    /// Indirect arguments of the first phase and of the second.
+    pub early: wgpu::Buffer,
+    pub late: wgpu::Buffer,
+    pub counts: wgpu::Buffer,
+    /// Quarter-resolution depth pyramid, all levels.
+    pub pyramid: wgpu::Texture,
+    /// Where the pass copies `counts` for the stats, when that buffer is free.
+    pub readback: Option<wgpu::Buffer>,
+}
+
+/// `gbuffer/occlusion.wgsl`'s `Params`.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CullParams {
+    clip_from_world: [[f32; 4]; 4],
+    size: [u32; 2],
+    count: u32,
+    levels: u32,
+}
+
+/// `gbuffer/occlusion.wgsl`'s `Entry`: an instance slot's world box, frame instance and
+/// level.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CullEntry {
+    min: [f32; 3],
+    instance: u32,
+    max: [f32; 3],
+    level: u32,
+}
+
+/// `wgpu::util::DrawIndexedIndirectArgs`, as plain bytes.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct IndexedArgs {
+    index_count: u32,
+    instance_count: u32,
+    first_index: u32,
+    base_vertex: i32,
+    first_instance: u32,
+}
+
+/// Drawn early, drawn late, culled, tested; then triangles and instances drawn per
+/// counted level.
+const COUNTS: usize = 4 + 2 * COUNTED_LEVELS;
+
+#[derive(Debug)]
+enum ReadState {
+    Idle,
+    /// The frame being recorded copies its counts out.
+    Requested,
+    /// Mapping the counts of frame `.1`; the flag is set once mapped.
+    Pending(Arc<AtomicBool>, u64),
+}
+
+/// The per-view GPU buffers of the occlusion test, grown as needed.
+#[derive(Debug)]
+struct CullBuffers {
+    capacity: u64,
+    params: wgpu::Buffer,
+    entries: wgpu::Buffer,
+    early: wgpu::Buffer,
+    late: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    state: ReadState,
+    /// Per frame instance: visible at the end of the last frame (a `u32`).
+    visible: Option<(wgpu::Buffer, (usize, usize))>,
+    pyramid: Option<wgpu::Texture>,
+}
+
+/// The per-view state behind [`GeometryStats`]: last levels and the occlusion buffers.
 #[derive(Debug, Default)]
 pub struct ViewGeometry {
     /// Per frame instance: its level last frame (`u8::MAX`: not drawn).
     levels: Vec<u8>,
     levels_for: Option<(usize, usize)>,
-    readback: Option<Readback>,
-    pyramid: Option<(Key, DepthPyramid)>,
-    last_key: Option<Key>,
-    /// The buffer this frame's G-buffer depth is copied to, with its row pitch.
-    pub copy_to: Option<(wgpu::Buffer, u32)>,
-    requested: Option<Key>,
+    cull: Option<CullBuffers>,
+    /// Frames selected so far, and whether this one is culled on the GPU.
+    frame: u64,
+    culling: bool,
+    /// The newest counts read back, and their frame.
+    last_counts: Option<([u32; COUNTS], u64)>,
+}
+
+fn buffer(
+    device: &wgpu::Device,
+    label: &str,
+    size: u64,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage,
+        mapped_at_creation: false,
+    })
 }
 
 impl ViewGeometry {
-    /// Chooses the levels, tests occlusion and fills `scene`'s G-buffer draw list.
+    /// Chooses the levels and fills `scene`'s G-buffer draw list, or its indirect
+    /// draws and occlusion test ([`SceneGpu::occlusion`]) when `gbuffer` (the frame
+    /// draws one).
     pub fn select(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         frame: &FrameData,
         scene: &mut SceneGpu,
+        gbuffer: bool,
     ) -> GeometryStats {
         let g = frame.view.settings.geometry;
         let mut stats = GeometryStats {
@@ -225,10 +219,10 @@ impl ViewGeometry {
             occlusion: g.occlusion,
             ..Default::default()
         };
-        self.copy_to = None;
-        let started = std::time::Instant::now();
-        self.resolve_readback(device);
-        stats.pyramid_ms = started.elapsed().as_secs_f64() * 1e3;
+        scene.occlusion = None;
+        self.frame += 1;
+        self.culling = false;
+        self.poll_counts(device, false);
 
         let key_instances = (frame.instances.len(), Arc::as_ptr(&frame.assets) as usize);
         if self.levels_for != Some(key_instances) {
@@ -277,74 +271,41 @@ impl ViewGeometry {
                 slots.push((slot, level as u8));
             }
         }
-        let key = Key {
-            clip_from_world: (view.clip_from_view * view.view_from_world)
-                .to_cols_array()
-                .map(f32::to_bits),
-            size: (view.width, view.height),
-            instances_generation: frame.instances_generation,
-            instances: frame.instances.len(),
-            visible: (Arc::as_ptr(&frame.visible) as usize, frame.visible.len()),
-            assets: Arc::as_ptr(&frame.assets) as usize,
-            lightmaps: frame.lightmaps.as_ref().map(|l| l.generation),
-            levels: slots.iter().map(|s| s.1).collect(),
-        };
-        let mut culled = vec![false; slots.len()];
-        if !g.occlusion {
-            stats.occlusion_reason = Some("occlusion culling is off".into());
-        } else {
-            match &self.pyramid {
-                None => {
-                    stats.occlusion_reason = Some(
-                        "no depth of an earlier frame of this view and scene (first frame, \
-                         or the one before it changed)"
-                            .into(),
-                    )
-                }
-                Some((k, _)) if *k != key => {
-                    stats.occlusion_reason = Some(match k {
-                        k if k.clip_from_world != key.clip_from_world || k.size != key.size => {
-                            "the camera moved since the depth was drawn: everything is drawn"
-                        }
-                        k if k.levels != key.levels => {
-                            "levels of detail changed since the depth was drawn: everything is drawn"
-                        }
-                        _ => "the instances changed since the depth was drawn: everything is drawn",
-                    }
-                    .into())
-                }
-                Some((_, pyramid)) => {
-                    let clip_from_world = view.clip_from_view * view.view_from_world;
-                    for (n, &(slot, _)) in slots.iter().enumerate() {
-                        let i = scene.slot_instances[slot as usize];
-                        let b = &frame.instances[i as usize].bounds;
-                        stats.occlusion_tested += 1;
-                        if occluded(pyramid, key.size, &clip_from_world, b.min, b.max) {
-                            culled[n] = true;
-                            stats.occlusion_culled += 1;
-                        }
-                    }
-                }
-            }
-        }
-        // The G-buffer's own list: grouped by draw and level, culled instances left out.
-        let reduced = stats.occlusion_culled > 0 || slots.iter().any(|s| s.1 != 0);
         let levels = scene.meshes.iter().map(|m| m.lods.len()).max().unwrap_or(1);
         stats.instances_per_level = vec![0; levels];
         stats.triangles_per_level = vec![0; levels];
-        scene.gbuffer_draws.clear();
-        let mut data = Vec::new();
-        let mut n = 0usize;
-        for d in &scene.draws {
+        for (d, run) in runs(scene, &slots) {
             let mesh = &scene.meshes[d.mesh as usize];
-            let run = &slots[n..n + d.instance_count as usize];
-            let run_culled = &culled[n..n + d.instance_count as usize];
-            n += d.instance_count as usize;
-            stats.full_triangles += d.instance_count as u64 * mesh.lods[0].1 as u64 / 3;
+            stats.full_triangles += run.len() as u64 * mesh.lods[0].1 as u64 / 3;
+        }
+        let indirect = device
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE);
+        if g.occlusion && !gbuffer {
+            stats.occlusion_reason = Some("the frame draws no G-buffer".into());
+        } else if g.occlusion && !indirect {
+            stats.occlusion_reason = Some(
+                "the adapter cannot draw indirect with a first instance \
+                 (INDIRECT_FIRST_INSTANCE): everything is drawn"
+                    .into(),
+            );
+        } else if g.occlusion {
+            self.prepare_culling(device, queue, frame, scene, &slots, &mut stats);
+            self.culling = true;
+            return stats;
+        } else {
+            stats.occlusion_reason = Some("occlusion culling is off".into());
+        }
+        // The G-buffer's own list, grouped by draw and level.
+        let reduced = slots.iter().any(|s| s.1 != 0);
+        let mut draws = Vec::new();
+        let mut data = Vec::new();
+        for (d, run) in runs(scene, &slots) {
+            let mesh = &scene.meshes[d.mesh as usize];
             for level in 0..mesh.lods.len() as u8 {
                 let first = data.len() as u32;
-                for (&(slot, l), &c) in run.iter().zip(run_culled) {
-                    if l == level && !c {
+                for &(slot, l) in run {
+                    if l == level {
                         data.push(scene.gpu_instances[slot as usize]);
                     }
                 }
@@ -356,14 +317,15 @@ impl ViewGeometry {
                 stats.instances_per_level[level as usize] += count;
                 stats.triangles_per_level[level as usize] += tris;
                 stats.gbuffer_triangles += tris;
-                scene.gbuffer_draws.push(Draw {
+                draws.push(Draw {
                     lod: level as u32,
                     first_instance: first,
                     instance_count: count,
-                    ..*d
+                    ..d
                 });
             }
         }
+        scene.gbuffer_draws = draws;
         scene.gbuffer_reduced = reduced;
         if reduced {
             if data.is_empty() {
@@ -373,85 +335,249 @@ impl ViewGeometry {
                 .gbuffer_instances
                 .write(device, queue, bytemuck::cast_slice(&data));
         }
-        // Copy this frame's depth out when the next frame may match it: the first frame,
-        // or a frame like the one before (a moving camera skips the copy).
-        if g.occlusion && self.last_key.as_ref().is_none_or(|k| *k == key) {
-            let (w, h) = (view.width.max(1), view.height.max(1));
-            let row_bytes = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-                * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-            if self.readback.as_ref().is_none_or(|r| r.size != (w, h)) {
-                self.readback = Some(Readback {
-                    buffer: device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some("occlusion depth readback"),
-                        size: (row_bytes * h) as u64,
-                        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                        mapped_at_creation: false,
-                    }),
-                    size: (w, h),
-                    row_bytes,
-                    pending: None,
-                });
-            }
-            let r = self.readback.as_ref().expect("created above");
-            self.copy_to = Some((r.buffer.clone(), r.row_bytes));
-            self.requested = Some(key.clone());
-            stats.depth_copied = true;
-        }
-        self.last_key = Some(key);
         stats
     }
 
-    /// After the frame's submission: maps the depth the G-buffer pass copied out.
-    pub fn submitted(&mut self, index: &wgpu::SubmissionIndex) {
-        let (Some(key), Some(r)) = (self.requested.take(), self.readback.as_mut()) else {
-            return;
-        };
-        if self.copy_to.take().is_none() {
-            return;
-        }
-        let done = Arc::new(AtomicBool::new(false));
-        let flag = done.clone();
-        r.buffer
-            .slice(..)
-            .map_async(wgpu::MapMode::Read, move |res| {
-                flag.store(res.is_ok(), Ordering::Release)
-            });
-        r.pending = Some((key, index.clone(), done));
-    }
-
-    /// Waits for the depth copied out by an earlier frame and reduces it to the pyramid.
-    fn resolve_readback(&mut self, device: &wgpu::Device) {
-        let Some(r) = self.readback.as_mut() else {
-            return;
-        };
-        let Some((key, index, done)) = r.pending.take() else {
-            return;
-        };
-        let _ = device.poll(wgpu::PollType::Wait {
-            submission_index: Some(index),
-            timeout: None,
-        });
-        if !done.load(Ordering::Acquire) {
-            self.pyramid = None;
-            r.buffer.unmap();
-            return;
-        }
-        let (w, h) = r.size;
-        let mut depth = Vec::with_capacity((w * h) as usize);
-        if let Ok(bytes) = r.buffer.slice(..).get_mapped_range() {
-            for y in 0..h {
-                let row = &bytes[(y * r.row_bytes) as usize..][..(w * 4) as usize];
-                depth.extend(
-                    row.chunks_exact(4)
-                        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
-                );
+    /// Writes this frame's indirect arguments and cull entries, one per slot grouped by
+    /// draw and level, and hands the G-buffer pass its [`OcclusionFrame`].
+    fn prepare_culling(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        frame: &FrameData,
+        scene: &mut SceneGpu,
+        slots: &[(u32, u8)],
+        stats: &mut GeometryStats,
+    ) {
+        let mut groups = Vec::new();
+        let mut args: Vec<IndexedArgs> = Vec::new();
+        let mut entries: Vec<CullEntry> = Vec::new();
+        for (d, run) in runs(scene, slots) {
+            let mesh = &scene.meshes[d.mesh as usize];
+            if mesh.index_count == 0 {
+                continue;
+            }
+            for level in 0..mesh.lods.len() as u8 {
+                let first = args.len() as u32;
+                let (first_index, index_count) = mesh.lods[level as usize];
+                for &(slot, l) in run.iter().filter(|s| s.1 == level) {
+                    let i = scene.slot_instances[slot as usize];
+                    let b = &frame.instances[i as usize].bounds;
+                    args.push(IndexedArgs {
+                        index_count,
+                        instance_count: 1,
+                        first_index,
+                        base_vertex: 0,
+                        first_instance: slot,
+                    });
+                    entries.push(CullEntry {
+                        min: b.min.to_array(),
+                        instance: i,
+                        max: b.max.to_array(),
+                        level: (l as u32).min(COUNTED_LEVELS as u32 - 1),
+                    });
+                }
+                let count = args.len() as u32 - first;
+                if count > 0 {
+                    groups.push(IndirectGroup {
+                        draw: Draw {
+                            lod: level as u32,
+                            ..d
+                        },
+                        first,
+                        count,
+                    });
+                }
             }
         }
-        r.buffer.unmap();
-        if depth.len() != (w * h) as usize {
-            self.pyramid = None;
+        let n = args.len() as u64;
+        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        if self.cull.as_ref().is_none_or(|c| c.capacity < n) {
+            let capacity = n.max(64).next_power_of_two();
+            let args_usage = storage | wgpu::BufferUsages::INDIRECT;
+            let args_bytes = capacity * size_of::<IndexedArgs>() as u64;
+            self.cull = Some(CullBuffers {
+                capacity,
+                params: buffer(
+                    device,
+                    "occlusion params",
+                    size_of::<CullParams>() as u64,
+                    wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                ),
+                entries: buffer(
+                    device,
+                    "occlusion entries",
+                    capacity * size_of::<CullEntry>() as u64,
+                    storage,
+                ),
+                early: buffer(device, "occlusion early draws", args_bytes, args_usage),
+                late: buffer(device, "occlusion late draws", args_bytes, args_usage),
+                counts: buffer(
+                    device,
+                    "occlusion counts",
+                    (COUNTS * 4) as u64,
+                    storage | wgpu::BufferUsages::COPY_SRC,
+                ),
+                readback: buffer(
+                    device,
+                    "occlusion counts readback",
+                    (COUNTS * 4) as u64,
+                    wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                ),
+                state: ReadState::Idle,
+                visible: None,
+                pyramid: None,
+            });
+        }
+        let c = self.cull.as_mut().expect("created above");
+        let key = (frame.instances.len(), Arc::as_ptr(&frame.assets) as usize);
+        if c.visible.as_ref().is_none_or(|v| v.1 != key) {
+            let b = buffer(
+                device,
+                "occlusion visibility",
+                4 * frame.instances.len() as u64,
+                storage,
+            );
+            queue.write_buffer(
+                &b,
+                0,
+                bytemuck::cast_slice(&vec![1u32; frame.instances.len().max(4)]),
+            );
+            c.visible = Some((b, key));
+            stats.occlusion_reason = Some(
+                "no visibility from an earlier frame of this view and scene: every instance \
+                 is drawn in the first phase"
+                    .into(),
+            );
+        }
+        let view = &frame.view;
+        let (w, h) = (view.width.max(1), view.height.max(1));
+        let size = wgpu::Extent3d {
+            width: (w / 4).max(1),
+            height: (h / 4).max(1),
+            depth_or_array_layers: 1,
+        };
+        if c.pyramid.as_ref().is_none_or(|p| p.size() != size) {
+            c.pyramid = Some(device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("occlusion depth pyramid"),
+                size,
+                mip_level_count: size.max_mips(wgpu::TextureDimension::D2),
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::R32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+                view_formats: &[],
+            }));
+        }
+        let pyramid = c.pyramid.clone().expect("created above");
+        let params = CullParams {
+            clip_from_world: (view.clip_from_view * view.view_from_world).to_cols_array_2d(),
+            size: [w, h],
+            count: n as u32,
+            levels: pyramid.mip_level_count(),
+        };
+        queue.write_buffer(&c.params, 0, bytemuck::bytes_of(&params));
+        if n > 0 {
+            queue.write_buffer(&c.entries, 0, bytemuck::cast_slice(&entries));
+            queue.write_buffer(&c.early, 0, bytemuck::cast_slice(&args));
+            queue.write_buffer(&c.late, 0, bytemuck::cast_slice(&args));
+        }
+        queue.write_buffer(&c.counts, 0, bytemuck::cast_slice(&[0u32; COUNTS]));
+        let readback = matches!(c.state, ReadState::Idle).then(|| {
+            c.state = ReadState::Requested;
+            c.readback.clone()
+        });
+        scene.occlusion = Some(OcclusionFrame {
+            groups,
+            count: n as u32,
+            params: c.params.clone(),
+            entries: c.entries.clone(),
+            visible: c.visible.as_ref().expect("created above").0.clone(),
+            early: c.early.clone(),
+            late: c.late.clone(),
+            counts: c.counts.clone(),
+            pyramid,
+            readback,
+        });
+    }
+
+    /// After the frame's submission: maps the counts the G-buffer pass copied out.
+    pub fn submitted(&mut self) {
+        let Some(c) = self.cull.as_mut() else {
+            return;
+        };
+        if matches!(c.state, ReadState::Requested) {
+            let done = Arc::new(AtomicBool::new(false));
+            let flag = done.clone();
+            c.readback
+                .slice(..)
+                .map_async(wgpu::MapMode::Read, move |res| {
+                    flag.store(res.is_ok(), Ordering::Release)
+                });
+            c.state = ReadState::Pending(done, self.frame);
+        }
+    }
+
+    /// Reads mapped counts into `last_counts`; with `wait`, waits for them.
+    fn poll_counts(&mut self, device: &wgpu::Device, wait: bool) {
+        let Some(c) = self.cull.as_mut() else {
+            return;
+        };
+        let ReadState::Pending(done, frame) = &c.state else {
+            return;
+        };
+        let frame = *frame;
+        let _ = device.poll(if wait {
+            wgpu::PollType::wait_indefinitely()
+        } else {
+            wgpu::PollType::Poll
+        });
+        if !done.load(Ordering::Acquire) {
             return;
         }
-        self.pyramid = Some((key, DepthPyramid::new(w, h, depth)));
+        let mut counts = [0u32; COUNTS];
+        if let Ok(bytes) = c.readback.slice(..).get_mapped_range() {
+            counts.copy_from_slice(bytemuck::cast_slice(&bytes[..COUNTS * 4]));
+            self.last_counts = Some((counts, frame));
+        }
+        c.readback.unmap();
+        c.state = ReadState::Idle;
     }
+
+    /// Fills `stats` from the GPU's counts once the frame (or, with `wait` false, the
+    /// newest finished frame) is done; a frame drawn without culling is left alone.
+    pub fn finish_stats(&mut self, device: &wgpu::Device, wait: bool, stats: &mut GeometryStats) {
+        if !self.culling {
+            return;
+        }
+        self.poll_counts(device, wait);
+        let Some((c, frame)) = self.last_counts else {
+            return;
+        };
+        let age = (self.frame - frame) as u32;
+        stats.occlusion_early = c[0];
+        stats.occlusion_late = c[1];
+        stats.occlusion_culled = c[2];
+        stats.occlusion_tested = c[3];
+        stats.counts_frames_old = age;
+        let levels = stats.instances_per_level.len();
+        for l in 0..levels.min(COUNTED_LEVELS) {
+            stats.triangles_per_level[l] = c[4 + l] as u64;
+            stats.instances_per_level[l] = c[4 + COUNTED_LEVELS + l];
+        }
+        stats.gbuffer_triangles = stats.triangles_per_level.iter().sum();
+    }
+}
+
+/// `scene.draws` with each draw's run of `slots` (slot, level).
+fn runs<'a>(
+    scene: &'a SceneGpu,
+    slots: &'a [(u32, u8)],
+) -> impl Iterator<Item = (Draw, &'a [(u32, u8)])> + 'a {
+    let mut n = 0usize;
+    scene.draws.iter().map(move |d| {
+        let run = &slots[n..n + d.instance_count as usize];
+        n += d.instance_count as usize;
+        (*d, run)
+    })
 }

@@ -1297,8 +1297,10 @@ impl Renderer {
         stats.material_warnings = self.scene.material_warnings();
         stats.lightmapped_instances = self.scene.lightmapped_instances();
         stats.lightmaps_ignored = self.scene.lightmaps_ignored.clone();
-        stats.geometry = state.geometry.select(device, queue, frame, &mut self.scene);
-        self.scene.depth_copy = state.geometry.copy_to.clone();
+        stats.geometry =
+            state
+                .geometry
+                .select(device, queue, frame, &mut self.scene, g.runs("gbuffer"));
         let mut uniform = ViewUniform::new(
             &frame.view,
             self.scene.light_count,
@@ -1441,8 +1443,8 @@ impl Renderer {
         }
         state.timer.resolve(&mut encoder);
         let index = queue.submit([encoder.finish()]);
-        self.scene.depth_copy = None;
-        state.geometry.submitted(&index);
+        self.scene.occlusion = None;
+        state.geometry.submitted();
         let count_nonfinite = g.runs("nonfinite_count");
         let wait = self.frames_in_flight == 0 || count || count_nonfinite;
         if wait {
@@ -1450,6 +1452,9 @@ impl Renderer {
         } else {
             state.in_flight.push_back(index);
         }
+        state
+            .geometry
+            .finish_stats(device, wait, &mut stats.geometry);
         stats.tonemap = settings.tonemap.name();
         stats.exposure = match settings.exposure {
             Exposure::Auto(_) => {

@@ -166,13 +166,14 @@ pub struct SceneGpu {
     /// The instance buffer's contents.
     pub gpu_instances: Vec<GpuInstance>,
     /// The G-buffer's draws of this view: `draws` at their chosen levels of detail,
-    /// occluded instances left out, indexing `gbuffer_instances` when
+    /// indexing `gbuffer_instances` when
     /// `gbuffer_reduced` (else `draws` over `instances`).
     pub gbuffer_draws: Vec<Draw>,
     pub gbuffer_instances: GrowableBuffer,
     pub gbuffer_reduced: bool,
-    /// Where the G-buffer pass copies its depth for the next frame's occlusion test.
-    pub depth_copy: Option<(wgpu::Buffer, u32)>,
+    /// This view's indirect draws and occlusion test, when it culls; the G-buffer pass
+    /// then draws them instead of `gbuffer_draws`.
+    pub occlusion: Option<super::geometry::OcclusionFrame>,
     /// Draws of the lightmapped visible instances; empty without lightmaps.
     pub lightmap_draws: Vec<LightmapDraw>,
     /// Lightmap entries of this frame's instances that could not be used, and why.
@@ -312,7 +313,7 @@ impl SceneGpu {
                 wgpu::BufferUsages::VERTEX,
             ),
             gbuffer_reduced: false,
-            depth_copy: None,
+            occlusion: None,
             lightmap_draws: Vec::new(),
             lightmaps_ignored: Vec::new(),
             lightmap_vertices: None,

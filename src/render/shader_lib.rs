@@ -40,6 +40,8 @@ pub const SOURCES: &[(&str, &str)] = sources!(
     "shadows/stencil.wgsl",
     "shadows/restore.wgsl",
     "gbuffer/gbuffer.wgsl",
+    "gbuffer/occlusion.wgsl",
+    "gbuffer/hiz.wgsl",
     "forward/forward.wgsl",
     "forward/forward_lists.wgsl",
     "forward/multipass.wgsl",
@@ -141,6 +143,8 @@ pub fn all_variants() -> Vec<ShaderVariant> {
         super::passes::environment::PREFILTER,
         super::passes::probes::PREFILTER_CUBE,
         super::passes::probes::CAPTURE,
+        super::passes::occlusion::CULL,
+        super::passes::occlusion::PYRAMID,
     ];
     v.extend(super::passes::gbuffer::variants());
     v.extend(super::passes::antialias::variants());

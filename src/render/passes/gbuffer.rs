@@ -7,6 +7,7 @@ use crate::render::gbuffer::{
     ALBEDO_FORMAT, BAKED_FORMAT, DEPTH_FORMAT, EMISSION_FORMAT, NORMAL_MATERIAL_FORMAT,
     SURFACE_FORMAT,
 };
+use crate::render::geometry::IndirectGroup;
 use crate::render::graph::pass::{FramePlan, Pass, PassContext};
 use crate::render::graph::{PassDecl, Resource};
 use crate::render::scene_gpu::{
@@ -273,35 +274,67 @@ pub(crate) fn draw_instances<'p>(
     groups: &[wgpu::BindGroup],
 ) {
     for d in draws {
-        let mesh = &scene.meshes[d.mesh as usize];
-        if mesh.index_count == 0 {
-            continue;
+        if let Some((first, count)) = bind_draw(pass, scene, d, &mut pipelines, groups) {
+            pass.draw_indexed(
+                first..first + count,
+                0,
+                d.first_instance..d.first_instance + d.instance_count,
+            );
         }
-        let kind = scene
-            .material_kinds
-            .get(d.material as usize)
-            .copied()
-            .unwrap_or_default();
-        pass.set_pipeline(pipelines(kind).get(d.mirrored, kind.double_sided));
-        if let Some(g) = groups.get(d.material as usize) {
-            pass.set_bind_group(2, g, &[]);
+    }
+}
+
+/// The G-buffer's indirect draws (occlusion culling): each group's state, then its
+/// run of `args` entries.
+fn draw_indirect<'p>(
+    pass: &mut wgpu::RenderPass<'_>,
+    scene: &SceneGpu,
+    indirect: &[IndirectGroup],
+    args: &wgpu::Buffer,
+    mut pipelines: impl FnMut(MaterialKind) -> &'p InstancePipelines,
+    groups: &[wgpu::BindGroup],
+) {
+    const STRIDE: u64 = size_of::<wgpu::util::DrawIndexedIndirectArgs>() as u64;
+    for g in indirect {
+        if bind_draw(pass, scene, &g.draw, &mut pipelines, groups).is_some() {
+            pass.multi_draw_indexed_indirect(args, g.first as u64 * STRIDE, g.count);
         }
-        pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-        if kind.maps {
-            pass.set_vertex_buffer(2, mesh.surface.slice(..));
-        }
-        pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-        let (first, count) = mesh
-            .lods
+    }
+}
+
+/// Sets `d`'s pipeline, material and mesh buffers; its level's (first index, count),
+/// or `None` for an empty mesh.
+fn bind_draw<'p>(
+    pass: &mut wgpu::RenderPass<'_>,
+    scene: &SceneGpu,
+    d: &Draw,
+    pipelines: &mut impl FnMut(MaterialKind) -> &'p InstancePipelines,
+    groups: &[wgpu::BindGroup],
+) -> Option<(u32, u32)> {
+    let mesh = &scene.meshes[d.mesh as usize];
+    if mesh.index_count == 0 {
+        return None;
+    }
+    let kind = scene
+        .material_kinds
+        .get(d.material as usize)
+        .copied()
+        .unwrap_or_default();
+    pass.set_pipeline(pipelines(kind).get(d.mirrored, kind.double_sided));
+    if let Some(g) = groups.get(d.material as usize) {
+        pass.set_bind_group(2, g, &[]);
+    }
+    pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+    if kind.maps {
+        pass.set_vertex_buffer(2, mesh.surface.slice(..));
+    }
+    pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+    Some(
+        mesh.lods
             .get(d.lod as usize)
             .copied()
-            .unwrap_or((0, mesh.index_count));
-        pass.draw_indexed(
-            first..first + count,
-            0,
-            d.first_instance..d.first_instance + d.instance_count,
-        );
-    }
+            .unwrap_or((0, mesh.index_count)),
+    )
 }
 
 /// The variant keys of the material kinds `scene` draws, by
@@ -354,6 +387,8 @@ pub struct GBufferPass {
     /// Per material: the bind group of its maps.
     material_groups: Option<(u64, Vec<wgpu::BindGroup>)>,
     view_layout: wgpu::BindGroupLayout,
+    /// Built on the first frame that culls.
+    occlusion: Option<super::occlusion::OcclusionPipelines>,
 }
 
 #[derive(Debug)]
@@ -399,6 +434,7 @@ impl GBufferPass {
             scene_group: None,
             material_groups: None,
             view_layout: view_layout.clone(),
+            occlusion: None,
         }
     }
 
@@ -513,7 +549,6 @@ impl GBufferPass {
 
     /// Clears and fills the G-buffer with the scene's draws.
     fn run(&mut self, cx: &mut PassContext<'_>) {
-        let timestamps = cx.timer.pass_writes("gbuffer");
         self.prepare(cx.device, cx.scene);
         let baked_target = cx.targets.baked.as_ref();
         let lightmaps = baked_target.is_some();
@@ -547,78 +582,132 @@ impl GBufferPass {
                 self.pipelines(cx.device, k);
             }
         }
-        let clear = |view| {
-            Some(wgpu::RenderPassColorAttachment {
-                view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
-                    store: wgpu::StoreOp::Store,
-                },
-            })
+        let ops = |clear: bool| wgpu::Operations {
+            load: if clear {
+                wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT)
+            } else {
+                wgpu::LoadOp::Load
+            },
+            store: wgpu::StoreOp::Store,
         };
-        let mut attachments = vec![
-            clear(&cx.targets.albedo.view),
-            clear(&cx.targets.normal_material.view),
-            clear(&cx.targets.surface.view),
-        ];
-        attachments.push(baked_target.and_then(|t| clear(&t.view)));
-        if let Some(t) = &cx.targets.emission {
-            attachments.push(clear(&t.view));
-        }
-        while attachments.last().is_some_and(Option::is_none) {
-            attachments.pop();
-        }
-        let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("gbuffer"),
-            color_attachments: &attachments,
-            depth_stencil_attachment: Some(super::cleared_depth(&cx.targets.depth.view)),
-            timestamp_writes: timestamps,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        pass.set_bind_group(0, cx.view_group, &[]);
-        pass.set_bind_group(1, &self.scene_group.as_ref().expect("prepared").1, &[]);
+        let attachments = |clear: bool| {
+            let target = |view| {
+                Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: ops(clear),
+                })
+            };
+            let mut a = vec![
+                target(&cx.targets.albedo.view),
+                target(&cx.targets.normal_material.view),
+                target(&cx.targets.surface.view),
+            ];
+            a.push(baked_target.and_then(|t| target(&t.view)));
+            if let Some(t) = &cx.targets.emission {
+                a.push(target(&t.view));
+            }
+            while a.last().is_some_and(Option::is_none) {
+                a.pop();
+            }
+            a
+        };
+        let depth_ops = |clear: bool| wgpu::RenderPassDepthStencilAttachment {
+            view: &cx.targets.depth.view,
+            depth_ops: Some(wgpu::Operations {
+                load: if clear {
+                    wgpu::LoadOp::Clear(0.0)
+                } else {
+                    wgpu::LoadOp::Load
+                },
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        };
         let groups = &self.material_groups.as_ref().expect("prepared").1;
         let unbaked = kind_table(&self.pipelines, cx.scene, unbaked_key);
-        // The view's levels of detail, occluded instances left out (`render::geometry`).
-        let (instances, draws) = if cx.scene.gbuffer_reduced {
-            (&cx.scene.gbuffer_instances.buffer, &cx.scene.gbuffer_draws)
-        } else {
-            (&cx.scene.instances.buffer, &cx.scene.draws)
-        };
-        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, instances.slice(..));
-        draw_instances(
-            &mut pass,
-            cx.scene,
-            draws,
-            |kind| for_kind(&unbaked, kind),
-            groups,
-        );
-        pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
-        self.draw_lightmapped(&mut pass, cx.scene, lightmapped, lightmapped_key, groups);
-        drop(pass);
-        // The depth the next frame's occlusion test reads (`render::geometry`).
-        if let Some((buffer, row_bytes)) = &cx.scene.depth_copy {
-            let depth = &cx.targets.depth.texture;
-            cx.encoder.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo {
-                    texture: depth,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::DepthOnly,
-                },
-                wgpu::TexelCopyBufferInfo {
-                    buffer,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(*row_bytes),
-                        rows_per_image: None,
-                    },
-                },
-                depth.size(),
+        let scene_group = &self.scene_group.as_ref().expect("prepared").1;
+        let Some(occ) = &cx.scene.occlusion else {
+            let timestamps = cx.timer.pass_writes("gbuffer");
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("gbuffer"),
+                color_attachments: &attachments(true),
+                depth_stencil_attachment: Some(depth_ops(true)),
+                timestamp_writes: timestamps,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, cx.view_group, &[]);
+            pass.set_bind_group(1, scene_group, &[]);
+            // The view's levels of detail (`render::geometry`).
+            let (instances, draws) = if cx.scene.gbuffer_reduced {
+                (&cx.scene.gbuffer_instances.buffer, &cx.scene.gbuffer_draws)
+            } else {
+                (&cx.scene.instances.buffer, &cx.scene.draws)
+            };
+            pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, instances.slice(..));
+            draw_instances(
+                &mut pass,
+                cx.scene,
+                draws,
+                |kind| for_kind(&unbaked, kind),
+                groups,
             );
+            pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
+            self.draw_lightmapped(&mut pass, cx.scene, lightmapped, lightmapped_key, groups);
+            return;
+        };
+        // Two phases (`render::geometry`): last frame's visible instances and the
+        // lightmapped ones, the occlusion test against their depth, then the instances
+        // it found visible that the first phase missed. One timing spans all of it.
+        let culling = self
+            .occlusion
+            .get_or_insert_with(|| super::occlusion::OcclusionPipelines::new(cx.device));
+        let span = cx.timer.span_slot("gbuffer").map(|(qs, s)| (qs.clone(), s));
+        culling.prepare(
+            cx.device,
+            cx.encoder,
+            occ,
+            span.as_ref()
+                .map(|(qs, s)| wgpu::ComputePassTimestampWrites {
+                    query_set: qs,
+                    beginning_of_pass_write_index: Some(2 * s),
+                    end_of_pass_write_index: None,
+                }),
+        );
+        for early in [true, false] {
+            let mut pass = cx.encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(if early { "gbuffer" } else { "gbuffer late" }),
+                color_attachments: &attachments(early),
+                depth_stencil_attachment: Some(depth_ops(early)),
+                timestamp_writes: span.as_ref().filter(|_| !early).map(|(qs, s)| {
+                    wgpu::RenderPassTimestampWrites {
+                        query_set: qs,
+                        beginning_of_pass_write_index: None,
+                        end_of_pass_write_index: Some(2 * s + 1),
+                    }
+                }),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, cx.view_group, &[]);
+            pass.set_bind_group(1, scene_group, &[]);
+            pass.set_vertex_buffer(INSTANCE_VERTEX_BUFFER, cx.scene.instances.buffer.slice(..));
+            draw_indirect(
+                &mut pass,
+                cx.scene,
+                &occ.groups,
+                if early { &occ.early } else { &occ.late },
+                |kind| for_kind(&unbaked, kind),
+                groups,
+            );
+            if early {
+                self.draw_lightmapped(&mut pass, cx.scene, lightmapped, lightmapped_key, groups);
+                drop(pass);
+                let culling = self.occlusion.as_ref().expect("built above");
+                culling.cull(cx.device, cx.encoder, occ, &cx.targets.depth.view);
+            }
         }
     }
 

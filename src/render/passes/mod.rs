@@ -14,6 +14,7 @@ pub mod hud;
 pub mod lighting;
 pub mod multipass;
 pub mod nonfinite_count;
+pub mod occlusion;
 pub mod probes;
 pub mod shadow_stencil;
 pub mod shadows;
