@@ -1,16 +1,20 @@
 //! Mesh levels of detail (issue 24.3): the simplified levels have fewer triangles and
 //! stay near the full surface within the simplifier's reported error, open borders are
 //! kept, the level choice has hysteresis, and an arena frame with levels is within
-//! FLIP 0.01 of full detail while a far-too-coarse level forced up close is not.
+//! FLIP 0.01 of full detail while a far-too-coarse level forced up close is not. Shadow
+//! maps draw their casters at the coarsest level within a texel of the map: the choice
+//! against the texel size worked out by hand, and a shadowed arena frame within FLIP
+//! 0.01 of full detail with fewer caster triangles.
 
 mod common;
 
 use common::{camera_looking_at, gpu, plane};
 use glam::{Mat4, Vec3};
-use lamplight::frame::{Exposure, FrameData, GeometrySettings, ViewSettings};
+use lamplight::frame::{Exposure, FrameData, GeometrySettings, ShadowSettings, ViewSettings};
 use lamplight::metrics::flip_display;
 use lamplight::render::HeadlessRenderer;
 use lamplight::render::geometry::{HYSTERESIS, choose_level};
+use lamplight::render::passes::shadows::caster_level;
 use lamplight::scene::lod::{LOD_TARGETS, MAX_RELATIVE_ERROR, generate};
 use lamplight::scene::{
     ArenaLayout, LightKind, Material, MeshData, Scene, SceneInstance, SceneLight, arena_scene,
@@ -317,4 +321,91 @@ fn a_far_too_coarse_level_up_close_fails_the_flip_bound() {
     common::save_image("lod_forced_coarse", &coarse);
     let f = flip_display(&coarse, &reference).unwrap();
     assert!(f.mean > 0.01, "FLIP {:.5} of a 12 % level at 2.5 m", f.mean);
+}
+
+#[test]
+fn shadow_casters_take_the_coarsest_level_within_a_map_texel() {
+    // A 90° face of a 256² map looking down -z from the origin: at depth d one texel
+    // spans 2 d / 256 world units.
+    let clip = Mat4::perspective_rh(std::f32::consts::FRAC_PI_2, 1.0, 0.05, 100.0)
+        * Mat4::look_at_rh(Vec3::ZERO, -Vec3::Z, Vec3::Y);
+    let errors = [0.0, 0.004, 0.02, 0.1];
+    let texel = |d: f32| 2.0 * d / 256.0;
+    let unit_box = |z: f32| {
+        (
+            Vec3::new(-0.5, -0.5, z - 0.5),
+            Vec3::new(0.5, 0.5, z + 0.5),
+            1.0,
+        )
+    };
+    for z in [-0.6f32, -1.0, -2.0, -5.0, -12.0, -40.0, -90.0] {
+        let level = caster_level(&errors, [unit_box(z)].into_iter(), &clip, 256, 1.0);
+        // The nearest corner's depth is -z - 0.5; the level's error must fit one texel
+        // there, and the next coarser one must not (or there is none).
+        let d = -z - 0.5;
+        assert!(errors[level] <= texel(d) * 1.0001, "z {z}: level {level}");
+        if level + 1 < errors.len() {
+            assert!(
+                errors[level + 1] > texel(d),
+                "z {z}: level {level} is not the coarsest"
+            );
+        }
+    }
+    // The run takes the level its nearest caster allows; a scale of 3 triples the error.
+    let near_and_far = [unit_box(-2.0), unit_box(-40.0)];
+    assert_eq!(
+        caster_level(&errors, near_and_far.into_iter(), &clip, 256, 1.0),
+        caster_level(&errors, [unit_box(-2.0)].into_iter(), &clip, 256, 1.0)
+    );
+    let (lo, hi, _) = unit_box(-5.0);
+    let scaled = caster_level(&errors, [(lo, hi, 3.0)].into_iter(), &clip, 256, 1.0);
+    let plain = caster_level(&errors, [(lo, hi, 1.0)].into_iter(), &clip, 256, 1.0);
+    assert!(scaled < plain, "{scaled} {plain}");
+    // A caster reaching the light's plane keeps full detail.
+    let straddling = (Vec3::new(-0.5, -0.5, -1.0), Vec3::new(0.5, 0.5, 0.5), 1.0);
+    assert_eq!(
+        caster_level(&errors, [straddling].into_iter(), &clip, 256, 1.0),
+        0
+    );
+}
+
+#[test]
+fn a_shadowed_arena_frame_with_caster_levels_is_within_flip_of_full_detail() {
+    let ctx = gpu();
+    let scene = arena_scene(&ArenaLayout {
+        lights: 64,
+        seed: 1,
+    });
+    let (w, h) = (640, 360);
+    let shadowed = |geometry| {
+        let mut f = FrameData::from_scene(&scene, w, h, settings(geometry));
+        for l in std::sync::Arc::make_mut(&mut f.lights) {
+            l.shadows = ShadowSettings::on(1024);
+        }
+        f
+    };
+    let full = shadowed(GeometrySettings::FULL);
+    let lod = shadowed(GeometrySettings {
+        occlusion: false,
+        ..GeometrySettings::REDUCED
+    });
+    let mut r = HeadlessRenderer::new(&ctx);
+    let reference = render(&mut r, &full, 1);
+    let full_atlas = r.render(&full).unwrap().shadow_atlas;
+    assert_eq!(full_atlas.triangles, full_atlas.triangles_full);
+    // A fresh renderer: the maps are drawn again, with the casters' levels.
+    let mut r = HeadlessRenderer::new(&ctx);
+    let stats = r.render(&lod).unwrap();
+    let a = &stats.shadow_atlas;
+    assert!(a.rendered > 300, "{a:?}");
+    assert!(
+        (a.triangles as f64) < 0.7 * a.triangles_full as f64,
+        "casters drawn coarser: {} of {} triangles",
+        a.triangles,
+        a.triangles_full
+    );
+    let image = r.read_image().unwrap();
+    common::save_image("lod_arena_shadowed", &image);
+    let f = flip_display(&image, &reference).unwrap();
+    assert!(f.mean <= 0.01, "FLIP {:.5}", f.mean);
 }

@@ -1540,6 +1540,8 @@ impl Renderer {
             reused: stats.shadow_atlas.reused,
             restored: stats.shadow_atlas.restored,
             static_drawn: stats.shadow_atlas.static_drawn,
+            triangles: stats.shadow_atlas.triangles,
+            triangles_full: stats.shadow_atlas.triangles_full,
             ..shadow_plan.atlas.clone()
         };
         let (scene, lm_draws) = (&self.scene, &self.scene.lightmap_draws);

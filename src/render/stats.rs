@@ -73,6 +73,11 @@ pub struct ShadowAtlasStats {
     /// Maps whose static casters' depth was drawn into the static-depth atlas this frame
     /// (some of the `rendered` ones: they hold static and dynamic casters).
     pub static_drawn: u32,
+    /// Caster triangles the maps drew this frame, and what full detail would have been:
+    /// with levels of detail on, each map draws a caster run at the coarsest level
+    /// whose error stays within one of the map's texels at its nearest caster.
+    pub triangles: u64,
+    pub triangles_full: u64,
 }
 
 /// An instance's lightmap entry the renderer could not use: the instance is drawn and

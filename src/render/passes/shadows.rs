@@ -994,6 +994,10 @@ pub struct ShadowPass {
     caster_draws: Vec<(u32, u32, u32, Option<u32>)>,
     /// Per instance: its slot in the caster buffer (`u32::MAX`: casts no shadow).
     slot_of: Vec<u32>,
+    /// Per caster slot: its world bounds and largest axis scale (for its level).
+    slot_bounds: Vec<(glam::Vec3, glam::Vec3, f32)>,
+    /// Caster triangles drawn this frame, and at full detail.
+    triangles: (u64, u64),
     /// Per drawn map, the slots of its casters, one map after the other.
     caster_ids: GrowableBuffer,
     views: wgpu::Buffer,
@@ -1217,6 +1221,8 @@ impl ShadowPass {
             casters_key: None,
             caster_draws: Vec::new(),
             slot_of: Vec::new(),
+            slot_bounds: Vec::new(),
+            triangles: (0, 0),
             caster_ids: GrowableBuffer::new(device, "shadow caster ids", storage),
             masked: None,
             material_groups: None,
@@ -1489,6 +1495,8 @@ impl ShadowPass {
             self.group = None;
         }
         let cam = cx.plan.frame.view.position();
+        let geometry = cx.plan.frame.view.settings.geometry;
+        let (lod, lod_error) = (geometry.lod, geometry.lod_error_px);
         let mut data = vec![0u8; VIEW_STRIDE as usize * draw.len()];
         for (k, (m, _)) in draw.iter().enumerate() {
             let v = GpuShadowView {
@@ -1648,7 +1656,26 @@ impl ShadowPass {
                     pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                     pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
                     let base = start + a as u32;
-                    pass.draw_indexed(0..mesh.index_count, 0, base..start + z as u32);
+                    let level = if lod {
+                        caster_level(
+                            &mesh.lod_errors,
+                            slots[a..z].iter().map(|&s| self.slot_bounds[s as usize]),
+                            &m.clip_from_world.as_mat4(),
+                            m.resolution,
+                            lod_error,
+                        )
+                    } else {
+                        0
+                    };
+                    let (first_index, index_count) = mesh.lods[level];
+                    let n = (z - a) as u64;
+                    self.triangles.0 += n * index_count as u64 / 3;
+                    self.triangles.1 += n * mesh.index_count as u64 / 3;
+                    pass.draw_indexed(
+                        first_index..first_index + index_count,
+                        0,
+                        base..start + z as u32,
+                    );
                 }
             }
             drop(pass);
@@ -1704,11 +1731,21 @@ impl ShadowPass {
         order.sort_by_key(|&i| (masked_material(i), instances[i].mesh.0, i));
         self.caster_draws.clear();
         self.slot_of = vec![u32::MAX; instances.len()];
+        self.slot_bounds.clear();
         let mut data: Vec<[[f32; 4]; 4]> = Vec::with_capacity(order.len().max(1));
         for (slot, &i) in order.iter().enumerate() {
             let inst = &instances[i];
             let masked = masked_material(i);
             data.push(inst.world.to_cols_array_2d());
+            let w = inst.world;
+            let scale = w
+                .x_axis
+                .truncate()
+                .length()
+                .max(w.y_axis.truncate().length())
+                .max(w.z_axis.truncate().length());
+            self.slot_bounds
+                .push((inst.bounds.min, inst.bounds.max, scale));
             self.slot_of[i] = slot as u32;
             match self.caster_draws.last_mut() {
                 Some(d) if d.0 == inst.mesh.0 && d.3 == masked => d.2 += 1,
@@ -1729,6 +1766,52 @@ impl ShadowPass {
         self.casters_key = Some(key);
         (data.len() * 64) as u64
     }
+}
+
+/// The coarsest level of a mesh with per-level object-space `errors` whose error, drawn
+/// at each caster's scale into a `resolution`² map seen through `clip_from_world`, stays
+/// within `threshold` texels at the caster's nearest corner (level 0 where a caster
+/// reaches the light's plane).
+pub fn caster_level(
+    errors: &[f32],
+    casters: impl Iterator<Item = (glam::Vec3, glam::Vec3, f32)>,
+    clip_from_world: &glam::Mat4,
+    resolution: u32,
+    threshold: f32,
+) -> usize {
+    if errors.len() <= 1 || !(threshold > 0.0) {
+        return 0;
+    }
+    // Texels per world unit at clip w = 1 (perspective: divide by w; orthographic:
+    // w is 1 everywhere).
+    let m = clip_from_world;
+    let per_unit = 0.5
+        * resolution as f32
+        * m.row(0)
+            .truncate()
+            .length()
+            .max(m.row(1).truncate().length());
+    let row_w = m.row(3);
+    let mut worst = 0.0f32;
+    for (min, max, scale) in casters {
+        let mut w = f32::INFINITY;
+        for k in 0..8 {
+            let p = glam::Vec3::new(
+                if k & 1 == 0 { min.x } else { max.x },
+                if k & 2 == 0 { min.y } else { max.y },
+                if k & 4 == 0 { min.z } else { max.z },
+            );
+            w = w.min(row_w.dot(p.extend(1.0)));
+        }
+        if !(w > 1e-3) {
+            return 0;
+        }
+        worst = worst.max(scale * per_unit / w);
+    }
+    (0..errors.len())
+        .rev()
+        .find(|&k| errors[k] * worst <= threshold)
+        .unwrap_or(0)
 }
 
 impl ShadowPass {
@@ -1805,7 +1888,12 @@ impl Pass for ShadowPass {
     }
 
     fn record(&mut self, cx: &mut PassContext<'_>) {
+        self.triangles = (0, 0);
         let (maps, bytes, static_drawn) = self.run(cx);
+        (
+            cx.stats.shadow_atlas.triangles,
+            cx.stats.shadow_atlas.triangles_full,
+        ) = self.triangles;
         cx.stats.upload_bytes += bytes;
         cx.stats.shadow_atlas.rendered = maps
             .iter()
