@@ -104,7 +104,7 @@ pub enum DemoError {
     Environment(#[from] crate::environment::EnvironmentError),
 }
 
-const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, T = next tonemap, G = next anti-aliasing, O = next SSAO mode (auto, off, ssao), Space = pause lights, Esc = quit";
+const HELP: &str = "WASD/QE move, drag with the left mouse button (or arrow keys) to look, Shift = fast, V = next debug view, M = next lighting method, T = next tonemap, G = next anti-aliasing, O = next SSAO mode (auto, off, ssao), C = levels of detail and occlusion culling on/off, Space = pause lights, Esc = quit";
 
 /// Runs the demo until its window closes (or `frames` have been shown).
 pub fn run(a: DemoOptions) -> Result<(), DemoError> {
