@@ -3,7 +3,8 @@
 //! (`assets/scenes/arena_occluded_256.gltf`), including the one where the walls hide
 //! most instances, which culls some; a camera walking through the gap keeps culling
 //! frame after frame, and walls sliding away show what they hid that very frame
-//! (the second phase draws it).
+//! (the second phase draws it). A view where nothing is hidden is tested only every
+//! few frames, and culling resumes after a cut to a view that hides a lot.
 
 mod common;
 
@@ -11,6 +12,7 @@ use common::gpu;
 use glam::{Mat4, Vec3};
 use lamplight::frame::{Exposure, FrameData, GeometrySettings, ViewData, ViewSettings};
 use lamplight::render::HeadlessRenderer;
+use lamplight::render::geometry::{QUIET_FRAMES, QUIET_PERIOD};
 use lamplight::scene::{Scene, load_gltf};
 use std::path::Path;
 use std::sync::Arc;
@@ -211,4 +213,54 @@ fn a_moving_camera_keeps_culling_and_moved_walls_show_what_they_hid() {
     opened_off.view.settings = with_lod(false, false);
     let (reference, _) = render(&mut off, &opened_off, 1);
     assert_same(&image, &reference, "the walls dropped away");
+}
+
+#[test]
+fn a_view_hiding_nothing_is_tested_rarely_and_culling_resumes_after_a_cut() {
+    let ctx = gpu();
+    let scene = scene();
+    // Straight down from high above: every instance stands on the floor in plain view.
+    let top = View::Look(Vec3::new(0.0, 60.0, 0.01), Vec3::ZERO);
+    let mut r = HeadlessRenderer::new(&ctx);
+    let mut off = HeadlessRenderer::new(&ctx);
+    let mut tested = 0;
+    let frames = 12u64;
+    for n in 0..frames {
+        let stats = r.render(&frame(&scene, top, true)).unwrap().geometry;
+        if stats.occlusion_tested > 0 {
+            tested += 1;
+            assert_eq!(
+                stats.occlusion_hidden, 0,
+                "nothing is hidden from above: {stats:?}"
+            );
+        } else if n >= QUIET_FRAMES as u64 {
+            assert!(
+                stats
+                    .occlusion_reason
+                    .as_deref()
+                    .is_some_and(|r| r.contains("found nothing hidden")),
+                "{stats:?}"
+            );
+        }
+    }
+    assert!(
+        tested <= QUIET_FRAMES as u64 + frames / QUIET_PERIOD,
+        "{tested} of {frames} frames tested"
+    );
+    let (reference, _) = render(&mut off, &frame(&scene, top, false), 1);
+    assert_same(&r.read_image().unwrap(), &reference, "the view from above");
+    // A cut to the walled view: within one period a frame tests and culls again, and
+    // every frame equals drawing everything.
+    let walled = frame(&scene, View::Camera("occluded"), true);
+    let (walled_reference, _) =
+        render(&mut off, &frame(&scene, View::Camera("occluded"), false), 1);
+    let mut culled = Vec::new();
+    for _ in 0..QUIET_PERIOD + 1 {
+        culled.push(r.render(&walled).unwrap().geometry.occlusion_culled);
+        assert_same(&r.read_image().unwrap(), &walled_reference, "after the cut");
+    }
+    assert!(
+        culled.last().is_some_and(|&c| c >= 50),
+        "culling resumed: {culled:?}"
+    );
 }

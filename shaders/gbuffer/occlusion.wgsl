@@ -38,9 +38,10 @@ struct Args {
 @group(0) @binding(3) var<storage, read_write> early: array<Args>;
 @group(0) @binding(4) var<storage, read_write> late: array<Args>;
 // Drawn early, drawn late, culled (drawn in neither), tested; then triangles and
-// instances drawn per level (`geometry::COUNTED_LEVELS`).
+// instances drawn per level (`geometry::COUNTED_LEVELS`); last, those found hidden
+// (culled, or drawn early but hidden now).
 const LEVELS: u32 = 4u;
-@group(0) @binding(5) var<storage, read_write> counts: array<atomic<u32>, 12>;
+@group(0) @binding(5) var<storage, read_write> counts: array<atomic<u32>, 13>;
 @group(0) @binding(6) var pyramid: texture_2d<f32>;
 
 // Relative depth margin of the test (reverse-Z values compared in f32).
@@ -127,5 +128,6 @@ fn cs_cull(@builtin(global_invocation_id) id: vec3<u32>) {
     atomicAdd(&counts[1], draw);
     atomicAdd(&counts[2], (1u - was) * (1u - now));
     atomicAdd(&counts[3], 1u);
+    atomicAdd(&counts[12], 1u - now);
     count_drawn(e.level, late[k].index_count, draw);
 }

@@ -51,6 +51,9 @@ pub struct GeometryStats {
     pub occlusion_late: u32,
     /// Why no instance was tested, or why every one was drawn in the first phase.
     pub occlusion_reason: Option<String>,
+    /// Instances the test found hidden (culled, or drawn in the first phase but hidden
+    /// now: the next frame leaves them to the second).
+    pub occlusion_hidden: u32,
     /// The frame whose GPU counts the occlusion and per-level numbers are: 0 for this
     /// frame; 1 or more where the renderer did not wait for the GPU (those of the
     /// newest finished frame).
@@ -143,8 +146,14 @@ struct IndexedArgs {
 }
 
 /// Drawn early, drawn late, culled, tested; then triangles and instances drawn per
-/// counted level.
-const COUNTS: usize = 4 + 2 * COUNTED_LEVELS;
+/// counted level; then instances found hidden.
+const COUNTS: usize = 5 + 2 * COUNTED_LEVELS;
+
+/// After this many tested frames in a row that found nothing hidden, the test runs
+/// only every [`QUIET_PERIOD`]th frame (the others draw everything: always exact)
+/// until one finds something hidden again.
+pub const QUIET_FRAMES: u32 = 2;
+pub const QUIET_PERIOD: u64 = 8;
 
 #[derive(Debug)]
 enum ReadState {
@@ -183,6 +192,8 @@ pub struct ViewGeometry {
     culling: bool,
     /// The newest counts read back, and their frame.
     last_counts: Option<([u32; COUNTS], u64)>,
+    /// Tested frames in a row, up to the newest counts, that found nothing hidden.
+    quiet: u32,
 }
 
 fn buffer(
@@ -289,6 +300,12 @@ impl ViewGeometry {
                  (INDIRECT_FIRST_INSTANCE): everything is drawn"
                     .into(),
             );
+        } else if g.occlusion && self.quiet >= QUIET_FRAMES && self.frame % QUIET_PERIOD != 0 {
+            stats.occlusion_reason = Some(format!(
+                "the last {} tests found nothing hidden: the test runs every {QUIET_PERIOD}th \
+                 frame until one does, and this frame draws everything",
+                self.quiet
+            ));
         } else if g.occlusion {
             self.prepare_culling(device, queue, frame, scene, &slots, &mut stats);
             self.culling = true;
@@ -539,6 +556,11 @@ impl ViewGeometry {
         if let Ok(bytes) = c.readback.slice(..).get_mapped_range() {
             counts.copy_from_slice(bytemuck::cast_slice(&bytes[..COUNTS * 4]));
             self.last_counts = Some((counts, frame));
+            self.quiet = if counts[COUNTS - 1] == 0 {
+                self.quiet + 1
+            } else {
+                0
+            };
         }
         c.readback.unmap();
         c.state = ReadState::Idle;
@@ -559,6 +581,7 @@ impl ViewGeometry {
         stats.occlusion_late = c[1];
         stats.occlusion_culled = c[2];
         stats.occlusion_tested = c[3];
+        stats.occlusion_hidden = c[COUNTS - 1];
         stats.counts_frames_old = age;
         let levels = stats.instances_per_level.len();
         for l in 0..levels.min(COUNTED_LEVELS) {
