@@ -378,8 +378,8 @@ impl GeometrySettings {
         force_lod: None,
         occlusion: true,
     };
-    /// Everything at full detail, nothing culled: the library's default, so that every
-    /// lighting method draws the same geometry (the forward passes draw full detail).
+    /// Everything at full detail, nothing culled: the library's default, so that method
+    /// comparisons draw exactly the file's geometry (only the G-buffer culls).
     pub const FULL: GeometrySettings = GeometrySettings {
         lod: false,
         lod_error_px: 1.0,

@@ -409,3 +409,57 @@ fn a_shadowed_arena_frame_with_caster_levels_is_within_flip_of_full_detail() {
     let f = flip_display(&image, &reference).unwrap();
     assert!(f.mean <= 0.01, "FLIP {:.5}", f.mean);
 }
+
+#[test]
+fn forward_methods_draw_the_views_levels_like_the_gbuffer() {
+    use lamplight::frame::LightingMethod;
+    let ctx = gpu();
+    let scene = arena_scene(&ArenaLayout {
+        lights: 64,
+        seed: 1,
+    });
+    let (w, h) = (640, 360);
+    let image = |method: LightingMethod, geometry: GeometrySettings| {
+        let mut s = settings(geometry);
+        s.lighting = method;
+        let f = FrameData::from_scene(&scene, w, h, s);
+        let mut r = HeadlessRenderer::new(&ctx);
+        let stats = r.render(&f).unwrap();
+        (r.read_image().unwrap(), stats.geometry)
+    };
+    let reduced = GeometrySettings {
+        occlusion: false,
+        ..GeometrySettings::REDUCED
+    };
+    let (deferred_full, _) = image(LightingMethod::DeferredNaive, GeometrySettings::FULL);
+    let (deferred_lod, g) = image(LightingMethod::DeferredNaive, reduced);
+    assert!(g.gbuffer_triangles * 2 < g.full_triangles, "{g:?}");
+    for method in [
+        LightingMethod::ForwardNaive,
+        LightingMethod::ForwardLists,
+        LightingMethod::ForwardMultipass,
+    ] {
+        let (full, _) = image(method, GeometrySettings::FULL);
+        let (lod, g) = image(method, reduced);
+        assert!(
+            g.gbuffer_triangles * 2 < g.full_triangles,
+            "{method:?}: {g:?}"
+        );
+        common::save_image(&format!("lod_{}", method.name()), &lod);
+        // Coarser, but within the bound of full detail (a level drawn in the depth
+        // pre-pass and not in a light pass would leave holes far above it) ...
+        let against_full = flip_display(&lod, &full).unwrap().mean;
+        assert!(
+            against_full > 0.0 && against_full <= 0.01,
+            "{method:?}: FLIP {against_full:.5} against full detail"
+        );
+        // ... and the same levels as the G-buffer: forward at its levels is as close to
+        // deferred at its levels as the two are at full detail.
+        let base = flip_display(&full, &deferred_full).unwrap().mean;
+        let same = flip_display(&lod, &deferred_lod).unwrap().mean;
+        assert!(
+            same <= base + 0.001,
+            "{method:?}: FLIP to deferred {same:.5} with levels, {base:.5} without"
+        );
+    }
+}

@@ -282,6 +282,14 @@ impl ViewGeometry {
                 slots.push((slot, level as u8));
             }
         }
+        let mut drawn_levels = vec![0u8; frame.instances.len()];
+        for &(slot, level) in &slots {
+            drawn_levels[scene.slot_instances[slot as usize] as usize] = level;
+        }
+        if scene.instance_levels != drawn_levels {
+            scene.instance_levels = drawn_levels;
+            scene.levels_version += 1;
+        }
         let levels = scene.meshes.iter().map(|m| m.lods.len()).max().unwrap_or(1);
         stats.instances_per_level = vec![0; levels];
         stats.triangles_per_level = vec![0; levels];
@@ -348,9 +356,12 @@ impl ViewGeometry {
             if data.is_empty() {
                 data.push(bytemuck::Zeroable::zeroed());
             }
-            scene
+            if scene
                 .gbuffer_instances
-                .write(device, queue, bytemuck::cast_slice(&data));
+                .write(device, queue, bytemuck::cast_slice(&data))
+            {
+                scene.gbuffer_instances_version += 1;
+            }
         }
         stats
     }

@@ -171,6 +171,13 @@ pub struct SceneGpu {
     pub gbuffer_draws: Vec<Draw>,
     pub gbuffer_instances: GrowableBuffer,
     pub gbuffer_reduced: bool,
+    /// Bumped when `gbuffer_instances` is reallocated.
+    pub gbuffer_instances_version: u64,
+    /// Per frame instance: the level of detail this view draws it at (0 when not
+    /// drawn or levels are off), for the forward passes' own tables; `levels_version`
+    /// is bumped when it changes.
+    pub instance_levels: Vec<u8>,
+    pub levels_version: u64,
     /// This view's indirect draws and occlusion test, when it culls; the G-buffer pass
     /// then draws them instead of `gbuffer_draws`.
     pub occlusion: Option<super::geometry::OcclusionFrame>,
@@ -310,9 +317,12 @@ impl SceneGpu {
             gbuffer_instances: GrowableBuffer::new(
                 device,
                 "gbuffer instances",
-                wgpu::BufferUsages::VERTEX,
+                storage | wgpu::BufferUsages::VERTEX,
             ),
             gbuffer_reduced: false,
+            gbuffer_instances_version: 0,
+            instance_levels: Vec::new(),
+            levels_version: 0,
             occlusion: None,
             lightmap_draws: Vec::new(),
             lightmaps_ignored: Vec::new(),

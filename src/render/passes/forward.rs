@@ -245,14 +245,16 @@ impl ForwardPass {
     #[allow(clippy::too_many_arguments)]
     fn run(&mut self, cx: &mut PassContext<'_>) {
         let timestamps = cx.timer.pass_writes("forward");
-        self.bindings.prepare(
-            cx.device,
-            cx.scene,
-            cx.counters,
-            &cx.scene.instances.buffer,
-            &[],
-            0,
-        );
+        // The view's levels of detail (`render::geometry`), when it draws any.
+        let (instances, draws, version) = if cx.scene.gbuffer_reduced {
+            let s = cx.scene;
+            let v = 1 + 2 * s.gbuffer_instances_version;
+            (&s.gbuffer_instances.buffer, &s.gbuffer_draws, v)
+        } else {
+            (&cx.scene.instances.buffer, &cx.scene.draws, 0)
+        };
+        self.bindings
+            .prepare(cx.device, cx.scene, cx.counters, instances, &[], version);
         let [scene_layout, material_layout] = self.bindings.layouts();
         let layouts = [&self.view_layout, scene_layout, material_layout];
         let flags = cx.plan.flags;
@@ -279,13 +281,7 @@ impl ForwardPass {
         );
         let groups = self.bindings.bind(&mut pass, cx.view_group);
         let table = kind_table(&self.pipelines, cx.scene, key);
-        draw_instances(
-            &mut pass,
-            cx.scene,
-            &cx.scene.draws,
-            |k| for_kind(&table, k),
-            groups,
-        );
+        draw_instances(&mut pass, cx.scene, draws, |k| for_kind(&table, k), groups);
         self.sky.draw(&mut pass, flags, HDR_FORMAT);
     }
 }

@@ -90,16 +90,17 @@ pub(crate) fn drawable(
 }
 
 /// Appends instance `slot` of the table to `draws`, extending the last draw when it is
-/// the same mesh, material and winding and `slot` directly follows it.
+/// the same mesh, level, material and winding and `slot` directly follows it.
 pub(crate) fn push_draw(
     draws: &mut Vec<Draw>,
-    mesh: u32,
+    (mesh, lod): (u32, u8),
     material: u32,
     mirrored: bool,
     slot: u32,
 ) {
     if let Some(d) = draws.last_mut()
         && d.mesh == mesh
+        && d.lod == lod as u32
         && d.material == material
         && d.mirrored == mirrored
         && d.first_instance + d.instance_count == slot
@@ -110,7 +111,7 @@ pub(crate) fn push_draw(
     draws.push(Draw {
         mirrored,
         mesh,
-        lod: 0,
+        lod: lod as u32,
         material,
         first_instance: slot,
         instance_count: 1,
@@ -129,21 +130,25 @@ pub struct ListDraws {
 }
 
 /// Groups the visible instances by the variant their list needs, then by winding,
-/// material and mesh, as few draws as that allows.
+/// material, mesh and level (`levels`, per frame instance; missing: 0), as few draws
+/// as that allows.
 pub fn group_by_variant(
     frame: &FrameData,
     lists: &ObjectLightLists,
     mesh_count: usize,
     material_count: u32,
+    levels: &[u8],
 ) -> ListDraws {
-    let mut order: Vec<(usize, bool, u32, u32, u32)> = drawable(frame, mesh_count, material_count)
-        .into_iter()
-        .map(|(i, material, mirrored)| {
-            let inst = &frame.instances[i as usize];
-            let v = variant_for(lists.for_object(i as usize).len());
-            (v, mirrored, material, inst.mesh.0, i)
-        })
-        .collect();
+    let mut order: Vec<(usize, bool, u32, (u32, u8), u32)> =
+        drawable(frame, mesh_count, material_count)
+            .into_iter()
+            .map(|(i, material, mirrored)| {
+                let inst = &frame.instances[i as usize];
+                let v = variant_for(lists.for_object(i as usize).len());
+                let level = levels.get(i as usize).copied().unwrap_or(0);
+                (v, mirrored, material, (inst.mesh.0, level), i)
+            })
+            .collect();
     order.sort_unstable();
     let mut out = ListDraws::default();
     let mut draw_variant = Vec::new();
@@ -158,8 +163,8 @@ pub fn group_by_variant(
         if draw_variant.last() != Some(&v) {
             out.draws.push(Draw {
                 mirrored,
-                mesh,
-                lod: 0,
+                mesh: mesh.0,
+                lod: mesh.1 as u32,
                 material,
                 first_instance: slot as u32,
                 instance_count: 1,
@@ -178,7 +183,7 @@ pub fn group_by_variant(
 
 /// What a pass's instance table built from the per-object lists depends on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct ListInputs([u64; 6]);
+pub(crate) struct ListInputs([u64; 7]);
 
 impl ListInputs {
     pub fn of(frame: &FrameData, scene: &SceneGpu) -> ListInputs {
@@ -189,6 +194,7 @@ impl ListInputs {
             frame.object_lights_generation,
             Arc::as_ptr(&frame.object_lights) as usize as u64,
             scene.bindings_version,
+            scene.levels_version,
         ])
     }
 }
@@ -250,7 +256,13 @@ impl ForwardListsPass {
         let mut bytes = 0;
         if self.key != Some(key) {
             let lists = frame_lists(frame, &mut self.builder);
-            let mut d = group_by_variant(frame, lists, scene.meshes.len(), scene.material_count);
+            let mut d = group_by_variant(
+                frame,
+                lists,
+                scene.meshes.len(),
+                scene.material_count,
+                &scene.instance_levels,
+            );
             if d.instances.is_empty() {
                 d.instances.push(bytemuck::Zeroable::zeroed());
             }
@@ -377,6 +389,7 @@ mod tests {
             lists,
             frame.assets.meshes.len(),
             frame.assets.materials.len() as u32,
+            &[],
         );
         assert_eq!(d.instances.len(), frame.visible.len());
         let mut used = 0;

@@ -38,25 +38,26 @@ pub struct PassDraws {
     pub light_instances: usize,
 }
 
-/// Inverts the per-object lists into per-light draws over the visible instances.
+/// Inverts the per-object lists into per-light draws over the visible instances, each
+/// at its level (`levels`, per frame instance; missing: 0) in every pass alike.
 pub fn per_light_draws(
     frame: &FrameData,
     lists: &ObjectLightLists,
     mesh_count: usize,
     material_count: u32,
+    levels: &[u8],
 ) -> PassDraws {
+    let level = |i: u32| levels.get(i as usize).copied().unwrap_or(0);
+    let mesh_of = |i: u32| (frame.instances[i as usize].mesh.0, level(i));
     let mut order = drawable(frame, mesh_count, material_count);
-    order.sort_unstable_by_key(|&(i, material, mirrored)| {
-        (mirrored, material, frame.instances[i as usize].mesh.0, i)
-    });
+    order.sort_unstable_by_key(|&(i, material, mirrored)| (mirrored, material, mesh_of(i), i));
     let mut out = PassDraws::default();
     let base: Vec<GpuInstance> = order
         .iter()
         .map(|&(i, material, _)| GpuInstance::new(&frame.instances[i as usize].world, material))
         .collect();
     for (slot, &(i, material, mirrored)) in order.iter().enumerate() {
-        let mesh = frame.instances[i as usize].mesh.0;
-        push_draw(&mut out.base, mesh, material, mirrored, slot as u32);
+        push_draw(&mut out.base, mesh_of(i), material, mirrored, slot as u32);
     }
     // Counting sort of (light, base slot) pairs by light, slots ascending within each.
     let n_lights = frame.lights.len();
@@ -85,10 +86,9 @@ pub fn per_light_draws(
             let (i, material, mirrored) = order[slot as usize];
             let mut g = base[slot as usize];
             g.ids[1] = l as u32;
-            let mesh = frame.instances[i as usize].mesh.0;
             push_draw(
                 &mut out.lights,
-                mesh,
+                mesh_of(i),
                 material,
                 mirrored,
                 out.instances.len() as u32,
@@ -173,7 +173,13 @@ impl MultipassPass {
         let mut bytes = 0;
         if self.key != Some(key) {
             let lists = frame_lists(frame, &mut self.builder);
-            let mut d = per_light_draws(frame, lists, scene.meshes.len(), scene.material_count);
+            let mut d = per_light_draws(
+                frame,
+                lists,
+                scene.meshes.len(),
+                scene.material_count,
+                &scene.instance_levels,
+            );
             if d.instances.is_empty() {
                 d.instances.push(bytemuck::Zeroable::zeroed());
             }
@@ -355,7 +361,7 @@ mod tests {
         let frame = arena_frame(256);
         let meshes = frame.assets.meshes.len();
         let materials = frame.assets.materials.len() as u32;
-        let d = per_light_draws(&frame, &frame.object_lights, meshes, materials);
+        let d = per_light_draws(&frame, &frame.object_lights, meshes, materials, &[]);
         let n_base: u32 = d.base.iter().map(|x| x.instance_count).sum();
         assert_eq!(n_base as usize, frame.visible.len());
         // Recover (object, light) pairs from the table through the light draws.

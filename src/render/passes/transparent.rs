@@ -117,7 +117,13 @@ pub fn build_draws(
         out.light_indices.extend_from_slice(list);
         out.longest_list = out.longest_list.max(list.len());
         out.instances.push(g);
-        push_draw(&mut out.draws, inst.mesh.0, material, mirrored, slot as u32);
+        push_draw(
+            &mut out.draws,
+            (inst.mesh.0, 0),
+            material,
+            mirrored,
+            slot as u32,
+        );
     }
     out.variant = variant_for(out.longest_list);
     out
