@@ -1073,12 +1073,7 @@ impl FrameData {
             if b.is_empty() {
                 continue;
             }
-            for k in 0..8 {
-                let corner = Vec3::new(
-                    if k & 1 == 0 { b.min.x } else { b.max.x },
-                    if k & 2 == 0 { b.min.y } else { b.max.y },
-                    if k & 4 == 0 { b.min.z } else { b.max.z },
-                );
+            for corner in b.corners() {
                 let d = -v.view_from_world.transform_point3(corner).z;
                 far = far.max(d);
                 near = near.min(d);

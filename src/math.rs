@@ -40,6 +40,17 @@ impl Aabb {
         0.5 * (self.max - self.min)
     }
 
+    /// The eight corners, corner `k` taking `max` on axis `a` where bit `a` of `k` is set.
+    pub fn corners(&self) -> [Vec3; 8] {
+        std::array::from_fn(|k| {
+            Vec3::new(
+                if k & 1 == 0 { self.min.x } else { self.max.x },
+                if k & 2 == 0 { self.min.y } else { self.max.y },
+                if k & 4 == 0 { self.min.z } else { self.max.z },
+            )
+        })
+    }
+
     pub fn union(&self, o: &Aabb) -> Aabb {
         Aabb {
             min: self.min.min(o.min),
@@ -116,6 +127,16 @@ impl Frustum {
 }
 
 /// Reverse-Z, infinite-far, right-handed perspective projection (depth 1 at `near`, 0 at infinity).
+/// The largest length an axis of `m` scales to: what a distance in object space may
+/// grow to in world space.
+pub fn max_axis_scale(m: &Mat4) -> f32 {
+    m.x_axis
+        .truncate()
+        .length()
+        .max(m.y_axis.truncate().length())
+        .max(m.z_axis.truncate().length())
+}
+
 pub fn perspective_reverse_z(yfov: f32, aspect: f32, near: f32) -> Mat4 {
     Mat4::perspective_infinite_reverse_rh(yfov, aspect, near)
 }

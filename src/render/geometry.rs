@@ -255,13 +255,7 @@ impl ViewGeometry {
                 } else if g.lod {
                     let b = &inst.bounds;
                     let distance = (b.center() - eye).length() - b.half_extent().length();
-                    let m = inst.world;
-                    let scale = m
-                        .x_axis
-                        .truncate()
-                        .length()
-                        .max(m.y_axis.truncate().length())
-                        .max(m.z_axis.truncate().length());
+                    let scale = crate::math::max_axis_scale(&inst.world);
                     let prev = self.levels[i as usize];
                     choose_level(
                         &mesh.lod_errors,

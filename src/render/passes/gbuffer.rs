@@ -665,7 +665,7 @@ impl GBufferPass {
             .occlusion
             .get_or_insert_with(|| super::occlusion::OcclusionPipelines::new(cx.device));
         let span = cx.timer.span_slot("gbuffer").map(|(qs, s)| (qs.clone(), s));
-        culling.prepare(
+        let cull_group = culling.prepare(
             cx.device,
             cx.encoder,
             occ,
@@ -706,7 +706,13 @@ impl GBufferPass {
                 self.draw_lightmapped(&mut pass, cx.scene, lightmapped, lightmapped_key, groups);
                 drop(pass);
                 let culling = self.occlusion.as_ref().expect("built above");
-                culling.cull(cx.device, cx.encoder, occ, &cx.targets.depth.view);
+                culling.cull(
+                    cx.device,
+                    cx.encoder,
+                    occ,
+                    &cull_group,
+                    &cx.targets.depth.view,
+                );
             }
         }
     }

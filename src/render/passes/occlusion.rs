@@ -139,14 +139,14 @@ impl OcclusionPipelines {
     }
 
     /// Before the first draws: the early arguments drawn only for the instances visible
-    /// at the end of the view's last frame.
+    /// at the end of the view's last frame. Returns the group [`Self::cull`] binds too.
     pub fn prepare(
         &self,
         device: &wgpu::Device,
         encoder: &mut wgpu::CommandEncoder,
         occ: &OcclusionFrame,
         timestamps: Option<wgpu::ComputePassTimestampWrites<'_>>,
-    ) {
+    ) -> wgpu::BindGroup {
         let group = self.cull_group(device, occ);
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("occlusion prepare"),
@@ -155,6 +155,8 @@ impl OcclusionPipelines {
         pass.set_pipeline(&self.prepare);
         pass.set_bind_group(0, &group, &[]);
         pass.dispatch_workgroups(occ.count.div_ceil(64).max(1), 1, 1);
+        drop(pass);
+        group
     }
 
     /// After the first draws: the pyramid of `depth`, the test of every instance, the
@@ -164,6 +166,7 @@ impl OcclusionPipelines {
         device: &wgpu::Device,
         encoder: &mut wgpu::CommandEncoder,
         occ: &OcclusionFrame,
+        cull_group: &wgpu::BindGroup,
         depth: &wgpu::TextureView,
     ) {
         let levels = occ.pyramid.mip_level_count();
@@ -175,7 +178,6 @@ impl OcclusionPipelines {
             })
         };
         let mips: Vec<wgpu::TextureView> = (0..levels).map(mip).collect();
-        let cull_group = self.cull_group(device, occ);
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("occlusion cull"),
             timestamp_writes: None,
@@ -215,7 +217,7 @@ impl OcclusionPipelines {
             pass.dispatch_workgroups(size.width.div_ceil(8), size.height.div_ceil(8), 1);
         }
         pass.set_pipeline(&self.cull);
-        pass.set_bind_group(0, &cull_group, &[]);
+        pass.set_bind_group(0, cull_group, &[]);
         pass.dispatch_workgroups(occ.count.div_ceil(64).max(1), 1, 1);
         drop(pass);
         if let Some(readback) = &occ.readback {

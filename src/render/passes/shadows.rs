@@ -1737,13 +1737,7 @@ impl ShadowPass {
             let inst = &instances[i];
             let masked = masked_material(i);
             data.push(inst.world.to_cols_array_2d());
-            let w = inst.world;
-            let scale = w
-                .x_axis
-                .truncate()
-                .length()
-                .max(w.y_axis.truncate().length())
-                .max(w.z_axis.truncate().length());
+            let scale = crate::math::max_axis_scale(&inst.world);
             self.slot_bounds
                 .push((inst.bounds.min, inst.bounds.max, scale));
             self.slot_of[i] = slot as u32;
@@ -1794,15 +1788,11 @@ pub fn caster_level(
     let row_w = m.row(3);
     let mut worst = 0.0f32;
     for (min, max, scale) in casters {
-        let mut w = f32::INFINITY;
-        for k in 0..8 {
-            let p = glam::Vec3::new(
-                if k & 1 == 0 { min.x } else { max.x },
-                if k & 2 == 0 { min.y } else { max.y },
-                if k & 4 == 0 { min.z } else { max.z },
-            );
-            w = w.min(row_w.dot(p.extend(1.0)));
-        }
+        let w = crate::math::Aabb { min, max }
+            .corners()
+            .iter()
+            .map(|p| row_w.dot(p.extend(1.0)))
+            .fold(f32::INFINITY, f32::min);
         if !(w > 1e-3) {
             return 0;
         }
